@@ -1,0 +1,47 @@
+"""The ``gazeguide`` command. Each area registers its own subcommands lazily, so
+``gazeguide --help`` stays fast and a missing optional extra only breaks its command."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# (module, attribute): each module has ``register(subparsers)`` adding its subcommands,
+# each of which sets ``func`` (called with the parsed args; returns an exit code).
+SUBCOMMAND_MODULES = (
+    "app.server.cli",  # demo, serve
+    "app.sim.cli",  # trial
+    "app.gaze.cli",  # gaze detect
+    "app.study.cli",  # study ...
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gazeguide",
+        description="Gaze-guided haptic teleoperation: console, simulation and tools.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # that area is not built yet
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
