@@ -55,7 +55,9 @@ def validate_config(model_cls: type[M], data: Any, *, source: str = "<config>") 
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
+        raise ConfigError(
+            f"{source}: expected a mapping at the top level, got {type(data).__name__}"
+        )
     try:
         return model_cls.model_validate(data)
     except ValidationError as exc:
