@@ -1,0 +1,508 @@
+"""MuJoCo scenes of the two study tasks (simulation).
+
+The world frame is the robot base frame: metres, z up, origin at the arm's base on the
+table top (the table surface is the plane z = 0). The Kinova Jaco arm comes from
+dm-control's ``third_party/kinova`` MJCF; its meshes are kept for looks only (contype 0)
+and collision uses primitives (capsules, boxes) so that the physics stays fast.
+
+* ``grasping``: the three-finger Jaco hand; a tennis ball (6.7 cm) cradled on a stand,
+  obstacles (free bodies) around it.
+* ``cutting``: a scissor-like tool built from boxes in place of the hand; a paper strip
+  held between two posts, with a marked zone, and a few surrounding objects.
+
+Everything random (the target's place, the obstacles) comes from ``seed`` only, so a
+model is the same for the same ``(task, seed)``. ``object_layout`` gives the layout
+without building the model (the console and the trial monitor use it).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from dataclasses import dataclass  # noqa: E402
+from functools import lru_cache  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Literal  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+TaskName = Literal["grasping", "cutting"]
+TASKS: tuple[str, ...] = ("grasping", "cutting")
+
+# ---- names other modules (and the console mirror) rely on --------------------------
+ARM_PREFIX = "arm/"
+TOOL_PREFIX = "tool/"
+# tool reference point: between the fingertips / the scissors' cutting point
+TOOL_SITE = f"{ARM_PREFIX}{TOOL_PREFIX}tool_point"
+CAMERA_NAME = "depth_camera"
+ARM_JOINTS = tuple(f"{ARM_PREFIX}joint_{i}" for i in range(1, 7))
+FINGER_JOINTS = tuple(f"{ARM_PREFIX}{TOOL_PREFIX}finger_{i}" for i in range(1, 4))
+SCISSOR_JOINT = f"{ARM_PREFIX}{TOOL_PREFIX}blade_b"
+GRIPPER_ACTUATOR = "gripper"
+HAND_BODY = f"{ARM_PREFIX}{TOOL_PREFIX}hand"
+SCISSORS_BODY = f"{ARM_PREFIX}{TOOL_PREFIX}scissors"
+BALL_BODY = "ball"
+STAND_BODY = "stand"
+STRIP_GEOM = "strip"
+ZONE_GEOM = "strip_zone"
+GRASP_WELD = "grasp_weld"
+
+# ---- fixed geometry (SI) ------------------------------------------------------------
+BALL_RADIUS_M = 0.0335  # tennis ball, 6.7 cm
+BALL_MASS_KG = 0.058
+STAND_TOP_Z_M = 0.10
+STAND_RADIUS_M = 0.03
+CRADLE_SPHERE_R_M = 0.008
+CRADLE_RING_R_M = 0.022
+STRIP_BOTTOM_Z_M = 0.10
+STRIP_TOP_Z_M = 0.14
+STRIP_HALF_LENGTH_M = 0.16
+STRIP_HALF_THICKNESS_M = 0.0005
+ZONE_HALF_WIDTH_M = 0.02
+# Kinect-like camera: fy = 525 px at 480 px -> fovy = 2 atan(240 / 525)
+CAMERA_WIDTH_PX = 640
+CAMERA_HEIGHT_PX = 480
+CAMERA_FY_PX = 525.0
+CAMERA_FOVY_DEG = float(np.degrees(2.0 * np.arctan(CAMERA_HEIGHT_PX / 2.0 / CAMERA_FY_PX)))
+CAMERA_POS_WORLD_M = (1.10, 0.0, 0.70)
+CAMERA_LOOKAT_WORLD_M = (0.42, 0.0, 0.14)
+# Tool reference point in the hand body frame (between the open fingertips, on the axis)
+HAND_TOOL_OFFSET_M = (0.0, 0.0, -0.175)
+# Cutting point in the scissors body frame (between the blades, 3 cm below the pivot)
+SCISSORS_TOOL_OFFSET_M = (0.0, 0.0, -0.075)
+
+_KINOVA_DIR = None
+
+
+def kinova_dir() -> Path:
+    """Folder of dm-control's Kinova Jaco MJCF (arm, hand, decimated meshes)."""
+    global _KINOVA_DIR
+    if _KINOVA_DIR is None:
+        import dm_control
+
+        _KINOVA_DIR = Path(dm_control.__file__).resolve().parent / "third_party" / "kinova"
+    return _KINOVA_DIR
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A box obstacle resting on the table (free body), world frame."""
+
+    name: str
+    pos_world_m: tuple[float, float, float]  # centre
+    half_size_m: tuple[float, float, float]
+    yaw_deg: float
+
+
+@dataclass(frozen=True)
+class ObjectLayout:
+    """Where everything is for one ``(task, seed)``; world frame, metres.
+
+    ``target_world_m`` is the point the operator aims at: the ball's centre (grasping) or
+    the centre of the marked zone on the strip (cutting). ``target_surface_world_m`` is
+    the point on the target's visible surface facing the camera (where gaze lands).
+    """
+
+    task: str
+    seed: int
+    target_world_m: tuple[float, float, float]
+    target_surface_world_m: tuple[float, float, float]
+    obstacles: tuple[Obstacle, ...]
+    # grasping
+    stand_xy_world_m: tuple[float, float] | None = None
+    ball_center_world_m: tuple[float, float, float] | None = None
+    # cutting
+    strip_x_world_m: float | None = None
+    strip_y_range_world_m: tuple[float, float] | None = None
+    strip_z_range_world_m: tuple[float, float] | None = None
+    zone_center_y_world_m: float | None = None
+    zone_half_width_m: float = ZONE_HALF_WIDTH_M
+    camera_pos_world_m: tuple[float, float, float] = CAMERA_POS_WORLD_M
+
+
+def _check_task(task: str) -> None:
+    if task not in TASKS:
+        raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
+
+
+def ball_rest_center_z_m() -> float:
+    """Height of the ball's centre resting on the stand's three cradle spheres."""
+    r = BALL_RADIUS_M + CRADLE_SPHERE_R_M
+    return STAND_TOP_Z_M + CRADLE_SPHERE_R_M + float(np.sqrt(r * r - CRADLE_RING_R_M**2))
+
+
+def _towards_camera(p: np.ndarray, dist_m: float) -> np.ndarray:
+    d = np.asarray(CAMERA_POS_WORLD_M) - p
+    return p + dist_m * d / np.linalg.norm(d)
+
+
+@lru_cache(maxsize=64)
+def object_layout(task: TaskName, *, seed: int) -> ObjectLayout:
+    """The task's object layout for ``seed`` (deterministic), world frame."""
+    _check_task(task)
+    rng = np.random.default_rng([int(seed), 0 if task == "grasping" else 1])
+    if task == "grasping":
+        x = float(rng.uniform(0.42, 0.58))
+        y = float(rng.uniform(-0.16, 0.16))
+        ball = np.array([x, y, ball_rest_center_z_m()])
+        obstacles = []
+        # two or three obstacles around the stand, at 9-13 cm, never all on one side
+        n = int(rng.integers(2, 4))
+        base_angle = float(rng.uniform(0, 2 * np.pi))
+        for i in range(n):
+            ang = base_angle + i * 2 * np.pi / n + float(rng.uniform(-0.4, 0.4))
+            dist = float(rng.uniform(0.09, 0.13))
+            hx, hy = float(rng.uniform(0.015, 0.03)), float(rng.uniform(0.015, 0.03))
+            hz = float(rng.uniform(0.05, 0.075))
+            obstacles.append(
+                Obstacle(
+                    name=f"obstacle_{i}",
+                    pos_world_m=(x + dist * np.cos(ang), y + dist * np.sin(ang), hz),
+                    half_size_m=(hx, hy, hz),
+                    yaw_deg=float(rng.uniform(0, 90)),
+                )
+            )
+        surface = _towards_camera(ball, BALL_RADIUS_M)
+        return ObjectLayout(
+            task=task,
+            seed=int(seed),
+            target_world_m=tuple(float(v) for v in ball),
+            target_surface_world_m=tuple(float(v) for v in surface),
+            obstacles=tuple(obstacles),
+            stand_xy_world_m=(x, y),
+            ball_center_world_m=tuple(float(v) for v in ball),
+        )
+    x = float(rng.uniform(0.44, 0.56))
+    zone_y = float(rng.uniform(-0.09, 0.09))
+    zc = 0.5 * (STRIP_BOTTOM_Z_M + STRIP_TOP_Z_M)
+    obstacles = []
+    # surroundings on the table near the strip: a block in front and one behind it
+    for i, side in enumerate((-1.0, 1.0)):
+        oy = float(rng.uniform(-0.12, 0.12))
+        hz = float(rng.uniform(0.03, 0.05))
+        obstacles.append(
+            Obstacle(
+                name=f"obstacle_{i}",
+                pos_world_m=(x + side * float(rng.uniform(0.07, 0.10)), oy, hz),
+                half_size_m=(0.02, 0.025, hz),
+                yaw_deg=float(rng.uniform(0, 90)),
+            )
+        )
+    target = np.array([x, zone_y, zc])
+    surface = np.array([x + STRIP_HALF_THICKNESS_M, zone_y, zc])
+    return ObjectLayout(
+        task=task,
+        seed=int(seed),
+        target_world_m=tuple(float(v) for v in target),
+        target_surface_world_m=tuple(float(v) for v in surface),
+        obstacles=tuple(obstacles),
+        strip_x_world_m=x,
+        strip_y_range_world_m=(-STRIP_HALF_LENGTH_M, STRIP_HALF_LENGTH_M),
+        strip_z_range_world_m=(STRIP_BOTTOM_Z_M, STRIP_TOP_Z_M),
+        zone_center_y_world_m=zone_y,
+    )
+
+
+def _quat_yaw(yaw_deg: float) -> list[float]:
+    a = np.radians(yaw_deg) / 2.0
+    return [float(np.cos(a)), 0.0, 0.0, float(np.sin(a))]
+
+
+def _camera_quat(pos, lookat) -> list[float]:
+    """MuJoCo camera orientation (camera looks along its -z, y up) towards ``lookat``."""
+    pos = np.asarray(pos, float)
+    fwd = np.asarray(lookat, float) - pos
+    fwd /= np.linalg.norm(fwd)
+    z = -fwd
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    mat = np.stack([x, y, z], axis=1)
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, mat.reshape(-1))
+    return [float(v) for v in q]
+
+
+# collision bits: 1 = robot, 2 = world objects. Robot geoms collide with world objects
+# but not with each other (the links' capsules overlap at the joints).
+_ROBOT = dict(contype=1, conaffinity=2)
+_WORLD = dict(contype=2, conaffinity=3)
+
+
+def _visual_only(spec: mujoco.MjSpec) -> None:
+    # every geom of the vendor MJCF is for looks (meshes, rings); collision uses the
+    # primitives added below
+    for g in spec.geoms:
+        g.contype = 0
+        g.conaffinity = 0
+        g.group = 1
+
+
+def _capsule(body, name, a, b, r, **kw):
+    g = body.add_geom()
+    g.name = name
+    g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+    g.meshname = ""  # the links' default class names a mesh
+    g.fromto = [*a, *b]
+    g.size = [r, 0, 0]
+    g.group = 3
+    g.rgba = [0.2, 0.6, 0.9, 0.3]
+    g.mass = 0.0
+    g.contype = kw.get("contype", 1)
+    g.conaffinity = kw.get("conaffinity", 2)
+    g.friction = kw.get("friction", [1.0, 0.005, 0.0001])
+    return g
+
+
+def _arm_spec() -> mujoco.MjSpec:
+    arm = mujoco.MjSpec.from_file(str(kinova_dir() / "jaco_arm.xml"))
+    _visual_only(arm)
+    # collision capsules along each link (from the child body offsets in jaco_arm.xml)
+    _capsule(arm.body("b_1"), "c_link_1", [0, 0, 0], [0, 0, -0.11], 0.045)
+    _capsule(arm.body("b_2"), "c_link_2", [0, 0, 0], [0, -0.41, 0], 0.04)
+    _capsule(arm.body("b_3"), "c_link_3", [0, 0, 0], [0, 0.2073, -0.0114], 0.035)
+    _capsule(arm.body("b_4"), "c_link_4", [0, 0, 0], [0, -0.037, -0.064], 0.03)
+    _capsule(arm.body("b_5"), "c_link_5", [0, 0, 0], [0, -0.037, -0.064], 0.03)
+    for name in ("b_1", "b_2", "b_3", "b_4", "b_5", "b_6"):
+        arm.body(name).gravcomp = 1.0  # the real arm's controller compensates gravity
+    return arm
+
+
+def _hand_spec() -> mujoco.MjSpec:
+    hand = mujoco.MjSpec.from_file(str(kinova_dir() / "jaco_hand.xml"))
+    _visual_only(hand)
+    hb = hand.body("hand")
+    hb.gravcomp = 1.0
+    _capsule(hb, "c_palm", [0, 0, -0.03], [0, 0, -0.10], 0.038)
+    for i in (1, 2, 3):
+        prox = hand.body(f"b_finger_{i}")
+        dist = hand.body(f"b_finger_tip_{i}")
+        prox.gravcomp = 1.0
+        dist.gravcomp = 1.0
+        _capsule(prox, f"c_prox_{i}", [0.005, -0.002, 0], [0.042, -0.004, 0], 0.009)
+        _capsule(dist, f"c_tip_{i}", [0.003, -0.002, 0], [0.036, -0.010, 0], 0.007)
+    site = hb.add_site()
+    site.name = "tool_point"
+    site.pos = list(HAND_TOOL_OFFSET_M)
+    site.size = [0.006, 0, 0]
+    site.rgba = [1, 0.3, 0.1, 0.8]
+    site.group = 4
+    return hand
+
+
+def _scissors_spec() -> mujoco.MjSpec:
+    """A scissor-like tool from boxes: a handle, a fixed blade and a hinged blade that
+    open in the tool's x-z plane (the hinge axis is the tool's y)."""
+    sp = mujoco.MjSpec()
+    body = sp.worldbody.add_body()
+    body.name = "scissors"
+    body.gravcomp = 1.0
+
+    def box(parent, name, pos, half, rgba, quat=None):
+        g = parent.add_geom()
+        g.name = name
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.pos = list(pos)
+        g.size = list(half)
+        g.rgba = rgba
+        g.contype, g.conaffinity = 1, 2
+        if quat is not None:
+            g.quat = quat
+        g.mass = 0.05
+        return g
+
+    box(body, "handle", (0, 0, -0.02), (0.015, 0.015, 0.02), [0.15, 0.15, 0.6, 1])
+    box(body, "blade_a", (0.004, 0, -0.075), (0.002, 0.008, 0.035), [0.8, 0.8, 0.85, 1])
+    pivot = body.add_body()
+    pivot.name = "blade_b"
+    pivot.pos = [0, 0, -0.04]
+    pivot.gravcomp = 1.0
+    j = pivot.add_joint()
+    j.name = "blade_b"
+    j.type = mujoco.mjtJoint.mjJNT_HINGE
+    j.axis = [0, 1, 0]
+    j.range = [0.0, 0.5]
+    j.limited = True
+    j.damping = [0.05, 0.0, 0.0]
+    j.armature = 0.01
+    box(pivot, "blade_b", (-0.004, 0, -0.035), (0.002, 0.008, 0.035), [0.8, 0.8, 0.85, 1])
+    site = body.add_site()
+    site.name = "tool_point"
+    site.pos = list(SCISSORS_TOOL_OFFSET_M)
+    site.size = [0.006, 0, 0]
+    site.rgba = [1, 0.3, 0.1, 0.8]
+    site.group = 4
+    return sp
+
+
+def build_spec(task: TaskName, *, seed: int) -> mujoco.MjSpec:
+    """The uncompiled scene (MjSpec) of ``task`` for ``seed``."""
+    _check_task(task)
+    layout = object_layout(task, seed=seed)
+    spec = mujoco.MjSpec()
+    spec.modelname = f"gazeguide_{task}_seed{seed}"
+    spec.option.timestep = 0.001
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.noslip_iterations = 0
+    spec.visual.global_.offwidth = CAMERA_WIDTH_PX
+    spec.visual.global_.offheight = CAMERA_HEIGHT_PX
+    spec.visual.quality.shadowsize = 0
+    wb = spec.worldbody
+
+    light = wb.add_light()
+    light.pos = [0.5, 0.0, 1.5]
+    light.dir = [0.0, 0.0, -1.0]
+    light.castshadow = False
+    light.diffuse = [0.8, 0.8, 0.8]
+
+    floor = wb.add_geom()
+    floor.name = "table"
+    floor.type = mujoco.mjtGeom.mjGEOM_BOX
+    floor.pos = [0.45, 0.0, -0.02]
+    floor.size = [0.75, 0.6, 0.02]
+    floor.rgba = [0.55, 0.45, 0.35, 1]
+    floor.contype, floor.conaffinity = _WORLD["contype"], _WORLD["conaffinity"]
+
+    cam = wb.add_camera()
+    cam.name = CAMERA_NAME
+    cam.pos = list(CAMERA_POS_WORLD_M)
+    cam.quat = _camera_quat(CAMERA_POS_WORLD_M, CAMERA_LOOKAT_WORLD_M)
+    cam.fovy = CAMERA_FOVY_DEG
+
+    for ob in layout.obstacles:
+        b = wb.add_body()
+        b.name = ob.name
+        b.pos = list(ob.pos_world_m)
+        b.quat = _quat_yaw(ob.yaw_deg)
+        b.add_freejoint().name = ob.name
+        g = b.add_geom()
+        g.name = ob.name
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = list(ob.half_size_m)
+        g.rgba = [0.3, 0.55, 0.3, 1]
+        g.density = 400.0
+        g.contype, g.conaffinity = _WORLD["contype"], _WORLD["conaffinity"]
+
+    if task == "grasping":
+        sx, sy = layout.stand_xy_world_m
+        stand = wb.add_body()
+        stand.name = STAND_BODY
+        stand.pos = [sx, sy, 0.0]
+        g = stand.add_geom()
+        g.name = "stand"
+        g.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        g.pos = [0, 0, STAND_TOP_Z_M / 2]
+        g.size = [STAND_RADIUS_M, STAND_TOP_Z_M / 2, 0]
+        g.rgba = [0.6, 0.6, 0.65, 1]
+        g.contype, g.conaffinity = _WORLD["contype"], _WORLD["conaffinity"]
+        for k in range(3):
+            a = 2 * np.pi * k / 3
+            c = stand.add_geom()
+            c.name = f"cradle_{k}"
+            c.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            c.size = [CRADLE_SPHERE_R_M, 0, 0]
+            c.pos = [
+                CRADLE_RING_R_M * np.cos(a),
+                CRADLE_RING_R_M * np.sin(a),
+                STAND_TOP_Z_M + CRADLE_SPHERE_R_M,
+            ]
+            c.rgba = [0.5, 0.5, 0.55, 1]
+            c.contype, c.conaffinity = _WORLD["contype"], _WORLD["conaffinity"]
+        ball = wb.add_body()
+        ball.name = BALL_BODY
+        ball.pos = list(layout.ball_center_world_m)
+        ball.add_freejoint().name = BALL_BODY
+        g = ball.add_geom()
+        g.name = BALL_BODY
+        g.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        g.size = [BALL_RADIUS_M, 0, 0]
+        g.mass = BALL_MASS_KG
+        g.rgba = [0.85, 0.95, 0.2, 1]
+        g.friction = [1.2, 0.01, 0.001]
+        g.contype, g.conaffinity = _WORLD["contype"], _WORLD["conaffinity"]
+    else:
+        x = layout.strip_x_world_m
+        zb, zt = layout.strip_z_range_world_m
+        for k, py in enumerate((-STRIP_HALF_LENGTH_M - 0.01, STRIP_HALF_LENGTH_M + 0.01)):
+            p = wb.add_geom()
+            p.name = f"post_{k}"
+            p.type = mujoco.mjtGeom.mjGEOM_BOX
+            p.pos = [x, py, (zt + 0.01) / 2]
+            p.size = [0.01, 0.01, (zt + 0.01) / 2]
+            p.rgba = [0.4, 0.3, 0.25, 1]
+            p.contype, p.conaffinity = _WORLD["contype"], _WORLD["conaffinity"]
+        # the paper does not collide (the scissors pass through it; the cut is judged
+        # geometrically when the scissors close), so it never blocks the tool.
+        s = wb.add_geom()
+        s.name = STRIP_GEOM
+        s.type = mujoco.mjtGeom.mjGEOM_BOX
+        s.pos = [x, 0.0, 0.5 * (zb + zt)]
+        s.size = [STRIP_HALF_THICKNESS_M, STRIP_HALF_LENGTH_M, 0.5 * (zt - zb)]
+        s.rgba = [0.97, 0.97, 0.95, 1]
+        s.contype, s.conaffinity = 0, 0
+        z = wb.add_geom()
+        z.name = ZONE_GEOM
+        z.type = mujoco.mjtGeom.mjGEOM_BOX
+        z.pos = [x + 2 * STRIP_HALF_THICKNESS_M, layout.zone_center_y_world_m, 0.5 * (zb + zt)]
+        z.size = [STRIP_HALF_THICKNESS_M, ZONE_HALF_WIDTH_M, 0.5 * (zt - zb)]
+        z.rgba = [0.9, 0.15, 0.15, 1]
+        z.contype, z.conaffinity = 0, 0
+
+    # the arm, on the table at the world origin, with the tool at its wrist site
+    arm = _arm_spec()
+    tool = _hand_spec() if task == "grasping" else _scissors_spec()
+    arm.attach(tool, prefix=TOOL_PREFIX, site=arm.site("wristsite"))
+    frame = wb.add_frame()
+    frame.pos = [0.0, 0.0, 0.0]
+    spec.attach(arm, prefix=ARM_PREFIX, frame=frame)
+
+    # joint position servos (the real arm's low-level controller); the IK in arm.py
+    # turns the commanded tool position into their set points
+    for jn in ARM_JOINTS:
+        big = jn[-1] in "123"
+        _position_actuator(spec, jn, jn, kp=600.0 if big else 150.0, kv=60.0 if big else 10.0)
+    if task == "grasping":
+        for i, jn in enumerate(FINGER_JOINTS, start=1):
+            a = _position_actuator(spec, f"{GRIPPER_ACTUATOR}_{i}", jn, kp=4.0, kv=0.3)
+            a.ctrlrange = [0.15, 1.35]
+    else:
+        a = _position_actuator(spec, f"{GRIPPER_ACTUATOR}_1", SCISSOR_JOINT, kp=2.0, kv=0.05)
+        a.ctrlrange = [0.0, 0.5]
+    return spec
+
+
+def _position_actuator(spec, name: str, joint: str, *, kp: float, kv: float):
+    act = spec.add_actuator()
+    act.name = name
+    act.target = joint
+    act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    act.gainprm = [kp] + [0.0] * 9
+    act.biasprm = [0.0, -kp, -kv] + [0.0] * 7
+    return act
+
+
+def build_model(task: TaskName, *, seed: int) -> mujoco.MjModel:
+    """Compile the scene of ``task`` for ``seed`` (deterministic per ``(task, seed)``).
+
+    Names: arm joints ``ARM_JOINTS``, the tool reference point site ``TOOL_SITE``, the
+    camera ``CAMERA_NAME``, the gripper actuators ``gripper_<i>`` (grasping: one per
+    finger; cutting: the hinged blade). Initial ``qpos`` is the keyframe ``home``.
+    """
+    spec = build_spec(task, seed=seed)
+    model = spec.compile()
+    _add_home_keyframe(model)
+    return model
+
+
+def _add_home_keyframe(model: mujoco.MjModel) -> None:
+    """Put the arm in its home pose (tool above the workspace, pointing down) into
+    ``qpos0`` so ``mj_resetData`` starts there."""
+    from app.sim.arm import home_qpos
+
+    q = home_qpos(model)
+    model.qpos0[:] = q
