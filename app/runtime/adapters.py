@@ -1,0 +1,44 @@
+"""Adapters from the team's controller and gaze modules to the core's ports
+(:class:`~app.runtime.ports.AssistPort`, :class:`~app.runtime.ports.GazePort`).
+
+The real modules (``app.controller.assist``, ``app.controller.intent``, ``app.gaze``) are
+imported lazily, so the runtime imports and its tests run without them; a missing one
+gives an error that says what to pass instead.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.runtime.api import TunableParams
+from app.runtime.ports import AssistPort, GazePort
+
+
+class ComponentMissing(RuntimeError):
+    """A real component the core was asked to build is not available."""
+
+
+def make_assist(*, controller_config: Any, params: TunableParams) -> AssistPort:
+    """The real assist controller wrapped as an AssistPort."""
+    try:
+        from app.runtime.real_adapters import RealAssist
+    except ImportError as exc:
+        raise ComponentMissing(
+            f"the assist controller is not available ({exc}); pass assist= to Core "
+            "(app.runtime.fakes.FakeAssist for tests)"
+        ) from exc
+    return RealAssist(controller_config=controller_config, params=params)
+
+
+def make_gaze_pipeline(*, gaze_config: Any, intent_model: Any, gaze: Any, camera: Any) -> GazePort:
+    """The real fixation filter + intent tracker + targeter wrapped as a GazePort."""
+    try:
+        from app.runtime.real_adapters import RealGazePipeline
+    except ImportError as exc:
+        raise ComponentMissing(
+            f"the gaze pipeline is not available ({exc}); pass gaze_pipeline= to Core "
+            "(app.runtime.fakes.FakeGazePipeline for tests)"
+        ) from exc
+    return RealGazePipeline(
+        gaze_config=gaze_config, intent_model=intent_model, gaze=gaze, camera=camera
+    )

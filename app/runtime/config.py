@@ -1,0 +1,75 @@
+"""Runtime configuration: loop rates, watchdog limits, robot command limits, recording,
+real-time priority. Defaults are the embedded defaults; ``configs/runtime.yaml`` restates
+them. Load with ``load_runtime_config(path, overrides)``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field, model_validator
+
+from app.config.base import CONFIG_DIR, ConfigModel, load_config
+
+
+class RecordingConfig(ConfigModel):
+    """Per-trial traces (Arrow IPC streams) and the SQLite index of studies and trials."""
+
+    enabled: bool = True
+    dir: str = "recordings"  # relative paths are relative to the working directory
+    flush_interval_s: float = Field(0.05, gt=0.0, le=0.1)  # crash window is <= this
+    queue_max_batches: int = Field(256, ge=4, le=100_000)
+
+
+class RealtimeConfig(ConfigModel):
+    """How the real-time core process paces itself."""
+
+    priority_enabled: bool = True  # try SCHED_FIFO; warn and carry on when refused
+    priority: int = Field(50, ge=1, le=99)
+    cpu_affinity: list[int] | None = None  # e.g. [1]; None leaves the OS to choose
+    spin_s: float = Field(0.0003, ge=0.0, le=0.002)  # sleep until this before a tick
+
+
+class RuntimeConfig(ConfigModel):
+    """Rates (Hz), watchdog ages (s) and robot command limits (world frame, m, m/s)."""
+
+    haptic_rate_hz: float = Field(1000.0, ge=100.0, le=5000.0)
+    robot_rate_hz: float = Field(20.0, ge=1.0, le=500.0)
+    publish_rate_hz: float = Field(30.0, ge=1.0, le=120.0)
+    gaze_rate_hz: float | None = Field(None, ge=1.0, le=2000.0)  # None: the tracker's rate
+    stylus_max_age_s: float = Field(0.005, gt=0.0, le=0.1)
+    gaze_max_age_s: float = Field(0.75, gt=0.0, le=5.0)
+    robot_max_step_m: float = Field(0.02, gt=0.0, le=0.2)  # per robot command
+    robot_max_speed_m_s: float = Field(0.3, gt=0.0, le=2.0)
+    depth_patch_radius_px: int = Field(2, ge=0, le=20)
+    # the gazed surface point is moved this far along -approach axis (into the object)
+    target_offset_m: dict[str, float] = Field(
+        default_factory=lambda: {"grasping": 0.033, "cutting": 0.0}
+    )
+    stats_window: int = Field(2000, ge=10, le=100_000)  # periods kept per loop for p99
+    recording: RecordingConfig = Field(default_factory=RecordingConfig)
+    realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
+
+    @model_validator(mode="after")
+    def _check_rates(self) -> RuntimeConfig:
+        if self.robot_rate_hz > self.haptic_rate_hz:
+            raise ValueError(
+                f"robot_rate_hz {self.robot_rate_hz} must not exceed haptic_rate_hz "
+                f"{self.haptic_rate_hz}"
+            )
+        for task, off in self.target_offset_m.items():
+            if not -0.2 <= off <= 0.2:
+                raise ValueError(f"target_offset_m.{task} = {off}: allowed -0.2 .. 0.2 m")
+        return self
+
+
+DEFAULT_RUNTIME_YAML = CONFIG_DIR / "runtime.yaml"
+
+
+def load_runtime_config(
+    path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()
+) -> RuntimeConfig:
+    """Load the runtime config (``configs/runtime.yaml`` by default if it exists)."""
+    if path is None and DEFAULT_RUNTIME_YAML.exists():
+        path = DEFAULT_RUNTIME_YAML
+    return load_config(RuntimeConfig, path, overrides)

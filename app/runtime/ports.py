@@ -1,0 +1,113 @@
+"""The two seams the core drives: the assist step (controller) and the gaze pipeline
+(fixation filter -> intent tracker -> targeting). The core depends only on these small
+Protocols; :mod:`app.runtime.adapters` wraps the team's real controller and gaze modules
+into them, and :mod:`app.runtime.fakes` gives simple stand-ins for tests.
+
+Everything here is plain floats and tuples: the haptic path runs 1000 times a second and
+numpy on 3-vectors costs about 1 us per call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+from app.devices.base import DepthCamera, GazeSample, StylusSample
+from app.runtime.api import TunableParams
+
+Vec3 = tuple[float, float, float]
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class AssistResult:
+    """One haptic step's output.
+
+    ``force_device_n``: force to render, device frame (N). ``robot_target_world_m``: where
+    the robot should go (the proxy, always allowed), world frame. Boundary parameters as
+    (bottom_radius_m, height_m, wall_angle_deg).
+    """
+
+    force_device_n: Vec3
+    robot_target_world_m: Vec3
+    stylus_world_m: Vec3
+    proxy_world_m: Vec3
+    guidance_force_world_n: Vec3
+    scaled_confidence: float
+    guidance_gain: float
+    boundary_set: tuple[float, float, float]
+    boundary_rendered: tuple[float, float, float]
+    approach_axis_world: Vec3
+
+
+class AssistPort(Protocol):
+    """The haptic controller as the core sees it (wraps ``AssistController``)."""
+
+    def step(
+        self,
+        *,
+        t_s: float,
+        dt_s: float,
+        stylus: StylusSample,
+        target_world_m: Vec3 | None,
+        confidence: float,
+    ) -> AssistResult: ...
+
+    def set_params(self, params: TunableParams) -> None: ...
+
+    def reset(self) -> None: ...
+
+    def device_to_world(self, p_device_m: Vec3) -> Vec3: ...
+
+
+@dataclass(frozen=True, slots=True)
+class GazeResult:
+    """One gaze sample after the fixation filter and the intent tracker.
+
+    ``image_px``: the gaze on the camera image (None if lost / off the video pane).
+    ``new_fixation``: a fixation started (or moved to a new place) with this sample, so
+    the core should look up a new target under ``fixation_image_px``.
+    """
+
+    image_px: tuple[float, float] | None
+    fixating: bool
+    fixation_image_px: tuple[float, float] | None
+    new_fixation: bool
+    p_intent: float
+    confidence: float
+    features: tuple[float, float, float] | None
+    tracking_lost: bool
+
+
+class GazePort(Protocol):
+    """Fixation filter + intent tracker + gaze targeter as the core sees them."""
+
+    def push(self, sample: GazeSample) -> GazeResult: ...
+
+    def target_world_m(
+        self,
+        u_px: float,
+        v_px: float,
+        *,
+        camera: DepthCamera,
+        end_effector_px: tuple[float, float] | None,
+    ) -> Vec3 | None:
+        """The surface point under image pixel (u, v), world frame, or None when there
+        is no valid depth there."""
+        ...
+
+    def reset(self) -> None: ...
+
+
+class RecordSink(Protocol):
+    """Where the core puts its records. Must never block: implementations buffer and
+    hand full batches to a writer outside the real-time path, dropping (and counting)
+    when that writer falls behind."""
+
+    def haptic(self, row: tuple) -> None: ...
+    def gaze(self, row: tuple) -> None: ...
+    def robot(self, row: tuple) -> None: ...
+    def event(self, t_s: float, kind: str, who: str, detail: str) -> None: ...
+    def trial_started(self, t_s: float, trial_number: int, info: dict) -> None: ...
+    def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None: ...
+    def poll(self, now_s: float) -> None: ...  # called once per tick: flush when due
