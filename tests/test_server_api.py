@@ -1,0 +1,167 @@
+"""The console's HTTP API against the fake runtime: auth, validation, commands, stream."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.runtime.api import EStop, OperatorInput, SetParams, StartTrial
+from app.server.fake_runtime import FakeRuntime
+from app.server.http_api import create_app
+
+TOKEN = "test-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+class RecordingRuntime(FakeRuntime):
+    """The fake runtime, remembering every command it was sent."""
+
+    def __init__(self, **kw):
+        self.sent = []
+        super().__init__(**kw)
+
+    def submit(self, command):
+        self.sent.append(command)
+        super().submit(command)
+
+
+@pytest.fixture()
+def client():
+    rt = RecordingRuntime(seed=1)
+    app = create_app(token=TOKEN, runtime=rt)
+    with TestClient(app) as c:
+        c.rt = rt
+        yield c
+    rt.close()
+
+
+def wait_for(pred, timeout_s=2.0):
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.01)
+    raise AssertionError("condition not met in time")
+
+
+def test_status_reports_simulation_and_boundary(client):
+    s = client.get("/api/status").json()
+    assert s["simulated"] is True
+    assert set(s["boundary_rendered"]) >= {"bottom_radius_m", "height_m", "wall_angle_deg"}
+    assert "qpos" not in s and s["force_norm_n"] >= 0.0
+
+
+def test_writes_need_the_token(client):
+    for path in ("/api/trial/start", "/api/trial/stop", "/api/estop", "/api/rearm"):
+        assert client.post(path).status_code == 401
+        assert client.post(path, headers={"Authorization": "Bearer wrong"}).status_code == 401
+    r = client.put("/api/params", json={"bottom_radius_m": 0.05})
+    assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+    assert client.rt.sent == []
+
+
+def test_put_params_applies_at_next_tick(client):
+    r = client.put("/api/params", json={"bottom_radius_m": 0.05, "mode": "guidance"}, headers=AUTH)
+    assert r.status_code == 200, r.text
+    assert r.json()["params"]["bottom_radius_m"] == 0.05
+    assert isinstance(client.rt.sent[-1], SetParams)
+    wait_for(lambda: client.get("/api/params").json()["bottom_radius_m"] == 0.05)
+    assert client.get("/api/params").json()["mode"] == "guidance"
+
+
+def test_out_of_range_names_field_and_range_and_applies_nothing(client):
+    before = client.get("/api/params").json()
+    r = client.put("/api/params", json={"height_m": 0.1, "bottom_radius_m": 0.5}, headers=AUTH)
+    assert r.status_code == 422
+    (err,) = r.json()["detail"]
+    assert err["field"] == "bottom_radius_m"
+    assert err["value"] == 0.5
+    assert err["allowed"] == ">= 0.01 and <= 0.07"
+    assert client.rt.sent == []
+    time.sleep(0.05)
+    assert client.get("/api/params").json() == before
+
+
+def test_unknown_parameter_is_refused(client):
+    r = client.put("/api/params", json={"stiffness": 3}, headers=AUTH)
+    assert r.status_code == 422
+    assert "unknown parameter 'stiffness'" in r.json()["detail"][0]["msg"]
+
+
+def test_estop_zeroes_force_and_rearm_clears(client):
+    client.put("/api/params", json={"mode": "guidance", "intent_adjusted": False}, headers=AUTH)
+    wait_for(lambda: client.get("/api/status").json()["force_norm_n"] > 0.0)
+    assert client.post("/api/estop", headers=AUTH).status_code == 200
+    assert isinstance(client.rt.sent[-1], EStop)
+    s = wait_for(lambda: (lambda s: s if s["estop"] else None)(client.get("/api/status").json()))
+    assert s["force_norm_n"] == 0.0 and "e-stop" in s["faults"]
+    client.post("/api/rearm", headers=AUTH)
+    wait_for(lambda: not client.get("/api/status").json()["estop"])
+
+
+def test_trial_start_and_outcome(client):
+    client.post("/api/trial/start", json={"seed": 3}, headers=AUTH)
+    assert client.rt.sent[-1] == StartTrial(who="api:testclient", seed=3)
+    wait_for(lambda: client.get("/api/status").json()["trial_state"] == "running")
+    client.post("/api/trial/attempt", headers=AUTH)
+    client.post("/api/trial/outcome", json={"success": False, "reason": "ball fell"}, headers=AUTH)
+    s = wait_for(
+        lambda: (lambda s: s if s["trial_state"] == "failed" else None)(
+            client.get("/api/status").json()
+        )
+    )
+    assert s["attempts"] == 1 and s["failure_reason"] == "ball fell"
+
+
+def test_stream_sends_telemetry_and_answers_garbage(client):
+    with client.websocket_connect("/api/stream") as ws:
+        msg = ws.receive_json()
+        assert msg["type"] == "telemetry" and msg["simulated"] is True
+        ws.send_text("not json{")
+        while (m := ws.receive_json())["type"] == "telemetry":
+            pass
+        assert m["type"] == "error"
+        ws.send_json({"type": "operator_input", "gaze_x_px": 10, "gaze_y_px": 20})
+        while (m := ws.receive_json())["type"] == "telemetry":
+            pass
+        assert m == {"type": "error", "detail": "supervisor token required"}
+        ws.send_json({"type": "auth", "token": TOKEN})
+        while (m := ws.receive_json())["type"] == "telemetry":
+            pass
+        assert m == {"type": "auth", "ok": True}
+        ws.send_json({"type": "operator_input", "gaze_x_px": 1e9})
+        while (m := ws.receive_json())["type"] == "telemetry":
+            pass
+        assert m["type"] == "error" and m["detail"][0]["field"] == "gaze_x_px"
+        ws.send_json({"type": "operator_input", "gaze_x_px": 111.0, "gaze_y_px": 222.0})
+        wait_for(lambda: any(isinstance(c, OperatorInput) for c in client.rt.sent))
+        # the stream still works after all that
+        assert ws.receive_json()["type"] == "telemetry"
+    s = wait_for(
+        lambda: (lambda s: s if s["gaze_px"] == [111.0, 222.0] else None)(
+            client.get("/api/status").json()
+        )
+    )
+    assert s["gaze_valid"]
+
+
+def test_operator_page_is_served(client):
+    r = client.get("/operator", follow_redirects=True)
+    assert r.status_code == 200 and "<canvas" in r.text
+
+
+def test_camera_jpeg_503_without_image_then_jpeg():
+    import numpy as np
+
+    rt = FakeRuntime(seed=0)
+    frames = []
+    app = create_app(token=TOKEN, runtime=rt, camera=lambda: frames[-1] if frames else None)
+    with TestClient(app) as c:
+        assert c.get("/api/camera.jpg").status_code == 503
+        frames.append((1.0, np.full((48, 64, 3), 200, dtype=np.uint8)))
+        r = c.get("/api/camera.jpg")
+        assert r.status_code == 200 and r.content[:2] == b"\xff\xd8"
+    rt.close()
