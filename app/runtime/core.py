@@ -313,6 +313,8 @@ class Core:
         self._trial_t1_s: float | None = None
         self._attempts = 0
         self._failure_reason: str | None = None
+        self._loops_cache: tuple[LoopStats, ...] | None = None
+        self._loops_cache_t_s = 0.0
         self._warned: dict[str, str] = {}  # key -> message, shown in the snapshot
 
     # ---- public -----------------------------------------------------------------------
@@ -334,6 +336,29 @@ class Core:
     @property
     def config(self) -> RuntimeConfig:
         return self._cfg
+
+    @property
+    def devices(self) -> DeviceSet:
+        return self._devices
+
+    def safe_stop(self) -> None:
+        """Zero force and hold the robot now (shutdown, or the driver itself failed)."""
+        self._write_zero_force()
+        try:
+            self._devices.robot.hold()
+        except Exception as exc:  # noqa: BLE001
+            log.error("robot hold failed: %r", exc)
+
+    def loop_stats(self, *, max_age_s: float = 0.5) -> tuple[LoopStats, ...]:
+        """Per-loop stats, recomputed at most every ``max_age_s`` of core time (the p99
+        sorts the whole window, too slow to do on every snapshot)."""
+        if self._loops_cache is None or self._now_s - self._loops_cache_t_s >= max_age_s:
+            clocks = (self._haptic_clock, self._gaze_clock, self._robot_clock)
+            if self._monitor is not None:
+                clocks += (self._monitor_clock,)
+            self._loops_cache = tuple(c.stats() for c in clocks)
+            self._loops_cache_t_s = self._now_s
+        return self._loops_cache
 
     def faults(self) -> tuple[str, ...]:
         out = []
@@ -429,16 +454,7 @@ class Core:
             approach_axis_world=r.approach_axis_world if r is not None else (0.0, 0.0, 1.0),
             estop=self._estop,
             faults=self.faults(),
-            loops=tuple(
-                c.stats()
-                for c in (
-                    self._haptic_clock,
-                    self._gaze_clock,
-                    self._robot_clock,
-                    self._monitor_clock,
-                )
-                if c.runs or c is not self._monitor_clock
-            ),
+            loops=self.loop_stats(),
             qpos=self._qpos(),
             intent_model_synthetic=self._intent_model_synthetic,
             extra={

@@ -1,0 +1,53 @@
+"""InProcessRuntime: the thread-driven handle (tests/dev) over a Core with fakes."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from app.runtime.api import EStop, ParamsUpdate, Rearm, RuntimeHandle, SetParams
+from app.runtime.core import Core
+from app.runtime.fakes import FakeAssist, FakeGazePipeline, make_fake_devices
+from app.runtime.local import InProcessRuntime
+
+
+@pytest.fixture
+def rt():
+    dev = make_fake_devices(time.monotonic)
+    core = Core(dev, assist=FakeAssist(), gaze_pipeline=FakeGazePipeline())
+    handle = InProcessRuntime(core)
+    yield handle, dev
+    handle.close()
+
+
+def test_handle_runs_core_and_applies_commands(rt):
+    handle, dev = rt
+    for name in ("snapshot", "params", "submit", "camera_frame", "close"):
+        assert callable(getattr(handle, name)), name
+    _: RuntimeHandle = handle
+    handle.wait_ticks(50)
+    s0 = handle.snapshot()
+    assert s0.t_s > 0 and not s0.faults
+    handle.submit(EStop(who="test"))
+    handle.wait_ticks(5)
+    assert handle.snapshot().estop and dev.haptic.last_force == (0.0, 0.0, 0.0)
+    handle.submit(Rearm(who="test"))
+    handle.submit(SetParams(ParamsUpdate(mode="guidance"), who="test"))
+    handle.wait_ticks(5)
+    assert not handle.snapshot().estop and handle.params().mode == "guidance"
+    t, img = handle.camera_frame()
+    assert img.shape == (480, 640, 3)
+
+
+def test_close_is_bounded_idempotent_and_safe(rt):
+    handle, dev = rt
+    handle.wait_ticks(10)
+    t0 = time.monotonic()
+    handle.close()
+    handle.close()
+    assert time.monotonic() - t0 < 2.0
+    assert not handle._thread.is_alive()
+    assert dev.haptic.last_force == (0.0, 0.0, 0.0) and dev.robot.holding
+    with pytest.raises(RuntimeError, match="closed"):
+        handle.submit(EStop())
