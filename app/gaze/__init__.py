@@ -1,0 +1,38 @@
+"""The gaze pipeline (SPEC sections 2-4): screen geometry, the online adaptive-window
+fixation filter and its batch twin, the tracking-loss rule, and gaze-to-3D targeting."""
+
+from app.gaze.fixation import (
+    FIXATION,
+    LABEL_NAMES,
+    LOST,
+    SACCADE,
+    BatchResult,
+    FixationConfig,
+    FixationEstimate,
+    FixationFilter,
+    TrackingLossMonitor,
+    filter_recording,
+    label_recording,
+)
+from app.gaze.geometry import ScreenGeometry, VideoPane
+from app.gaze.target import GazeTargeter, TargetConfig, TargetResult, depth_patch_from_image
+
+__all__ = [
+    "FIXATION",
+    "LABEL_NAMES",
+    "LOST",
+    "SACCADE",
+    "BatchResult",
+    "FixationConfig",
+    "FixationEstimate",
+    "FixationFilter",
+    "GazeTargeter",
+    "ScreenGeometry",
+    "TargetConfig",
+    "TargetResult",
+    "TrackingLossMonitor",
+    "VideoPane",
+    "depth_patch_from_image",
+    "filter_recording",
+    "label_recording",
+]

@@ -1,0 +1,108 @@
+"""Typed config of the gaze pipeline (``configs/gaze.yaml``, section-free: the file is the
+:class:`GazeConfig`). Field defaults are the embedded defaults; the YAML restates them.
+
+Units are in the key names: thresholds in degrees of visual angle (``_deg``) apply when
+``screen`` is set, those in screen px (``_px``) when it is not (see
+:mod:`app.gaze.fixation`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field, model_validator
+
+from app.config.base import CONFIG_DIR, ConfigModel, load_config
+from app.gaze.fixation import FixationConfig
+from app.gaze.geometry import ScreenGeometry, VideoPane
+from app.gaze.target import TargetConfig
+
+_FIX = FixationConfig()
+
+
+class FixationParams(ConfigModel):
+    """The adaptive-window fixation filter (rule in :mod:`app.gaze.fixation`)."""
+
+    step_k: float = Field(_FIX.step_k, gt=0, le=50)
+    dispersion_k: float = Field(_FIX.dispersion_k, gt=0, le=50)
+    step_floor_deg: float = Field(_FIX.step_floor_deg, gt=0, le=10)
+    step_floor_px: float = Field(_FIX.step_floor_px, gt=0, le=500)
+    dispersion_floor_deg: float = Field(_FIX.dispersion_floor_deg, gt=0, le=10)
+    dispersion_floor_px: float = Field(_FIX.dispersion_floor_px, gt=0, le=500)
+    noise_init_deg: float = Field(_FIX.noise_init_deg, gt=0, le=10)
+    noise_init_px: float = Field(_FIX.noise_init_px, gt=0, le=500)
+    noise_window: int = Field(_FIX.noise_window, ge=1, le=10000)
+    noise_update_every: int = Field(_FIX.noise_update_every, ge=1, le=10000)
+    min_samples: int = Field(_FIX.min_samples, ge=1, le=1000)
+    min_duration_s: float = Field(_FIX.min_duration_s, ge=0, le=2)
+    max_gap_s: float = Field(_FIX.max_gap_s, gt=0, le=5)
+
+    def to_config(self) -> FixationConfig:
+        return FixationConfig(**self.model_dump())
+
+
+class ScreenParams(ConfigModel):
+    """The operator's screen: resolution (px), size (cm), viewing distance (cm)."""
+
+    width_px: int = Field(gt=0, le=20000)
+    height_px: int = Field(gt=0, le=20000)
+    width_cm: float = Field(gt=0, le=1000)
+    height_cm: float = Field(gt=0, le=1000)
+    distance_cm: float = Field(gt=0, le=1000)
+
+    def to_geometry(self) -> ScreenGeometry:
+        return ScreenGeometry(**self.model_dump())
+
+
+class VideoPaneParams(ConfigModel):
+    """Where the camera image is drawn on the operator's screen (screen px) and the
+    image's resolution (image px)."""
+
+    x_px: float = 320.0
+    y_px: float = 60.0
+    width_px: float = Field(1280.0, gt=0)
+    height_px: float = Field(960.0, gt=0)
+    image_width_px: int = Field(640, gt=0)
+    image_height_px: int = Field(480, gt=0)
+
+    def to_pane(self) -> VideoPane:
+        return VideoPane(**self.model_dump())
+
+
+class TargetParams(ConfigModel):
+    """Gaze-to-3D targeting options (see :class:`app.gaze.target.TargetConfig`)."""
+
+    neighbourhood_radius_px: int = Field(2, ge=0, le=50)
+    ee_exclusion_radius_px: float | None = Field(None, ge=0)
+    support_z_m: float | None = None
+    min_height_m: float | None = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _both_or_neither(self):
+        if (self.support_z_m is None) != (self.min_height_m is None):
+            raise ValueError("support_z_m and min_height_m must be set together (or both null)")
+        return self
+
+    def to_config(self) -> TargetConfig:
+        return TargetConfig(**self.model_dump())
+
+
+class GazeConfig(ConfigModel):
+    """The whole gaze pipeline."""
+
+    fixation: FixationParams = FixationParams()
+    screen: ScreenParams | None = None
+    video_pane: VideoPaneParams = VideoPaneParams()
+    target: TargetParams = TargetParams()
+    max_untracked_s: float = Field(0.75, gt=0, le=10)
+
+    def geometry(self) -> ScreenGeometry | None:
+        return None if self.screen is None else self.screen.to_geometry()
+
+
+DEFAULT_PATH: Path = CONFIG_DIR / "gaze.yaml"
+
+
+def load_gaze_config(path: str | Path | None = None, overrides=()) -> GazeConfig:
+    """Load :class:`GazeConfig` from ``path`` (default: embedded defaults) + overrides."""
+    return load_config(GazeConfig, path, overrides)

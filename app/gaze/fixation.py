@@ -1,0 +1,457 @@
+"""Online adaptive-length sliding-window fixation filter (SPEC section 2).
+
+The rule, for each *valid* sample ``i`` (both eyes tracked, finite x/y) at time ``t_i``:
+
+1. **Noise estimate** ``s`` (a robust, online estimate of the sample-to-sample noise). A
+   *step* is the distance from the previous valid sample, recorded only when the two are
+   at most ``max_gap_s`` apart. ``s^2`` is the lower median of the last
+   ``noise_window`` recorded squared steps, recomputed after each of the first
+   ``noise_update_every`` steps and then after every ``noise_update_every``-th step (so a
+   saccade's few large steps do not move it, and it follows a change of noise level within
+   about ``noise_window`` samples). Before any step it is ``noise_init``. The value used
+   for sample ``i`` is the one computed before ``i``'s own step.
+2. **Thresholds** (the same units as the distances):
+   ``step_threshold = max(step_k * s, step_floor)`` and
+   ``dispersion_threshold = max(dispersion_k * s, dispersion_floor)``.
+3. **Window**. The window is the run of valid samples since its start. Sample ``i``
+   *breaks* it (a saccade, or the start of a new fixation) when
+
+   - more than ``max_gap_s`` passed since the previous valid sample (a blink or data
+     loss longer than that ends the fixation; shorter dropouts are bridged), or
+   - its step exceeds ``step_threshold`` (a fast movement), or
+   - its distance to the centroid of the window so far exceeds ``dispersion_threshold``.
+
+   On a break the window falls back to its minimum: the single sample ``i``. Otherwise the
+   window grows by ``i``: it keeps growing for as long as the gaze stays put.
+4. **Output** for sample ``i``: the estimate is the window's centroid (screen px);
+   ``duration_s = t_i - t_start``; ``fixating`` when the window holds at least
+   ``min_samples`` samples and ``duration_s >= min_duration_s``; the label is
+   ``fixation`` if fixating, ``saccade`` if not, ``lost`` for an invalid sample (estimate
+   NaN; an invalid sample leaves the window untouched).
+
+Units: with a :class:`~app.gaze.geometry.ScreenGeometry`, every distance is converted to
+degrees of visual angle with the local scale at sample ``i``
+(:meth:`ScreenGeometry.deg_per_px_at`), and ``*_floor_deg``/``noise_init_deg`` apply; with
+no geometry distances stay in screen px and ``*_floor_px``/``noise_init_px`` apply.
+Times in seconds; any rate (30-1200 Hz), irregular or fractional timestamps and dropped
+samples are fine, because the thresholds scale with the measured noise and nothing
+assumes a fixed sample period. Timestamps must be finite and non-decreasing.
+
+The batch twin (:func:`label_recording`, :func:`filter_recording`) vectorizes the same
+rule and gives bit-identical results: everything is computed with +, -, *, / and
+comparisons of squared distances (no ``sqrt``/``atan``, whose last bit differs between
+libm and numpy), the window centroid is a difference of global running sums accumulated in
+the same order, and the median is an order statistic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from app.gaze.geometry import ScreenGeometry
+
+Label = Literal["fixation", "saccade", "lost"]
+
+#: Integer label codes of the batch functions, and their names.
+FIXATION, SACCADE, LOST = 0, 1, 2
+LABEL_NAMES: tuple[Label, Label, Label] = ("fixation", "saccade", "lost")
+
+_RAD_TO_DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FixationConfig:
+    """Parameters of the adaptive-window filter (see the module docstring for the rule).
+
+    Distances are in degrees of visual angle (``*_deg``) when a screen geometry is given,
+    in screen px (``*_px``) otherwise; the ``*_k`` factors multiply the noise estimate.
+    """
+
+    step_k: float = 4.0
+    dispersion_k: float = 4.0
+    step_floor_deg: float = 0.1
+    step_floor_px: float = 4.0
+    dispersion_floor_deg: float = 0.6
+    dispersion_floor_px: float = 25.0
+    noise_init_deg: float = 0.1
+    noise_init_px: float = 4.0
+    noise_window: int = 64
+    noise_update_every: int = 16
+    min_samples: int = 2
+    min_duration_s: float = 0.0
+    max_gap_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        positive = ("step_k", "dispersion_k", "step_floor_deg", "step_floor_px",
+                    "dispersion_floor_deg", "dispersion_floor_px", "noise_init_deg",
+                    "noise_init_px", "max_gap_s")  # fmt: skip
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(
+                    f"FixationConfig.{name} must be a finite number > 0, got {value!r}"
+                )
+        if not (math.isfinite(self.min_duration_s) and self.min_duration_s >= 0):
+            raise ValueError(
+                f"FixationConfig.min_duration_s must be >= 0, got {self.min_duration_s!r}"
+            )
+        for name, lo in (("noise_window", 1), ("noise_update_every", 1), ("min_samples", 1)):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= lo):
+                raise ValueError(f"FixationConfig.{name} must be an int >= {lo}, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class FixationEstimate:
+    """The filter's output for one sample: the window centroid (screen px; NaN when lost),
+    whether the gaze is fixating, how long the current window has lasted (s), and the
+    sample's label."""
+
+    x_px: float
+    y_px: float
+    fixating: bool
+    duration_s: float
+    label: Label
+
+
+class _Units:
+    """Squared-distance scale and thresholds for the chosen unit (deg or px)."""
+
+    def __init__(self, config: FixationConfig, geometry: ScreenGeometry | None) -> None:
+        self.geometry = geometry
+        if geometry is None:
+            step_floor, disp_floor, init = (
+                config.step_floor_px,
+                config.dispersion_floor_px,
+                config.noise_init_px,
+            )
+        else:
+            step_floor, disp_floor, init = (
+                config.step_floor_deg,
+                config.dispersion_floor_deg,
+                config.noise_init_deg,
+            )
+            cm_per_px = 0.5 * (geometry.cm_per_px_x + geometry.cm_per_px_y)
+            # scale^2 = k2 / (d^2 + x_cm^2 + y_cm^2) (deg^2 per px^2), see deg_per_px_at
+            self.k2 = (_RAD_TO_DEG * cm_per_px) * (_RAD_TO_DEG * cm_per_px)
+            self.d2 = geometry.distance_cm * geometry.distance_cm
+            self.cx = geometry.width_px / 2.0
+            self.cy = geometry.height_px / 2.0
+            self.cmx = geometry.cm_per_px_x
+            self.cmy = geometry.cm_per_px_y
+        self.step_k2 = config.step_k * config.step_k
+        self.disp_k2 = config.dispersion_k * config.dispersion_k
+        self.step_floor2 = step_floor * step_floor
+        self.disp_floor2 = disp_floor * disp_floor
+        self.noise_init2 = init * init
+
+
+class FixationFilter:
+    """The online filter. ``push()`` one sample at a time (plain floats, O(1), no numpy).
+
+    Example::
+
+        f = FixationFilter(FixationConfig())
+        est = f.push(0.0, 512.0, 384.0, True)
+    """
+
+    __slots__ = ("config", "geometry", "_u", "_ring", "_nsteps", "_s2", "_sx", "_sy",
+                 "_sx0", "_sy0", "_n", "_t_start", "_t_prev", "_t_last", "_x_prev",
+                 "_y_prev", "_have_prev")  # fmt: skip
+
+    def __init__(
+        self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
+    ):
+        self.config = config if config is not None else FixationConfig()
+        self.geometry = geometry
+        self._u = _Units(self.config, geometry)
+        self._ring = [0.0] * self.config.noise_window
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (window, noise estimate, running sums)."""
+        self._nsteps = 0
+        self._s2 = self._u.noise_init2
+        self._sx = 0.0  # global running sums of valid x, y (see module docstring)
+        self._sy = 0.0
+        self._sx0 = 0.0  # the running sums just before the window's first sample
+        self._sy0 = 0.0
+        self._n = 0  # samples in the window
+        self._t_start = 0.0
+        self._t_prev = -math.inf  # time of the previous valid sample
+        self._t_last = -math.inf  # time of the previous sample of any kind
+        self._x_prev = 0.0
+        self._y_prev = 0.0
+        self._have_prev = False
+
+    @property
+    def noise(self) -> float:
+        """The current noise estimate ``s`` (deg with a geometry, else px)."""
+        return math.sqrt(self._s2)
+
+    def push(self, t_s: float, x_px: float, y_px: float, valid: bool = True) -> FixationEstimate:
+        """Feed one sample (time s, screen px, tracker validity) and get the estimate."""
+        t_s = float(t_s)
+        if not math.isfinite(t_s):
+            raise ValueError(f"timestamp must be finite, got {t_s!r}")
+        if t_s < self._t_last:
+            raise ValueError(f"timestamps must not decrease: {t_s!r} after {self._t_last!r}")
+        self._t_last = t_s
+        x = float(x_px)
+        y = float(y_px)
+        if not (valid and math.isfinite(x) and math.isfinite(y)):
+            return FixationEstimate(math.nan, math.nan, False, 0.0, "lost")
+        u = self._u
+        cfg = self.config
+        if u.geometry is None:
+            scale2 = 1.0
+        else:
+            xc = (x - u.cx) * u.cmx
+            yc = (y - u.cy) * u.cmy
+            scale2 = u.k2 / (u.d2 + xc * xc + yc * yc)
+        brk = True
+        s2 = self._s2
+        if self._have_prev and t_s - self._t_prev <= cfg.max_gap_s:
+            dx = x - self._x_prev
+            dy = y - self._y_prev
+            step2 = (dx * dx + dy * dy) * scale2
+            if step2 <= max(u.step_k2 * s2, u.step_floor2):
+                n = self._n
+                ex = x - (self._sx - self._sx0) / n
+                ey = y - (self._sy - self._sy0) / n
+                brk = (ex * ex + ey * ey) * scale2 > max(u.disp_k2 * s2, u.disp_floor2)
+            # record the step for the noise estimate (after it was used: strictly causal)
+            ring = self._ring
+            w = cfg.noise_window
+            ring[self._nsteps % w] = step2
+            self._nsteps += 1
+            c = self._nsteps
+            every = cfg.noise_update_every
+            if c <= every or c % every == 0:
+                vals = sorted(ring) if c >= w else sorted(ring[:c])
+                self._s2 = vals[(len(vals) - 1) // 2]
+        if brk:
+            self._sx0 = self._sx
+            self._sy0 = self._sy
+            self._n = 0
+            self._t_start = t_s
+        self._sx += x
+        self._sy += y
+        self._n += 1
+        self._have_prev = True
+        self._t_prev = t_s
+        self._x_prev = x
+        self._y_prev = y
+        n = self._n
+        dur = t_s - self._t_start
+        fixating = n >= cfg.min_samples and dur >= cfg.min_duration_s
+        return FixationEstimate(
+            (self._sx - self._sx0) / n,
+            (self._sy - self._sy0) / n,
+            fixating,
+            dur,
+            "fixation" if fixating else "saccade",
+        )
+
+
+# ---- batch twin ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class BatchResult:
+    """Per-sample outputs of :func:`filter_recording` (arrays of the input's length):
+    label codes (:data:`FIXATION`, :data:`SACCADE`, :data:`LOST`), window centroid
+    (screen px, NaN when lost) and window duration (s, 0 when lost)."""
+
+    labels: np.ndarray
+    x_px: np.ndarray
+    y_px: np.ndarray
+    duration_s: np.ndarray
+
+    @property
+    def label_names(self) -> np.ndarray:
+        return np.asarray(LABEL_NAMES, dtype=object)[self.labels]
+
+
+def _lower_median_schedule(step2: np.ndarray, init2: float, window: int, every: int) -> np.ndarray:
+    """The noise estimate s^2 in force *before* each step (rule 1), as push() computes it."""
+    m = step2.size
+    out = np.full(m, init2)
+    if m == 0:
+        return out
+    # update counts c (1-based: after recording step c): c <= every, or c a multiple of every
+    counts = np.concatenate(
+        (np.arange(1, min(every, m) + 1), np.arange(2 * every, m + 1, every))
+    ).astype(np.int64)
+    values = np.empty(counts.size)
+    small = counts < window
+    for j in np.flatnonzero(small):  # at most every + window / every of them
+        c = int(counts[j])
+        values[j] = np.sort(step2[:c])[(c - 1) // 2]
+    big = counts[~small]
+    if big.size:
+        rows = np.lib.stride_tricks.sliding_window_view(step2, window)[big - window]
+        k = (window - 1) // 2
+        values[~small] = np.partition(rows, k, axis=1)[:, k]
+    # step k (0-based) sees the updates made with count <= k
+    idx = np.searchsorted(counts, np.arange(m), side="right") - 1
+    has = idx >= 0
+    out[has] = values[idx[has]]
+    return out
+
+
+def _check_inputs(t_s, x_px, y_px, valid):
+    t = np.asarray(t_s, dtype=float)
+    x = np.asarray(x_px, dtype=float)
+    y = np.asarray(y_px, dtype=float)
+    if t.ndim != 1 or x.shape != t.shape or y.shape != t.shape:
+        raise ValueError(
+            f"t_s, x_px, y_px must be 1-D of one length, got {t.shape}, {x.shape}, {y.shape}"
+        )
+    if valid is None:
+        v = np.ones(t.shape, dtype=bool)
+    else:
+        v = np.asarray(valid, dtype=bool)
+        if v.shape != t.shape:
+            raise ValueError(f"valid must have the shape of t_s {t.shape}, got {v.shape}")
+    if not np.all(np.isfinite(t)):
+        bad = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise ValueError(f"timestamp must be finite, got {t[bad]!r} at index {bad}")
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        bad = int(np.flatnonzero(np.diff(t) < 0)[0]) + 1
+        raise ValueError(
+            f"timestamps must not decrease: {t[bad]!r} after {t[bad - 1]!r} at index {bad}"
+        )
+    v = v & np.isfinite(x) & np.isfinite(y)
+    return t, x, y, v
+
+
+def filter_recording(
+    t_s,
+    x_px,
+    y_px,
+    valid=None,
+    *,
+    config: FixationConfig | None = None,
+    geometry: ScreenGeometry | None = None,
+) -> BatchResult:
+    """Run the filter over a whole recording at once (vectorized; same results as pushing
+    every sample into a fresh :class:`FixationFilter`). ``valid`` defaults to all True;
+    NaN coordinates count as invalid either way."""
+    cfg = config if config is not None else FixationConfig()
+    u = _Units(cfg, geometry)
+    t_all, x_all, y_all, v_all = _check_inputs(t_s, x_px, y_px, valid)
+    n_all = t_all.size
+    labels = np.full(n_all, LOST, dtype=np.uint8)
+    ex_all = np.full(n_all, np.nan)
+    ey_all = np.full(n_all, np.nan)
+    dur_all = np.zeros(n_all)
+    vi = np.flatnonzero(v_all)
+    n = vi.size
+    if n == 0:
+        return BatchResult(labels, ex_all, ey_all, dur_all)
+    t, x, y = t_all[vi], x_all[vi], y_all[vi]
+    if geometry is None:
+        scale2 = np.ones(n)
+    else:
+        xc = (x - u.cx) * u.cmx
+        yc = (y - u.cy) * u.cmy
+        scale2 = u.k2 / (u.d2 + xc * xc + yc * yc)
+    # steps (rule 1) and hard breaks (gap, step)
+    has_step = np.zeros(n, dtype=bool)
+    has_step[1:] = (t[1:] - t[:-1]) <= cfg.max_gap_s
+    step_idx = np.flatnonzero(has_step)
+    dx = x[step_idx] - x[step_idx - 1]
+    dy = y[step_idx] - y[step_idx - 1]
+    step2 = (dx * dx + dy * dy) * scale2[step_idx]
+    s2_steps = _lower_median_schedule(
+        step2, u.noise_init2, cfg.noise_window, cfg.noise_update_every
+    )
+    brk = np.ones(n, dtype=bool)
+    brk[step_idx] = step2 > np.maximum(u.step_k2 * s2_steps, u.step_floor2)
+    disp_thr2 = np.full(n, np.inf)
+    disp_thr2[step_idx] = np.maximum(u.disp_k2 * s2_steps, u.disp_floor2)
+    # global running sums, accumulated in order (np.cumsum is sequential, as in push())
+    sx = np.cumsum(x)
+    sy = np.cumsum(y)
+    sx_before = np.concatenate(([0.0], sx[:-1]))  # sum just before each sample
+    sy_before = np.concatenate(([0.0], sy[:-1]))
+    idx = np.arange(n)
+    # dispersion breaks, resolved segment by segment: in each segment only the first failing
+    # sample is certain to be a break; it starts a new segment checked on the next pass
+    todo = np.flatnonzero(~brk)  # samples whose window start may still change
+    while todo.size:
+        start = np.maximum.accumulate(np.where(brk, idx, 0))
+        st = start[todo]
+        cnt = (todo - st).astype(float)
+        ex = x[todo] - (sx_before[todo] - sx_before[st]) / cnt
+        ey = y[todo] - (sy_before[todo] - sy_before[st]) / cnt
+        fail = (ex * ex + ey * ey) * scale2[todo] > disp_thr2[todo]
+        if not fail.any():
+            break
+        f = todo[fail]
+        fs = st[fail]
+        first = np.ones(f.size, dtype=bool)
+        first[1:] = fs[1:] != fs[:-1]
+        new = f[first]
+        brk[new] = True
+        # next pass: only the samples after a new break, within its new segment
+        seg_new = np.zeros(n, dtype=bool)
+        seg_new[new] = True
+        start2 = np.maximum.accumulate(np.where(brk, idx, 0))
+        todo = todo[seg_new[start2[todo]] & ~brk[todo]]
+    start = np.maximum.accumulate(np.where(brk, idx, 0))
+    cnt = idx - start + 1
+    dur = t - t[start]
+    fix = (cnt >= cfg.min_samples) & (dur >= cfg.min_duration_s)
+    labels[vi] = np.where(fix, FIXATION, SACCADE).astype(np.uint8)
+    cntf = cnt.astype(float)
+    ex_all[vi] = (sx - sx_before[start]) / cntf
+    ey_all[vi] = (sy - sy_before[start]) / cntf
+    dur_all[vi] = dur
+    return BatchResult(labels, ex_all, ey_all, dur_all)
+
+
+def label_recording(
+    t_s,
+    x_px,
+    y_px,
+    valid=None,
+    *,
+    config: FixationConfig | None = None,
+    geometry: ScreenGeometry | None = None,
+) -> np.ndarray:
+    """Label every sample of a recording: uint8 codes (:data:`FIXATION` 0, :data:`SACCADE`
+    1, :data:`LOST` 2; names in :data:`LABEL_NAMES`), exactly the labels of ``push()``."""
+    return filter_recording(t_s, x_px, y_px, valid, config=config, geometry=geometry).labels
+
+
+class TrackingLossMonitor:
+    """The SPEC's tracking-loss rule: the eyes count as lost once no valid sample came for
+    more than ``max_untracked_s`` (0.75 s); confidence must then be 0 until a valid sample
+    returns. Before the first valid sample, tracking is lost."""
+
+    __slots__ = ("max_untracked_s", "_t_valid")
+
+    def __init__(self, *, max_untracked_s: float = 0.75) -> None:
+        if not (math.isfinite(max_untracked_s) and max_untracked_s > 0):
+            raise ValueError(f"max_untracked_s must be > 0, got {max_untracked_s!r}")
+        self.max_untracked_s = max_untracked_s
+        self._t_valid = -math.inf
+
+    def update(self, t_s: float, valid: bool) -> bool:
+        """Record a sample; return True while tracking counts as lost."""
+        if valid:
+            self._t_valid = t_s
+        return self.lost(t_s)
+
+    def lost(self, t_s: float) -> bool:
+        """True if more than ``max_untracked_s`` passed since the last valid sample."""
+        return t_s - self._t_valid > self.max_untracked_s
+
+    def reset(self) -> None:
+        self._t_valid = -math.inf

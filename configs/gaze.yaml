@@ -1,0 +1,30 @@
+# Gaze pipeline (app/gaze, SPEC sections 2-4). Restates the embedded defaults.
+# Thresholds in deg apply when `screen` is set; those in px when it is null.
+fixation:
+  step_k: 4.0              # step > step_k * noise breaks the window (a saccade)
+  dispersion_k: 4.0        # distance to window centroid > dispersion_k * noise breaks it
+  step_floor_deg: 0.1      # smallest step threshold (deg / px)
+  step_floor_px: 4.0
+  dispersion_floor_deg: 0.6   # smallest dispersion threshold (deg / px)
+  dispersion_floor_px: 25.0
+  noise_init_deg: 0.1      # noise estimate before the first step (deg / px)
+  noise_init_px: 4.0
+  noise_window: 64         # steps in the running median noise estimate
+  noise_update_every: 16   # recompute the median every this many steps
+  min_samples: 2           # a window of at least this many samples is a fixation
+  min_duration_s: 0.0      # ... lasting at least this long (s)
+  max_gap_s: 0.1           # longer data loss (blink) ends the fixation (s)
+screen: null               # e.g. {width_px: 1920, height_px: 1080, width_cm: 53.0, height_cm: 30.0, distance_cm: 60.0}
+video_pane:                # where the camera image is drawn on the operator's screen
+  x_px: 320.0
+  y_px: 60.0
+  width_px: 1280.0
+  height_px: 960.0
+  image_width_px: 640
+  image_height_px: 480
+target:
+  neighbourhood_radius_px: 2     # robust depth: median of valid pixels within this radius
+  ee_exclusion_radius_px: null   # drop fixations this close to the end effector's pixel
+  support_z_m: null              # require an object: world z >= support_z_m + min_height_m
+  min_height_m: null
+max_untracked_s: 0.75      # SPEC: confidence 0 after more than this long untracked
