@@ -1,0 +1,143 @@
+"""``gazeguide demo`` and ``gazeguide serve``: the console with a runtime behind it.
+
+``demo`` runs everything in simulation (labelled so everywhere) and needs nothing else
+installed; ``serve --config FILE`` serves whatever devices the file configures. Both
+print the URLs and the supervisor token, and shut down on Ctrl-C (SIGINT) or SIGTERM
+within about 2 s with the ports freed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+
+def register(subparsers) -> None:
+    demo = subparsers.add_parser(
+        "demo",
+        help="run the whole loop in simulation with the browser console",
+        description="Simulated eye and operator running trials in a loop, the runtime, "
+        "the viser console and the HTTP API. Prints the URLs and the supervisor token.",
+    )
+    _common(demo)
+    demo.add_argument("--task", choices=("grasping", "cutting"), default="grasping")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument(
+        "--fake",
+        action="store_true",
+        help="use the console's stand-in runtime (plausible data, no physics) instead of "
+        "the simulation",
+    )
+    demo.set_defaults(func=run_demo)
+
+    serve = subparsers.add_parser(
+        "serve",
+        help="serve the console for a device configuration",
+        description="Start the runtime for the devices in FILE and serve the console.",
+    )
+    serve.add_argument("--config", required=True, metavar="FILE", help="runtime YAML file")
+    serve.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _common(serve)
+    serve.set_defaults(func=run_serve)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8080, help="viser console port (default 8080)")
+    p.add_argument("--api-port", type=int, default=8000, help="HTTP API port (default 8000)")
+    p.add_argument("--token", default=None, help="supervisor token (default: random)")
+
+
+def _console_config(args):
+    from app.server.console import ConsoleConfig
+
+    return ConsoleConfig(
+        host=args.host, viser_port=args.port, api_port=args.api_port, token=args.token
+    )
+
+
+def make_demo_runtime(*, task: str, seed: int, fake: bool = False):
+    """The simulated runtime for the demo; the console's stand-in when ``fake`` or when
+    the simulation runtime is not available in this checkout."""
+    from app.server.fake_runtime import FakeRuntime
+
+    if fake:
+        return FakeRuntime(seed=seed)
+    try:
+        from app.runtime.process import start_demo_runtime  # type: ignore[attr-defined]
+    except ImportError:
+        print(
+            "note: the simulation runtime is not available; using the console's stand-in "
+            "runtime (simulated, no physics)",
+            file=sys.stderr,
+        )
+        return FakeRuntime(seed=seed)
+    return start_demo_runtime(task=task, seed=seed)
+
+
+def run_demo(args) -> int:
+    try:
+        cfg = _console_config(args)
+    except ValueError as exc:
+        print(f"gazeguide demo: {exc}", file=sys.stderr)
+        return 2
+    runtime = make_demo_runtime(task=args.task, seed=args.seed, fake=args.fake)
+    return _serve(runtime, cfg, banner="gazeguide demo (SIMULATION)")
+
+
+def run_serve(args) -> int:
+    try:
+        cfg = _console_config(args)
+    except ValueError as exc:
+        print(f"gazeguide serve: {exc}", file=sys.stderr)
+        return 2
+    try:
+        from app.runtime.process import start_runtime_from_config  # type: ignore[attr-defined]
+    except ImportError:
+        print(
+            "gazeguide serve: this checkout has no runtime that reads a device configuration "
+            "yet (app.runtime.process.start_runtime_from_config); use 'gazeguide demo'",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        runtime = start_runtime_from_config(args.config, overrides=args.set)
+    except ValueError as exc:  # ConfigError is a ValueError and names key and range
+        print(f"gazeguide serve: {exc}", file=sys.stderr)
+        return 2
+    return _serve(runtime, cfg, banner=f"gazeguide serve ({args.config})")
+
+
+def _serve(runtime, cfg, *, banner: str) -> int:
+    from app.server.console import Console
+
+    stop = threading.Event()
+
+    def _on_signal(signum, frame):
+        stop.set()
+
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    console = Console(runtime, config=cfg, owns_runtime=True)
+    try:
+        try:
+            console.start()
+        except (RuntimeError, OSError) as exc:
+            print(f"{banner}: cannot start: {exc}", file=sys.stderr)
+            return 1
+        urls = console.urls()
+        print(banner, flush=True)
+        print(f"  console (supervisor/observers): {urls['console']}", flush=True)
+        print(f"  operator screen:                {urls['operator']}", flush=True)
+        print(f"  API docs:                       {urls['api_docs']}", flush=True)
+        print(f"  supervisor token:               {console.token}", flush=True)
+        print("  Ctrl-C to stop", flush=True)
+        while not stop.wait(0.2):
+            pass
+    finally:
+        console.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    print("stopped", flush=True)
+    return 0

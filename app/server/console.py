@@ -1,0 +1,367 @@
+"""The console process: viser scene + per-client GUI, and the FastAPI server.
+
+Threads (all started by :meth:`Console.start`, all stopped by :meth:`Console.close`):
+
+- viser's own web server (scene, GUI; port ``viser_port``);
+- uvicorn serving the FastAPI app (port ``api_port``);
+- the publish loop (``publish_hz``, default 30 Hz): reads the runtime's latest snapshot,
+  mirrors it into the scene in one ``server.atomic()`` batch, feeds the plots' history and
+  refreshes each panel's status every few frames;
+- the camera loop (``camera_hz``): takes the runtime's camera image, or renders the
+  mirror's camera when the runtime gives none, draws the gaze on it and shows it in the
+  scene and on the operator screen.
+
+``close()`` is bounded (about 2 s at most) and idempotent; the ports are free afterwards.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import os
+import secrets
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ConsoleConfig:
+    """Where the console listens and how often it refreshes.
+
+    ``host`` is 127.0.0.1 by default; any other address needs an explicit ``token``.
+    """
+
+    host: str = "127.0.0.1"
+    viser_port: int = 8080
+    api_port: int = 8000
+    token: str | None = None
+    publish_hz: float = 30.0
+    panel_hz: float = 5.0
+    camera_hz: float = 5.0
+    camera_render_size_px: tuple[int, int] = (320, 240)
+
+    def __post_init__(self) -> None:
+        if not _is_loopback(self.host) and not self.token:
+            raise ValueError(
+                f"host {self.host!r} is not a loopback address: binding it requires a "
+                "supervisor token (--token)"
+            )
+        for name in ("viser_port", "api_port"):
+            port = getattr(self, name)
+            if not (0 <= port <= 65535):
+                raise ValueError(f"{name} = {port}: must be in 0..65535")
+        if self.viser_port == self.api_port and self.viser_port != 0:
+            raise ValueError(f"viser_port and api_port must differ (both {self.api_port})")
+        if not (1.0 <= self.publish_hz <= 120.0):
+            raise ValueError(f"publish_hz = {self.publish_hz}: must be in 1..120")
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+ModelFactory = Callable[[Snapshot], "tuple[object, object]"]
+
+
+def default_scene_model(snap: Snapshot):
+    """(key, MjModel) of the scene the snapshot comes from: the fake runtime's own
+    scene, else ``app.sim.scene.build_model(task, seed)`` (seed from ``extra``)."""
+    import mujoco
+
+    extra = snap.extra or {}
+    if extra.get("source") == "fake":
+        from app.server.fake_runtime import FAKE_SCENE_XML
+
+        return ("fake",), mujoco.MjModel.from_xml_string(FAKE_SCENE_XML)
+    from app.sim.scene import build_model
+
+    seed = int(extra.get("scene_seed", extra.get("seed", 0)) or 0)
+    return (snap.task, seed), build_model(snap.task, seed=seed)
+
+
+class Console:
+    """Serves one runtime to browsers. ``owns_runtime``: close it in :meth:`close`."""
+
+    def __init__(
+        self,
+        runtime: RuntimeHandle,
+        *,
+        config: ConsoleConfig = ConsoleConfig(),
+        owns_runtime: bool = True,
+        model_factory: ModelFactory = default_scene_model,
+    ) -> None:
+        self.runtime = runtime
+        self.config = config
+        self.token = config.token or secrets.token_urlsafe(12)
+        self._owns_runtime = owns_runtime
+        self._model_factory = model_factory
+        self._stop = threading.Event()
+        self._closed = False
+        self._close_lock = threading.Lock()
+        self._threads: list[threading.Thread] = []
+        self._panels: dict[int, object] = {}
+        self._panels_lock = threading.Lock()
+        self._camera_lock = threading.Lock()
+        self._camera_frame: tuple[float, np.ndarray] | None = None
+        self.viser_server = None
+        self._uvicorn = None
+        self.mirror = None
+        self._mirror_key = None
+        self.frames_published = 0
+
+    # ---- lifecycle ------------------------------------------------------------------
+
+    def start(self) -> Console:
+        import viser
+
+        from app.server.console_gui import History
+
+        cfg = self.config
+        self.history = History(seconds=10.0, rate_hz=cfg.publish_hz)
+        self.viser_server = viser.ViserServer(
+            host=cfg.host, port=cfg.viser_port, label="gazeguide console", verbose=False
+        )
+        self.viser_server.on_client_connect(self._client_connected)
+        self.viser_server.on_client_disconnect(self._client_disconnected)
+        self._ensure_mirror(self.runtime.snapshot())
+        self._start_api()
+        for name, target in (
+            ("console-publish", self._publish_loop),
+            ("console-camera", self._camera_loop),
+        ):
+            t = threading.Thread(target=target, name=name, daemon=True)
+            t.start()
+            self._threads.append(t)
+        return self
+
+    def _start_api(self) -> None:
+        import uvicorn
+
+        from app.server.http_api import create_app
+
+        app = create_app(
+            token=self.token,
+            runtime=self.runtime,
+            viser_url=self.viser_url,
+            camera=self.camera_frame,
+            project=self._project,
+        )
+        config = uvicorn.Config(
+            app,
+            host=self.config.host,
+            port=self.config.api_port,
+            log_level="warning",
+            lifespan="on",
+            ws_ping_interval=None,
+        )
+        self._uvicorn = uvicorn.Server(config)
+        t = threading.Thread(target=self._uvicorn.run, name="console-api", daemon=True)
+        t.start()
+        self._threads.append(t)
+        t_end = time.monotonic() + 10.0
+        while not self._uvicorn.started:
+            if not t.is_alive() or time.monotonic() > t_end:
+                self.close()
+                raise RuntimeError(
+                    f"the API server did not start on {self.config.host}:{self.config.api_port}"
+                    " (port in use?)"
+                )
+            time.sleep(0.02)
+
+    def close(self) -> None:
+        """Stop everything; bounded, idempotent, safe from any thread."""
+        with self._close_lock:
+            if self._closed:
+                return
+            self._closed = True
+        self._stop.set()
+        if self._uvicorn is not None:
+            self._uvicorn.should_exit = True
+        for t in self._threads:
+            if t is not threading.current_thread():
+                t.join(timeout=1.5)
+        if self.viser_server is not None:
+            try:
+                self.viser_server.stop()
+            except Exception:  # a half-started server must not block shutdown
+                log.exception("viser stop failed")
+        if self._owns_runtime:
+            self.runtime.close()
+
+    def __enter__(self) -> Console:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- addresses ------------------------------------------------------------------
+
+    @property
+    def viser_port(self) -> int:
+        return self.viser_server.get_port() if self.viser_server else self.config.viser_port
+
+    @property
+    def api_port(self) -> int:
+        if self._uvicorn is not None and self._uvicorn.servers:
+            return self._uvicorn.servers[0].sockets[0].getsockname()[1]
+        return self.config.api_port
+
+    @property
+    def viser_url(self) -> str:
+        return f"http://{_url_host(self.config.host)}:{self.viser_port}"
+
+    @property
+    def api_url(self) -> str:
+        return f"http://{_url_host(self.config.host)}:{self.api_port}"
+
+    def urls(self) -> dict[str, str]:
+        return {
+            "console": self.viser_url,
+            "operator": f"{self.api_url}/operator?token={self.token}",
+            "operator_view_only": f"{self.api_url}/operator",
+            "api_docs": f"{self.api_url}/docs",
+            "status": f"{self.api_url}/api/status",
+        }
+
+    # ---- clients --------------------------------------------------------------------
+
+    def _client_connected(self, client) -> None:
+        from app.server.console_gui import ClientPanel
+
+        panel = ClientPanel(client, runtime=self.runtime, token=self.token, history=self.history)
+        with self._panels_lock:
+            self._panels[client.client_id] = panel
+
+    def _client_disconnected(self, client) -> None:
+        with self._panels_lock:
+            self._panels.pop(client.client_id, None)
+
+    def panels(self) -> dict[int, object]:
+        with self._panels_lock:
+            return dict(self._panels)
+
+    # ---- loops ----------------------------------------------------------------------
+
+    def _ensure_mirror(self, snap: Snapshot) -> None:
+        """(Re)build the mirror for the snapshot's scene (at start and on a new scene)."""
+        from app.server.scene_mirror import SceneMirror
+
+        self._mirror_key = self._scene_key(snap)  # also on failure: no retry storm
+        try:
+            _, model = self._model_factory(snap)
+        except Exception:
+            log.exception("cannot build the scene model; the scene shows no robot")
+            return
+        if self.mirror is not None:
+            self.viser_server.scene.reset()
+        size = tuple((snap.extra or {}).get("camera_size_px", (640, 480)))
+        self.mirror = SceneMirror(self.viser_server, model, camera_size_px=size)
+
+    @staticmethod
+    def _scene_key(snap: Snapshot):
+        extra = snap.extra or {}
+        if extra.get("source") == "fake":
+            return ("fake",)
+        return (snap.task, int(extra.get("scene_seed", extra.get("seed", 0)) or 0))
+
+    def _publish_loop(self) -> None:
+        period = 1.0 / self.config.publish_hz
+        panel_every = max(1, round(self.config.publish_hz / self.config.panel_hz))
+        next_t = time.monotonic()
+        last = None
+        while not self._stop.is_set():
+            next_t += period
+            try:
+                snap = self.runtime.snapshot()
+                if snap is not last:
+                    last = snap
+                    if self._scene_key(snap) != self._mirror_key:
+                        self._ensure_mirror(snap)
+                    if self.mirror is not None:
+                        self.mirror.update(snap)
+                    self.history.add(snap)
+                    self.frames_published += 1
+                    if self.frames_published % panel_every == 0:
+                        for panel in self.panels().values():
+                            panel.refresh(snap)
+            except Exception:  # keep mirroring; a bad frame is logged, not fatal
+                log.exception("publish loop frame failed")
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                self._stop.wait(delay)
+            else:
+                next_t = time.monotonic()
+
+    def _project(self, p_world_m):
+        m = self.mirror
+        cam = None if m is None else m.camera()
+        return None if cam is None else cam.project(p_world_m)
+
+    def camera_frame(self) -> tuple[float, np.ndarray] | None:
+        """Latest camera image (t_s, HxWx3 RGB) without overlays."""
+        with self._camera_lock:
+            return self._camera_frame
+
+    def _camera_loop(self) -> None:
+        import mujoco
+
+        from app.server.scene_mirror import draw_gaze_overlay
+
+        renderer = None
+        render_data = None
+        model = None
+        period = 1.0 / self.config.camera_hz
+        while not self._stop.wait(period):
+            try:
+                frame = self.runtime.camera_frame()
+                mirror = self.mirror
+                if frame is None and mirror is not None and mirror.model.ncam > 0:
+                    if model is not mirror.model:
+                        if renderer is not None:
+                            renderer.close()
+                        model = mirror.model
+                        w, h = self.config.camera_render_size_px
+                        renderer = mujoco.Renderer(model, h, w)
+                        render_data = mujoco.MjData(model)
+                    render_data.qpos[:] = mirror.qpos_copy()
+                    mujoco.mj_forward(model, render_data)
+                    renderer.update_scene(render_data, camera=0)
+                    frame = (time.monotonic(), renderer.render().copy())
+                if frame is None:
+                    continue
+                with self._camera_lock:
+                    self._camera_frame = frame
+                snap = self.runtime.snapshot()
+                img = frame[1]
+                size = (snap.extra or {}).get("camera_size_px", (640, 480))
+                scale = img.shape[1] / float(size[0])
+                tgt = None if snap.target_world_m is None else self._project(snap.target_world_m)
+                if mirror is not None:
+                    mirror.set_camera_image(draw_gaze_overlay(img, snap.gaze_px, tgt, scale))
+            except Exception:
+                log.exception("camera loop failed; retrying")
+                renderer, model = None, None
+                self._stop.wait(1.0)
+        if renderer is not None:
+            renderer.close()
+
+
+def _url_host(host: str) -> str:
+    if host in ("0.0.0.0", "::"):
+        return "127.0.0.1"
+    return f"[{host}]" if ":" in host else host

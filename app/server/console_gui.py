@@ -1,0 +1,335 @@
+"""The supervisor console's GUI: one panel per connected browser (viser's per-client GUI).
+
+Every browser sees the same live scene; each gets its own panel. A panel is read-only
+(observer) until its user enters the supervisor token in it; then its controls are
+enabled. Each control sends a :class:`~app.runtime.api.Command` through the runtime's
+queue (applied at a tick boundary); a callback never touches controller or simulation
+state. Controls show the parameters as *set*; the status shows what is *rendered*.
+"""
+
+from __future__ import annotations
+
+import secrets
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import ValidationError
+
+from app.runtime.api import (
+    CountAttempt,
+    EStop,
+    MarkOutcome,
+    ParamsUpdate,
+    Rearm,
+    ResetTrial,
+    RuntimeHandle,
+    SetParams,
+    Snapshot,
+    StartTrial,
+    StopTrial,
+    TunableParams,
+)
+from app.server.presets import presets
+
+
+@dataclass(frozen=True)
+class SliderSpec:
+    """A GUI slider for one tunable parameter; ``to_si`` converts the shown unit to SI."""
+
+    key: str  # TunableParams field (``d.0`` .. ``d.2`` for the per-axis weights)
+    label: str
+    lo: float
+    hi: float
+    step: float
+    to_si: float = 1.0  # shown value * to_si = SI value
+    folder: str = "Boundary (initial)"
+
+
+SLIDERS = (
+    SliderSpec("bottom_radius_m", "S bottom radius (cm)", 1.0, 7.0, 0.1, 0.01),
+    SliderSpec("height_m", "H height (cm)", 0.0, 15.0, 0.5, 0.01),
+    SliderSpec("wall_angle_deg", "theta wall angle (deg)", 5.0, 85.0, 1.0),
+    SliderSpec(
+        "boundary_stiffness_n_per_m",
+        "stiffness (N/m)",
+        0.0,
+        400.0,
+        10.0,
+        folder="Boundary (initial)",
+    ),
+    SliderSpec("threshold", "threshold t", 0.05, 0.95, 0.01, folder="Adjustment"),
+    SliderSpec("max_adjust_bottom_radius_m", "max adj. S (cm)", -6, 6, 0.5, 0.01, "Adjustment"),
+    SliderSpec("max_adjust_height_m", "max adj. H (cm)", -15, 15, 0.5, 0.01, "Adjustment"),
+    SliderSpec("max_adjust_wall_angle_deg", "max adj. theta (deg)", -80, 80, 1, 1.0, "Adjustment"),
+    SliderSpec("sigma", "sigma", 0.05, 1.0, 0.01, folder="Guidance"),
+    SliderSpec("d.0", "d x", 0.0, 1.0, 0.05, folder="Guidance"),
+    SliderSpec("d.1", "d y", 0.0, 1.0, 0.05, folder="Guidance"),
+    SliderSpec("d.2", "d z (depth)", 0.0, 1.0, 0.05, folder="Guidance"),
+    SliderSpec("guidance_force_cap_n", "force cap (N)", 0.0, 3.3, 0.05, folder="Guidance"),
+)
+
+
+def param_value(params: TunableParams, key: str) -> float:
+    if key.startswith("d."):
+        return float(params.d[int(key[2:])])
+    return float(getattr(params, key))
+
+
+def slider_update(params: TunableParams, spec: SliderSpec, shown: float) -> ParamsUpdate:
+    """The ParamsUpdate for a slider moved to ``shown`` (its own unit)."""
+    si = round(float(shown) * spec.to_si, 9)
+    if spec.key.startswith("d."):
+        d = list(params.d)
+        d[int(spec.key[2:])] = si
+        return ParamsUpdate(d=d)
+    return ParamsUpdate(**{spec.key: si})
+
+
+class History:
+    """Last ``seconds`` of (t, ci, sci, |force|) for the plots; thread-safe."""
+
+    def __init__(self, seconds: float = 10.0, rate_hz: float = 30.0) -> None:
+        n = int(seconds * rate_hz)
+        self._buf = np.full((n, 4), np.nan)
+        self._i = 0
+        self._n = 0
+        self._lock = threading.Lock()
+
+    def add(self, snap: Snapshot) -> None:
+        f = float(np.linalg.norm(snap.force_device_n))
+        with self._lock:
+            self._buf[self._i] = (snap.t_s, snap.confidence, snap.scaled_confidence, f)
+            self._i = (self._i + 1) % len(self._buf)
+            self._n = min(self._n + 1, len(self._buf))
+
+    def arrays(self) -> np.ndarray:
+        with self._lock:
+            if self._n < len(self._buf):
+                out = self._buf[: self._n].copy()
+            else:
+                out = np.roll(self._buf, -self._i, axis=0)
+        if len(out):
+            out[:, 0] -= out[-1, 0]  # seconds before now
+        return out
+
+
+def status_markdown(snap: Snapshot, *, supervisor: bool) -> str:
+    sim = "**SIMULATION** (all devices simulated)  \n" if snap.simulated else ""
+    synth = " (synthetic intent model)" if snap.intent_model_synthetic else ""
+    b = snap.boundary_rendered or {}
+    loops = ", ".join(f"{lp.name} {lp.measured_hz:.0f} Hz" for lp in snap.loops) or "-"
+    faults = ", ".join(snap.faults) if snap.faults else "none"
+    estop = "**E-STOP ACTIVE**  \n" if snap.estop else ""
+    force = float(np.linalg.norm(snap.force_device_n))
+    return (
+        f"{sim}{estop}"
+        f"role: **{'supervisor' if supervisor else 'observer (read-only)'}**  \n"
+        f"task **{snap.task}**, mode **{snap.mode}**, intent adjustment "
+        f"**{'on' if snap.intent_adjusted else 'off'}**  \n"
+        f"trial {snap.trial_number}: **{snap.trial_state}**, {snap.trial_elapsed_s:.1f} s, "
+        f"attempts {snap.attempts}"
+        f"{'' if not snap.failure_reason else ', ' + snap.failure_reason}  \n"
+        f"confidence ci {snap.confidence:.2f}, sci {snap.scaled_confidence:+.2f}{synth}  \n"
+        f"boundary rendered: S {100 * b.get('bottom_radius_m', 0):.1f} cm, "
+        f"H {100 * b.get('height_m', 0):.1f} cm, theta {b.get('wall_angle_deg', 0):.0f} deg  \n"
+        f"force {force:.2f} N, guidance gain {snap.guidance_gain:.2f}  \n"
+        f"loops: {loops}  \nfaults: {faults}"
+    )
+
+
+class ClientPanel:
+    """The GUI of one browser. Built on connect; ``refresh`` is called at a few Hz."""
+
+    def __init__(
+        self,
+        client,
+        *,
+        runtime: RuntimeHandle,
+        token: str,
+        history: History,
+        on_role_change: Callable[[int, bool], None] | None = None,
+    ) -> None:
+        self.client = client
+        self._rt = runtime
+        self._token = token
+        self._history = history
+        self._on_role_change = on_role_change
+        self.supervisor = False
+        self._inputs: list = []
+        self._sliders: dict[str, tuple[SliderSpec, object]] = {}
+        self._last_params = runtime.params()
+        self._build()
+
+    # ---- build ----------------------------------------------------------------------
+
+    def _build(self) -> None:
+        gui = self.client.gui
+        p = self._last_params
+        self.status = gui.add_markdown("connecting...")
+        with gui.add_folder("Supervisor"):
+            self.token_box = gui.add_text("token", initial_value="")
+            login = gui.add_button("Become supervisor")
+            login.on_click(lambda ev: self._login())
+            self.login_msg = gui.add_markdown("read-only until the supervisor token is entered")
+        with gui.add_folder("Trial"):
+            for label, make in (
+                ("Start trial", lambda who: StartTrial(who=who)),
+                ("Stop trial", lambda who: StopTrial(who=who)),
+                ("Reset trial", lambda who: ResetTrial(who=who)),
+                ("Mark success", lambda who: MarkOutcome(success=True, who=who)),
+                ("Mark failure", lambda who: MarkOutcome(success=False, who=who)),
+                ("Count attempt", lambda who: CountAttempt(who=who)),
+            ):
+                self._button(label, make)
+        with gui.add_folder("Safety"):
+            self._button("E-STOP", lambda who: EStop(who=who), color="red")
+            self._button("Re-arm", lambda who: Rearm(who=who), color="green")
+        with gui.add_folder("Assistance"):
+            self.mode = gui.add_dropdown(
+                "mode", ("none", "guidance", "boundary"), initial_value=p.mode, disabled=True
+            )
+            self.mode.on_update(lambda ev: self._set(ev, mode=self.mode.value))
+            self.task = gui.add_dropdown(
+                "task", ("grasping", "cutting"), initial_value=p.task, disabled=True
+            )
+            self.task.on_update(lambda ev: self._set(ev, task=self.task.value))
+            self.intent = gui.add_checkbox(
+                "intent adjustment", initial_value=p.intent_adjusted, disabled=True
+            )
+            self.intent.on_update(lambda ev: self._set(ev, intent_adjusted=self.intent.value))
+            self._presets = {pr.label: pr for pr in presets()}
+            self.preset = gui.add_dropdown(
+                "preset", ("(choose)", *self._presets), initial_value="(choose)", disabled=True
+            )
+            self.preset.on_update(self._preset_chosen)
+            self._inputs += [self.mode, self.task, self.intent, self.preset]
+        folders: dict[str, object] = {}
+        for spec in SLIDERS:
+            if spec.folder not in folders:
+                folders[spec.folder] = gui.add_folder(spec.folder)
+            with folders[spec.folder]:
+                s = gui.add_slider(
+                    spec.label,
+                    min=float(spec.lo),
+                    max=float(spec.hi),
+                    step=float(spec.step),
+                    initial_value=float(round(param_value(p, spec.key) / spec.to_si, 6)),
+                    disabled=True,
+                )
+            s.on_update(lambda ev, spec=spec, s=s: self._slider_moved(ev, spec, s))
+            self._sliders[spec.key] = (spec, s)
+            self._inputs.append(s)
+        with gui.add_folder("Plots (last 10 s)"):
+            import viser.uplot as up
+
+            x = np.zeros(2)
+            self.plot_ci = gui.add_uplot(
+                data=(x, x, x),
+                series=(
+                    up.Series(label="t (s)"),
+                    up.Series(label="ci", stroke="#34c759", width=2),
+                    up.Series(label="sci", stroke="#ff9500", width=2),
+                ),
+                scales={"x": up.Scale(time=False), "y": up.Scale(range=(-1.0, 1.0))},
+                title="confidence",
+                aspect=2.0,
+            )
+            self.plot_f = gui.add_uplot(
+                data=(x, x),
+                series=(
+                    up.Series(label="t (s)"),
+                    up.Series(label="|F| (N)", stroke="#007aff", width=2),
+                ),
+                scales={"x": up.Scale(time=False), "y": up.Scale(range=(0.0, 1.0))},
+                title="force on the hand",
+                aspect=2.0,
+            )
+
+    def _button(self, label: str, make, color: str | None = None) -> None:
+        b = self.client.gui.add_button(label, disabled=True, color=color)
+        b.on_click(lambda ev: self._send(make(self._who())))
+        self._inputs.append(b)
+
+    # ---- roles ----------------------------------------------------------------------
+
+    def _who(self) -> str:
+        return f"viser:client{self.client.client_id}"
+
+    def _login(self) -> None:
+        ok = secrets.compare_digest(self.token_box.value.strip(), self._token)
+        self.token_box.value = ""
+        self.set_supervisor(ok)
+        self.login_msg.content = "supervisor" if ok else "**token refused**: read-only"
+
+    def set_supervisor(self, ok: bool) -> None:
+        self.supervisor = ok
+        for h in self._inputs:
+            h.disabled = not ok
+        if self._on_role_change is not None:
+            self._on_role_change(self.client.client_id, ok)
+
+    # ---- commands -------------------------------------------------------------------
+
+    def _send(self, command) -> None:
+        if not self.supervisor:  # disabled controls can still be spoofed by a client
+            return
+        self._rt.submit(command)
+
+    def _set(self, ev, **changes) -> None:
+        if ev.client is None:  # our own programmatic sync, not a user action
+            return
+        if not self.supervisor:
+            self._sync(self._rt.params(), force=True)
+            return
+        try:
+            update = ParamsUpdate(**changes)
+            self._last_params = update.apply_to(self._rt.params())
+        except ValidationError:
+            self._sync(self._rt.params(), force=True)
+            return
+        self._send(SetParams(update=update, who=self._who()))
+
+    def _slider_moved(self, ev, spec: SliderSpec, handle) -> None:
+        if ev.client is None:
+            return
+        params = self._rt.params()
+        if not self.supervisor:
+            self._sync(params, force=True)
+            return
+        try:
+            update = slider_update(params, spec, handle.value)
+            self._last_params = update.apply_to(params)
+        except ValidationError:
+            self._sync(params, force=True)
+            return
+        self._send(SetParams(update=update, who=self._who()))
+
+    def _preset_chosen(self, ev) -> None:
+        if ev.client is None or self.preset.value not in self._presets:
+            return
+        pr = self._presets[self.preset.value]
+        self._set(ev, **pr.update())
+
+    # ---- refresh --------------------------------------------------------------------
+
+    def _sync(self, params: TunableParams, *, force: bool = False) -> None:
+        """Show ``params`` in the controls when they changed elsewhere (API, another
+        supervisor) or when an observer's change must be undone."""
+        if not force and params == self._last_params:
+            return
+        self._last_params = params
+        for spec, s in self._sliders.values():
+            s.value = round(param_value(params, spec.key) / spec.to_si, 6)
+        self.mode.value = params.mode
+        self.task.value = params.task
+        self.intent.value = params.intent_adjusted
+
+    def refresh(self, snap: Snapshot) -> None:
+        self.status.content = status_markdown(snap, supervisor=self.supervisor)
+        self._sync(self._rt.params())
+        h = self._history.arrays()
+        if len(h) >= 2:
+            self.plot_ci.data = (h[:, 0], h[:, 1], h[:, 2])
+            self.plot_f.data = (h[:, 0], h[:, 3])
