@@ -1,0 +1,191 @@
+"""``gazeguide gaze detect IN.csv -o OUT.csv``: label a recording offline.
+
+Input: CSV with a header row naming at least ``t_s,x_px,y_px`` (seconds, screen px); an
+empty x or y cell is a lost sample. Optional validity columns: ``valid`` or both
+``left_valid`` and ``right_valid`` (1/0, true/false; valid = both eyes tracked); other
+columns are ignored. Output: ``t_s,label`` per input row, the time copied as written,
+label in {fixation, saccade, lost}. Samples per second go to stderr. A malformed file is
+an error naming its line; exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from app.config.base import ConfigError
+from app.gaze.fixation import LABEL_NAMES, filter_recording
+from app.gaze.geometry import ScreenGeometry
+
+_TRUE = {"1", "true", "t", "yes", "y"}
+_FALSE = {"0", "false", "f", "no", "n"}
+
+
+class InputError(ValueError):
+    """The input file is malformed (the message names the line)."""
+
+
+def _parse_bool(text: str, *, line: int, column: str) -> bool:
+    low = text.strip().lower()
+    if low in _TRUE:
+        return True
+    if low in _FALSE or low == "":
+        return False
+    raise InputError(f"line {line}: column {column!r}: expected 1/0 or true/false, got {text!r}")
+
+
+def read_recording(path: Path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Read a gaze CSV -> (time strings as written, t_s, x_px, y_px, valid)."""
+    try:
+        fh = open(path, newline="", encoding="utf-8-sig")  # noqa: SIM115 (closed below)
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror}") from None
+    with fh:
+        reader = csv.reader(fh)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise InputError("line 1: empty file, expected a header with t_s,x_px,y_px") from None
+        except csv.Error as exc:
+            raise InputError(f"line 1: {exc}") from None
+        names = [h.strip() for h in header]
+        missing = [c for c in ("t_s", "x_px", "y_px") if c not in names]
+        if missing:
+            raise InputError(f"line 1: header lacks column(s) {', '.join(missing)} (got {names})")
+        it, ix, iy = names.index("t_s"), names.index("x_px"), names.index("y_px")
+        valid_cols = []
+        if "valid" in names:
+            valid_cols = [names.index("valid")]
+        elif "left_valid" in names and "right_valid" in names:
+            valid_cols = [names.index("left_valid"), names.index("right_valid")]
+        need = max([it, ix, iy, *valid_cols]) + 1
+        t_txt: list[str] = []
+        t: list[float] = []
+        x: list[float] = []
+        y: list[float] = []
+        v: list[bool] = []
+        prev_t = -math.inf
+        try:
+            for row in reader:
+                line = reader.line_num
+                if not row or (len(row) == 1 and not row[0].strip()):
+                    continue  # blank line
+                if len(row) < need:
+                    raise InputError(
+                        f"line {line}: expected at least {need} columns, got {len(row)}"
+                    )
+                ts = row[it].strip()
+                try:
+                    tv = float(ts)
+                except ValueError:
+                    raise InputError(f"line {line}: t_s: not a number: {ts!r}") from None
+                if not math.isfinite(tv):
+                    raise InputError(f"line {line}: t_s must be finite, got {ts!r}")
+                if tv < prev_t:
+                    raise InputError(f"line {line}: t_s {ts} is earlier than the previous row's")
+                prev_t = tv
+                coords = []
+                for col, idx in (("x_px", ix), ("y_px", iy)):
+                    cell = row[idx].strip()
+                    if cell == "" or cell.lower() in ("nan", "na"):
+                        coords.append(math.nan)
+                        continue
+                    try:
+                        coords.append(float(cell))
+                    except ValueError:
+                        raise InputError(f"line {line}: {col}: not a number: {cell!r}") from None
+                ok = all(_parse_bool(row[i], line=line, column=names[i]) for i in valid_cols)
+                t_txt.append(ts)
+                t.append(tv)
+                x.append(coords[0])
+                y.append(coords[1])
+                v.append(ok)
+        except csv.Error as exc:
+            raise InputError(f"line {reader.line_num}: {exc}") from None
+    return t_txt, np.array(t), np.array(x), np.array(y), np.array(v, dtype=bool)
+
+
+def _geometry(args: argparse.Namespace, config) -> ScreenGeometry | None:
+    given = [args.screen_px is not None, args.screen_cm is not None, args.distance_cm is not None]
+    if any(given) and not all(given):
+        raise InputError("--screen-px, --screen-cm and --distance-cm go together (give all three)")
+    if all(given):
+        try:
+            return ScreenGeometry(
+                width_px=int(args.screen_px[0]),
+                height_px=int(args.screen_px[1]),
+                width_cm=float(args.screen_cm[0]),
+                height_cm=float(args.screen_cm[1]),
+                distance_cm=float(args.distance_cm),
+            )
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+    return config.geometry()
+
+
+def cmd_detect(args: argparse.Namespace) -> int:
+    from app.gaze.config import load_gaze_config
+
+    try:
+        config = load_gaze_config(args.config, args.set or ())
+        geometry = _geometry(args, config)
+        t0 = time.perf_counter()
+        t_txt, t, x, y, v = read_recording(Path(args.input))
+        t1 = time.perf_counter()
+        result = filter_recording(t, x, y, v, config=config.fixation.to_config(), geometry=geometry)
+        t2 = time.perf_counter()
+    except (InputError, ConfigError) as exc:
+        print(f"gazeguide gaze detect: error: {args.input}: {exc}", file=sys.stderr)
+        return 2
+    names = LABEL_NAMES
+    try:
+        with open(args.output, "w", newline="") as fh:
+            fh.write("t_s,label\n")
+            fh.writelines(
+                f"{ts},{names[c]}\n" for ts, c in zip(t_txt, result.labels.tolist(), strict=True)
+            )
+    except OSError as exc:
+        print(
+            f"gazeguide gaze detect: error: cannot write {args.output}: {exc.strerror}",
+            file=sys.stderr,
+        )
+        return 2
+    t3 = time.perf_counter()
+    n = len(t_txt)
+    counts = np.bincount(result.labels, minlength=3)
+    unit = "deg" if geometry is not None else "px"
+    print(
+        f"gaze detect: {n} samples ({counts[0]} fixation, {counts[1]} saccade, {counts[2]} lost; "
+        f"thresholds in {unit}); filter {n / max(t2 - t1, 1e-9):,.0f} samples/s, "
+        f"end to end {n / max(t3 - t0, 1e-9):,.0f} samples/s",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def register(subparsers) -> None:
+    gaze = subparsers.add_parser("gaze", help="gaze tools (fixation detection)")
+    sub = gaze.add_subparsers(dest="gaze_command", metavar="GAZE_COMMAND")
+    gaze.set_defaults(func=lambda a: (gaze.print_help(), 2)[1])
+    p = sub.add_parser(
+        "detect",
+        help="label each sample of a gaze CSV as fixation/saccade/lost",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input", metavar="IN.csv", help="columns t_s,x_px,y_px (+ optional validity)")
+    p.add_argument("-o", "--output", metavar="OUT.csv", required=True, help="columns t_s,label")
+    p.add_argument("--screen-px", nargs=2, type=int, metavar=("W", "H"), help="screen resolution")
+    p.add_argument("--screen-cm", nargs=2, type=float, metavar=("W", "H"), help="screen size (cm)")
+    p.add_argument("--distance-cm", type=float, metavar="D", help="eye-to-screen distance (cm)")
+    p.add_argument("--config", metavar="PATH", help="gaze config YAML (default: built-in defaults)")
+    p.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override, e.g. fixation.step_k=5"
+    )
+    p.set_defaults(func=cmd_detect)
