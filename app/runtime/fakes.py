@@ -341,3 +341,38 @@ class FakeGazePipeline:
         p_cam = np.array([(u_px - k.cx_px) / k.fx_px * z, (v_px - k.cy_px) / k.fy_px * z, z, 1])
         p = np.asarray(camera.T_world_camera) @ p_cam
         return (float(p[0]), float(p[1]), float(p[2]))
+
+
+# ---- picklable factories for the process runtime (tests, bench fallback) -------------
+
+
+def fake_device_factory() -> DeviceSet:
+    """Fake devices on the wall clock with a steady fixation (``start_runtime``)."""
+    import time
+
+    ds = make_fake_devices(time.monotonic)
+    ds.gaze.fixate_px = (400.0, 300.0)
+    return ds
+
+
+def fake_core_factory(devices: DeviceSet, *, runtime_config, params, recorder):
+    """A Core over ``devices`` with the fake assist and gaze ports."""
+    from app.runtime.core import Core
+
+    return Core(
+        devices,
+        runtime_config=runtime_config,
+        params=params,
+        assist=FakeAssist(),
+        gaze_pipeline=FakeGazePipeline(),
+        recorder=recorder,
+    )
+
+
+class FakeFrameRenderer:
+    """``render(qpos)``: a grey image whose level encodes qpos[0] (tests)."""
+
+    def render(self, qpos: np.ndarray) -> np.ndarray:
+        img = np.zeros((48, 64, 3), np.uint8)
+        img[...] = int(min(255.0, max(0.0, float(qpos[0]))))
+        return img

@@ -1,0 +1,493 @@
+"""The real-time runtime: the core in a process of its own.
+
+::
+
+    console process                 core process (SCHED_FIFO when granted)
+    ---------------                 ------------------------------------------
+    RuntimeProcessHandle            paced 1 kHz loop: sleep until ~0.3 ms before the
+      snapshot()  <---- seqlock ---- tick, spin, Core.tick(now); every 1/30 s write the
+                        shared mem   snapshot (fixed float layout, qpos included)
+      submit()    ---- mp.Queue ---> drained at the next tick edge
+      camera_frame(): renders HERE       |
+        from its own MjModel copy        | BatchingSink: a batch per stream per 50 ms,
+        with qpos from the snapshot      v put_nowait (dropped + counted when full)
+                                    recorder process (nice +5): Arrow IPC + SQLite
+
+Why: a busy Python thread beside a 1 kHz loop in one interpreter gives a p99 period of
+6.1 ms here; in its own process the loop holds ~1.0 ms (ARCHITECTURE.md). The core
+process never renders (25-30 ms a frame): ``camera_frame()`` renders in the caller's
+process with ``frame_renderer_factory()`` (an object with ``render(qpos) -> HxWx3
+uint8``), from the qpos of the latest snapshot, so rendering costs the console's time
+and never the haptic loop's.
+
+Factories cross the process boundary (``spawn``): ``device_factory`` and
+``core_factory`` must be picklable (module-level functions or ``functools.partial``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+import traceback
+import warnings
+from array import array
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from app.devices.base import DeviceSet
+from app.runtime.api import (
+    Command,
+    CountAttempt,
+    EStop,
+    LoopStats,
+    MarkOutcome,
+    OperatorInput,
+    Rearm,
+    ResetTrial,
+    SetParams,
+    Snapshot,
+    StartTrial,
+    StopTrial,
+    TunableParams,
+)
+from app.runtime.config import RealtimeConfig, RuntimeConfig
+from app.runtime.core import Core
+from app.runtime.recorder import BatchingSink, queue_sender, writer_loop
+from app.runtime.shm import SnapshotReader, SnapshotWriter, create_block
+
+log = logging.getLogger("app.runtime.process")
+
+COMMAND_TYPES = (
+    SetParams,
+    StartTrial,
+    StopTrial,
+    ResetTrial,
+    MarkOutcome,
+    CountAttempt,
+    EStop,
+    Rearm,
+    OperatorInput,
+)
+# status block (RawArray of doubles) written by the core process
+_READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _AFFINITY = range(7)
+_MAX_PERIODS = 600_000  # 10 min at 1 kHz kept for the final report
+
+
+def default_core_factory(
+    devices: DeviceSet, *, runtime_config: RuntimeConfig, params: TunableParams, recorder
+) -> Core:
+    """The team's real controller and gaze pipeline (see :mod:`app.runtime.adapters`)."""
+    return Core(devices, runtime_config=runtime_config, params=params, recorder=recorder)
+
+
+def try_realtime(rt: RealtimeConfig) -> tuple[bool, str]:
+    """Ask for SCHED_FIFO (and CPU affinity). Returns (granted, message); never raises."""
+    msgs = []
+    granted = False
+    if rt.cpu_affinity:
+        try:
+            os.sched_setaffinity(0, set(rt.cpu_affinity))
+            msgs.append(f"affinity {sorted(rt.cpu_affinity)}")
+        except (OSError, AttributeError) as exc:
+            msgs.append(f"affinity refused ({exc})")
+    if rt.priority_enabled:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt.priority))
+            granted = True
+            msgs.append(f"SCHED_FIFO {rt.priority} granted")
+        except (PermissionError, OSError, AttributeError) as exc:
+            msgs.append(
+                f"SCHED_FIFO refused ({exc}): the haptic loop runs at normal priority and may "
+                "miss ticks under load (needs root or CAP_SYS_NICE)"
+            )
+    else:
+        msgs.append("real-time priority disabled in the config")
+    return granted, "; ".join(msgs)
+
+
+def _period_summary(periods: array, period_s: float) -> dict[str, Any]:
+    if not periods:
+        return {"ticks": 0}
+    a = np.frombuffer(periods, dtype=np.float64)
+    return {
+        "ticks": int(a.size + 1),
+        "period_p50_ms": float(np.percentile(a, 50) * 1e3),
+        "period_p99_ms": float(np.percentile(a, 99) * 1e3),
+        "period_max_ms": float(a.max() * 1e3),
+        "late_fraction": float(np.mean(a > 2.0 * period_s)),  # later than 2 ms at 1 kHz
+    }
+
+
+def _core_main(
+    device_factory,
+    core_factory,
+    cfg: RuntimeConfig,
+    params: TunableParams,
+    shm_name: str,
+    max_nq: int,
+    cmd_q,
+    cmd_count,
+    stop_flag,
+    status,
+    rec_q,
+    result_q,
+    keep_periods: bool,
+) -> None:
+    logging.basicConfig(level=logging.INFO, format="[core %(levelname)s] %(message)s")
+    status[_PID] = os.getpid()
+    granted, msg = try_realtime(cfg.realtime)
+    status[_FIFO] = 1.0 if granted else 0.0
+    if granted:
+        log.info(msg)
+    else:
+        warnings.warn(msg, RuntimeWarning, stacklevel=1)
+        log.warning(msg)
+    core = None
+    writer = None
+    periods = array("d")
+    try:
+        devices = device_factory()
+        for d in devices.all():
+            if not d.is_connected:
+                d.connect()
+        sink = None
+        if rec_q is not None:
+            sink = BatchingSink(
+                queue_sender(rec_q), flush_interval_s=cfg.recording.flush_interval_s
+            )
+        core = core_factory(devices, runtime_config=cfg, params=params, recorder=sink)
+        clock = devices.extras.get("clock") or time.monotonic
+        writer = SnapshotWriter(name=shm_name, max_nq=max_nq)
+        writer.write(core.snapshot())
+        status[_READY] = 1.0
+
+        period = 1.0 / cfg.haptic_rate_hz
+        spin = cfg.realtime.spin_s
+        pub_period = 1.0 / cfg.publish_rate_hz
+        mono = time.monotonic
+        seen = 0
+        late = 0
+        ticks = 0
+        next_t = mono() + period
+        next_pub = next_t
+        last = None
+        wall_stats = LoopStats("haptic_wall", cfg.haptic_rate_hz, 0.0, 0.0, 0)
+        next_stats = next_t + 0.5
+        while not stop_flag.value:
+            delay = next_t - mono() - spin
+            if delay > 0:
+                time.sleep(delay)
+            while mono() < next_t:
+                pass
+            t = mono()
+            if last is not None:
+                p = t - last
+                if len(periods) < _MAX_PERIODS:
+                    periods.append(p)
+                if p > 2.0 * period:
+                    late += 1
+            last = t
+            n = cmd_count.value
+            while seen < n:
+                try:
+                    core.submit(cmd_q.get(timeout=0.005))
+                except queue.Empty:
+                    break
+                seen += 1
+            core.tick(clock())
+            ticks += 1
+            if t >= next_pub:
+                if t >= next_stats and len(periods) > 10:
+                    recent = sorted(periods[-2000:])
+                    mean = sum(recent) / len(recent)
+                    wall_stats = LoopStats(
+                        "haptic_wall",
+                        cfg.haptic_rate_hz,
+                        1.0 / mean,
+                        recent[int(0.99 * (len(recent) - 1))] * 1e3,
+                        late,
+                    )
+                    next_stats = t + 0.5
+                snap = core.snapshot()
+                writer.write(dataclasses.replace(snap, loops=(*snap.loops, wall_stats)))
+                status[_TICKS], status[_LATE] = ticks, late
+                next_pub += pub_period
+                if t - next_pub > pub_period:
+                    next_pub = t + pub_period
+            next_t += period
+            if mono() - next_t > 0.1:  # far behind (suspended?): resync, no burst
+                next_t = mono() + period
+        status[_TICKS], status[_LATE] = ticks, late
+    except BaseException:  # noqa: BLE001 - report to the parent, then safe stop
+        status[_ERROR] = 1.0
+        tb = traceback.format_exc()
+        log.error("core process failed:\n%s", tb)
+        with contextlib.suppress(Exception):
+            result_q.put_nowait({"error": tb})
+    finally:
+        if core is not None:
+            core.safe_stop()
+            if core._recorder is not None:  # noqa: SLF001
+                with contextlib.suppress(Exception):
+                    core._recorder.flush()  # noqa: SLF001
+            if writer is not None:
+                with contextlib.suppress(Exception):
+                    writer.write(core.snapshot())
+            with contextlib.suppress(Exception):
+                for d in core.devices.all():
+                    d.close()
+        if writer is not None:
+            writer.close()
+        summary = _period_summary(periods, 1.0 / cfg.haptic_rate_hz)
+        summary["sched_fifo"] = bool(granted)
+        summary["realtime_message"] = msg
+        if keep_periods:
+            summary["periods_s"] = periods.tobytes()
+        with contextlib.suppress(Exception):
+            result_q.put(summary, timeout=2.0)
+
+
+def _recorder_main(rec_q, root: str, study: str) -> None:
+    with contextlib.suppress(OSError):
+        os.nice(5)  # below the core and the console
+    logging.basicConfig(level=logging.INFO, format="[recorder %(levelname)s] %(message)s")
+    writer_loop(rec_q, root, study)
+
+
+class RuntimeProcessHandle:
+    """:class:`~app.runtime.api.RuntimeHandle` of a core running in its own process.
+
+    Thread-safe; nothing here waits on the core process except ``close()``.
+    """
+
+    def __init__(self) -> None:  # use start_runtime()
+        self._closed = False
+        self._lock = threading.Lock()
+        self._frame_lock = threading.Lock()
+        self._renderer = None
+        self._frame_cache: tuple[float, np.ndarray] | None = None
+        self.report: dict[str, Any] | None = None
+
+    # filled by start_runtime
+    _proc: Any
+    _rec_proc: Any
+    _reader: SnapshotReader
+    _block: Any
+    _cmd_q: Any
+    _cmd_count: Any
+    _stop: Any
+    _status: Any
+    _rec_q: Any
+    _result_q: Any
+    _params: TunableParams
+    _frame_renderer_factory: Callable[[], Any] | None
+    _last: Snapshot | None = None
+
+    @property
+    def sched_fifo_granted(self) -> bool:
+        return bool(self._status[_FIFO])
+
+    @property
+    def core_pid(self) -> int:
+        return int(self._status[_PID])
+
+    @property
+    def shm_name(self) -> str:
+        """Name of the snapshot block: other processes attach a SnapshotReader to it."""
+        return self._block.name
+
+    def ticks(self) -> int:
+        return int(self._status[_TICKS])
+
+    def snapshot(self) -> Snapshot:
+        with self._lock:
+            snap = self._reader.read() if not self._closed else self._last
+            if snap is None:
+                snap = self._last
+            self._last = snap
+        assert snap is not None
+        if not self._closed and not self._proc.is_alive():
+            snap = dataclasses.replace(
+                snap, faults=(*snap.faults, "core process is not running"), estop=True
+            )
+        return snap
+
+    def params(self) -> TunableParams:
+        return self._params
+
+    def submit(self, command: Command) -> None:
+        if not isinstance(command, COMMAND_TYPES):
+            raise TypeError(f"not a runtime command: {type(command).__name__}")
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("runtime is closed")
+            if isinstance(command, SetParams):
+                # the core applies the same validated update in the same order
+                self._params = command.update.apply_to(self._params)
+            self._cmd_q.put(command)
+            self._cmd_count.value += 1
+
+    def camera_frame(self) -> tuple[float, np.ndarray] | None:
+        """The camera's colour image for the latest snapshot, rendered in this process."""
+        if self._frame_renderer_factory is None:
+            return None
+        snap = self.snapshot()
+        if snap.qpos is None:
+            return None
+        with self._frame_lock:
+            if self._frame_cache is not None and self._frame_cache[0] == snap.t_s:
+                return self._frame_cache
+            if self._renderer is None:
+                self._renderer = self._frame_renderer_factory()
+            img = self._renderer.render(snap.qpos)
+            self._frame_cache = (snap.t_s, img)
+            return self._frame_cache
+
+    def close(self, *, timeout_s: float = 3.0) -> dict[str, Any] | None:
+        """Stop the core (zero force, robot holds), then the recorder; release shared
+        memory. Bounded (about ``timeout_s`` per process) and idempotent. Returns the
+        core's loop report (period p50/p99/max, late fraction, SCHED_FIFO)."""
+        with self._lock:
+            if self._closed:
+                return self.report
+            with contextlib.suppress(Exception):
+                self._last = self._reader.read()
+            self._closed = True
+        self._stop.value = 1
+        report = None
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            try:
+                report = self._result_q.get(timeout=0.05)
+                if "error" in report:
+                    err = report["error"]
+                    report = None
+                    log.error("core process error: %s", err)
+                    continue
+                break
+            except queue.Empty:
+                if not self._proc.is_alive():
+                    with contextlib.suppress(queue.Empty):
+                        report = self._result_q.get(timeout=0.2)
+                    break
+        self._proc.join(timeout=max(0.1, end - time.monotonic()))
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=1.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(timeout=1.0)
+        if self._rec_proc is not None:
+            with contextlib.suppress(Exception):
+                self._rec_q.put(("close",), timeout=1.0)
+            self._rec_proc.join(timeout=timeout_s)
+            if self._rec_proc.is_alive():
+                self._rec_proc.terminate()
+                self._rec_proc.join(timeout=1.0)
+        self._reader.close()
+        with contextlib.suppress(Exception):
+            self._block.close()
+        with contextlib.suppress(FileNotFoundError):
+            self._block.unlink()
+        for q in (self._cmd_q, self._rec_q, self._result_q):
+            if q is not None:
+                q.cancel_join_thread()
+                q.close()
+        self.report = report
+        return report
+
+    def __enter__(self) -> RuntimeProcessHandle:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def start_runtime(
+    *,
+    device_factory: Callable[[], DeviceSet],
+    core_factory: Callable[..., Core] = default_core_factory,
+    runtime_config: RuntimeConfig | None = None,
+    params: TunableParams | None = None,
+    record: bool | None = None,
+    recording_dir: str | None = None,
+    study: str = "default",
+    frame_renderer_factory: Callable[[], Any] | None = None,
+    max_nq: int = 64,
+    start_timeout_s: float = 60.0,
+    keep_periods: bool = False,
+) -> RuntimeProcessHandle:
+    """Start the core process (and the recorder process when recording) and return
+    its handle once the first snapshot is published.
+
+    ``device_factory()`` and ``core_factory(devices, runtime_config=, params=,
+    recorder=)`` run in the core process. ``record`` defaults to
+    ``runtime_config.recording.enabled``; traces go to ``recording_dir`` (default
+    ``runtime_config.recording.dir``).
+    """
+    cfg = runtime_config if runtime_config is not None else RuntimeConfig()
+    params = params if params is not None else TunableParams()
+    record = cfg.recording.enabled if record is None else record
+    ctx = mp.get_context("spawn")
+    h = RuntimeProcessHandle()
+    h._params = params
+    h._frame_renderer_factory = frame_renderer_factory
+    h._block = create_block(max_nq=max_nq)
+    h._cmd_q = ctx.Queue()
+    h._cmd_count = ctx.RawValue("q", 0)
+    h._stop = ctx.RawValue("b", 0)
+    h._status = ctx.RawArray("d", 8)
+    h._result_q = ctx.Queue()
+    h._rec_q = ctx.Queue(maxsize=cfg.recording.queue_max_batches) if record else None
+    h._rec_proc = None
+    if record:
+        root = recording_dir or cfg.recording.dir
+        h._rec_proc = ctx.Process(
+            target=_recorder_main, args=(h._rec_q, root, study), name="gazeguide-recorder"
+        )
+        h._rec_proc.daemon = True
+        h._rec_proc.start()
+    h._proc = ctx.Process(
+        target=_core_main,
+        args=(
+            device_factory,
+            core_factory,
+            cfg,
+            params,
+            h._block.name,
+            max_nq,
+            h._cmd_q,
+            h._cmd_count,
+            h._stop,
+            h._status,
+            h._rec_q,
+            h._result_q,
+            keep_periods,
+        ),
+        name="gazeguide-core",
+    )
+    h._proc.daemon = True
+    h._proc.start()
+    h._reader = SnapshotReader(h._block.name, max_nq=max_nq)
+    end = time.monotonic() + start_timeout_s
+    while not h._status[_READY]:
+        if h._status[_ERROR] or not h._proc.is_alive():
+            err = None
+            with contextlib.suppress(queue.Empty):
+                err = h._result_q.get(timeout=1.0)
+            h.close(timeout_s=1.0)
+            raise RuntimeError(f"core process failed to start: {err and err.get('error')}")
+        if time.monotonic() > end:
+            h.close(timeout_s=1.0)
+            raise TimeoutError(f"core process not ready within {start_timeout_s} s")
+        time.sleep(0.01)
+    h._last = h._reader.read()
+    return h

@@ -1,0 +1,93 @@
+"""The core in its own process: shared-memory snapshot, command queue, recorder
+process, bounded idempotent close. Fake devices; no timing asserted."""
+
+from __future__ import annotations
+
+import time
+from multiprocessing import shared_memory
+
+import pytest
+
+from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams, StartTrial, StopTrial
+from app.runtime.config import RuntimeConfig
+from app.runtime.fakes import FakeFrameRenderer, fake_core_factory, fake_device_factory
+from app.runtime.process import start_runtime
+from app.runtime.recorder import RecordingIndex, read_trial
+from app.runtime.shm import SnapshotReader
+
+
+def wait_for(pred, timeout_s=10.0):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.01)
+    raise AssertionError("condition not met in time")
+
+
+def test_process_runtime_end_to_end(tmp_path):
+    cfg = RuntimeConfig(realtime={"priority_enabled": False})
+    h = start_runtime(
+        device_factory=fake_device_factory,
+        core_factory=fake_core_factory,
+        runtime_config=cfg,
+        recording_dir=str(tmp_path),
+        frame_renderer_factory=FakeFrameRenderer,
+    )
+    try:
+        wait_for(lambda: h.ticks() > 300)
+        s = h.snapshot()
+        assert s.simulated and s.t_s > 0 and s.qpos is not None
+        assert {lp.name for lp in s.loops} >= {"haptic", "gaze", "robot", "haptic_wall"}
+        assert wait_for(lambda: h.snapshot().target_world_m is not None)
+        # a second reader (another console, a bench reader) attaches by name
+        r = SnapshotReader(h.shm_name)
+        assert r.read().trial_state == "idle"
+        r.close()
+        h.submit(SetParams(ParamsUpdate(mode="guidance"), who="t"))
+        assert h.params().mode == "guidance"
+        wait_for(lambda: h.snapshot().mode == "guidance")
+        h.submit(StartTrial(who="t"))
+        wait_for(lambda: h.snapshot().trial_state == "running")
+        h.submit(EStop(who="t"))
+        s = wait_for(lambda: (x := h.snapshot()).estop and x)
+        assert s.force_device_n == (0.0, 0.0, 0.0) and s.faults
+        h.submit(Rearm(who="t"))
+        wait_for(lambda: not h.snapshot().estop)
+        time.sleep(0.3)
+        h.submit(StopTrial(who="t"))
+        wait_for(lambda: h.snapshot().trial_state == "stopped")
+        t, img = h.camera_frame()
+        assert img.shape == (48, 64, 3)
+        with pytest.raises(TypeError):
+            h.submit("estop")
+    finally:
+        report = h.close()
+    assert h.close() is report  # idempotent
+    assert report["ticks"] > 300 and report["period_p50_ms"] > 0.5
+    assert report["sched_fifo"] is False
+    assert not h._proc.is_alive() and not h._rec_proc.is_alive()
+    with pytest.raises(FileNotFoundError):
+        shared_memory.SharedMemory(name=h.shm_name)
+    with pytest.raises(RuntimeError, match="closed"):
+        h.submit(EStop())
+    (trial,) = RecordingIndex(tmp_path / "index.sqlite").trials()
+    assert trial["complete"] == 1 and trial["outcome"] == "stopped"
+    h_rows = read_trial(tmp_path / trial["dir"])["haptic"]
+    assert len(h_rows) > 100 and (h_rows["mode"] == "guidance").all()
+    assert h_rows["hold"].any() and not h_rows["hold"].all()  # the e-stop is in the trace
+
+
+def _bad_factory():
+    raise RuntimeError("no such device")
+
+
+def test_start_failure_is_reported():
+    with pytest.raises(RuntimeError, match="no such device"):
+        start_runtime(
+            device_factory=_bad_factory,
+            core_factory=fake_core_factory,
+            runtime_config=RuntimeConfig(realtime={"priority_enabled": False}),
+            record=False,
+        )
