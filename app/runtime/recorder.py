@@ -1,0 +1,384 @@
+"""Recording: per-trial traces as Arrow IPC streams, an SQLite index of studies, trials
+and events, and a Parquet conversion once a trial closes.
+
+Two halves:
+
+- :class:`BatchingSink` lives in the core (it is the core's ``RecordSink``). It only
+  appends rows to lists and, every ``flush_interval_s`` of core time, hands one batch
+  per stream to ``send`` (a non-blocking put into a bounded queue). When the writer
+  falls behind the batch is dropped and counted, never waited for.
+- :class:`RecordingWriter` runs outside the real-time path (a thread for headless runs:
+  :class:`ThreadRecorder`; the recorder process for the real-time runtime). It turns
+  batches into Arrow record batches and writes each to the trial's stream file at once,
+  so after a ``kill -9`` everything up to the last flushed batch (<= 100 ms) reads back
+  with ``pyarrow.ipc.open_stream(path).read_pandas()`` (see :func:`read_stream`, which
+  also tolerates a torn last batch). A trial's row in SQLite has ``complete = 0`` until
+  it is closed cleanly.
+
+Layout under ``root``: ``index.sqlite`` and ``trials/<study>/<trial_id>/{haptic,gaze,
+robot,events}.arrows`` (plus ``.parquet`` after :func:`to_parquet`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import sqlite3
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.ipc as ipc
+
+from app.runtime.core import GAZE_COLUMNS, HAPTIC_COLUMNS, ROBOT_COLUMNS
+
+log = logging.getLogger("app.runtime.recorder")
+
+_BOOL = {"hold", "button_close", "valid", "fixating", "gripper_cmd_closed", "gripper_closed"}
+_BOOL |= {"holding"}
+_STR = {"mode", "kind", "who", "detail"}
+EVENT_COLUMNS = ("t_s", "kind", "who", "detail")
+STREAMS: dict[str, tuple[str, ...]] = {
+    "haptic": HAPTIC_COLUMNS,
+    "gaze": GAZE_COLUMNS,
+    "robot": ROBOT_COLUMNS,
+    "events": EVENT_COLUMNS,
+}
+
+
+def _schema(columns: tuple[str, ...]) -> pa.Schema:
+    def typ(c: str) -> pa.DataType:
+        if c in _BOOL:
+            return pa.bool_()
+        if c in _STR:
+            return pa.string()
+        return pa.float64()
+
+    return pa.schema([(c, typ(c)) for c in columns])
+
+
+SCHEMAS = {k: _schema(v) for k, v in STREAMS.items()}
+
+
+# ---- core side ------------------------------------------------------------------------
+
+
+class BatchingSink:
+    """The core's RecordSink: list appends on the real-time path, a batch per stream
+    handed to ``send(message) -> bool`` every ``flush_interval_s`` (False = dropped)."""
+
+    def __init__(self, send: Callable[[tuple], bool], *, flush_interval_s: float = 0.05):
+        self._send = send
+        self._interval = flush_interval_s
+        self._buf: dict[str, list] = {"haptic": [], "gaze": [], "robot": [], "events": []}
+        self._last_flush_s: float | None = None
+        self.dropped_batches = 0
+        self.sent_batches = 0
+
+    def haptic(self, row: tuple) -> None:
+        self._buf["haptic"].append(row)
+
+    def gaze(self, row: tuple) -> None:
+        self._buf["gaze"].append(row)
+
+    def robot(self, row: tuple) -> None:
+        self._buf["robot"].append(row)
+
+    def event(self, t_s: float, kind: str, who: str, detail: str) -> None:
+        self._buf["events"].append((t_s, kind, who, detail))
+        self._put(("event", t_s, kind, who, detail))
+
+    def trial_started(self, t_s: float, trial_number: int, info: dict) -> None:
+        self.flush()  # rows before the start belong to no trial
+        self._put(("trial_start", t_s, trial_number, json.dumps(info, default=str)))
+
+    def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None:
+        self.flush()
+        self._put(("trial_close", t_s, trial_number, outcome))
+
+    def poll(self, now_s: float) -> None:
+        if self._last_flush_s is None:
+            self._last_flush_s = now_s
+        elif now_s - self._last_flush_s >= self._interval:
+            self.flush()
+            self._last_flush_s = now_s
+
+    def flush(self) -> None:
+        for name, rows in self._buf.items():
+            if rows:
+                self._buf[name] = []
+                self._put(("rows", name, rows))
+
+    def _put(self, msg: tuple) -> None:
+        if self._send(msg):
+            self.sent_batches += 1
+        else:
+            self.dropped_batches += 1
+
+
+def queue_sender(q: Any) -> Callable[[tuple], bool]:
+    """A non-blocking ``send`` for a ``queue.Queue`` or ``multiprocessing.Queue``."""
+
+    def send(msg: tuple) -> bool:
+        try:
+            q.put_nowait(msg)
+            return True
+        except queue.Full:
+            return False
+
+    return send
+
+
+# ---- writer side ----------------------------------------------------------------------
+
+
+class RecordingIndex:
+    """The SQLite index: studies, trials (``complete`` 0 until closed cleanly), events."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(str(self.path), timeout=5.0, check_same_thread=False)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.executescript(
+            """
+            CREATE TABLE IF NOT EXISTS studies (
+                name TEXT PRIMARY KEY, created_unix_s REAL NOT NULL);
+            CREATE TABLE IF NOT EXISTS trials (
+                id INTEGER PRIMARY KEY AUTOINCREMENT,
+                study TEXT NOT NULL REFERENCES studies(name),
+                trial_number INTEGER NOT NULL,
+                started_t_s REAL, started_unix_s REAL,
+                closed_t_s REAL, outcome TEXT,
+                complete INTEGER NOT NULL DEFAULT 0,
+                simulated INTEGER, dir TEXT NOT NULL, info TEXT);
+            CREATE TABLE IF NOT EXISTS events (
+                id INTEGER PRIMARY KEY AUTOINCREMENT, trial_id INTEGER,
+                t_s REAL, unix_s REAL, kind TEXT, who TEXT, detail TEXT);
+            """
+        )
+        self.db.commit()
+
+    def ensure_study(self, name: str) -> None:
+        self.db.execute(
+            "INSERT OR IGNORE INTO studies(name, created_unix_s) VALUES (?, ?)", (name, time.time())
+        )
+        self.db.commit()
+
+    def trials(self) -> list[dict]:
+        cur = self.db.execute("SELECT * FROM trials ORDER BY id")
+        names = [d[0] for d in cur.description]
+        return [dict(zip(names, r, strict=True)) for r in cur.fetchall()]
+
+    def events(self) -> list[dict]:
+        cur = self.db.execute("SELECT * FROM events ORDER BY id")
+        names = [d[0] for d in cur.description]
+        return [dict(zip(names, r, strict=True)) for r in cur.fetchall()]
+
+    def close(self) -> None:
+        self.db.close()
+
+
+class _Stream:
+    def __init__(self, path: Path, schema: pa.Schema) -> None:
+        self.path = path
+        self.schema = schema
+        self.file = pa.OSFile(str(path), "wb")  # unbuffered: each batch reaches the OS
+        self.writer = ipc.new_stream(self.file, schema)
+
+    def write(self, rows: list[tuple]) -> None:
+        cols = list(zip(*rows, strict=True))
+        arrays = [pa.array(c, type=f.type) for c, f in zip(cols, self.schema, strict=True)]
+        self.writer.write_batch(pa.record_batch(arrays, schema=self.schema))
+
+    def close(self) -> None:
+        self.writer.close()
+        self.file.close()
+
+
+class RecordingWriter:
+    """Applies BatchingSink messages to files and the index. Not thread-safe: one owner."""
+
+    def __init__(self, root: str | Path, *, study: str = "default", parquet: bool = True):
+        self.root = Path(root)
+        self.study = study
+        self.parquet = parquet
+        self.index = RecordingIndex(self.root / "index.sqlite")
+        self.index.ensure_study(study)
+        self._trial_id: int | None = None
+        self._streams: dict[str, _Stream] = {}
+        self.trial_dir: Path | None = None
+        self.rows_written = 0
+
+    def handle(self, msg: tuple) -> None:
+        kind = msg[0]
+        if kind == "rows":
+            _, name, rows = msg
+            if self._trial_id is not None and name in self._streams:
+                self._streams[name].write(rows)
+                self.rows_written += len(rows)
+        elif kind == "event":
+            _, t_s, ek, who, detail = msg
+            self.index.db.execute(
+                "INSERT INTO events(trial_id, t_s, unix_s, kind, who, detail) VALUES (?,?,?,?,?,?)",
+                (self._trial_id, t_s, time.time(), ek, who, detail),
+            )
+            self.index.db.commit()
+        elif kind == "trial_start":
+            _, t_s, number, info = msg
+            if self._trial_id is not None:
+                self._close_trial(None, "aborted", complete=False)
+            self._open_trial(t_s, number, info)
+        elif kind == "trial_close":
+            _, t_s, number, outcome = msg
+            if self._trial_id is not None:
+                self._close_trial(t_s, outcome, complete=True)
+        else:
+            raise ValueError(f"unknown recorder message {kind!r}")
+
+    def _open_trial(self, t_s: float, number: int, info: str) -> None:
+        simulated = json.loads(info).get("simulated")
+        cur = self.index.db.execute(
+            "INSERT INTO trials(study, trial_number, started_t_s, started_unix_s, complete, "
+            "simulated, dir, info) VALUES (?,?,?,?,0,?,?,?)",
+            (self.study, number, t_s, time.time(), simulated, "", info),
+        )
+        self._trial_id = int(cur.lastrowid)
+        d = self.root / "trials" / self.study / f"{self._trial_id:06d}"
+        d.mkdir(parents=True, exist_ok=True)
+        self.index.db.execute(
+            "UPDATE trials SET dir=? WHERE id=?", (str(d.relative_to(self.root)), self._trial_id)
+        )
+        self.index.db.commit()
+        self.trial_dir = d
+        self._streams = {k: _Stream(d / f"{k}.arrows", SCHEMAS[k]) for k in STREAMS}
+
+    def _close_trial(self, t_s: float | None, outcome: str, *, complete: bool) -> None:
+        for s in self._streams.values():
+            s.close()
+        self.index.db.execute(
+            "UPDATE trials SET closed_t_s=?, outcome=?, complete=? WHERE id=?",
+            (t_s, outcome, int(complete), self._trial_id),
+        )
+        self.index.db.commit()
+        if complete and self.parquet and self.trial_dir is not None:
+            try:
+                to_parquet(self.trial_dir)
+            except Exception as exc:  # noqa: BLE001 - the Arrow streams stay the record
+                log.warning("parquet conversion failed for %s: %r", self.trial_dir, exc)
+        self._streams, self._trial_id = {}, None
+
+    def close(self) -> None:
+        """Close files; an open trial stays ``complete = 0`` (not closed cleanly)."""
+        if self._trial_id is not None:
+            self._close_trial(None, "aborted", complete=False)
+        self.index.close()
+
+
+def writer_loop(q: Any, root: str, study: str, stop: Callable[[], bool] | None = None) -> None:
+    """Drain ``q`` into a RecordingWriter until a ``("close",)`` message."""
+    w = RecordingWriter(root, study=study)
+    try:
+        while True:
+            try:
+                msg = q.get(timeout=0.2)
+            except queue.Empty:
+                if stop is not None and stop():
+                    break
+                continue
+            if msg[0] == "close":
+                break
+            try:
+                w.handle(msg)
+            except Exception:  # noqa: BLE001 - keep recording the rest
+                log.exception("recorder failed on %r", msg[:2])
+    finally:
+        w.close()
+
+
+class ThreadRecorder:
+    """A BatchingSink plus a writer thread: for headless runs (trial runner, tests).
+
+    Use ``recorder.sink`` as the Core's ``recorder=``; ``close()`` flushes and joins."""
+
+    def __init__(
+        self,
+        root: str | Path,
+        *,
+        study: str = "default",
+        flush_interval_s: float = 0.05,
+        max_batches: int = 256,
+    ) -> None:
+        self.root = Path(root)
+        self._q: queue.Queue = queue.Queue(maxsize=max_batches)
+        self.sink = BatchingSink(queue_sender(self._q), flush_interval_s=flush_interval_s)
+        self._thread = threading.Thread(
+            target=writer_loop, args=(self._q, str(root), study), name="recorder", daemon=True
+        )
+        self._thread.start()
+        self._closed = False
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self.sink.flush()
+        self._q.put(("close",), timeout=timeout_s)
+        self._thread.join(timeout=timeout_s)
+
+
+# ---- reading --------------------------------------------------------------------------
+
+
+def read_stream(path: str | Path) -> pa.Table:
+    """Every complete batch of an Arrow IPC stream file, also one cut off by a crash."""
+    batches = []
+    schema = None
+    with pa.memory_map(str(path), "r") as src:
+        try:
+            reader = ipc.open_stream(src)
+        except pa.ArrowInvalid:
+            return pa.table({})
+        schema = reader.schema
+        while True:
+            try:
+                batches.append(reader.read_next_batch())
+            except StopIteration:
+                break
+            except (pa.ArrowInvalid, OSError):  # torn tail after kill -9
+                break
+    return pa.Table.from_batches(batches, schema=schema)
+
+
+def read_trial(trial_dir: str | Path) -> dict[str, Any]:
+    """pandas DataFrames of a trial's streams (from Parquet if converted)."""
+    d = Path(trial_dir)
+    out = {}
+    for k in STREAMS:
+        pq_path, st_path = d / f"{k}.parquet", d / f"{k}.arrows"
+        if pq_path.exists():
+            import pyarrow.parquet as pq
+
+            out[k] = pq.read_table(pq_path).to_pandas()
+        elif st_path.exists():
+            out[k] = read_stream(st_path).to_pandas()
+    return out
+
+
+def to_parquet(trial_dir: str | Path) -> list[Path]:
+    """Convert a closed trial's Arrow streams to Parquet next to them."""
+    import pyarrow.parquet as pq
+
+    d = Path(trial_dir)
+    out = []
+    for k in STREAMS:
+        src = d / f"{k}.arrows"
+        if src.exists():
+            dst = d / f"{k}.parquet"
+            pq.write_table(read_stream(src), dst)
+            out.append(dst)
+    return out
