@@ -38,13 +38,10 @@ class IKConfig:
 
 
 def orientation_error(R_cur: np.ndarray, R_des: np.ndarray) -> np.ndarray:
-    """Rotation error (axis * angle, world frame, small-angle form) to go from R_cur to
-    R_des."""
-    return 0.5 * (
-        np.cross(R_cur[:, 0], R_des[:, 0])
-        + np.cross(R_cur[:, 1], R_des[:, 1])
-        + np.cross(R_cur[:, 2], R_des[:, 2])
-    )
+    """Rotation error (axis * sin(angle), world frame) to go from R_cur to R_des: the
+    skew part of ``R_des R_cur^T`` (equals ``0.5 sum_i cross(R_cur e_i, R_des e_i)``)."""
+    E = R_des @ R_cur.T
+    return 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
 
 
 class ArmIK:
@@ -115,11 +112,8 @@ class ArmIK:
         return q
 
 
-def home_qpos(model: mujoco.MjModel) -> np.ndarray:
-    """Full ``qpos`` with the arm at its home pose (tool at ``HOME_TOOL_WORLD_M``,
-    pointing down), everything else at the model's defaults."""
+def home_arm_angles(model: mujoco.MjModel) -> np.ndarray:
+    """The arm's six joint angles (rad) with the tool at ``HOME_TOOL_WORLD_M``, pointing
+    down (joint angles are relative to the model's reference pose, ``qpos0``)."""
     ik = ArmIK(model)
-    q = ik.solve(np.array(_HOME_GUESS), HOME_TOOL_WORLD_M, iterations=400)
-    qpos = model.qpos0.copy()
-    qpos[ik.qadr] = q
-    return qpos
+    return ik.solve(np.array(_HOME_GUESS), HOME_TOOL_WORLD_M, iterations=400)

@@ -48,7 +48,7 @@ BALL_BODY = "ball"
 STAND_BODY = "stand"
 STRIP_GEOM = "strip"
 ZONE_GEOM = "strip_zone"
-GRASP_WELD = "grasp_weld"
+HOME_KEY = "home"
 
 # ---- fixed geometry (SI) ------------------------------------------------------------
 BALL_RADIUS_M = 0.0335  # tennis ball, 6.7 cm
@@ -463,7 +463,7 @@ def build_spec(task: TaskName, *, seed: int) -> mujoco.MjSpec:
     # turns the commanded tool position into their set points
     for jn in ARM_JOINTS:
         big = jn[-1] in "123"
-        _position_actuator(spec, jn, jn, kp=600.0 if big else 150.0, kv=60.0 if big else 10.0)
+        _position_actuator(spec, jn, jn, kp=800.0 if big else 300.0, kv=60.0 if big else 15.0)
     if task == "grasping":
         for i, jn in enumerate(FINGER_JOINTS, start=1):
             a = _position_actuator(spec, f"{GRIPPER_ACTUATOR}_{i}", jn, kp=4.0, kv=0.3)
@@ -491,18 +491,50 @@ def build_model(task: TaskName, *, seed: int) -> mujoco.MjModel:
 
     Names: arm joints ``ARM_JOINTS``, the tool reference point site ``TOOL_SITE``, the
     camera ``CAMERA_NAME``, the gripper actuators ``gripper_<i>`` (grasping: one per
-    finger; cutting: the hinged blade). Initial ``qpos`` is the keyframe ``home``.
+    finger; cutting: the hinged blade). The keyframe ``HOME_KEY`` holds the start pose
+    (tool above the workspace, pointing down); :func:`reset_data` puts data there.
     """
     spec = build_spec(task, seed=seed)
     model = spec.compile()
-    _add_home_keyframe(model)
-    return model
+    qpos = model.qpos0.copy()
+    jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINTS]
+    qpos[[model.jnt_qposadr[j] for j in jids]] = home_arm_qpos(task)
+    key = spec.add_key()
+    key.name = HOME_KEY
+    key.qpos = qpos.tolist()
+    key.ctrl = _home_ctrl(model, qpos).tolist()
+    return spec.compile()
 
 
-def _add_home_keyframe(model: mujoco.MjModel) -> None:
-    """Put the arm in its home pose (tool above the workspace, pointing down) into
-    ``qpos0`` so ``mj_resetData`` starts there."""
-    from app.sim.arm import home_qpos
+def _home_ctrl(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
+    ctrl = np.zeros(model.nu)
+    for i in range(model.nu):
+        j = model.actuator_trnid[i, 0]
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or ""
+        if name.startswith(GRIPPER_ACTUATOR):
+            # open: fingers at their lower limit, the scissors' blade at its upper one
+            lo, hi = model.actuator_ctrlrange[i]
+            ctrl[i] = (
+                lo
+                if "finger" in (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or "")
+                else hi
+            )
+        else:
+            ctrl[i] = qpos[model.jnt_qposadr[j]]
+    return ctrl
 
-    q = home_qpos(model)
-    model.qpos0[:] = q
+
+def reset_data(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Reset ``data`` to the home keyframe and run forward kinematics."""
+    kid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)
+    mujoco.mj_resetDataKeyframe(model, data, kid)
+    mujoco.mj_forward(model, data)
+
+
+@lru_cache(maxsize=4)
+def home_arm_qpos(task: TaskName) -> tuple[float, ...]:
+    """The arm's six joint angles (rad) at home for ``task`` (same for every seed)."""
+    from app.sim.arm import home_arm_angles
+
+    model = build_spec(task, seed=0).compile()
+    return tuple(float(v) for v in home_arm_angles(model))

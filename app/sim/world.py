@@ -1,0 +1,391 @@
+"""The simulated world and its devices (simulation): ``SimWorld`` owns the MuJoCo
+model and data, the simulated eye and operator, the arm controller, and hands out the
+four devices of :mod:`app.devices.base`. ``step(dt_s)`` advances physics, the hand and
+the eye by one haptic tick, in lockstep with the runtime core.
+
+Frames: world (robot base, metres, z up); device (stylus workspace, metres: x right,
+y up, z toward the operator); screen px (operator's screen, origin top-left).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from collections.abc import Callable  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from app.devices.base import (  # noqa: E402
+    DeviceDisconnected,
+    DeviceSet,
+    GazeSample,
+    RobotCommand,
+    RobotState,
+    StylusSample,
+)
+from app.sim import scene  # noqa: E402
+from app.sim.arm import ArmIK, IKConfig  # noqa: E402
+from app.sim.camera import SimDepthCamera  # noqa: E402
+from app.sim.config import SimConfig  # noqa: E402
+from app.sim.eye import Attention, SimEye  # noqa: E402
+from app.sim.monitor import TrialMonitor  # noqa: E402
+from app.sim.operator import (  # noqa: E402
+    AffineMap,
+    OperatorFeedback,
+    SimOperator,
+    draw_participant,
+)
+
+Vec3 = tuple[float, float, float]
+
+# device (x right, y up, z toward the operator) -> world (+y, +z, +x): the camera looks
+# at the arm from the front, so "right on the screen" is world +y.
+R_WORLD_DEVICE = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def default_device_to_world(config: SimConfig) -> Callable[[Vec3], Vec3]:
+    """The simulation's own device->world mapping (used when no controller mapping is
+    given): ``p_world = scale * R p_device + offset``."""
+    s = config.device_scale
+    off = np.asarray(config.device_offset_world_m, float)
+
+    def f(p_device_m: Vec3) -> Vec3:
+        p = s * (R_WORLD_DEVICE @ np.asarray(p_device_m, float)) + off
+        return (float(p[0]), float(p[1]), float(p[2]))
+
+    return f
+
+
+class SimWorld:
+    """One simulated trial world for ``(task, seed)``; see module docstring."""
+
+    def __init__(
+        self,
+        task: str,
+        *,
+        seed: int,
+        config: SimConfig | None = None,
+        device_to_world: Callable[[Vec3], Vec3] | None = None,
+    ) -> None:
+        self.task = task
+        self.seed = int(seed)
+        self.cfg = cfg = config or SimConfig()
+        self.layout = scene.object_layout(task, seed=seed)
+        self.model = scene.build_model(task, seed=seed)
+        self.model.opt.timestep = cfg.physics_timestep_s
+        self.data = mujoco.MjData(self.model)
+        m, d = self.model, self.data
+        scene.reset_data(m, d)
+        self.rng = np.random.default_rng([self.seed, 11])
+        self.t_s = 0.0
+        self.t0_s = 0.0
+        # arm
+        self.ik = ArmIK(m, config=IKConfig(damping=cfg.arm.ik_damping_m))
+        self.q_des = d.qpos[self.ik.qadr].copy()
+        self.site_id = self.ik.site_id
+        self.n_arm = len(scene.ARM_JOINTS)
+        self.gripper_ids = [
+            i
+            for i in range(m.nu)
+            if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or "").startswith(
+                scene.GRIPPER_ACTUATOR
+            )
+        ]
+        self._grip_open = float(m.actuator_ctrlrange[self.gripper_ids[0], 0])
+        self._grip_closed = float(m.actuator_ctrlrange[self.gripper_ids[0], 1])
+        if task == "cutting":  # the scissors' blade opens with a larger angle
+            self._grip_open, self._grip_closed = self._grip_closed, 0.0
+        self.gripper_closed_cmd = False
+        self.holding = False
+        self.setpoint = np.array(d.site_xpos[self.site_id])
+        self.target_cmd = self.setpoint.copy()
+        d.ctrl[: self.n_arm] = self.q_des
+        d.ctrl[self.gripper_ids] = self._grip_open
+        self._ik_every = max(1, round(cfg.arm.ik_period_s / cfg.physics_timestep_s))
+        self._step_count = 0
+        self.grasp_active = False
+        self.finger_geoms: dict[int, int] = {}
+        for g in range(m.ngeom):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            for i in (1, 2, 3):
+                if name.endswith((f"c_prox_{i}", f"c_tip_{i}")):
+                    self.finger_geoms[g] = i
+        # camera, eye, operator
+        self.camera = SimDepthCamera(m, d)
+        participant_id = cfg.participant if cfg.participant is not None else self.seed
+        self.participant = draw_participant(cfg.operator, participant_id)
+        self.mapping = AffineMap.from_function(device_to_world or default_device_to_world(cfg))
+        cam_axis = self.camera.T_world_camera[:3, 2]
+        obstacle_top = max(
+            (o.pos_world_m[2] + o.half_size_m[2] for o in self.layout.obstacles), default=0.0
+        )
+        self._reach_start_s = cfg.eye.scan_duration_s + cfg.eye.look_ahead_s
+        self.operator = SimOperator(
+            self.participant,
+            task=task,
+            target_world_m=self.layout.target_world_m,
+            clearance_z_world_m=max(obstacle_top, self.layout.target_world_m[2])
+            + cfg.operator.clearance_m,
+            camera_axis_world=cam_axis,
+            mapping=self.mapping,
+            start_world_m=tuple(self.setpoint),
+            reach_start_s=self._reach_start_s,
+            rng=np.random.default_rng([self.seed, 12]),
+        )
+        k = self.camera.intrinsics
+        self.eye = SimEye(
+            cfg.eye,
+            cfg.screen,
+            (k.width_px, k.height_px),
+            lambda p: self.camera.project(p)[:2],
+            rng=np.random.default_rng([self.seed, 13]),
+        )
+        self._obstacle_points = tuple(
+            (o.pos_world_m[0], o.pos_world_m[1], o.pos_world_m[2] + o.half_size_m[2])
+            for o in self.layout.obstacles
+        )
+        self.force_device_n = np.zeros(3)
+        self.monitor = TrialMonitor(self, cfg.detectors)
+        if task == "grasping":
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, scene.BALL_BODY)
+            self._ball_qadr = m.jnt_qposadr[jid]
+            self._ball_dadr = m.jnt_dofadr[jid]
+            self._hand_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.HAND_BODY)
+
+    # ---- queries -------------------------------------------------------------------
+    def tool_world_m(self) -> Vec3:
+        p = self.data.site_xpos[self.site_id]
+        return (float(p[0]), float(p[1]), float(p[2]))
+
+    def set_device_to_world(self, device_to_world: Callable[[Vec3], Vec3]) -> None:
+        """Use the controller's device->world mapping for the operator's idea of it (and
+        move the hand so the stylus maps to where the tool is now)."""
+        self.mapping = AffineMap.from_function(device_to_world)
+        op = self.operator
+        op.mapping = self.mapping
+        op.x = self.mapping.to_device(self.tool_world_m())
+        op.ff = op.x.copy()
+        op.v[:] = 0.0
+
+    def stylus_device_m(self) -> Vec3:
+        x = self.operator.x
+        return (float(x[0]), float(x[1]), float(x[2]))
+
+    # ---- stepping ------------------------------------------------------------------
+    def _eye_phase(self, t: float) -> str:
+        if t < self.cfg.eye.scan_duration_s:
+            return "scan"
+        if t < self._reach_start_s:
+            return "look_ahead"
+        return "reach"
+
+    def _attention(self) -> Attention:
+        return Attention(
+            target_world_m=self.layout.target_surface_world_m,
+            tool_world_m=self.tool_world_m(),
+            obstacles_world_m=self._obstacle_points,
+        )
+
+    def step(self, dt_s: float) -> None:
+        """Advance physics, the operator's hand and the eye by ``dt_s`` (one haptic tick;
+        a whole number of physics steps)."""
+        m, d = self.model, self.data
+        ts = m.opt.timestep
+        n = max(1, round(dt_s / ts))
+        for _ in range(n):
+            lifted = False
+            if self.task == "grasping" and self.operator.phase == "lifting":
+                lifted = (
+                    float(d.qpos[self._ball_qadr + 2]) > self.layout.ball_center_world_m[2] + 0.03
+                )
+            fb = OperatorFeedback(tool_world_m=self.tool_world_m(), grasped_and_lifted=lifted)
+            self.operator.step(self.t_s, ts, self.force_device_n, fb)
+            self._arm_control(ts)
+            mujoco.mj_step(m, d)
+            if self.task == "grasping":
+                self._grasp_assist()
+            self._step_count += 1
+            self.monitor.check_contacts()
+            self.t_s += ts
+        if self.t_s + 1e-12 >= self.eye.next_sample_t_s:
+            self.eye.set_phase(self._eye_phase(self.t_s), self.t_s)
+            self.eye.advance(self.t_s, self._attention())
+
+    def _arm_control(self, ts: float) -> None:
+        d = self.data
+        if not self.holding:
+            # move the set point toward the last command at a bounded speed (the arm's
+            # own trajectory generator between the ~20 Hz commands)
+            e = self.target_cmd - self.setpoint
+            n = float(np.linalg.norm(e))
+            step = self.cfg.arm.max_tool_speed_m_s * ts
+            self.setpoint = self.target_cmd.copy() if n <= step else self.setpoint + e * (step / n)
+        if self._step_count % self._ik_every == 0:
+            self.q_des = self.ik.step(self.q_des, self.setpoint)
+            d.ctrl[: self.n_arm] = self.q_des
+        d.ctrl[self.gripper_ids] = self._grip_closed if self.gripper_closed_cmd else self._grip_open
+
+    def _grasp_assist(self) -> None:
+        """Hold the ball rigidly in the hand once the closed fingers touch it from two
+        sides (a simplification: a friction grasp of the Jaco's capsule fingers slips
+        in this model); released when the fingers open."""
+        d = self.data
+        if not self.gripper_closed_cmd:
+            self.grasp_active = False
+            return
+        hb = self._hand_bid
+        if not self.grasp_active:
+            if self._step_count % 10 or not self.monitor.ball_held_by_contacts():
+                return
+            R_h = d.xmat[hb].reshape(3, 3)
+            self._rel_pos = R_h.T @ (d.xpos[self.monitor.ball_bid] - d.xpos[hb])
+            self.grasp_active = True
+        R_h = d.xmat[hb].reshape(3, 3)
+        a = self._ball_qadr
+        d.qpos[a : a + 3] = d.xpos[hb] + R_h @ self._rel_pos
+        d.qvel[self._ball_dadr : self._ball_dadr + 6] = 0.0
+
+    # ---- robot interface (used by SimRobot) -----------------------------------------
+    def command_robot(self, cmd: RobotCommand) -> None:
+        p = np.asarray(cmd.tool_pos_world_m, float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(
+                f"robot command must be 3 finite numbers, got {cmd.tool_pos_world_m!r}"
+            )
+        self.holding = False
+        self.target_cmd = p
+        self.gripper_closed_cmd = bool(cmd.gripper_closed)
+
+    def hold_robot(self) -> None:
+        """Stop where the tool is now (safe state): the set point freezes at the tool."""
+        self.holding = True
+        self.setpoint = np.array(self.data.site_xpos[self.site_id])
+        self.target_cmd = self.setpoint.copy()
+
+
+class _Device:
+    def __init__(self, world: SimWorld, name: str) -> None:
+        self.world = world
+        self._name = name
+        self._connected = False
+
+    def connect(self) -> None:
+        self._connected = True
+
+    def close(self) -> None:
+        self._connected = False
+
+    @property
+    def is_connected(self) -> bool:
+        return self._connected
+
+    def _check(self) -> None:
+        if not self._connected:
+            raise DeviceDisconnected(f"simulated {self._name} is not connected")
+
+
+class SimHaptic(_Device):
+    """The simulated operator's hand holding the stylus (:class:`HapticDevice`)."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__(world, "haptic stylus")
+
+    def read(self) -> StylusSample:
+        self._check()
+        op = self.world.operator
+        x, v = op.x, op.v
+        return StylusSample(
+            t_s=self.world.t_s,
+            pos_device_m=(float(x[0]), float(x[1]), float(x[2])),
+            vel_device_m_s=(float(v[0]), float(v[1]), float(v[2])),
+            button_close=op.button,
+        )
+
+    def write_force(self, force_device_n) -> None:
+        self._check()
+        f = np.asarray(force_device_n, float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)):
+            self.world.force_device_n = np.zeros(3)
+            raise ValueError(f"force must be 3 finite numbers, got {force_device_n!r}")
+        self.world.force_device_n = f
+
+
+class SimGaze(_Device):
+    """The simulated eye tracker (:class:`GazeSource`), operator-screen px."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__(world, "eye tracker")
+        s = world.cfg.screen
+        self.rate_hz = float(world.cfg.eye.rate_hz)
+        self.screen_width_px = int(s.width_px)
+        self.screen_height_px = int(s.height_px)
+
+    def read_new(self) -> list[GazeSample]:
+        self._check()
+        return self.world.eye.drain()
+
+
+class SimRobot(_Device):
+    """The simulated arm (:class:`RobotArm`)."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__(world, "robot arm")
+
+    def command(self, cmd: RobotCommand) -> None:
+        self._check()
+        self.world.command_robot(cmd)
+
+    def hold(self) -> None:
+        self.world.hold_robot()  # always allowed, even disconnected: it is the safe state
+
+    def read_state(self) -> RobotState:
+        self._check()
+        w = self.world
+        return RobotState(
+            t_s=w.t_s,
+            tool_pos_world_m=w.tool_world_m(),
+            gripper_closed=w.gripper_closed_cmd,
+            holding=w.holding,
+        )
+
+
+def make_sim_devices(
+    task: str,
+    seed: int,
+    config: SimConfig | None = None,
+    *,
+    device_to_world: Callable[[Vec3], Vec3] | None = None,
+    connect: bool = True,
+) -> DeviceSet:
+    """The simulated device set of one trial world: ``simulated=True``,
+    ``extras["world"]`` the :class:`SimWorld`, ``extras["trial_monitor"]`` its
+    :class:`TrialMonitor`."""
+    world = SimWorld(task, seed=seed, config=config, device_to_world=device_to_world)
+    devices = DeviceSet(
+        haptic=SimHaptic(world),
+        gaze=SimGaze(world),
+        camera=world.camera,
+        robot=SimRobot(world),
+        simulated=True,
+        extras={"world": world, "trial_monitor": world.monitor},
+    )
+    if connect:
+        for dev in devices.all():
+            dev.connect()
+    return devices
+
+
+__all__ = [
+    "SimWorld",
+    "SimHaptic",
+    "SimGaze",
+    "SimRobot",
+    "make_sim_devices",
+    "default_device_to_world",
+    "R_WORLD_DEVICE",
+]
+_ = math
