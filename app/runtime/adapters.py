@@ -20,25 +20,27 @@ class ComponentMissing(RuntimeError):
 
 def make_assist(*, controller_config: Any, params: TunableParams) -> AssistPort:
     """The real assist controller wrapped as an AssistPort."""
+    from app.runtime.real_adapters import RealAssist
+
     try:
-        from app.runtime.real_adapters import RealAssist
+        return RealAssist(controller_config=controller_config, params=params)
     except ImportError as exc:
         raise ComponentMissing(
             f"the assist controller is not available ({exc}); pass assist= to Core "
             "(app.runtime.fakes.FakeAssist for tests)"
         ) from exc
-    return RealAssist(controller_config=controller_config, params=params)
 
 
 def make_gaze_pipeline(*, gaze_config: Any, intent_model: Any, gaze: Any, camera: Any) -> GazePort:
     """The real fixation filter + intent tracker + targeter wrapped as a GazePort."""
+    from app.runtime.real_adapters import RealGazePipeline
+
     try:
-        from app.runtime.real_adapters import RealGazePipeline
+        return RealGazePipeline(
+            gaze_config=gaze_config, intent_model=intent_model, gaze=gaze, camera=camera
+        )
     except ImportError as exc:
         raise ComponentMissing(
             f"the gaze pipeline is not available ({exc}); pass gaze_pipeline= to Core "
             "(app.runtime.fakes.FakeGazePipeline for tests)"
         ) from exc
-    return RealGazePipeline(
-        gaze_config=gaze_config, intent_model=intent_model, gaze=gaze, camera=camera
-    )

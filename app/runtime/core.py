@@ -32,6 +32,7 @@ import math
 import time
 from array import array
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -224,6 +225,19 @@ def _limit_step(frm: tuple, to: tuple, max_step_m: float) -> tuple[float, float,
 
 def _finite3(p: Any) -> bool:
     return p is not None and len(p) == 3 and all(math.isfinite(float(v)) for v in p)
+
+
+def device_clock(devices: DeviceSet) -> Callable[[], float]:
+    """The clock the devices stamp their samples on: ``extras["clock"]`` if given, else
+    the simulated world's ``t_s`` (a simulation runs on its own time), else the host's
+    monotonic clock (real devices)."""
+    clock = devices.extras.get("clock")
+    if clock is not None:
+        return clock
+    world = devices.extras.get("world")
+    if world is not None and hasattr(world, "t_s"):
+        return lambda: float(world.t_s)
+    return time.monotonic
 
 
 class Core:
@@ -841,4 +855,6 @@ class Core:
         q = getattr(w, "qpos", None)
         if callable(q):
             q = q()
+        if q is None and getattr(w, "data", None) is not None:  # a MuJoCo world
+            q = getattr(w.data, "qpos", None)
         return None if q is None else np.array(q, dtype=float, copy=True)

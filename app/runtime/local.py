@@ -21,7 +21,7 @@ from collections.abc import Callable
 import numpy as np
 
 from app.runtime.api import Command, Snapshot, TunableParams
-from app.runtime.core import Core
+from app.runtime.core import Core, device_clock
 
 log = logging.getLogger("app.runtime.local")
 
@@ -44,8 +44,7 @@ class InProcessRuntime:
         start: bool = True,
     ) -> None:
         self._core = core
-        extras = core.devices.extras
-        self._clock = clock or extras.get("clock") or time.monotonic
+        self._clock = clock or device_clock(core.devices)
         self._realtime = realtime
         self._period_s = 1.0 / core.config.haptic_rate_hz
         self._publish_period_s = 1.0 / core.config.publish_rate_hz

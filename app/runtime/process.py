@@ -59,7 +59,7 @@ from app.runtime.api import (
     TunableParams,
 )
 from app.runtime.config import RealtimeConfig, RuntimeConfig
-from app.runtime.core import Core
+from app.runtime.core import Core, device_clock
 from app.runtime.recorder import BatchingSink, queue_sender, writer_loop
 from app.runtime.shm import SnapshotReader, SnapshotWriter, create_block
 
@@ -164,7 +164,7 @@ def _core_main(
                 queue_sender(rec_q), flush_interval_s=cfg.recording.flush_interval_s
             )
         core = core_factory(devices, runtime_config=cfg, params=params, recorder=sink)
-        clock = devices.extras.get("clock") or time.monotonic
+        clock = device_clock(devices)
         writer = SnapshotWriter(name=shm_name, max_nq=max_nq)
         writer.write(core.snapshot())
         status[_READY] = 1.0

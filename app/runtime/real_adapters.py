@@ -1,0 +1,137 @@
+"""The team's real components behind the core's ports.
+
+- :class:`RealGazePipeline`: ``app.gaze`` (adaptive-window :class:`FixationFilter`,
+  :class:`VideoPane` screen px -> image px, :class:`GazeTargeter`) and
+  ``app.controller.intent.IntentTracker`` (features G1-G3, naive Bayes, ci, the 0.75 s
+  rule). Screen px go to the tracker as px, or as degrees of visual angle when the gaze
+  config has a screen geometry (the model's unit must match; the tracker refuses
+  otherwise).
+- :class:`RealAssist`: ``app.controller.assist.AssistController`` (imported when built).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any
+
+from app.devices.base import DepthCamera, GazeSample, GazeSource
+from app.runtime.api import TunableParams
+from app.runtime.ports import AssistResult, GazeResult, Vec3
+
+log = logging.getLogger("app.runtime.real_adapters")
+
+
+class RealGazePipeline:
+    """FixationFilter + IntentTracker + GazeTargeter as a GazePort.
+
+    With ``intent_model=None`` there is no confidence (ci = 0, so assistance stays at its
+    low-confidence setting) and :attr:`has_model` is False.
+    """
+
+    def __init__(
+        self,
+        *,
+        gaze_config: Any,
+        intent_model: Any,
+        gaze: GazeSource,
+        camera: DepthCamera,
+    ) -> None:
+        from app.gaze.config import GazeConfig
+        from app.gaze.fixation import FixationFilter
+        from app.gaze.target import GazeTargeter
+
+        cfg = gaze_config if gaze_config is not None else GazeConfig()
+        self._geometry = cfg.geometry()
+        self._fix = FixationFilter(cfg.fixation.to_config(), geometry=self._geometry)
+        self._pane = cfg.video_pane.to_pane()
+        self._targeter = GazeTargeter(
+            intrinsics=camera.intrinsics,
+            T_world_camera=camera.T_world_camera,
+            config=cfg.target.to_config(),
+        )
+        self._tracker = None
+        self.has_model = intent_model is not None
+        if intent_model is not None:
+            from app.controller.intent import IntentTracker
+
+            unit = "deg" if self._geometry is not None else "px"
+            self._tracker = IntentTracker(
+                intent_model,
+                rate_hz=float(gaze.rate_hz),
+                tracking_loss_s=cfg.max_untracked_s,
+                unit=unit,
+            )
+        self._was_fixating = False
+
+    def reset(self) -> None:
+        self._fix.reset()
+        if self._tracker is not None:
+            self._tracker.reset()
+        self._was_fixating = False
+
+    def push(self, s: GazeSample) -> GazeResult:
+        valid = s.valid
+        fe = self._fix.push(s.t_s, s.x_px, s.y_px, valid)
+        p_intent, ci, feats, lost = 0.0, 0.0, None, not valid
+        if self._tracker is not None:
+            if self._geometry is not None and valid:
+                x, y = self._geometry.px_to_deg(s.x_px, s.y_px)
+            else:
+                x, y = s.x_px, s.y_px
+            ie = self._tracker.push(s.t_s, x, y, valid)
+            p_intent, ci, lost = ie.p_intent, ie.confidence, ie.tracking_lost
+            if ie.features is not None:
+                feats = (float(ie.features[0]), float(ie.features[1]), float(ie.features[2]))
+        image_px = self._pane.screen_to_image(s.x_px, s.y_px) if valid else None
+        fix_px = None
+        if fe.fixating and math.isfinite(fe.x_px) and math.isfinite(fe.y_px):
+            fix_px = self._pane.screen_to_image(fe.x_px, fe.y_px)
+        new = bool(fe.fixating and not self._was_fixating and fix_px is not None)
+        self._was_fixating = bool(fe.fixating)
+        return GazeResult(
+            image_px=image_px,
+            fixating=bool(fe.fixating),
+            fixation_image_px=fix_px,
+            new_fixation=new,
+            p_intent=float(p_intent),
+            confidence=float(ci),
+            features=feats,
+            tracking_lost=bool(lost),
+        )
+
+    def target_world_m(
+        self,
+        u_px: float,
+        v_px: float,
+        *,
+        camera: DepthCamera,
+        end_effector_px: tuple[float, float] | None,
+    ) -> Vec3 | None:
+        p = self._targeter.target_from_image_px(
+            u_px, v_px, camera.depth_patch, end_effector_px=end_effector_px
+        )
+        if p is None:
+            return None
+        return (float(p[0]), float(p[1]), float(p[2]))
+
+
+class RealAssist:
+    """``AssistController`` as an AssistPort (built once ``app.controller.assist`` exists)."""
+
+    def __init__(self, *, controller_config: Any, params: TunableParams) -> None:
+        from app.runtime.assist_adapter import build_assist  # raises ImportError until ready
+
+        self._impl = build_assist(controller_config=controller_config, params=params)
+
+    def step(self, **kw) -> AssistResult:
+        return self._impl.step(**kw)
+
+    def set_params(self, params: TunableParams) -> None:
+        self._impl.set_params(params)
+
+    def reset(self) -> None:
+        self._impl.reset()
+
+    def device_to_world(self, p_device_m: Vec3) -> Vec3:
+        return self._impl.device_to_world(p_device_m)
