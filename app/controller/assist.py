@@ -1,0 +1,461 @@
+"""The assist controller: one :meth:`AssistController.step` per haptic tick (1 kHz).
+
+It composes the paper's pieces (SPEC 5-7) on plain floats:
+
+1. stylus (device frame) -> world frame and normalized device workspace;
+2. confidence ``ci`` -> scaled ``sci`` -> adjusted boundary (or the task's initial one
+   with intent adjustment off) and guidance gain (1 with intent adjustment off);
+3. the rendered boundary, the rendered target and the guidance gain follow what is set
+   at bounded rates; a new target (or the aid switching on) starts with H = 0 and gain 0;
+4. mode "guidance": ``f = gain * guidance_force_cap_n * gf`` (device axes);
+   mode "boundary": the god-object proxy follows the tool inside the allowed region and
+   a spring-damper pulls the stylus toward it (device-frame stiffness and damping);
+5. the sum is capped at ``force_cap_n`` and its change per tick is bounded by
+   ``force_rate_n_per_s * dt``, so neither a target nor a confidence jump kicks the hand.
+
+The robot target is the proxy in boundary mode, the mapped stylus otherwise, clamped to
+the world workspace box. No target (or mode "none"): no aid force (ramped out), the
+robot follows the stylus. Bad inputs raise ``ValueError``; the caller then renders
+:meth:`AssistController.zero_output` (zero force, robot holds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from app.controller.adjust import (
+    PAPER_MAX_ADJUST,
+    PAPER_RANGES,
+    PAPER_RATES,
+    BoundaryAdjust,
+    BoundaryRanges,
+    BoundaryRateLimiter,
+    BoundaryRates,
+)
+from app.controller.boundary import BoundaryParams, ProxyRenderer, _cot_deg, unit_axis
+from app.controller.guidance import gf_max
+from app.controller.workspace import WorkspaceMapping
+
+Vec3 = tuple[float, float, float]
+Mode = Literal["none", "guidance", "boundary"]
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+MODES = ("none", "guidance", "boundary")
+
+# Grasping preset (paper's set 5): theta 60 deg, H 5 cm, S 3 cm.
+_GRASPING = BoundaryParams(bottom_radius_m=0.03, height_m=0.05, wall_angle_deg=60.0)
+
+
+def _pos(name: str, v: float, *, allow_zero: bool = False) -> None:
+    ok = math.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0)
+    if not ok:
+        raise ValueError(f"AssistSettings.{name} = {v!r}: must be {'>=' if allow_zero else '>'} 0")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AssistSettings:
+    """Everything tunable in the assist step. Built by the runtime from the controller
+    config and the live :class:`~app.runtime.api.TunableParams` (see
+    :meth:`app.config.controller.ControllerConfig.assist_settings`).
+
+    Stiffness and damping are device-frame values (what the hand feels, N/m and N s/m
+    of stylus motion); forces are in N; ``sigma`` and ``d`` are per device axis
+    (x, y, z) of the normalized workspace; ``approach_axis_world`` need not be unit.
+    ``target_offset_m`` is for the caller (see :func:`assist_target`); ``step`` takes
+    the target with the offset already applied.
+    """
+
+    initial_boundary: BoundaryParams = _GRASPING
+    threshold: float = 0.6
+    max_adjust: BoundaryAdjust = PAPER_MAX_ADJUST
+    ranges: BoundaryRanges = PAPER_RANGES
+    sigma: Vec3 = (0.4, 0.4, 0.4)
+    d: Vec3 = (0.3, 0.3, 1.0)
+    guidance_force_cap_n: float = 0.5
+    boundary_stiffness_n_per_m: float = 300.0
+    boundary_damping_n_s_per_m: float = 1.0
+    force_cap_n: float = 3.3
+    rates: BoundaryRates = PAPER_RATES
+    guidance_gain_rate_per_s: float = 2.0
+    target_rate_m_per_s: float = 0.1
+    new_target_distance_m: float = 0.03
+    proxy_recovery_m_per_s: float = 0.05
+    force_rate_n_per_s: float = 500.0
+    approach_axis_world: Vec3 = (0.0, 0.0, 1.0)
+    target_offset_m: float = 0.0
+    workspace: WorkspaceMapping = field(default_factory=WorkspaceMapping)
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.threshold < 1.0:
+            raise ValueError(f"AssistSettings.threshold = {self.threshold!r}: must be in (0, 1)")
+        if len(self.sigma) != 3 or any(not (math.isfinite(s) and s > 0) for s in self.sigma):
+            raise ValueError(f"AssistSettings.sigma = {self.sigma!r}: need 3 values > 0")
+        if len(self.d) != 3 or any(not (0.0 <= v <= 1.0) for v in self.d):
+            raise ValueError(f"AssistSettings.d = {self.d!r}: need 3 values in [0, 1]")
+        for name in (
+            "guidance_force_cap_n",
+            "boundary_stiffness_n_per_m",
+            "boundary_damping_n_s_per_m",
+            "target_offset_m",
+        ):
+            _pos(name, getattr(self, name), allow_zero=True)
+        for name in (
+            "force_cap_n",
+            "guidance_gain_rate_per_s",
+            "target_rate_m_per_s",
+            "new_target_distance_m",
+            "proxy_recovery_m_per_s",
+            "force_rate_n_per_s",
+        ):
+            _pos(name, getattr(self, name))
+        unit_axis(self.approach_axis_world)
+
+
+def assist_target(gazed_world_m: Vec3, settings: AssistSettings) -> Vec3:
+    """The assist target: the gazed surface point moved ``target_offset_m`` deeper along
+    the approach axis (grasping: about the ball's radius; cutting: none). World, m."""
+    ax, ay, az = unit_axis(settings.approach_axis_world)
+    o = settings.target_offset_m
+    return (gazed_world_m[0] - o * ax, gazed_world_m[1] - o * ay, gazed_world_m[2] - o * az)
+
+
+@dataclass(frozen=True, slots=True)
+class AssistInput:
+    """One tick's inputs. Stylus in the device frame (m, m/s); target in the world
+    frame (m), offset already applied, or None; ``confidence`` is ci in [0, 1]."""
+
+    stylus_pos_device_m: Vec3
+    stylus_vel_device_m_s: Vec3
+    target_world_m: Vec3 | None
+    confidence: float
+    mode: Mode
+    intent_adjusted: bool
+    dt_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class AssistOutput:
+    """One tick's outputs. ``force_device_n`` is what to render (device frame, N);
+    ``robot_target_world_m`` where the arm goes (world, m); the component forces are in
+    world axes (N) before the total cap and rate limit; ``boundary_set`` is what the
+    confidence asks for, ``boundary_rendered`` what is rendered (rate-limited; H = 0 when
+    the boundary is off); ``penetration_m`` the tool's distance to the proxy (world m)."""
+
+    force_device_n: Vec3
+    robot_target_world_m: Vec3
+    stylus_world_m: Vec3
+    proxy_world_m: Vec3
+    guidance_force_world_n: Vec3
+    boundary_force_world_n: Vec3
+    boundary_set: BoundaryParams
+    boundary_rendered: BoundaryParams
+    scaled_confidence: float
+    guidance_gain: float
+    penetration_m: float
+    target_rendered_world_m: Vec3 | None = None
+
+
+def _bp(s: float, h: float, th: float) -> BoundaryParams:
+    """BoundaryParams without re-validation (values come from validated state)."""
+    bp = object.__new__(BoundaryParams)
+    object.__setattr__(bp, "bottom_radius_m", s)
+    object.__setattr__(bp, "height_m", h)
+    object.__setattr__(bp, "wall_angle_deg", th)
+    return bp
+
+
+def _finite3(v: Vec3, name: str) -> tuple[float, float, float]:
+    x, y, z = v
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise ValueError(f"AssistInput.{name} = {v!r}: must be finite")
+    return float(x), float(y), float(z)
+
+
+class AssistController:
+    """The haptic-rate assist step. Holds the proxy, the rate limiters and the
+    previous force; everything else comes in per call. Not thread-safe: one loop owns it."""
+
+    def __init__(self, settings: AssistSettings | None = None) -> None:
+        self._limiter = BoundaryRateLimiter()
+        self._proxy = ProxyRenderer()
+        self.update_settings(settings if settings is not None else AssistSettings())
+        self.reset(self.settings.workspace.device_center_m)
+
+    # ---- configuration ------------------------------------------------------------
+
+    def update_settings(self, settings: AssistSettings) -> None:
+        """Use new settings from the next tick on (call at a tick boundary). Rendered
+        state (proxy, boundary, gain, force) carries over and keeps its rate limits."""
+        self.settings = settings
+        ws = settings.workspace
+        self._m = ws._m
+        self._minv = ws._minv
+        self._rot = tuple(v for row in ws.R_world_device for v in row)
+        self._cdev = ws.device_center_m
+        self._cw = ws.world_center_m
+        he = ws.device_half_extent_m
+        self._inv_box = (0.5 / he[0], 0.5 / he[1], 0.5 / he[2])
+        self._he = he
+        self._wlo = ws.world_min_m
+        self._whi = ws.world_max_m
+        s = settings.sigma
+        self._inv_s2 = (1.0 / (s[0] * s[0]), 1.0 / (s[1] * s[1]), 1.0 / (s[2] * s[2]))
+        self._d = tuple(float(v) for v in settings.d)
+        self._gfmax = gf_max(settings.sigma, settings.d)
+        self._axis = unit_axis(settings.approach_axis_world)
+        self._limiter.rates = settings.rates
+        self._proxy.recovery_m_per_s = settings.proxy_recovery_m_per_s
+        ib = settings.initial_boundary
+        self._initial_bp = ib
+        self._set_cache: tuple[float, bool, BoundaryParams] | None = None
+
+    # ---- state --------------------------------------------------------------------
+
+    def reset(self, stylus_pos_device_m: Vec3 | None = None) -> None:
+        """Forget targets and ramps; proxy to the stylus; force history to zero."""
+        if stylus_pos_device_m is None:
+            stylus_pos_device_m = self.settings.workspace.device_center_m
+        self._proxy.reset(self.settings.workspace.device_to_world(stylus_pos_device_m))
+        self._limiter.reset()
+        self._target: Vec3 | None = None  # rendered target (world m)
+        self._boundary_active = False
+        self._guidance_active = False
+        self._gain_r = 0.0
+        self._f_prev = ZERO3
+        self._rendered_cache: BoundaryParams | None = None
+
+    @property
+    def proxy_world_m(self) -> Vec3:
+        return self._proxy.position_world_m
+
+    def zero_output(self, stylus_pos_device_m: Vec3 | None = None) -> AssistOutput:
+        """The safe state: zero force, robot target = the current proxy (hold)."""
+        return safe_output(self.settings, self._proxy.position_world_m, stylus_pos_device_m)
+
+    # ---- the tick -----------------------------------------------------------------
+
+    def step(self, inp: AssistInput) -> AssistOutput:
+        """One haptic tick; see the module docstring for the composition."""
+        st = self.settings
+        dt = inp.dt_s
+        if not (math.isfinite(dt) and 0.0 < dt <= 1.0):
+            raise ValueError(f"AssistInput.dt_s = {dt!r}: must be in (0, 1] s")
+        ci = inp.confidence
+        if not (math.isfinite(ci) and 0.0 <= ci <= 1.0):
+            raise ValueError(f"AssistInput.confidence = {ci!r}: must be in [0, 1]")
+        mode = inp.mode
+        if mode not in MODES:
+            raise ValueError(f"AssistInput.mode = {mode!r}: must be one of {MODES}")
+        px, py, pz = _finite3(inp.stylus_pos_device_m, "stylus_pos_device_m")
+        vx, vy, vz = _finite3(inp.stylus_vel_device_m_s, "stylus_vel_device_m_s")
+        tgt = inp.target_world_m
+        if tgt is not None:
+            tgt = _finite3(tgt, "target_world_m")
+
+        m = self._m
+        cd = self._cdev
+        cw = self._cw
+        dx, dy, dz = px - cd[0], py - cd[1], pz - cd[2]
+        wx = m[0] * dx + m[1] * dy + m[2] * dz + cw[0]
+        wy = m[3] * dx + m[4] * dy + m[5] * dz + cw[1]
+        wz = m[6] * dx + m[7] * dy + m[8] * dz + cw[2]
+
+        # ---- confidence -> set boundary and gain --------------------------------
+        t = st.threshold
+        cic = ci
+        sci = (cic - t) / (1.0 - t) if cic >= t else (cic - t) / t
+        adjusted = bool(inp.intent_adjusted)
+        cache = self._set_cache
+        if cache is not None and cache[0] == sci and cache[1] == adjusted:
+            bset = cache[2]
+        else:
+            ib = self._initial_bp
+            if adjusted:
+                ma = st.max_adjust
+                rg = st.ranges
+                bset = _bp(
+                    _clip(ib.bottom_radius_m + sci * ma.bottom_radius_m, rg.bottom_radius_m),
+                    _clip(ib.height_m + sci * ma.height_m, rg.height_m),
+                    _clip(ib.wall_angle_deg + sci * ma.wall_angle_deg, rg.wall_angle_deg),
+                )
+            else:
+                bset = ib
+            self._set_cache = (sci, adjusted, bset)
+        gain_set = (0.0 if sci < 0.0 else 1.0 if sci > 1.0 else sci) if adjusted else 1.0
+
+        # ---- target (rendered, rate-limited) -------------------------------------
+        lim = self._limiter
+        want_boundary = mode == "boundary" and tgt is not None
+        want_guidance = mode == "guidance" and tgt is not None
+        if tgt is None:
+            self._target = None
+        else:
+            cur = self._target
+            if cur is None:
+                self._target = tgt
+                lim.new_target()
+                self._gain_r = 0.0
+            else:
+                ex, ey, ez = tgt[0] - cur[0], tgt[1] - cur[1], tgt[2] - cur[2]
+                dist = math.sqrt(ex * ex + ey * ey + ez * ez)
+                if dist > st.new_target_distance_m:
+                    self._target = tgt
+                    lim.new_target()
+                    self._gain_r = 0.0
+                elif dist > 0.0:
+                    step = st.target_rate_m_per_s * dt
+                    if dist <= step:
+                        self._target = tgt
+                    else:
+                        k = step / dist
+                        self._target = (cur[0] + k * ex, cur[1] + k * ey, cur[2] + k * ez)
+        if want_boundary and not self._boundary_active:
+            lim.new_target()  # the boundary switches on: H rises from 0
+        if want_guidance and not self._guidance_active:
+            self._gain_r = 0.0
+        self._boundary_active = want_boundary
+        self._guidance_active = want_guidance
+
+        # ---- rendered boundary ------------------------------------------------------
+        if want_boundary:
+            lim.step_raw(bset.bottom_radius_m, bset.height_m, bset.wall_angle_deg, dt)
+        else:
+            lim.step_raw(bset.bottom_radius_m, 0.0, bset.wall_angle_deg, dt)
+            lim.height_m = 0.0
+        rs, rh, rth = lim.bottom_radius_m, lim.height_m, lim.wall_angle_deg
+        rc = self._rendered_cache
+        if rc is None or (rc.bottom_radius_m, rc.height_m, rc.wall_angle_deg) != (rs, rh, rth):
+            rc = _bp(rs, rh, rth)
+            self._rendered_cache = rc
+
+        # ---- guidance ---------------------------------------------------------------
+        gstep = st.guidance_gain_rate_per_s * dt
+        goal_gain = gain_set if want_guidance else 0.0
+        g = self._gain_r
+        if goal_gain - g > gstep:
+            g += gstep
+        elif g - goal_gain > gstep:
+            g -= gstep
+        else:
+            g = goal_gain
+        self._gain_r = g
+        fgx = fgy = fgz = 0.0
+        tr = self._target
+        if want_guidance and tr is not None and self._gfmax > 0.0:
+            mi = self._minv
+            ib2 = self._inv_box
+            he = self._he
+            ex, ey, ez = tr[0] - cw[0], tr[1] - cw[1], tr[2] - cw[2]
+            # target: world -> device -> normalized; stylus: device -> normalized
+            gx = ((mi[0] * ex + mi[1] * ey + mi[2] * ez) + he[0]) * ib2[0]
+            gy = ((mi[3] * ex + mi[4] * ey + mi[5] * ez) + he[1]) * ib2[1]
+            gz = ((mi[6] * ex + mi[7] * ey + mi[8] * ez) + he[2]) * ib2[2]
+            jx = (dx + he[0]) * ib2[0]
+            jy = (dy + he[1]) * ib2[1]
+            jz = (dz + he[2]) * ib2[2]
+            qx, qy, qz = jx - gx, jy - gy, jz - gz
+            s2 = self._inv_s2
+            w = math.exp(-0.5 * (qx * qx * s2[0] + qy * qy * s2[1] + qz * qz * s2[2]))
+            d = self._d
+            # c - p_j = W d (p_g - p_j); scaled to force
+            k = g * st.guidance_force_cap_n * w / self._gfmax
+            fgx = -k * d[0] * qx
+            fgy = -k * d[1] * qy
+            fgz = -k * d[2] * qz
+
+        # ---- boundary ---------------------------------------------------------------
+        fbx = fby = fbz = 0.0
+        pen = 0.0
+        prox = self._proxy
+        if want_boundary and tr is not None and rh > 0.0:
+            ax, ay, az = self._axis
+            ox, oy, oz = prox.update_raw(
+                wx, wy, wz, tr[0], tr[1], tr[2], rs, rh, _cot_deg(rth), ax, ay, az, dt
+            )
+            ex, ey, ez = ox - wx, oy - wy, oz - wz
+            pen = math.sqrt(ex * ex + ey * ey + ez * ez)
+            if pen > 0.0:
+                mi = self._minv
+                # penetration in the device frame, spring-damper along it
+                ux = mi[0] * ex + mi[1] * ey + mi[2] * ez
+                uy = mi[3] * ex + mi[4] * ey + mi[5] * ez
+                uz = mi[6] * ex + mi[7] * ey + mi[8] * ez
+                pd = math.sqrt(ux * ux + uy * uy + uz * uz)
+                ux, uy, uz = ux / pd, uy / pd, uz / pd
+                mag = st.boundary_stiffness_n_per_m * pd - st.boundary_damping_n_s_per_m * (
+                    vx * ux + vy * uy + vz * uz
+                )
+                if mag > 0.0:  # a fixture pushes, never pulls the tool into the wall
+                    fbx, fby, fbz = mag * ux, mag * uy, mag * uz
+        else:
+            prox.x, prox.y, prox.z = wx, wy, wz
+            ox, oy, oz = wx, wy, wz
+
+        # ---- total: cap, then bounded change per tick ------------------------------
+        fx, fy, fz = fgx + fbx, fgy + fby, fgz + fbz
+        cap = st.force_cap_n
+        n2 = fx * fx + fy * fy + fz * fz
+        if n2 > cap * cap:
+            k = cap / math.sqrt(n2)
+            fx, fy, fz = fx * k, fy * k, fz * k
+        p0 = self._f_prev
+        ex, ey, ez = fx - p0[0], fy - p0[1], fz - p0[2]
+        dmax = st.force_rate_n_per_s * dt
+        dn2 = ex * ex + ey * ey + ez * ez
+        if dn2 > dmax * dmax:
+            k = dmax / math.sqrt(dn2)
+            fx, fy, fz = p0[0] + k * ex, p0[1] + k * ey, p0[2] + k * ez
+        force = (fx, fy, fz)
+        self._f_prev = force
+
+        # ---- robot target -----------------------------------------------------------
+        lo = self._wlo
+        hi = self._whi
+        rx = lo[0] if ox < lo[0] else hi[0] if ox > hi[0] else ox
+        ry = lo[1] if oy < lo[1] else hi[1] if oy > hi[1] else oy
+        rz = lo[2] if oz < lo[2] else hi[2] if oz > hi[2] else oz
+
+        r = self._rot
+        return AssistOutput(
+            force,
+            (rx, ry, rz),
+            (wx, wy, wz),
+            (ox, oy, oz),
+            (
+                r[0] * fgx + r[1] * fgy + r[2] * fgz,
+                r[3] * fgx + r[4] * fgy + r[5] * fgz,
+                r[6] * fgx + r[7] * fgy + r[8] * fgz,
+            ),
+            (
+                r[0] * fbx + r[1] * fby + r[2] * fbz,
+                r[3] * fbx + r[4] * fby + r[5] * fbz,
+                r[6] * fbx + r[7] * fby + r[8] * fbz,
+            ),
+            bset,
+            rc,
+            sci,
+            g,
+            pen,
+            tr,
+        )
+
+
+def _clip(x: float, rng: tuple[float, float]) -> float:
+    lo, hi = rng
+    return lo if x < lo else hi if x > hi else x
+
+
+def safe_output(
+    settings: AssistSettings,
+    hold_world_m: Vec3,
+    stylus_pos_device_m: Vec3 | None = None,
+) -> AssistOutput:
+    """Zero force; the robot holds at ``hold_world_m`` (clamped to the workspace); no
+    aid; boundary shown off. What the runtime renders on any fault."""
+    ws = settings.workspace
+    hold = ws.clamp_world(hold_world_m)
+    stylus_w = ws.device_to_world(stylus_pos_device_m) if stylus_pos_device_m else hold
+    ib = settings.initial_boundary
+    off = _bp(ib.bottom_radius_m, 0.0, ib.wall_angle_deg)
+    return AssistOutput(ZERO3, hold, stylus_w, hold, ZERO3, ZERO3, ib, off, -1.0, 0.0, 0.0, None)

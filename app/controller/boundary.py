@@ -1,0 +1,528 @@
+"""Safety boundary (forbidden-region virtual fixture), SPEC section 6.
+
+The boundary is axisymmetric about an approach axis ``a`` (a unit vector, world frame)
+through the assist target ``t``. For a point ``p`` (world frame, metres) let
+``h = (p - t) . a`` be its height above the target along the axis and ``r`` its distance
+from the axis. With ``S = bottom_radius_m``, ``H = height_m``, ``theta = wall_angle_deg``:
+
+- ``H == 0``: the boundary is off, everything is allowed;
+- allowed if ``h >= H`` (on or above the upper plane), or if ``0 <= h < H`` and
+  ``r <= S + h / tan(theta)`` (inside the funnel: flat bottom of radius S at the target,
+  wall rising at angle theta from the bottom plane);
+- everything else is forbidden.
+
+The allowed region is the union of two convex pieces: the half-space ``h >= H`` and the
+frustum ``K = {0 <= h <= H, r <= S + h cot(theta)}``. :class:`ProxyRenderer` uses this:
+the proxy (god-object) only ever moves inside one convex piece at a time, so its path is
+always allowed and it cannot pop through the thin wedge of forbidden material at the rim.
+
+The hot path is plain floats (a numpy call on a 3-vector costs about 1 us); the public
+functions accept any 3-sequence.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+Vec3 = tuple[float, float, float]
+
+# Projection targets lie this far inside the allowed region, so that floating-point
+# round-off never leaves a resting proxy a hair inside the forbidden region.
+_INSET_M = 1e-9
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BoundaryParams:
+    """Boundary shape in SI units: bottom radius S (m), height H (m), wall angle theta
+    (deg, from the bottom plane). A larger H, a larger theta and a smaller S are tighter.
+
+    Physically valid shapes only (S >= 0, H >= 0, 0 < theta <= 90); the paper's working
+    ranges (S 1-7 cm, H 0-15 cm, theta 5-85 deg) are enforced by the adjustment and the
+    config, not here.
+    """
+
+    bottom_radius_m: float
+    height_m: float
+    wall_angle_deg: float
+
+    def __post_init__(self) -> None:
+        for name in ("bottom_radius_m", "height_m", "wall_angle_deg"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value):
+                raise ValueError(f"BoundaryParams.{name} = {value!r}: must be a finite number")
+        if self.bottom_radius_m < 0.0:
+            raise ValueError(
+                f"BoundaryParams.bottom_radius_m = {self.bottom_radius_m!r}: must be >= 0"
+            )
+        if self.height_m < 0.0:
+            raise ValueError(f"BoundaryParams.height_m = {self.height_m!r}: must be >= 0")
+        if not 0.0 < self.wall_angle_deg <= 90.0:
+            raise ValueError(
+                f"BoundaryParams.wall_angle_deg = {self.wall_angle_deg!r}: "
+                "must be in (0, 90] degrees"
+            )
+
+    @property
+    def rim_radius_m(self) -> float:
+        """Radius of the funnel's opening at the upper plane (m)."""
+        return self.bottom_radius_m + self.height_m * _cot_deg(self.wall_angle_deg)
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        """(bottom_radius_m, height_m, wall_angle_deg)."""
+        return (self.bottom_radius_m, self.height_m, self.wall_angle_deg)
+
+
+def _cot_deg(theta_deg: float) -> float:
+    return math.cos(math.radians(theta_deg)) / math.sin(math.radians(theta_deg))
+
+
+def unit_axis(axis: Sequence[float]) -> Vec3:
+    """Normalise an approach axis; a zero or non-finite axis is refused."""
+    ax, ay, az = (float(axis[0]), float(axis[1]), float(axis[2]))
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    if not math.isfinite(n) or n < 1e-12:
+        raise ValueError(f"approach axis {tuple(axis)!r}: must be a finite non-zero 3-vector")
+    return (ax / n, ay / n, az / n)
+
+
+# ---- scalar geometry in the (r, h) half-plane -----------------------------------------
+
+
+def _allowed_rh(r: float, h: float, s: float, hh: float, c: float) -> bool:
+    if hh <= 0.0 or h >= hh:
+        return True
+    return h >= 0.0 and r <= s + h * c
+
+
+def _closest_on_segment(
+    r: float, h: float, r0: float, h0: float, r1: float, h1: float
+) -> tuple[float, float, float]:
+    """Closest point on segment (r0,h0)-(r1,h1) to (r,h); returns (r', h', dist^2)."""
+    dr = r1 - r0
+    dh = h1 - h0
+    ll = dr * dr + dh * dh
+    u = 0.0 if ll <= 0.0 else ((r - r0) * dr + (h - h0) * dh) / ll
+    if u < 0.0:
+        u = 0.0
+    elif u > 1.0:
+        u = 1.0
+    pr = r0 + u * dr
+    ph = h0 + u * dh
+    er = r - pr
+    eh = h - ph
+    return pr, ph, er * er + eh * eh
+
+
+def _project_frustum_rh(
+    r: float, h: float, s: float, hh: float, c: float
+) -> tuple[float, float, float]:
+    """Closest point of the closed trapezoid K (r >= 0) to (r, h), nudged _INSET_M inside
+    the funnel's wall and bottom (not the open top); returns (r', h', dist^2)."""
+    if 0.0 <= h <= hh and r <= s + h * c:
+        return r, h, 0.0
+    rim = s + hh * c
+    best = _closest_on_segment(r, h, 0.0, 0.0, s, 0.0)  # bottom
+    cand = _closest_on_segment(r, h, s, 0.0, rim, hh)  # wall
+    if cand[2] < best[2]:
+        best = cand
+    cand = _closest_on_segment(r, h, rim, hh, 0.0, hh)  # top (open to the half-space)
+    if cand[2] < best[2]:
+        best = cand
+    pr, ph, d2 = best
+    # Move the point slightly inside along the inward directions of bottom and wall.
+    if ph < _INSET_M:
+        ph = _INSET_M if hh > _INSET_M else ph
+    wall_r = s + ph * c
+    if pr > wall_r - _INSET_M:
+        pr = max(0.0, wall_r - _INSET_M)
+    return pr, ph, d2
+
+
+def _closest_allowed_rh(
+    r: float, h: float, s: float, hh: float, c: float
+) -> tuple[float, float, float]:
+    """Closest allowed (r', h') to (r, h) and the squared distance (0 if allowed)."""
+    if _allowed_rh(r, h, s, hh, c):
+        return r, h, 0.0
+    pr, ph, d2 = _project_frustum_rh(r, h, s, hh, c)
+    dp = hh - h  # distance straight up to the plane
+    if dp * dp <= d2:
+        return r, hh + _INSET_M, dp * dp
+    return pr, ph, d2
+
+
+def _local(
+    px: float,
+    py: float,
+    pz: float,
+    tx: float,
+    ty: float,
+    tz: float,
+    ax: float,
+    ay: float,
+    az: float,
+) -> tuple[float, float, float, float, float]:
+    """(h, r, qx, qy, qz): height along the axis, distance from it, radial vector."""
+    vx = px - tx
+    vy = py - ty
+    vz = pz - tz
+    h = vx * ax + vy * ay + vz * az
+    qx = vx - h * ax
+    qy = vy - h * ay
+    qz = vz - h * az
+    return h, math.sqrt(qx * qx + qy * qy + qz * qz), qx, qy, qz
+
+
+def _from_local(
+    h: float,
+    r_new: float,
+    r_old: float,
+    qx: float,
+    qy: float,
+    qz: float,
+    tx: float,
+    ty: float,
+    tz: float,
+    ax: float,
+    ay: float,
+    az: float,
+) -> Vec3:
+    if r_old > 0.0:
+        k = r_new / r_old
+        return (tx + h * ax + k * qx, ty + h * ay + k * qy, tz + h * az + k * qz)
+    # On the axis: r_new is 0 in every case that reaches here (projections keep r = 0).
+    return (tx + h * ax, ty + h * ay, tz + h * az)
+
+
+# ---- public functions -----------------------------------------------------------------
+
+
+def is_allowed(
+    point: Sequence[float],
+    target: Sequence[float],
+    params: BoundaryParams,
+    axis: Sequence[float] = (0.0, 0.0, 1.0),
+) -> bool:
+    """Whether ``point`` (world, m) is allowed by the boundary at ``target`` (world, m)
+    with approach ``axis`` (world, need not be unit length). Exactly SPEC section 6."""
+    ax, ay, az = unit_axis(axis)
+    h, r, _, _, _ = _local(
+        float(point[0]),
+        float(point[1]),
+        float(point[2]),
+        float(target[0]),
+        float(target[1]),
+        float(target[2]),
+        ax,
+        ay,
+        az,
+    )
+    return _allowed_rh(
+        r, h, params.bottom_radius_m, params.height_m, _cot_deg(params.wall_angle_deg)
+    )
+
+
+def closest_allowed_point(
+    point: Sequence[float],
+    target: Sequence[float],
+    params: BoundaryParams,
+    axis: Sequence[float] = (0.0, 0.0, 1.0),
+) -> Vec3:
+    """The allowed point nearest to ``point`` (world, m); ``point`` itself if allowed.
+
+    Forbidden points go either straight up the axis to the upper plane or onto the
+    funnel (bottom, wall), whichever is nearer; the result lies 1 nm inside the allowed
+    region so that it tests allowed despite round-off.
+    """
+    ax, ay, az = unit_axis(axis)
+    tx, ty, tz = float(target[0]), float(target[1]), float(target[2])
+    px, py, pz = float(point[0]), float(point[1]), float(point[2])
+    h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
+    s, hh, c = params.bottom_radius_m, params.height_m, _cot_deg(params.wall_angle_deg)
+    if _allowed_rh(r, h, s, hh, c):
+        return (px, py, pz)
+    r2, h2, _ = _closest_allowed_rh(r, h, s, hh, c)
+    return _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+
+
+def penetration_depth(
+    point: Sequence[float],
+    target: Sequence[float],
+    params: BoundaryParams,
+    axis: Sequence[float] = (0.0, 0.0, 1.0),
+) -> float:
+    """Distance (m) from ``point`` to the allowed region; 0 when allowed."""
+    q = closest_allowed_point(point, target, params, axis)
+    return math.dist(q, (float(point[0]), float(point[1]), float(point[2])))
+
+
+# ---- the proxy (god-object) -----------------------------------------------------------
+
+_FREE = 0  # not in contact
+_PLANE = 1  # the half-space h >= H
+_FUNNEL = 2  # the frustum K
+
+
+def _piece_of(r: float, h: float, s: float, hh: float, c: float) -> int:
+    """The convex allowed piece a (nearly) allowed point lies in; the funnel wins ties."""
+    eps = 1e-9
+    if -eps <= h <= hh + eps and r <= s + max(h, 0.0) * c + eps:
+        return _FUNNEL
+    return _PLANE
+
+
+def _project_piece(
+    piece: int, r: float, h: float, s: float, hh: float, c: float
+) -> tuple[float, float]:
+    """Closest point (r', h') of one convex piece to (r, h), slightly inside it."""
+    if piece == _PLANE:
+        return r, (hh + _INSET_M if h < hh + _INSET_M else h)
+    pr, ph, _ = _project_frustum_rh(r, h, s, hh, c)
+    return pr, ph
+
+
+def _roots_unit(a: float, b: float, c: float, out: list[float]) -> None:
+    """Append the real roots of a s^2 + b s + c in (0, 1)."""
+    if abs(a) < 1e-18:
+        if abs(b) > 1e-18:
+            s = -c / b
+            if 0.0 < s < 1.0:
+                out.append(s)
+        return
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return
+    sq = math.sqrt(disc)
+    # Numerically stable pair of roots.
+    q = -0.5 * (b + math.copysign(sq, b))
+    for s in (q / a, (c / q) if q != 0.0 else -b / (2.0 * a)):
+        if 0.0 < s < 1.0:
+            out.append(s)
+
+
+class ProxyRenderer:
+    """God-object proxy for the safety boundary, world frame, plain floats.
+
+    The proxy is constrained to the allowed region and follows the tool: each tick it
+    moves along the straight segment toward the tool until it would enter the forbidden
+    region, then it slides within the convex piece it is in (half-space above the plane
+    or funnel frustum) to the point of that piece nearest the tool, and repeats a few
+    times (so it can slide over the rim from the wall onto the plane). Every move lies
+    inside one convex allowed piece, so the proxy's path never crosses forbidden space:
+    a tool pushed through a wall, the rim, the plane edge or the bottom drags the proxy
+    along the surface, never through to the other side.
+
+    If the allowed region itself moves under a resting proxy (the rendered boundary
+    changes, or a new target appears), the proxy is carried to the nearest allowed point
+    at most ``recovery_m_per_s`` fast, so the change never kicks the stylus.
+    """
+
+    __slots__ = ("x", "y", "z", "recovery_m_per_s", "max_iterations", "_piece")
+
+    def __init__(
+        self,
+        *,
+        start_world_m: Sequence[float] = (0.0, 0.0, 0.0),
+        recovery_m_per_s: float = 0.05,
+        max_iterations: int = 4,
+    ) -> None:
+        if not recovery_m_per_s > 0.0:
+            raise ValueError(f"recovery_m_per_s = {recovery_m_per_s!r}: must be > 0")
+        self.x, self.y, self.z = (float(start_world_m[0]), float(start_world_m[1]),
+                                  float(start_world_m[2]))  # fmt: skip
+        self.recovery_m_per_s = float(recovery_m_per_s)
+        self.max_iterations = int(max_iterations)
+        self._piece = _FREE
+
+    @property
+    def position_world_m(self) -> Vec3:
+        return (self.x, self.y, self.z)
+
+    def reset(self, position_world_m: Sequence[float]) -> None:
+        """Put the proxy at ``position_world_m`` (the caller makes sure it is allowed, e.g.
+        with :func:`closest_allowed_point`)."""
+        self.x, self.y, self.z = (float(position_world_m[0]), float(position_world_m[1]),
+                                  float(position_world_m[2]))  # fmt: skip
+        self._piece = _FREE
+
+    def update(
+        self,
+        tool_world_m: Sequence[float],
+        target_world_m: Sequence[float] | None,
+        params: BoundaryParams | None,
+        axis_unit: Vec3 = (0.0, 0.0, 1.0),
+        dt_s: float = 0.001,
+    ) -> Vec3:
+        """Advance one tick toward the tool; returns the new proxy position (world, m).
+
+        ``axis_unit`` must already be unit length (see :func:`unit_axis`). With no
+        target or no params, or ``height_m == 0``, the boundary is off and the proxy is
+        the tool.
+        """
+        xx, xy, xz = float(tool_world_m[0]), float(tool_world_m[1]), float(tool_world_m[2])
+        if target_world_m is None or params is None or params.height_m <= 0.0:
+            self.x, self.y, self.z = xx, xy, xz
+            self._piece = _FREE
+            return (xx, xy, xz)
+        return self.update_raw(
+            xx,
+            xy,
+            xz,
+            float(target_world_m[0]),
+            float(target_world_m[1]),
+            float(target_world_m[2]),
+            params.bottom_radius_m,
+            params.height_m,
+            _cot_deg(params.wall_angle_deg),
+            axis_unit[0],
+            axis_unit[1],
+            axis_unit[2],
+            dt_s,
+        )
+
+    def update_raw(
+        self,
+        xx: float,
+        xy: float,
+        xz: float,
+        tx: float,
+        ty: float,
+        tz: float,
+        s: float,
+        hh: float,
+        c: float,
+        ax: float,
+        ay: float,
+        az: float,
+        dt_s: float,
+    ) -> Vec3:
+        """:meth:`update` on plain floats (``c`` = cot(theta)); the haptic hot path."""
+        if hh <= 0.0:
+            self.x, self.y, self.z = xx, xy, xz
+            self._piece = _FREE
+            return (xx, xy, xz)
+        px, py, pz = self.x, self.y, self.z
+        h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
+        if not _allowed_rh(r, h, s, hh, c):
+            # The region moved under the proxy: recover at a bounded speed.
+            self._piece = _FREE
+            r2, h2, d2 = _closest_allowed_rh(r, h, s, hh, c)
+            gx, gy, gz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+            dist = math.sqrt(d2) if d2 > 0.0 else math.dist((gx, gy, gz), (px, py, pz))
+            step = self.recovery_m_per_s * dt_s
+            if dist > step:
+                k = step / dist
+                px, py, pz = px + k * (gx - px), py + k * (gy - py), pz + k * (gz - pz)
+                self.x, self.y, self.z = px, py, pz
+                return (px, py, pz)
+            px, py, pz = gx, gy, gz
+            h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
+
+        # Tool local coordinates (fixed for this tick).
+        xh, xr, xqx, xqy, xqz = _local(xx, xy, xz, tx, ty, tz, ax, ay, az)
+        tool_allowed = _allowed_rh(xr, xh, s, hh, c)
+        piece = self._piece
+        if not tool_allowed and piece != _FREE:
+            # Sticky contact: while the tool is inside the forbidden region the proxy stays
+            # in the convex piece it touched, so it cannot go round the rim (or over the
+            # plane's edge into the funnel) to the far side of the forbidden material.
+            gr, gh = _project_piece(piece, xr, xh, s, hh, c)
+            px, py, pz = _from_local(gh, gr, xr, xqx, xqy, xqz, tx, ty, tz, ax, ay, az)
+        else:
+            piece = _FREE
+            for _ in range(self.max_iterations):
+                s_hit, s_mid = self._first_entry(
+                    h, qx, qy, qz, xh, xqx, xqy, xqz, s, hh, c, tool_allowed
+                )
+                if s_hit < 0.0:  # the whole segment is allowed
+                    px, py, pz = xx, xy, xz
+                    piece = _FREE
+                    break
+                # The piece the proxy was travelling in just before it hit the surface.
+                if s_mid >= 0.0:
+                    mh = h + s_mid * (xh - h)
+                    mx = qx + s_mid * (xqx - qx)
+                    my = qy + s_mid * (xqy - qy)
+                    mz = qz + s_mid * (xqz - qz)
+                    piece = _piece_of(math.sqrt(mx * mx + my * my + mz * mz), mh, s, hh, c)
+                else:
+                    piece = _piece_of(r, h, s, hh, c)
+                gr, gh = _project_piece(piece, xr, xh, s, hh, c)
+                px, py, pz = _from_local(gh, gr, xr, xqx, xqy, xqz, tx, ty, tz, ax, ay, az)
+                h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
+                if not tool_allowed:
+                    break  # in contact: the proxy rests on the piece, nearest the tool
+                # The tool is allowed but the straight way was blocked: walk on from here.
+        h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
+        if not _allowed_rh(r, h, s, hh, c):  # round-off safety net
+            r2, h2, _ = _closest_allowed_rh(r, h, s, hh, c)
+            px, py, pz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+        self._piece = piece
+        self.x, self.y, self.z = px, py, pz
+        return (px, py, pz)
+
+    @staticmethod
+    def _first_entry(
+        h0: float,
+        q0x: float,
+        q0y: float,
+        q0z: float,
+        h1: float,
+        q1x: float,
+        q1y: float,
+        q1z: float,
+        s: float,
+        hh: float,
+        c: float,
+        end_allowed: bool,
+    ) -> tuple[float, float]:
+        """(s_hit, s_mid): the smallest segment parameter in [0, 1] where the segment
+        from an allowed start enters the forbidden region (-1 if it stays allowed
+        throughout), and a parameter inside the allowed stretch just before it (-1 if
+        the segment is forbidden from its start)."""
+        r0 = math.sqrt(q0x * q0x + q0y * q0y + q0z * q0z)
+        in_k0 = 0.0 <= h0 <= hh and r0 <= s + h0 * c
+        if end_allowed:
+            # Both ends in the same convex piece: the segment stays allowed.
+            if h0 >= hh and h1 >= hh:
+                return -1.0, -1.0
+            r1 = math.sqrt(q1x * q1x + q1y * q1y + q1z * q1z)
+            if in_k0 and 0.0 <= h1 <= hh and r1 <= s + h1 * c:
+                return -1.0, -1.0
+        dh = h1 - h0
+        dqx = q1x - q0x
+        dqy = q1y - q0y
+        dqz = q1z - q0z
+        crit = [0.0, 1.0]
+        if dh != 0.0:
+            for level in (hh, 0.0):
+                u = (level - h0) / dh
+                if 0.0 < u < 1.0:
+                    crit.append(u)
+        # r(u)^2 - (S + c h(u))^2 = A u^2 + B u + C
+        w0 = s + c * h0
+        wd = c * dh
+        qa = dqx * dqx + dqy * dqy + dqz * dqz - wd * wd
+        qb = 2.0 * (q0x * dqx + q0y * dqy + q0z * dqz) - 2.0 * wd * w0
+        qc = q0x * q0x + q0y * q0y + q0z * q0z - w0 * w0
+        _roots_unit(qa, qb, qc, crit)
+        crit.sort()
+        prev = 0.0
+        last_mid = -1.0
+        for u in crit[1:]:
+            if u - prev <= 0.0:
+                continue
+            m = 0.5 * (prev + u)
+            mh = h0 + m * dh
+            mx = q0x + m * dqx
+            my = q0y + m * dqy
+            mz = q0z + m * dqz
+            if not _allowed_rh(math.sqrt(mx * mx + my * my + mz * mz), mh, s, hh, c):
+                return prev, last_mid
+            last_mid = m
+            prev = u
+        if not end_allowed:
+            return prev, last_mid
+        return -1.0, -1.0

@@ -1,0 +1,363 @@
+"""Intent confidence from gaze, SPEC section 3.
+
+Features over a segment of gaze samples (screen px of the operator's screen, or deg):
+the points are smoothed with a 5-point moving average ('valid' mode: n points give
+n - 4), then with ``m`` the mean of the smoothed points
+
+- G1 = max distance of the smoothed points to ``m``,
+- G2 = mean distance of the smoothed points to ``m``,
+- G3 = number (an int) of smoothed points strictly closer to ``m`` than G2.
+
+A Gaussian naive Bayes model over (G1, G2, G3) gives ``p_i = P(intent | G)``; it is
+fitted with scikit-learn but evaluated in closed form (no scikit-learn at predict time)
+and saved as plain JSON. Confidence ``ci = 0`` if ``p_i < 0.5`` else ``2 (p_i - 0.5)``.
+
+:class:`IntentTracker` keeps the last ``round(window_s * rate_hz)`` valid samples in a
+preallocated ring and recomputes the features per sample in a few vectorised calls.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+MODEL_FORMAT = "gazeguide.intent_model.gnb/1"
+UNITS = ("px", "deg")
+
+
+class IntentModelError(ValueError):
+    """An intent model is invalid or does not fit the data it is used on."""
+
+
+def gaze_features(x_px: Sequence[float], y_px: Sequence[float]) -> tuple[float, float, int]:
+    """(G1, G2, G3) of raw gaze samples (px or deg); smooths them itself.
+
+    Raises ``ValueError`` on fewer than 5 points, unequal lengths or non-finite values.
+    """
+    x = np.asarray(x_px, dtype=float)
+    y = np.asarray(y_px, dtype=float)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"x and y must be 1-D and equally long, got {x.shape} and {y.shape}")
+    if x.size < 5:
+        raise ValueError(f"gaze_features needs at least 5 samples, got {x.size}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("gaze_features: samples must be finite (drop invalid ones first)")
+    k = np.full(5, 0.2)
+    sx = np.convolve(x, k, mode="valid")
+    sy = np.convolve(y, k, mode="valid")
+    dist = np.hypot(sx - sx.mean(), sy - sy.mean())
+    g2 = float(dist.mean())
+    return float(dist.max()), g2, int(np.count_nonzero(dist < g2))
+
+
+def confidence_from_posterior(p: float) -> float:
+    """``ci = 0`` if ``p < 0.5`` else ``2 (p - 0.5)``; ``p`` must be in [0, 1]."""
+    p = float(p)
+    if not (0.0 <= p <= 1.0):
+        raise ValueError(f"posterior p = {p!r}: must be in [0, 1]")
+    return 0.0 if p < 0.5 else 2.0 * (p - 0.5)
+
+
+class IntentModel:
+    """Gaussian naive Bayes over (G1, G2, G3), two classes (0 = no intent, 1 = intent).
+
+    ``rate_hz`` and ``unit`` ("px" or "deg") record what the model was trained on; G3
+    depends on the rate, so :meth:`ensure_compatible` refuses another rate or unit.
+    ``metadata`` is free-form JSON data saved with the model (e.g. ``{"synthetic": true,
+    "source": "sim"}``).
+    """
+
+    def __init__(
+        self,
+        *,
+        rate_hz: float | None = None,
+        unit: str = "px",
+        metadata: dict[str, Any] | None = None,
+    ) -> None:
+        if unit not in UNITS:
+            raise IntentModelError(f"unit = {unit!r}: must be one of {UNITS}")
+        if rate_hz is not None and not (math.isfinite(rate_hz) and rate_hz > 0.0):
+            raise IntentModelError(f"rate_hz = {rate_hz!r}: must be > 0")
+        self.rate_hz = None if rate_hz is None else float(rate_hz)
+        self.unit = unit
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        # per class c in (0, 1): mean[c][f], var[c][f], log prior
+        self.theta: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+        self.var: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+        self.prior: tuple[float, float] | None = None
+        self._consts: tuple[float, float] | None = None
+
+    @property
+    def is_fitted(self) -> bool:
+        return self.theta is not None
+
+    def fit(self, X: Sequence[Sequence[float]] | np.ndarray, y: Sequence[int]) -> IntentModel:
+        """Fit with scikit-learn's ``GaussianNB`` (X: n x 3 features, y: 1 = intent)."""
+        from sklearn.naive_bayes import GaussianNB  # only needed to fit
+
+        xa = np.asarray(X, dtype=float)
+        ya = np.asarray(y).astype(int)
+        if xa.ndim != 2 or xa.shape[1] != 3 or xa.shape[0] != ya.shape[0]:
+            raise IntentModelError(f"fit: X must be n x 3 and y n long, got {xa.shape}, {ya.shape}")
+        if set(np.unique(ya).tolist()) != {0, 1}:
+            raise IntentModelError("fit: y must contain both classes 0 (no intent) and 1 (intent)")
+        gnb = GaussianNB().fit(xa, ya)
+        self._set(gnb.theta_, gnb.var_, gnb.class_prior_)
+        self.metadata.setdefault("n_samples", int(xa.shape[0]))
+        return self
+
+    def _set(self, theta: Any, var: Any, prior: Any) -> None:
+        th = np.asarray(theta, dtype=float)
+        va = np.asarray(var, dtype=float)
+        pr = np.asarray(prior, dtype=float)
+        if th.shape != (2, 3) or va.shape != (2, 3) or pr.shape != (2,):
+            raise IntentModelError("model needs means 2x3, variances 2x3, priors 2")
+        if not (np.all(np.isfinite(th)) and np.all(np.isfinite(va)) and np.all(np.isfinite(pr))):
+            raise IntentModelError("model parameters must be finite")
+        if np.any(va <= 0.0):
+            raise IntentModelError("model variances must be > 0")
+        if np.any(pr <= 0.0) or abs(float(pr.sum()) - 1.0) > 1e-6:
+            raise IntentModelError("model priors must be > 0 and sum to 1")
+        self.theta = (tuple(th[0].tolist()), tuple(th[1].tolist()))  # type: ignore[assignment]
+        self.var = (tuple(va[0].tolist()), tuple(va[1].tolist()))  # type: ignore[assignment]
+        self.prior = (float(pr[0]), float(pr[1]))
+        # log prior - 1/2 sum log(2 pi var), per class
+        self._consts = tuple(  # type: ignore[assignment]
+            math.log(self.prior[c]) - 0.5 * sum(math.log(2.0 * math.pi * v) for v in self.var[c])
+            for c in (0, 1)
+        )
+
+    def posterior(self, features: Sequence[float]) -> float:
+        """``P(intent | G1, G2, G3)`` in closed form (plain floats)."""
+        if self._consts is None or self.theta is None or self.var is None:
+            raise IntentModelError("posterior: the model is not fitted")
+        g1, g2, g3 = float(features[0]), float(features[1]), float(features[2])
+        th0, th1 = self.theta
+        v0, v1 = self.var
+        j0 = self._consts[0] - 0.5 * (
+            (g1 - th0[0]) ** 2 / v0[0] + (g2 - th0[1]) ** 2 / v0[1] + (g3 - th0[2]) ** 2 / v0[2]
+        )
+        j1 = self._consts[1] - 0.5 * (
+            (g1 - th1[0]) ** 2 / v1[0] + (g2 - th1[1]) ** 2 / v1[1] + (g3 - th1[2]) ** 2 / v1[2]
+        )
+        # p1 = 1 / (1 + exp(j0 - j1)), computed without overflow
+        dj = j0 - j1
+        if dj >= 0.0:
+            e = math.exp(-dj)
+            return e / (1.0 + e)
+        return 1.0 / (1.0 + math.exp(dj))
+
+    def ensure_compatible(self, rate_hz: float, unit: str) -> None:
+        """Raise :class:`IntentModelError` unless the data's rate and unit match the
+        model's (G3 counts samples, so it scales with the rate)."""
+        if unit != self.unit:
+            raise IntentModelError(
+                f"intent model was trained on gaze in {self.unit!r}, the data is in {unit!r}"
+            )
+        if self.rate_hz is not None and abs(float(rate_hz) - self.rate_hz) > 1e-6 * self.rate_hz:
+            raise IntentModelError(
+                f"intent model was trained at {self.rate_hz:g} Hz, the tracker runs at "
+                f"{float(rate_hz):g} Hz; G3 depends on the rate: retrain or resample"
+            )
+
+    def to_json(self) -> str:
+        """Plain-data JSON (never pickled): means, variances, priors, rate, unit, metadata."""
+        if self.theta is None or self.var is None or self.prior is None:
+            raise IntentModelError("to_json: the model is not fitted")
+        return json.dumps(
+            {
+                "format": MODEL_FORMAT,
+                "classes": ["no_intent", "intent"],
+                "features": ["g1", "g2", "g3"],
+                "rate_hz": self.rate_hz,
+                "unit": self.unit,
+                "theta": [list(self.theta[0]), list(self.theta[1])],
+                "var": [list(self.var[0]), list(self.var[1])],
+                "class_prior": list(self.prior),
+                "metadata": self.metadata,
+            },
+            indent=2,
+            sort_keys=True,
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> IntentModel:
+        """Load a model saved by :meth:`to_json`; anything else is refused with a clear
+        :class:`IntentModelError`."""
+        try:
+            data = json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise IntentModelError(f"intent model: not valid JSON ({exc})") from None
+        if not isinstance(data, dict):
+            raise IntentModelError("intent model: expected a JSON object")
+        if data.get("format") != MODEL_FORMAT:
+            raise IntentModelError(
+                f"intent model: format {data.get('format')!r} is not {MODEL_FORMAT!r}"
+            )
+        for key in ("theta", "var", "class_prior", "unit"):
+            if key not in data:
+                raise IntentModelError(f"intent model: missing key {key!r}")
+        metadata = data.get("metadata", {})
+        if not isinstance(metadata, dict):
+            raise IntentModelError("intent model: metadata must be an object")
+        rate = data.get("rate_hz")
+        if rate is not None and not isinstance(rate, int | float):
+            raise IntentModelError(f"intent model: rate_hz = {rate!r} must be a number or null")
+        unit = data["unit"]
+        if unit not in UNITS:
+            raise IntentModelError(f"intent model: unit = {unit!r} must be one of {UNITS}")
+        model = cls(rate_hz=rate, unit=unit, metadata=metadata)
+        try:
+            model._set(data["theta"], data["var"], data["class_prior"])
+        except (TypeError, ValueError) as exc:
+            raise IntentModelError(f"intent model: {exc}") from None
+        return model
+
+
+@dataclass(frozen=True, slots=True)
+class IntentEstimate:
+    """Result of one gaze sample: posterior, confidence ci (0 when not enough samples
+    or tracking lost), the features when computed, and whether tracking is lost."""
+
+    p_intent: float
+    confidence: float
+    features: tuple[float, float, int] | None
+    tracking_lost: bool
+
+
+class IntentTracker:
+    """Online intent confidence over the last ``round(window_s * rate_hz)`` valid samples.
+
+    Invalid samples are skipped (not counted), so a blink does not shorten the segment.
+    Fewer valid samples than the window since tracking began: confidence 0. Eyes not
+    tracked for more than ``tracking_loss_s``: confidence 0 until tracking returns; with
+    ``restart_after_loss`` the window also refills from scratch after such a loss (off by
+    default: SPEC 3 only zeroes ``ci`` while lost).
+    """
+
+    __slots__ = (
+        "model",
+        "rate_hz",
+        "window_s",
+        "tracking_loss_s",
+        "restart_after_loss",
+        "n",
+        "_sx",
+        "_sy",
+        "_rx",
+        "_ry",
+        "_count",
+        "_nraw",
+        "_head",
+        "_last_valid_t",
+        "_lost",
+        "_k",
+    )
+
+    def __init__(
+        self,
+        model: IntentModel,
+        *,
+        rate_hz: float,
+        window_s: float = 2.0,
+        tracking_loss_s: float = 0.75,
+        unit: str | None = None,
+        restart_after_loss: bool = False,
+    ) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+            raise ValueError(f"rate_hz = {rate_hz!r}: must be > 0")
+        if not (math.isfinite(window_s) and window_s > 0.0):
+            raise ValueError(f"window_s = {window_s!r}: must be > 0")
+        if not (math.isfinite(tracking_loss_s) and tracking_loss_s > 0.0):
+            raise ValueError(f"tracking_loss_s = {tracking_loss_s!r}: must be > 0")
+        if not model.is_fitted:
+            raise IntentModelError("IntentTracker needs a fitted IntentModel")
+        model.ensure_compatible(rate_hz, unit if unit is not None else model.unit)
+        n = round(window_s * rate_hz)
+        if n < 5:
+            raise ValueError(f"window of {n} samples (window_s * rate_hz) is shorter than 5")
+        self.model = model
+        self.rate_hz = float(rate_hz)
+        self.window_s = float(window_s)
+        self.tracking_loss_s = float(tracking_loss_s)
+        self.restart_after_loss = bool(restart_after_loss)
+        self.n = n
+        self._k = n - 4  # smoothed points in a full window
+        # Doubled rings: each value is written at i and i + k, so the last k values are
+        # always the contiguous slice [head, head + k) -- a view, no copy.
+        self._sx = np.zeros(2 * self._k)
+        self._sy = np.zeros(2 * self._k)
+        self._rx = [0.0] * 5  # last 5 raw valid samples, for the moving average
+        self._ry = [0.0] * 5
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all samples (confidence 0 until a full window has been seen again)."""
+        self._count = 0  # valid samples since tracking began (capped at n)
+        self._nraw = 0  # same, uncapped: indexes the 5-sample raw ring
+        self._head = 0
+        self._last_valid_t: float | None = None
+        self._lost = False
+
+    @property
+    def valid_count(self) -> int:
+        return self._count
+
+    def push(self, t_s: float, x_px: float, y_px: float, valid: bool) -> IntentEstimate:
+        """Add one sample (time s, screen px or deg) and return the estimate."""
+        if valid and not (math.isfinite(x_px) and math.isfinite(y_px)):
+            valid = False
+        if not valid:
+            if self._last_valid_t is None or t_s - self._last_valid_t > self.tracking_loss_s:
+                if not self._lost and self.restart_after_loss and self._last_valid_t is not None:
+                    self._count = 0
+                    self._nraw = 0
+                self._lost = True
+            return IntentEstimate(0.0, 0.0, None, self._lost)
+        self._last_valid_t = t_s
+        self._lost = False
+        c = self._nraw
+        i5 = c % 5
+        self._rx[i5] = x_px
+        self._ry[i5] = y_px
+        c += 1
+        self._nraw = c
+        if c >= 5:
+            rx = self._rx
+            ry = self._ry
+            # Same summation order as np.convolve's valid window, oldest first.
+            j = c % 5
+            mx = (
+                rx[j] * 0.2 + rx[(j + 1) % 5] * 0.2 + rx[(j + 2) % 5] * 0.2
+                + rx[(j + 3) % 5] * 0.2 + rx[(j + 4) % 5] * 0.2
+            )  # fmt: skip
+            my = (
+                ry[j] * 0.2 + ry[(j + 1) % 5] * 0.2 + ry[(j + 2) % 5] * 0.2
+                + ry[(j + 3) % 5] * 0.2 + ry[(j + 4) % 5] * 0.2
+            )  # fmt: skip
+            k = self._k
+            h = self._head
+            self._sx[h] = mx
+            self._sx[h + k] = mx
+            self._sy[h] = my
+            self._sy[h + k] = my
+            self._head = h + 1 if h + 1 < k else 0
+        if c > self.n:
+            c = self.n
+        self._count = c
+        if c < self.n:
+            return IntentEstimate(0.0, 0.0, None, False)
+        h = self._head
+        k = self._k
+        sx = self._sx[h : h + k]
+        sy = self._sy[h : h + k]
+        dist = np.hypot(sx - sx.mean(), sy - sy.mean())
+        g2 = float(dist.mean())
+        feats = (float(dist.max()), g2, int(np.count_nonzero(dist < g2)))
+        p = self.model.posterior(feats)
+        return IntentEstimate(p, 0.0 if p < 0.5 else 2.0 * (p - 0.5), feats, False)
