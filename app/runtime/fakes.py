@@ -239,8 +239,12 @@ class FakeAssist:
     params: TunableParams | None = None
     steps: int = 0
     resets: int = 0
+    mapping: Callable[[Vec3], Vec3] | None = None  # device -> world; default scale+offset
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3:
+        if self.mapping is not None:
+            p = self.mapping(p_device_m)
+            return (float(p[0]), float(p[1]), float(p[2]))
         o, k = self.offset_world_m, self.scale
         return (o[0] + k * p_device_m[0], o[1] + k * p_device_m[1], o[2] + k * p_device_m[2])
 

@@ -290,6 +290,7 @@ class RuntimeProcessHandle:
     _params: TunableParams
     _frame_renderer_factory: Callable[[], Any] | None
     _last: Snapshot | None = None
+    _dead_snap: tuple[Snapshot, Snapshot] | None = None
 
     @property
     def sched_fifo_granted(self) -> bool:
@@ -315,9 +316,12 @@ class RuntimeProcessHandle:
             self._last = snap
         assert snap is not None
         if not self._closed and not self._proc.is_alive():
-            snap = dataclasses.replace(
-                snap, faults=(*snap.faults, "core process is not running"), estop=True
-            )
+            if self._dead_snap is None or self._dead_snap[0] is not snap:
+                dead = dataclasses.replace(
+                    snap, faults=(*snap.faults, "core process is not running"), estop=True
+                )
+                self._dead_snap = (snap, dead)
+            return self._dead_snap[1]
         return snap
 
     def params(self) -> TunableParams:
@@ -491,3 +495,36 @@ def start_runtime(
         time.sleep(0.01)
     h._last = h._reader.read()
     return h
+
+
+def start_demo_runtime(
+    *,
+    task: str = "grasping",
+    seed: int = 0,
+    runtime_config: RuntimeConfig | None = None,
+    record: bool | None = None,
+    recording_dir: str | None = None,
+    **kw: Any,
+) -> RuntimeProcessHandle:
+    """The whole simulated system (SIMULATION) in the real-time process: MuJoCo world of
+    ``task`` with seed ``seed``, simulated eye and operator, the task's preset boundary,
+    the camera image rendered console-side. Used by ``gazeguide demo``."""
+    import functools
+
+    from app.runtime.sim_setup import (
+        SimFrameRenderer,
+        sim_core_factory,
+        sim_device_factory,
+        task_params,
+    )
+
+    return start_runtime(
+        device_factory=functools.partial(sim_device_factory, task, seed),
+        core_factory=sim_core_factory,
+        runtime_config=runtime_config,
+        params=task_params(task),
+        record=record,
+        recording_dir=recording_dir,
+        frame_renderer_factory=functools.partial(SimFrameRenderer, task, seed),
+        **kw,
+    )

@@ -80,13 +80,18 @@ def _vec(v, n):
     return [float(x) for x in v]
 
 
-def _untrack(shm: shared_memory.SharedMemory) -> None:
-    # Only the creator may unlink the block; an attaching process must not have the
-    # resource tracker unlink it when that process exits.
-    with contextlib.suppress(Exception):
-        from multiprocessing import resource_tracker
+def _attach(name: str) -> shared_memory.SharedMemory:
+    """Open an existing block without registering it with the resource tracker: only
+    the creator may unlink it (Python 3.11 registers every attach, and a spawned child
+    shares its parent's tracker, so an unregister here would drop the creator's entry)."""
+    from multiprocessing import resource_tracker
 
-        resource_tracker.unregister(shm._name, "shared_memory")  # noqa: SLF001
+    real = resource_tracker.register
+    resource_tracker.register = lambda *a, **k: None
+    try:
+        return shared_memory.SharedMemory(name=name)
+    finally:
+        resource_tracker.register = real
 
 
 def create_block(*, max_nq: int = 64) -> shared_memory.SharedMemory:
@@ -106,8 +111,7 @@ class SnapshotWriter:
         if self._owner:
             self.shm = create_block(max_nq=max_nq)
         else:
-            self.shm = shared_memory.SharedMemory(name=name)
-            _untrack(self.shm)
+            self.shm = _attach(name)
         self.name = self.shm.name
         buf = self.shm.buf
         self._seq = np.ndarray((1,), dtype=np.uint64, buffer=buf, offset=0)
@@ -193,8 +197,7 @@ class SnapshotReader:
     first write)."""
 
     def __init__(self, name: str, *, max_nq: int = 64) -> None:
-        self.shm = shared_memory.SharedMemory(name=name)
-        _untrack(self.shm)
+        self.shm = _attach(name)
         self.max_nq = max_nq
         buf = self.shm.buf
         self._seq = np.ndarray((1,), dtype=np.uint64, buffer=buf, offset=0)
@@ -202,8 +205,10 @@ class SnapshotReader:
         self._f = np.ndarray((nf,), dtype=np.float64, buffer=buf, offset=8)
         self._text_off = 8 + 8 * nf
         self.retries = 0
+        self._last_seq = -1
+        self._last_snap: Snapshot | None = None
 
-    def read_raw(self, *, timeout_s: float = 0.1) -> tuple[np.ndarray, bytes] | None:
+    def read_raw(self, *, timeout_s: float = 0.1) -> tuple[int, np.ndarray, bytes] | None:
         end = time.monotonic() + timeout_s
         while True:
             s1 = int(self._seq[0])
@@ -214,16 +219,25 @@ class SnapshotReader:
                 n = int(f[_OFF["text_len"]][0])
                 text = bytes(self.shm.buf[self._text_off : self._text_off + n])
                 if int(self._seq[0]) == s1:
-                    return f, text
+                    return s1, f, text
             self.retries += 1
             if time.monotonic() > end:
                 raise TimeoutError("snapshot writer stuck mid-write")
 
     def read(self) -> Snapshot | None:
+        """The latest snapshot; the same object again while nothing new was written (so
+        ``snap is last`` tells a poller that nothing changed)."""
+        if self._last_snap is not None and int(self._seq[0]) == self._last_seq:
+            return self._last_snap
         raw = self.read_raw()
         if raw is None:
             return None
-        f, text = raw
+        seq, f, text = raw
+        snap = self._decode(f, text)
+        self._last_seq, self._last_snap = seq, snap
+        return snap
+
+    def _decode(self, f: np.ndarray, text: bytes) -> Snapshot:
         meta = json.loads(text.decode() or "{}")
         o = _OFF
 
