@@ -66,7 +66,7 @@ class OperatorPopulation(ConfigModel):
 class ArmConfig(ConfigModel):
     """Simulated arm controller."""
 
-    ik_period_s: float = Field(0.004, ge=0.001, le=0.05)
+    ik_period_s: float = Field(0.01, ge=0.001, le=0.05)
     max_tool_speed_m_s: float = Field(0.4, gt=0.0, le=2.0)
     ik_damping_m: float = Field(0.02, gt=0.0, le=0.5)
 
@@ -86,14 +86,14 @@ class DetectorConfig(ConfigModel):
 class SimConfig(ConfigModel):
     """Everything the simulated device set needs (``configs/sim.yaml``)."""
 
-    physics_timestep_s: float = Field(0.001, ge=0.0005, le=0.004)
+    physics_timestep_s: float = Field(0.002, ge=0.0005, le=0.004)
     participant: int | None = None  # None: drawn from the trial seed
     eye: EyeConfig = EyeConfig()
     screen: ScreenConfig = ScreenConfig()
     operator: OperatorPopulation = OperatorPopulation()
     arm: ArmConfig = ArmConfig()
     detectors: DetectorConfig = DetectorConfig()
-    # device workspace -> world: p_world = scale * R p_device + offset (R maps device x
-    # right, y up, z toward the operator to world +y, +z, +x: the camera faces the arm)
-    device_scale: float = Field(2.5, gt=0.0, le=20.0)
-    device_offset_world_m: tuple[float, float, float] = (0.45, 0.0, 0.17)
+    # device workspace -> world, used only when the controller's WorkspaceMapping is not
+    # available: p_world = R (scale p_device) + world_center (the controller's defaults)
+    device_scale: float = Field(4.0, gt=0.0, le=20.0)
+    device_world_center_m: tuple[float, float, float] = (0.45, 0.0, 0.24)

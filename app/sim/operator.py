@@ -127,9 +127,10 @@ class SimOperator:
         self.mapping = mapping
         self.rng = rng
         self.reach_start_s = float(reach_start_s)
-        self.x = mapping.to_device(start_world_m)
-        self.v = np.zeros(3)
-        self.ff = self.x.copy()  # feed-forward equilibrium (device)
+        # hand state as plain floats: the dynamics run every haptic tick
+        self.x = [float(v) for v in mapping.to_device(start_world_m)]
+        self.v = [0.0, 0.0, 0.0]
+        self.ff = np.array(self.x)  # feed-forward equilibrium (device)
         self.corr = np.zeros(3)  # visual correction (device)
         self.button = False
         self.phase = "wait"
@@ -148,6 +149,7 @@ class SimOperator:
             participant.hand_damping_ratio,
         )
         self._k, self._m, self._c = k, m, 2.0 * z * math.sqrt(k * m)
+        self._xeq = tuple(self.x)
 
     # ---- belief ----------------------------------------------------------------------
     def _new_belief(self) -> np.ndarray:
@@ -174,8 +176,9 @@ class SimOperator:
     def _set_phase(self, phase: str, t_s: float) -> None:
         self.phase, self.phase_t0 = phase, t_s
 
-    # ---- one tick ------------------------------------------------------------------
-    def step(self, t_s: float, dt_s: float, force_device_n, fb: OperatorFeedback) -> None:
+    # ---- decisions (~100 Hz) and dynamics (every tick) -------------------------------
+    def decide(self, t_s: float, dt_s: float, fb: OperatorFeedback) -> None:
+        """The person's decisions and the equilibrium's motion over the last ``dt_s``."""
         tool = np.asarray(fb.tool_world_m, float)
         if self.phase == "wait":
             if t_s >= self.reach_start_s:
@@ -197,7 +200,8 @@ class SimOperator:
                 pass  # keep holding; the monitor ends the trial
             elif t_s - self.phase_t0 > 2.5:
                 self._retry(t_s, tool)
-        self._dynamics(dt_s, force_device_n)
+        x_eq = self.ff + self.corr
+        self._xeq = (float(x_eq[0]), float(x_eq[1]), float(x_eq[2]))
 
     def _retry(self, t_s: float, tool: np.ndarray) -> None:
         self.button = False
@@ -242,7 +246,7 @@ class SimOperator:
         arrived = (
             remaining < 1e-4
             and float(np.linalg.norm(err_seen)) < tol
-            and float(np.linalg.norm(self.v)) < 0.02
+            and math.sqrt(self.v[0] ** 2 + self.v[1] ** 2 + self.v[2] ** 2) < 0.02
         )
         if arrived:
             if self._arrived_since is None:
@@ -260,9 +264,12 @@ class SimOperator:
         self.tool_at_close_world_m.append(tuple(float(v) for v in tool))
         self._set_phase("closing", t_s)
 
-    def _dynamics(self, dt_s: float, force_device_n) -> None:
-        f = np.asarray(force_device_n, float)
-        x_eq = self.ff + self.corr
-        a = (self._k * (x_eq - self.x) - self._c * self.v + f) / self._m
-        self.v += a * dt_s  # semi-implicit Euler: stable for these stiffnesses at 1 ms
-        self.x += self.v * dt_s
+    def dynamics(self, dt_s: float, force_device_n) -> None:
+        """One tick of the hand: ``m a = k (x_eq - x) - c v + F`` (semi-implicit Euler,
+        stable for these stiffnesses at 1 ms), device frame, plain floats."""
+        k, c, im = self._k, self._c, 1.0 / self._m
+        x, v, xe = self.x, self.v, self._xeq
+        for i in range(3):
+            a = (k * (xe[i] - x[i]) - c * v[i] + force_device_n[i]) * im
+            v[i] += a * dt_s
+            x[i] += v[i] * dt_s

@@ -67,8 +67,10 @@ CAMERA_WIDTH_PX = 640
 CAMERA_HEIGHT_PX = 480
 CAMERA_FY_PX = 525.0
 CAMERA_FOVY_DEG = float(np.degrees(2.0 * np.arctan(CAMERA_HEIGHT_PX / 2.0 / CAMERA_FY_PX)))
-CAMERA_POS_WORLD_M = (1.10, 0.0, 0.70)
-CAMERA_LOOKAT_WORLD_M = (0.42, 0.0, 0.14)
+# behind, beside and above the arm's base, looking mostly along +x at the workspace past
+# the arm (the controller's default mapping takes the device's depth axis to world -x)
+CAMERA_POS_WORLD_M = (0.0, -0.42, 0.72)
+CAMERA_LOOKAT_WORLD_M = (0.50, 0.0, 0.08)
 # Tool reference point in the hand body frame (between the open fingertips, on the axis)
 HAND_TOOL_OFFSET_M = (0.0, 0.0, -0.175)
 # Cutting point in the scissors body frame (between the blades, 3 cm below the pivot)
@@ -192,7 +194,7 @@ def object_layout(task: TaskName, *, seed: int) -> ObjectLayout:
             )
         )
     target = np.array([x, zone_y, zc])
-    surface = np.array([x + STRIP_HALF_THICKNESS_M, zone_y, zc])
+    surface = np.array([x - 3 * STRIP_HALF_THICKNESS_M, zone_y, zc])  # camera side
     return ObjectLayout(
         task=task,
         seed=int(seed),
@@ -446,7 +448,7 @@ def build_spec(task: TaskName, *, seed: int) -> mujoco.MjSpec:
         z = wb.add_geom()
         z.name = ZONE_GEOM
         z.type = mujoco.mjtGeom.mjGEOM_BOX
-        z.pos = [x + 2 * STRIP_HALF_THICKNESS_M, layout.zone_center_y_world_m, 0.5 * (zb + zt)]
+        z.pos = [x - 2 * STRIP_HALF_THICKNESS_M, layout.zone_center_y_world_m, 0.5 * (zb + zt)]
         z.size = [STRIP_HALF_THICKNESS_M, ZONE_HALF_WIDTH_M, 0.5 * (zt - zb)]
         z.rgba = [0.9, 0.15, 0.15, 1]
         z.contype, z.conaffinity = 0, 0

@@ -41,17 +41,26 @@ from app.sim.operator import (  # noqa: E402
 )
 
 Vec3 = tuple[float, float, float]
+DECISION_PERIOD_S = 0.01  # the simulated person decides and plans at 100 Hz
 
-# device (x right, y up, z toward the operator) -> world (+y, +z, +x): the camera looks
-# at the arm from the front, so "right on the screen" is world +y.
-R_WORLD_DEVICE = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+# device (x right, y up, z toward the operator) -> world (-y, +z, -x): the camera looks
+# along world +x over the arm, so "right on the screen" is world -y (the controller's
+# default, app.controller.workspace)
+R_WORLD_DEVICE = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
 
 def default_device_to_world(config: SimConfig) -> Callable[[Vec3], Vec3]:
-    """The simulation's own device->world mapping (used when no controller mapping is
-    given): ``p_world = scale * R p_device + offset``."""
+    """The device->world mapping the simulated operator assumes when none is given: the
+    controller's default ``WorkspaceMapping`` when that module is there, else the same
+    numbers from ``config``."""
+    try:
+        from app.controller.workspace import WorkspaceMapping
+
+        return WorkspaceMapping().device_to_world
+    except ImportError:
+        pass
     s = config.device_scale
-    off = np.asarray(config.device_offset_world_m, float)
+    off = np.asarray(config.device_world_center_m, float)
 
     def f(p_device_m: Vec3) -> Vec3:
         p = s * (R_WORLD_DEVICE @ np.asarray(p_device_m, float)) + off
@@ -101,8 +110,11 @@ class SimWorld:
             self._grip_open, self._grip_closed = self._grip_closed, 0.0
         self.gripper_closed_cmd = False
         self.holding = False
-        self.setpoint = np.array(d.site_xpos[self.site_id])
-        self.target_cmd = self.setpoint.copy()
+        self._sp = [float(v) for v in d.site_xpos[self.site_id]]  # set point (world, m)
+        self._tc = tuple(self._sp)  # last commanded tool position (world, m)
+        self._physics_debt_s = 0.0
+        self._next_decision_s = 0.0
+        self._force = (0.0, 0.0, 0.0)
         d.ctrl[: self.n_arm] = self.q_des
         d.ctrl[self.gripper_ids] = self._grip_open
         self._ik_every = max(1, round(cfg.arm.ik_period_s / cfg.physics_timestep_s))
@@ -132,7 +144,7 @@ class SimWorld:
             + cfg.operator.clearance_m,
             camera_axis_world=cam_axis,
             mapping=self.mapping,
-            start_world_m=tuple(self.setpoint),
+            start_world_m=tuple(self._sp),
             reach_start_s=self._reach_start_s,
             rng=np.random.default_rng([self.seed, 12]),
         )
@@ -148,7 +160,6 @@ class SimWorld:
             (o.pos_world_m[0], o.pos_world_m[1], o.pos_world_m[2] + o.half_size_m[2])
             for o in self.layout.obstacles
         )
-        self.force_device_n = np.zeros(3)
         self.monitor = TrialMonitor(self, cfg.detectors)
         if task == "grasping":
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, scene.BALL_BODY)
@@ -167,9 +178,11 @@ class SimWorld:
         self.mapping = AffineMap.from_function(device_to_world)
         op = self.operator
         op.mapping = self.mapping
-        op.x = self.mapping.to_device(self.tool_world_m())
-        op.ff = op.x.copy()
-        op.v[:] = 0.0
+        x = self.mapping.to_device(self.tool_world_m())
+        op.x = [float(v) for v in x]
+        op.ff = np.array(x)
+        op.v = [0.0, 0.0, 0.0]
+        op._xeq = tuple(op.x)
 
     def stylus_device_m(self) -> Vec3:
         x = self.operator.x
@@ -191,26 +204,30 @@ class SimWorld:
         )
 
     def step(self, dt_s: float) -> None:
-        """Advance physics, the operator's hand and the eye by ``dt_s`` (one haptic tick;
-        a whole number of physics steps)."""
+        """Advance the operator's hand by ``dt_s`` (one haptic tick), the person's
+        decisions at ~100 Hz, physics in whole steps of its timestep, and the eye."""
         m, d = self.model, self.data
-        ts = m.opt.timestep
-        n = max(1, round(dt_s / ts))
-        for _ in range(n):
+        op = self.operator
+        op.dynamics(dt_s, self._force)
+        self.t_s += dt_s
+        if self.t_s + 1e-12 >= self._next_decision_s:
             lifted = False
-            if self.task == "grasping" and self.operator.phase == "lifting":
-                lifted = (
-                    float(d.qpos[self._ball_qadr + 2]) > self.layout.ball_center_world_m[2] + 0.03
-                )
+            if self.task == "grasping" and op.phase == "lifting":
+                rest_z = self.layout.ball_center_world_m[2]
+                lifted = float(d.qpos[self._ball_qadr + 2]) > rest_z + 0.03
             fb = OperatorFeedback(tool_world_m=self.tool_world_m(), grasped_and_lifted=lifted)
-            self.operator.step(self.t_s, ts, self.force_device_n, fb)
+            op.decide(self.t_s, DECISION_PERIOD_S, fb)
+            self._next_decision_s += DECISION_PERIOD_S
+        ts = m.opt.timestep
+        self._physics_debt_s += dt_s
+        while self._physics_debt_s >= ts - 1e-9:
+            self._physics_debt_s -= ts
             self._arm_control(ts)
             mujoco.mj_step(m, d)
             if self.task == "grasping":
                 self._grasp_assist()
             self._step_count += 1
             self.monitor.check_contacts()
-            self.t_s += ts
         if self.t_s + 1e-12 >= self.eye.next_sample_t_s:
             self.eye.set_phase(self._eye_phase(self.t_s), self.t_s)
             self.eye.advance(self.t_s, self._attention())
@@ -219,15 +236,29 @@ class SimWorld:
         d = self.data
         if not self.holding:
             # move the set point toward the last command at a bounded speed (the arm's
-            # own trajectory generator between the ~20 Hz commands)
-            e = self.target_cmd - self.setpoint
-            n = float(np.linalg.norm(e))
+            # own trajectory generator between the ~20 Hz commands); plain floats
+            sp, tc = self._sp, self._tc
+            ex, ey, ez = tc[0] - sp[0], tc[1] - sp[1], tc[2] - sp[2]
+            n = math.sqrt(ex * ex + ey * ey + ez * ez)
             step = self.cfg.arm.max_tool_speed_m_s * ts
-            self.setpoint = self.target_cmd.copy() if n <= step else self.setpoint + e * (step / n)
+            if n <= step:
+                sp[0], sp[1], sp[2] = tc
+            else:
+                k = step / n
+                sp[0] += ex * k
+                sp[1] += ey * k
+                sp[2] += ez * k
         if self._step_count % self._ik_every == 0:
-            self.q_des = self.ik.step(self.q_des, self.setpoint)
+            self.q_des = self.ik.step(self.q_des, np.array(self._sp))
             d.ctrl[: self.n_arm] = self.q_des
-        d.ctrl[self.gripper_ids] = self._grip_closed if self.gripper_closed_cmd else self._grip_open
+            d.ctrl[self.gripper_ids] = (
+                self._grip_closed if self.gripper_closed_cmd else self._grip_open
+            )
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        """The arm's current tool set point (world, m)."""
+        return np.array(self._sp)
 
     def _grasp_assist(self) -> None:
         """Hold the ball rigidly in the hand once the closed fingers touch it from two
@@ -251,20 +282,18 @@ class SimWorld:
 
     # ---- robot interface (used by SimRobot) -----------------------------------------
     def command_robot(self, cmd: RobotCommand) -> None:
-        p = np.asarray(cmd.tool_pos_world_m, float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(
-                f"robot command must be 3 finite numbers, got {cmd.tool_pos_world_m!r}"
-            )
+        p = cmd.tool_pos_world_m
+        if len(p) != 3 or not all(math.isfinite(v) for v in p):
+            raise ValueError(f"robot command must be 3 finite numbers, got {p!r}")
         self.holding = False
-        self.target_cmd = p
+        self._tc = (float(p[0]), float(p[1]), float(p[2]))
         self.gripper_closed_cmd = bool(cmd.gripper_closed)
 
     def hold_robot(self) -> None:
         """Stop where the tool is now (safe state): the set point freezes at the tool."""
         self.holding = True
-        self.setpoint = np.array(self.data.site_xpos[self.site_id])
-        self.target_cmd = self.setpoint.copy()
+        self._sp = [float(v) for v in self.data.site_xpos[self.site_id]]
+        self._tc = tuple(self._sp)
 
 
 class _Device:
@@ -307,11 +336,11 @@ class SimHaptic(_Device):
 
     def write_force(self, force_device_n) -> None:
         self._check()
-        f = np.asarray(force_device_n, float)
-        if f.shape != (3,) or not np.all(np.isfinite(f)):
-            self.world.force_device_n = np.zeros(3)
+        f = force_device_n
+        if len(f) != 3 or not all(math.isfinite(v) for v in f):
+            self.world._force = (0.0, 0.0, 0.0)
             raise ValueError(f"force must be 3 finite numbers, got {force_device_n!r}")
-        self.world.force_device_n = f
+        self.world._force = (float(f[0]), float(f[1]), float(f[2]))
 
 
 class SimGaze(_Device):
@@ -388,4 +417,3 @@ __all__ = [
     "default_device_to_world",
     "R_WORLD_DEVICE",
 ]
-_ = math

@@ -1,0 +1,187 @@
+"""Headless simulated trials (simulation): the simulated device set driven by the real
+runtime core (``app.runtime.core.Core``: assist controller, gaze pipeline, intent
+tracker, robot commands), with a simulated clock, as fast as the CPU allows (no pacing,
+no threads). Same seed, same result (wall time aside).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from app.runtime.api import StartTrial, TunableParams
+from app.sim.config import SimConfig
+from app.sim.world import make_sim_devices
+
+ASSIST_MODES = ("none", "guidance", "boundary")
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One trial's outcome. ``time_s``: simulated s from the start of the reach to
+    success or failure; ``sim_time_s``: all simulated time; ``wall_time_s``: wall clock."""
+
+    task: str
+    assist: str
+    intent_adjusted: bool
+    seed: int
+    success: bool
+    failure_reason: str | None
+    time_s: float
+    attempts: int
+    sim_time_s: float
+    wall_time_s: float
+    # not in the CLI's JSON: mechanism observables for tests and studies
+    depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
+    max_penetration_m: float = field(default=0.0, repr=False)
+    max_tool_penetration_m: float = field(default=0.0, repr=False)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        for k in ("depth_errors_at_close_m", "max_penetration_m", "max_tool_penetration_m"):
+            d.pop(k)
+        return d
+
+
+def task_params(
+    task: str, assist: str, intent_adjusted: bool, controller_config=None
+) -> TunableParams:
+    """Live parameters for a trial: the task's boundary preset (paper: cutting set 2,
+    grasping set 5), the assistance mode, intent adjustment on/off."""
+    if assist not in ASSIST_MODES:
+        raise ValueError(f"assist {assist!r}: expected one of {', '.join(ASSIST_MODES)}")
+    try:
+        from app.config.controller import ControllerConfig
+
+        cfg = controller_config if controller_config is not None else ControllerConfig()
+        b = cfg.task_boundary(task)
+        preset = {
+            "bottom_radius_m": b.bottom_radius_m,
+            "height_m": b.height_m,
+            "wall_angle_deg": b.wall_angle_deg,
+        }
+    except ImportError:
+        preset = (
+            {"bottom_radius_m": 0.05, "height_m": 0.05, "wall_angle_deg": 30.0}
+            if task == "cutting"
+            else {"bottom_radius_m": 0.03, "height_m": 0.05, "wall_angle_deg": 60.0}
+        )
+    return TunableParams(task=task, mode=assist, intent_adjusted=intent_adjusted, **preset)
+
+
+def _make_core(devices, *, params, intent_model, controller_config, gaze_config, runtime_config):
+    from app.runtime.core import Core
+
+    kw: dict[str, Any] = dict(
+        controller_config=controller_config,
+        gaze_config=gaze_config,
+        runtime_config=runtime_config,
+        intent_model=intent_model,
+        params=params,
+        intent_model_synthetic=True,
+    )
+    try:
+        return Core(devices, **kw), None
+    except Exception as exc:  # noqa: BLE001 - the runtime's adapter is not there yet
+        from app.runtime.adapters import ComponentMissing
+
+        if not isinstance(exc, ComponentMissing | ImportError):
+            raise
+        from app.sim.assist_port import SimAssistPort
+
+        port = SimAssistPort(controller_config=controller_config, params=params)
+        return Core(devices, assist=port, **kw), port
+
+
+def run_trial(
+    *,
+    task: str,
+    assist: str,
+    intent_adjusted: bool = True,
+    seed: int = 0,
+    sim_config: SimConfig | None = None,
+    controller_config: Any = None,
+    gaze_config: Any = None,
+    runtime_config: Any = None,
+    intent_model: Any = None,
+    max_sim_s: float | None = None,
+) -> TrialResult:
+    """Run one whole simulated trial and return its result (see module docstring)."""
+    from app.sim.intent_fit import load_sim_intent_model
+
+    sim_config = sim_config or SimConfig()
+    params = task_params(task, assist, intent_adjusted, controller_config)
+    model = intent_model if intent_model is not None else load_sim_intent_model()
+    wall0 = time.perf_counter()
+    devices = make_sim_devices(task, seed, sim_config)
+    world = devices.extras["world"]
+    monitor = devices.extras["trial_monitor"]
+    core, port = _make_core(
+        devices,
+        params=params,
+        intent_model=model,
+        controller_config=controller_config,
+        gaze_config=gaze_config,
+        runtime_config=runtime_config,
+    )
+    assist_port = port if port is not None else getattr(core, "_assist", None)
+    if assist_port is not None and hasattr(assist_port, "device_to_world"):
+        # the simulated person learns the mapping the controller really uses
+        world.set_device_to_world(assist_port.device_to_world)
+    dt = 1.0 / core.config.haptic_rate_hz
+    limit = max_sim_s if max_sim_s is not None else sim_config.detectors.timeout_s + 1.0
+    core.submit(StartTrial(who="sim", seed=None))
+    max_tool_pen = 0.0
+    n = 0
+    try:
+        while world.t_s < limit:
+            core.tick(world.t_s)
+            n += 1
+            if monitor.success is not None:
+                break
+            if assist == "boundary" and n % 10 == 0:
+                max_tool_pen = max(max_tool_pen, _tool_penetration(core, world))
+    finally:
+        for dev in devices.all():
+            dev.close()
+    wall = time.perf_counter() - wall0
+    success = bool(monitor.success)
+    reason = monitor.failure_reason if monitor.success is not None else "timeout"
+    decided = monitor.decided_t_s if monitor.decided_t_s is not None else world.t_s
+    return TrialResult(
+        task=task,
+        assist=assist,
+        intent_adjusted=bool(intent_adjusted),
+        seed=int(seed),
+        success=success,
+        failure_reason=None if success else reason,
+        time_s=round(max(0.0, decided - monitor.reach_started_t_s), 6),
+        attempts=int(monitor.attempts),
+        sim_time_s=round(world.t_s, 6),
+        wall_time_s=round(wall, 3),
+        depth_errors_at_close_m=tuple(world.operator.depth_errors_at_close_m),
+        max_penetration_m=float(getattr(assist_port, "max_penetration_m", 0.0)),
+        max_tool_penetration_m=max_tool_pen,
+    )
+
+
+def _tool_penetration(core, world) -> float:
+    """How deep the simulated tool is in the rendered forbidden region (m), from the
+    core's latest result (the boundary the operator feels)."""
+    r = getattr(core, "_result", None)
+    tgt = getattr(core, "_target", None)
+    if r is None or tgt is None:
+        return 0.0
+    try:
+        from app.controller.boundary import BoundaryParams, penetration_depth
+    except ImportError:
+        return 0.0
+    s, h, th = r.boundary_rendered
+    if h <= 0.0:
+        return 0.0
+    try:
+        bp = BoundaryParams(bottom_radius_m=s, height_m=h, wall_angle_deg=th)
+        return float(penetration_depth(world.tool_world_m(), tgt, bp, r.approach_axis_world))
+    except Exception:  # noqa: BLE001 - an observable for tests, never a fault
+        return 0.0
