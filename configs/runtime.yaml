@@ -10,9 +10,6 @@ gaze_max_age_s: 0.75          # no valid gaze for longer -> confidence 0 (SPEC 3
 robot_max_step_m: 0.02        # largest change of the robot command per command
 robot_max_speed_m_s: 0.3      # and its speed limit
 depth_patch_radius_px: 2      # depth neighbourhood under a fixation
-target_offset_m:              # gazed surface point moved this far into the object
-  grasping: 0.033             #   along the approach axis (ball radius)
-  cutting: 0.0
 stats_window: 2000            # periods kept per loop for the p99 shown
 recording:
   enabled: true

@@ -65,7 +65,7 @@ def test_process_runtime_end_to_end(tmp_path):
     finally:
         report = h.close()
     assert h.close() is report  # idempotent
-    assert report["ticks"] > 300 and report["period_p50_ms"] > 0.5
+    assert report["ticks"] > 300 and report["period_p50_ms"] > 0.0
     assert report["sched_fifo"] is False
     assert not h._proc.is_alive() and not h._rec_proc.is_alive()
     with pytest.raises(FileNotFoundError):

@@ -42,10 +42,6 @@ class RuntimeConfig(ConfigModel):
     robot_max_step_m: float = Field(0.02, gt=0.0, le=0.2)  # per robot command
     robot_max_speed_m_s: float = Field(0.3, gt=0.0, le=2.0)
     depth_patch_radius_px: int = Field(2, ge=0, le=20)
-    # the gazed surface point is moved this far along -approach axis (into the object)
-    target_offset_m: dict[str, float] = Field(
-        default_factory=lambda: {"grasping": 0.033, "cutting": 0.0}
-    )
     stats_window: int = Field(2000, ge=10, le=100_000)  # periods kept per loop for p99
     recording: RecordingConfig = Field(default_factory=RecordingConfig)
     realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
@@ -57,9 +53,6 @@ class RuntimeConfig(ConfigModel):
                 f"robot_rate_hz {self.robot_rate_hz} must not exceed haptic_rate_hz "
                 f"{self.haptic_rate_hz}"
             )
-        for task, off in self.target_offset_m.items():
-            if not -0.2 <= off <= 0.2:
-                raise ValueError(f"target_offset_m.{task} = {off}: allowed -0.2 .. 0.2 m")
         return self
 
 

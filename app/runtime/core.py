@@ -620,14 +620,10 @@ class Core:
             )
 
     def _set_target(self, surface_world_m: tuple, t_s: float) -> None:
-        axis = self._result.approach_axis_world if self._result is not None else (0.0, 0.0, 1.0)
-        off = self._cfg.target_offset_m.get(self._params.task, 0.0)
-        # The gaze lands on the surface; the tool works `off` deeper along the approach.
-        new = (
-            surface_world_m[0] - off * axis[0],
-            surface_world_m[1] - off * axis[1],
-            surface_world_m[2] - off * axis[2],
-        )
+        # The gaze lands on the surface; the tool works deeper along the approach axis
+        # by the task's offset (the controller config owns it).
+        p = self._assist.assist_target(surface_world_m)
+        new = (float(p[0]), float(p[1]), float(p[2]))
         if new != self._target:
             self._target = new
             self._event(

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -240,6 +240,12 @@ class FakeAssist:
     steps: int = 0
     resets: int = 0
     mapping: Callable[[Vec3], Vec3] | None = None  # device -> world; default scale+offset
+    target_offset_m: dict = field(default_factory=lambda: {"grasping": 0.033, "cutting": 0.0})
+
+    def assist_target(self, surface_world_m: Vec3) -> Vec3:
+        task = self.params.task if self.params is not None else "grasping"
+        o = self.target_offset_m.get(task, 0.0)
+        return (surface_world_m[0], surface_world_m[1], surface_world_m[2] - o)
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3:
         if self.mapping is not None:

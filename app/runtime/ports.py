@@ -59,6 +59,11 @@ class AssistPort(Protocol):
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3: ...
 
+    def assist_target(self, surface_world_m: Vec3) -> Vec3:
+        """The gazed surface point moved by the task's offset along the approach axis
+        (grasping: about the ball's radius deeper; cutting: none). World, m."""
+        ...
+
 
 @dataclass(frozen=True, slots=True)
 class GazeResult:

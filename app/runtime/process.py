@@ -223,7 +223,9 @@ def _core_main(
                 if t - next_pub > pub_period:
                     next_pub = t + pub_period
             next_t += period
-            if mono() - next_t > 0.1:  # far behind (suspended?): resync, no burst
+            if mono() - next_t > period:
+                # Missed whole ticks (CPU taken away): skip them rather than burst through
+                # them; the periods above already counted the late tick.
                 next_t = mono() + period
         status[_TICKS], status[_LATE] = ticks, late
     except BaseException:  # noqa: BLE001 - report to the parent, then safe stop

@@ -1,0 +1,66 @@
+"""Core with the team's real assist controller (app.controller.assist) over fakes."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+pytest.importorskip("app.controller.assist")
+
+from app.runtime.api import EStop, ParamsUpdate, SetParams  # noqa: E402
+from app.runtime.assist_adapter import ControllerAssist  # noqa: E402
+from app.runtime.core import Core  # noqa: E402
+from app.runtime.fakes import FakeClock, FakeGazePipeline, make_fake_devices  # noqa: E402
+from app.runtime.sim_setup import task_params  # noqa: E402
+
+
+def _run(core, clock, s):
+    for _ in range(int(s * 1000)):
+        clock.t_s += 1e-3
+        core.tick(clock.t_s)
+
+
+def test_guidance_pulls_toward_gazed_target_and_estop_zeroes():
+    clock = FakeClock()
+    dev = make_fake_devices(clock)
+    params = task_params("grasping", mode="guidance", intent_adjusted=False)
+    assist = ControllerAssist(params=params)
+    ws = assist._settings.workspace
+    dev.haptic.pos_device_m = ws.device_center_m
+    core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)
+    # a target somewhere in front of the workspace centre, gazed through the fake camera
+    p_c = ws.device_to_world(ws.device_center_m)
+    u = 320 + 500 * (p_c[0] + 0.1) / 1.0  # fake camera: 1 m above z=0, looking down
+    v = 240 - 500 * p_c[1] / 1.0
+    dev.gaze.fixate_px = (u, v)
+    _run(core, clock, 2.0)
+    s = core.snapshot()
+    assert s.target_world_m is not None
+    # grasping: the controller config's offset (ball radius) moves it down the approach axis
+    assert s.target_world_m[2] == pytest.approx(-0.0335, abs=1e-6)
+    f = dev.haptic.last_force
+    assert math.sqrt(sum(x * x for x in f)) > 0.01
+    # the pull has a positive component toward the target (in world axes)
+    fw = ws.force_device_to_world(f)
+    to_t = [s.target_world_m[i] - s.stylus_world_m[i] for i in range(3)]
+    assert sum(a * b for a, b in zip(fw, to_t, strict=True)) > 0
+    assert s.boundary_rendered["height_m"] >= 0.0
+    core.submit(EStop(who="t"))
+    _run(core, clock, 0.01)
+    assert dev.haptic.last_force == (0.0, 0.0, 0.0) and dev.robot.holding
+
+
+def test_set_params_rebuilds_controller_settings():
+    clock = FakeClock()
+    dev = make_fake_devices(clock)
+    params = task_params("cutting")
+    assist = ControllerAssist(params=params)
+    dev.haptic.pos_device_m = assist._settings.workspace.device_center_m
+    core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)
+    _run(core, clock, 0.05)
+    core.submit(SetParams(ParamsUpdate(boundary_stiffness_n_per_m=100.0, sigma=0.3), who="t"))
+    _run(core, clock, 0.01)
+    assert assist._settings.boundary_stiffness_n_per_m == 100.0
+    assert assist._settings.sigma == (0.3, 0.3, 0.3)
+    assert not core.snapshot().faults
