@@ -1,16 +1,17 @@
 # Gaze pipeline (app/gaze, SPEC sections 2-4). Restates the embedded defaults.
 # Thresholds in deg apply when `screen` is set; those in px when it is null.
 fixation:
-  step_k: 4.0              # step > step_k * noise breaks the window (a saccade)
-  dispersion_k: 4.0        # distance to window centroid > dispersion_k * noise breaks it
-  step_floor_deg: 0.1      # smallest step threshold (deg / px)
-  step_floor_px: 4.0
-  dispersion_floor_deg: 0.6   # smallest dispersion threshold (deg / px)
-  dispersion_floor_px: 25.0
+  step_k: 3.0              # step > step_k * step noise breaks the window (a saccade)
+  dispersion_k: 3.0        # distance to window centroid > dispersion_k * scatter breaks it
+  step_floor_deg: 0.04     # smallest step threshold (deg / px)
+  step_floor_px: 1.5
+  dispersion_floor_deg: 0.1   # smallest dispersion threshold (deg / px)
+  dispersion_floor_px: 4.0
   noise_init_deg: 0.1      # noise estimate before the first step (deg / px)
   noise_init_px: 4.0
-  noise_window: 64         # steps in the running median noise estimate
+  noise_window: 64         # values in each running-median noise estimate
   noise_update_every: 16   # recompute the median every this many steps
+  scatter_baseline: 2      # scatter = distance to the mean of this many previous samples
   min_samples: 2           # a window of at least this many samples is a fixation
   min_duration_s: 0.0      # ... lasting at least this long (s)
   max_gap_s: 0.1           # longer data loss (blink) ends the fixation (s)

@@ -33,6 +33,7 @@ class FixationParams(ConfigModel):
     noise_init_px: float = Field(_FIX.noise_init_px, gt=0, le=500)
     noise_window: int = Field(_FIX.noise_window, ge=1, le=10000)
     noise_update_every: int = Field(_FIX.noise_update_every, ge=1, le=10000)
+    scatter_baseline: int = Field(_FIX.scatter_baseline, ge=1, le=1000)
     min_samples: int = Field(_FIX.min_samples, ge=1, le=1000)
     min_duration_s: float = Field(_FIX.min_duration_s, ge=0, le=2)
     max_gap_s: float = Field(_FIX.max_gap_s, gt=0, le=5)

@@ -2,17 +2,23 @@
 
 The rule, for each *valid* sample ``i`` (both eyes tracked, finite x/y) at time ``t_i``:
 
-1. **Noise estimate** ``s`` (a robust, online estimate of the sample-to-sample noise). A
-   *step* is the distance from the previous valid sample, recorded only when the two are
-   at most ``max_gap_s`` apart. ``s^2`` is the lower median of the last
-   ``noise_window`` recorded squared steps, recomputed after each of the first
-   ``noise_update_every`` steps and then after every ``noise_update_every``-th step (so a
-   saccade's few large steps do not move it, and it follows a change of noise level within
-   about ``noise_window`` samples). Before any step it is ``noise_init``. The value used
-   for sample ``i`` is the one computed before ``i``'s own step.
+1. **Noise estimates**, robust and online, so one parameter set fits every tracker:
+
+   - *step noise* ``s``: a *step* is the distance from the previous valid sample,
+     recorded only when the two are at most ``max_gap_s`` apart;
+   - *scatter* ``q``: the distance of sample ``i`` from the mean of the previous
+     ``scatter_baseline`` valid samples, recorded for every valid sample that has that
+     many predecessors. Unlike the step it also sees correlated (filtered) tracker noise.
+
+   Each squared estimate is the lower median of its last ``noise_window`` recorded
+   squared values, recomputed after each of the first ``noise_update_every`` records
+   and then after every ``noise_update_every``-th one (so a saccade's few large values
+   do not move it, and it follows a change of noise level within about ``noise_window``
+   samples). Before any record it is ``noise_init``. The value used for sample ``i`` is
+   the one computed before ``i``'s own record.
 2. **Thresholds** (the same units as the distances):
    ``step_threshold = max(step_k * s, step_floor)`` and
-   ``dispersion_threshold = max(dispersion_k * s, dispersion_floor)``.
+   ``dispersion_threshold = max(dispersion_k * q, dispersion_floor)``.
 3. **Window**. The window is the run of valid samples since its start. Sample ``i``
    *breaks* it (a saccade, or the start of a new fixation) when
 
@@ -68,19 +74,23 @@ class FixationConfig:
     """Parameters of the adaptive-window filter (see the module docstring for the rule).
 
     Distances are in degrees of visual angle (``*_deg``) when a screen geometry is given,
-    in screen px (``*_px``) otherwise; the ``*_k`` factors multiply the noise estimate.
+    in screen px (``*_px``) otherwise; the ``*_k`` factors multiply the noise estimates;
+    ``noise_window``, ``noise_update_every``, ``scatter_baseline`` and ``min_samples`` count
+    valid samples; times in s. Defaults: tuned once on simulated recordings (tuning
+    seeds of ``bench/gaze_detectors.py --tune``), the same for every tracker.
     """
 
-    step_k: float = 4.0
-    dispersion_k: float = 4.0
-    step_floor_deg: float = 0.1
-    step_floor_px: float = 4.0
-    dispersion_floor_deg: float = 0.6
-    dispersion_floor_px: float = 25.0
+    step_k: float = 3.0
+    dispersion_k: float = 3.0
+    step_floor_deg: float = 0.04
+    step_floor_px: float = 1.5
+    dispersion_floor_deg: float = 0.1
+    dispersion_floor_px: float = 4.0
     noise_init_deg: float = 0.1
     noise_init_px: float = 4.0
     noise_window: int = 64
     noise_update_every: int = 16
+    scatter_baseline: int = 2
     min_samples: int = 2
     min_duration_s: float = 0.0
     max_gap_s: float = 0.1
@@ -99,7 +109,9 @@ class FixationConfig:
             raise ValueError(
                 f"FixationConfig.min_duration_s must be >= 0, got {self.min_duration_s!r}"
             )
-        for name, lo in (("noise_window", 1), ("noise_update_every", 1), ("min_samples", 1)):
+        ints = (("noise_window", 1), ("noise_update_every", 1), ("scatter_baseline", 1),
+                ("min_samples", 1))  # fmt: skip
+        for name, lo in ints:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= lo):
                 raise ValueError(f"FixationConfig.{name} must be an int >= {lo}, got {value!r}")
@@ -161,7 +173,8 @@ class FixationFilter:
 
     __slots__ = ("config", "geometry", "_u", "_ring", "_nsteps", "_s2", "_sx", "_sy",
                  "_sx0", "_sy0", "_n", "_t_start", "_t_prev", "_t_last", "_x_prev",
-                 "_y_prev", "_have_prev")  # fmt: skip
+                 "_y_prev", "_have_prev", "_dring", "_ndev", "_d2", "_hx", "_hy",
+                 "_nvalid")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -170,12 +183,18 @@ class FixationFilter:
         self.geometry = geometry
         self._u = _Units(self.config, geometry)
         self._ring = [0.0] * self.config.noise_window
+        self._dring = [0.0] * self.config.noise_window
+        self._hx = [0.0] * self.config.scatter_baseline
+        self._hy = [0.0] * self.config.scatter_baseline
         self.reset()
 
     def reset(self) -> None:
         """Forget everything (window, noise estimate, running sums)."""
         self._nsteps = 0
         self._s2 = self._u.noise_init2
+        self._ndev = 0
+        self._d2 = self._u.noise_init2
+        self._nvalid = 0  # valid samples since reset
         self._sx = 0.0  # global running sums of valid x, y (see module docstring)
         self._sy = 0.0
         self._sx0 = 0.0  # the running sums just before the window's first sample
@@ -190,8 +209,13 @@ class FixationFilter:
 
     @property
     def noise(self) -> float:
-        """The current noise estimate ``s`` (deg with a geometry, else px)."""
+        """The current step-noise estimate ``s`` (deg with a geometry, else px)."""
         return math.sqrt(self._s2)
+
+    @property
+    def scatter(self) -> float:
+        """The current scatter estimate ``q`` (deg with a geometry, else px)."""
+        return math.sqrt(self._d2)
 
     def push(self, t_s: float, x_px: float, y_px: float, valid: bool = True) -> FixationEstimate:
         """Feed one sample (time s, screen px, tracker validity) and get the estimate."""
@@ -215,6 +239,27 @@ class FixationFilter:
             scale2 = u.k2 / (u.d2 + xc * xc + yc * yc)
         brk = True
         s2 = self._s2
+        d2 = self._d2
+        cfg_w = cfg.noise_window
+        every = cfg.noise_update_every
+        # scatter: distance to the mean of the previous L valid samples (rule 1)
+        L = cfg.scatter_baseline
+        nv = self._nvalid
+        j = nv % L
+        if nv >= L:
+            ex = x - (self._sx - self._hx[j]) / L
+            ey = y - (self._sy - self._hy[j]) / L
+            dev2 = (ex * ex + ey * ey) * scale2
+            dring = self._dring
+            dring[self._ndev % cfg_w] = dev2
+            self._ndev += 1
+            c = self._ndev
+            if c <= every or c % every == 0:
+                vals = sorted(dring) if c >= cfg_w else sorted(dring[:c])
+                self._d2 = vals[(len(vals) - 1) // 2]
+        self._hx[j] = self._sx
+        self._hy[j] = self._sy
+        self._nvalid = nv + 1
         if self._have_prev and t_s - self._t_prev <= cfg.max_gap_s:
             dx = x - self._x_prev
             dy = y - self._y_prev
@@ -223,16 +268,14 @@ class FixationFilter:
                 n = self._n
                 ex = x - (self._sx - self._sx0) / n
                 ey = y - (self._sy - self._sy0) / n
-                brk = (ex * ex + ey * ey) * scale2 > max(u.disp_k2 * s2, u.disp_floor2)
+                brk = (ex * ex + ey * ey) * scale2 > max(u.disp_k2 * d2, u.disp_floor2)
             # record the step for the noise estimate (after it was used: strictly causal)
             ring = self._ring
-            w = cfg.noise_window
-            ring[self._nsteps % w] = step2
+            ring[self._nsteps % cfg_w] = step2
             self._nsteps += 1
             c = self._nsteps
-            every = cfg.noise_update_every
             if c <= every or c % every == 0:
-                vals = sorted(ring) if c >= w else sorted(ring[:c])
+                vals = sorted(ring) if c >= cfg_w else sorted(ring[:c])
                 self._s2 = vals[(len(vals) - 1) // 2]
         if brk:
             self._sx0 = self._sx
@@ -373,13 +416,24 @@ def filter_recording(
     )
     brk = np.ones(n, dtype=bool)
     brk[step_idx] = step2 > np.maximum(u.step_k2 * s2_steps, u.step_floor2)
-    disp_thr2 = np.full(n, np.inf)
-    disp_thr2[step_idx] = np.maximum(u.disp_k2 * s2_steps, u.disp_floor2)
     # global running sums, accumulated in order (np.cumsum is sequential, as in push())
     sx = np.cumsum(x)
     sy = np.cumsum(y)
     sx_before = np.concatenate(([0.0], sx[:-1]))  # sum just before each sample
     sy_before = np.concatenate(([0.0], sy[:-1]))
+    # scatter estimate (rule 1): distance to the mean of the previous L valid samples
+    L = cfg.scatter_baseline
+    d2_used = np.full(n, u.noise_init2)
+    if n > L:
+        k = np.arange(L, n)
+        dvx = x[k] - (sx_before[k] - sx_before[k - L]) / L
+        dvy = y[k] - (sy_before[k] - sy_before[k - L]) / L
+        dev2 = (dvx * dvx + dvy * dvy) * scale2[k]
+        d2_used[L:] = _lower_median_schedule(
+            dev2, u.noise_init2, cfg.noise_window, cfg.noise_update_every
+        )
+    disp_thr2 = np.full(n, np.inf)
+    disp_thr2[step_idx] = np.maximum(u.disp_k2 * d2_used[step_idx], u.disp_floor2)
     idx = np.arange(n)
     # dispersion breaks, resolved segment by segment: in each segment only the first failing
     # sample is certain to be a break; it starts a new segment checked on the next pass
