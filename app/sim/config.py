@@ -3,9 +3,11 @@ population, screen and video pane, arm controller, trial detectors. All simulati
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from pydantic import Field
 
-from app.config.base import ConfigModel
+from app.config.base import CONFIG_DIR, ConfigModel, load_config
 
 
 class EyeConfig(ConfigModel):
@@ -97,3 +99,15 @@ class SimConfig(ConfigModel):
     # available: p_world = R (scale p_device) + world_center (the controller's defaults)
     device_scale: float = Field(4.0, gt=0.0, le=20.0)
     device_world_center_m: tuple[float, float, float] = (0.45, 0.0, 0.24)
+
+
+DEFAULT_SIM_YAML = CONFIG_DIR / "sim.yaml"
+
+
+def load_sim_config(
+    path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()
+) -> SimConfig:
+    """Load the simulation config (``configs/sim.yaml`` by default if it exists)."""
+    if path is None and DEFAULT_SIM_YAML.exists():
+        path = DEFAULT_SIM_YAML
+    return load_config(SimConfig, path, overrides)

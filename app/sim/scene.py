@@ -299,8 +299,12 @@ def _scissors_spec() -> mujoco.MjSpec:
     """A scissor-like tool from boxes: a handle, a fixed blade and a hinged blade that
     open in the tool's x-z plane (the hinge axis is the tool's y)."""
     sp = mujoco.MjSpec()
+    sp.compiler.degree = False  # the joint range below is in radians
     body = sp.worldbody.add_body()
     body.name = "scissors"
+    # same frame as the Jaco hand's body relative to the wrist site (jaco_hand.xml), so
+    # the tool points along its -z in both tasks
+    body.quat = [0.0, 0.70710678118, 0.70710678118, 0.0]
     body.gravcomp = 1.0
 
     def box(parent, name, pos, half, rgba, quat=None):

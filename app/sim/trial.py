@@ -129,7 +129,6 @@ def run_trial(
     if assist_port is not None and hasattr(assist_port, "device_to_world"):
         # the simulated person learns the mapping the controller really uses
         world.set_device_to_world(assist_port.device_to_world)
-    dt = 1.0 / core.config.haptic_rate_hz
     limit = max_sim_s if max_sim_s is not None else sim_config.detectors.timeout_s + 1.0
     core.submit(StartTrial(who="sim", seed=None))
     max_tool_pen = 0.0
