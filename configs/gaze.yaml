@@ -11,7 +11,7 @@ fixation:
   noise_init_px: 4.0
   noise_window: 64         # values in each running-median noise estimate
   noise_update_every: 16   # recompute the median every this many steps
-  scatter_baseline: 2      # scatter = distance to the mean of this many previous samples
+  scatter_baseline: 8      # scatter = distance to the mean of this many previous samples
   min_samples: 2           # a window of at least this many samples is a fixation
   min_duration_s: 0.0      # ... lasting at least this long (s)
   max_gap_s: 0.1           # longer data loss (blink) ends the fixation (s)

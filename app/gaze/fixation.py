@@ -58,6 +58,7 @@ from typing import Literal
 
 import numpy as np
 
+from app.devices.base import GazeSample
 from app.gaze.geometry import ScreenGeometry
 
 Label = Literal["fixation", "saccade", "lost"]
@@ -90,7 +91,7 @@ class FixationConfig:
     noise_init_px: float = 4.0
     noise_window: int = 64
     noise_update_every: int = 16
-    scatter_baseline: int = 2
+    scatter_baseline: int = 8
     min_samples: int = 2
     min_duration_s: float = 0.0
     max_gap_s: float = 0.1
@@ -216,6 +217,12 @@ class FixationFilter:
     def scatter(self) -> float:
         """The current scatter estimate ``q`` (deg with a geometry, else px)."""
         return math.sqrt(self._d2)
+
+    def push_sample(self, sample: GazeSample) -> FixationEstimate:
+        """Feed a :class:`~app.devices.base.GazeSample` (valid = both eyes tracked)."""
+        return self.push(
+            sample.t_s, sample.x_px, sample.y_px, sample.left_valid and sample.right_valid
+        )
 
     def push(self, t_s: float, x_px: float, y_px: float, valid: bool = True) -> FixationEstimate:
         """Feed one sample (time s, screen px, tracker validity) and get the estimate."""

@@ -1,0 +1,93 @@
+"""``gazeguide gaze detect``: CSV in, labels out, errors with line numbers."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.gaze.fixation import LABEL_NAMES, label_recording
+from app.gaze.synthetic import REMOTE_60HZ, generate_recording
+
+
+def write_rows(path, header, rows):
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def read_out(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t_s", "label"]
+    return rows[1:]
+
+
+def test_detect_matches_library_and_reports_rate(tmp_path, capsys):
+    rec = generate_recording(REMOTE_60HZ, duration_s=20.0, seed=5)
+    rows = []
+    for t, x, y, v in zip(rec.t_s, rec.x_px, rec.y_px, rec.valid, strict=True):
+        xs = "" if not v else repr(float(x))
+        ys = "" if not v else repr(float(y))
+        rows.append([repr(float(t)), xs, ys, "ignored"])
+    src, out = tmp_path / "in.csv", tmp_path / "out.csv"
+    write_rows(src, ["t_s", "x_px", "y_px", "pupil"], rows)
+    geo = ["--screen-px", "1920", "1080", "--screen-cm", "53.1", "29.9", "--distance-cm", "60"]
+    assert main(["gaze", "detect", str(src), "-o", str(out), *geo]) == 0
+    got = read_out(out)
+    assert [r[0] for r in got] == [r[0] for r in rows]  # times copied as written
+    x = np.where(rec.valid, rec.x_px, np.nan)
+    y = np.where(rec.valid, rec.y_px, np.nan)
+    want = label_recording(rec.t_s, x, y, geometry=rec.geometry)
+    assert [r[1] for r in got] == [LABEL_NAMES[c] for c in want]
+    assert {r[1] for r in got} == {"fixation", "saccade", "lost"}
+    assert "samples/s" in capsys.readouterr().err
+
+
+def test_validity_columns_and_empty_cells(tmp_path):
+    src, out = tmp_path / "in.csv", tmp_path / "out.csv"
+    rows = [
+        ["0.000", "100", "100", "1", "1"],
+        ["0.0165", "101", "100", "1", "1"],
+        ["0.033", "100", "101", "1", "0"],  # one eye lost: not valid
+        ["0.05", "", "", "1", "1"],  # empty cell: lost
+        ["0.0667", "100", "100", "true", "TRUE"],
+    ]
+    write_rows(src, ["t_s", "x_px", "y_px", "left_valid", "right_valid"], rows)
+    assert main(["gaze", "detect", str(src), "-o", str(out)]) == 0
+    assert [r[1] for r in read_out(out)] == ["saccade", "fixation", "lost", "lost", "fixation"]
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("t_s,x_px,y_px\n0.0,1,1\n0.1,abc,1\n", "line 3: x_px: not a number"),
+        ("t_s,x_px\n0.0,1\n", "line 1: header lacks column(s) y_px"),
+        ("t_s,x_px,y_px\n0.0,1,1\n0.1,1\n", "line 3: expected at least 3 columns"),
+        ("t_s,x_px,y_px\n0.2,1,1\n0.1,1,1\n", "line 3: t_s 0.1 is earlier"),
+        ("t_s,x_px,y_px\n,1,1\n", "line 2: t_s: not a number"),
+        ("t_s,x_px,y_px\ninf,1,1\n", "line 2: t_s must be finite"),
+        ("t_s,x_px,y_px,valid\n0.0,1,1,maybe\n", "line 2: column 'valid'"),
+        ("", "line 1: empty file"),
+    ],
+)
+def test_malformed_files_give_line_numbers_and_exit_2(tmp_path, capsys, content, message):
+    src = tmp_path / "bad.csv"
+    src.write_text(content)
+    assert main(["gaze", "detect", str(src), "-o", str(tmp_path / "o.csv")]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_partial_geometry_and_missing_file_are_errors(tmp_path, capsys):
+    src = tmp_path / "in.csv"
+    src.write_text("t_s,x_px,y_px\n0,1,1\n")
+    assert (
+        main(["gaze", "detect", str(src), "-o", str(tmp_path / "o"), "--screen-px", "10", "10"])
+        == 2
+    )
+    assert "go together" in capsys.readouterr().err
+    assert main(["gaze", "detect", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "o")]) == 2
+    assert "cannot read" in capsys.readouterr().err
