@@ -65,14 +65,28 @@ def test_trial_recorded_and_indexed(tmp_path):
     idx.close()
 
 
-def test_sink_drops_and_counts_when_writer_behind():
-    sent = []
-    sink = BatchingSink(lambda m: len(sent) < 2 and (sent.append(m) or True), flush_interval_s=0.01)
+def test_sink_drops_rows_never_controls_when_writer_behind():
+    taken = []
+    accept = [True]
+
+    def send(m):
+        if accept[0]:
+            taken.append(m)
+        return accept[0]
+
+    sink = BatchingSink(send, flush_interval_s=0.01)
+    sink.trial_started(0.0, 1, {})
+    accept[0] = False  # the writer falls behind
     for i in range(100):
         sink.haptic((i,))
-        sink.gaze((i,))
         sink.poll(i * 0.001)
-    assert sink.sent_batches == 2 and sink.dropped_batches > 0
+    sink.trial_closed(0.1, 1, "stopped")  # must not be lost
+    assert sink.dropped_batches > 0 and sink.backlog >= 1
+    accept[0] = True
+    sink.poll(1.0)
+    assert sink.backlog == 0
+    kinds = [m[0] for m in taken]
+    assert kinds[0] == "trial_start" and kinds[-1] == "trial_close"
 
 
 CHILD = textwrap.dedent(

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import gc
 import logging
 import multiprocessing as mp
 import os
@@ -167,6 +168,10 @@ def _core_main(
         clock = device_clock(devices)
         writer = SnapshotWriter(name=shm_name, max_nq=max_nq)
         writer.write(core.snapshot())
+        # Everything built so far (MuJoCo model, modules) is long-lived: move it out of
+        # the collector's sight so a full collection never walks it mid-loop.
+        gc.collect()
+        gc.freeze()
         status[_READY] = 1.0
 
         period = 1.0 / cfg.haptic_rate_hz
@@ -239,7 +244,7 @@ def _core_main(
             core.safe_stop()
             if core._recorder is not None:  # noqa: SLF001
                 with contextlib.suppress(Exception):
-                    core._recorder.flush()  # noqa: SLF001
+                    core._recorder.drain(2.0)  # noqa: SLF001
             if writer is not None:
                 with contextlib.suppress(Exception):
                     writer.write(core.snapshot())

@@ -27,6 +27,7 @@ import queue
 import sqlite3
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -69,14 +70,21 @@ SCHEMAS = {k: _schema(v) for k, v in STREAMS.items()}
 
 class BatchingSink:
     """The core's RecordSink: list appends on the real-time path, a batch per stream
-    handed to ``send(message) -> bool`` every ``flush_interval_s`` (False = dropped)."""
+    handed to ``send(message) -> bool`` every ``flush_interval_s`` (False = not taken).
+
+    Row batches are dropped (and counted) when the writer is behind; control messages
+    (trial start/close, events) are never dropped: they wait, in order, in a small
+    backlog that is retried on every poll, and row batches are not sent past them.
+    """
 
     def __init__(self, send: Callable[[tuple], bool], *, flush_interval_s: float = 0.05):
         self._send = send
         self._interval = flush_interval_s
         self._buf: dict[str, list] = {"haptic": [], "gaze": [], "robot": [], "events": []}
         self._last_flush_s: float | None = None
+        self._backlog: deque = deque()
         self.dropped_batches = 0
+        self.dropped_rows = 0
         self.sent_batches = 0
 
     def haptic(self, row: tuple) -> None:
@@ -90,15 +98,15 @@ class BatchingSink:
 
     def event(self, t_s: float, kind: str, who: str, detail: str) -> None:
         self._buf["events"].append((t_s, kind, who, detail))
-        self._put(("event", t_s, kind, who, detail))
+        self._control(("event", t_s, kind, who, detail))
 
     def trial_started(self, t_s: float, trial_number: int, info: dict) -> None:
         self.flush()  # rows before the start belong to no trial
-        self._put(("trial_start", t_s, trial_number, json.dumps(info, default=str)))
+        self._control(("trial_start", t_s, trial_number, json.dumps(info, default=str)))
 
     def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None:
         self.flush()
-        self._put(("trial_close", t_s, trial_number, outcome))
+        self._control(("trial_close", t_s, trial_number, outcome))
 
     def poll(self, now_s: float) -> None:
         if self._last_flush_s is None:
@@ -108,16 +116,48 @@ class BatchingSink:
             self._last_flush_s = now_s
 
     def flush(self) -> None:
+        self._drain_backlog()
         for name, rows in self._buf.items():
             if rows:
                 self._buf[name] = []
-                self._put(("rows", name, rows))
+                if self._backlog:
+                    # a control message is waiting: keep order, keep the rows with it
+                    self._backlog.append(("rows", name, rows))
+                elif self._send(("rows", name, rows)):
+                    self.sent_batches += 1
+                else:
+                    self.dropped_batches += 1
+                    self.dropped_rows += len(rows)
 
-    def _put(self, msg: tuple) -> None:
-        if self._send(msg):
+    def drain(self, timeout_s: float = 2.0) -> bool:
+        """Flush and wait (up to ``timeout_s``) until the backlog is taken; for shutdown,
+        never on the real-time path. True when nothing is left."""
+        self.flush()
+        end = time.monotonic() + timeout_s
+        while self._backlog and time.monotonic() < end:
+            time.sleep(0.005)
+            self._drain_backlog()
+        return not self._backlog
+
+    @property
+    def backlog(self) -> int:
+        return len(self._backlog)
+
+    def _control(self, msg: tuple) -> None:
+        self._backlog.append(msg)
+        self._drain_backlog()
+
+    def _drain_backlog(self) -> None:
+        b = self._backlog
+        while b:
+            if not self._send(b[0]):
+                if len(b) > 10_000:  # writer gone for good: shed rows, never controls
+                    kept = deque(m for m in b if m[0] != "rows")
+                    self.dropped_batches += len(b) - len(kept)
+                    self._backlog = b = kept
+                return
+            b.popleft()
             self.sent_batches += 1
-        else:
-            self.dropped_batches += 1
 
 
 def queue_sender(q: Any) -> Callable[[tuple], bool]:
@@ -326,7 +366,7 @@ class ThreadRecorder:
         if self._closed:
             return
         self._closed = True
-        self.sink.flush()
+        self.sink.drain(timeout_s)
         self._q.put(("close",), timeout=timeout_s)
         self._thread.join(timeout=timeout_s)
 
