@@ -47,6 +47,7 @@ rate_limits:
   new_target_distance_m: 0.03     # a jump larger than this is a new target (H restarts at 0)
   proxy_recovery_m_per_s: 0.05    # proxy carried out of a region that moved under it (world)
   force_n_per_s: 500.0            # largest change of the device force (0.5 N per 1 ms tick)
+  release_time_s: 0.05            # a boundary switching off releases its force over ~this
 
 # Haptic device limits; rendering values above them fail at load.
 device:

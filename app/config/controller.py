@@ -125,6 +125,7 @@ class RateLimits(ConfigModel):
     new_target_distance_m: float = Field(0.03, gt=0.0, le=1.0)
     proxy_recovery_m_per_s: float = Field(0.05, gt=0.0, le=1.0)
     force_n_per_s: float = Field(500.0, gt=0.0, le=10000.0)
+    release_time_s: float = Field(0.05, gt=0.0, le=5.0)
 
 
 class DeviceLimits(ConfigModel):
@@ -363,6 +364,7 @@ class ControllerConfig(ConfigModel):
             new_target_distance_m=rl.new_target_distance_m,
             proxy_recovery_m_per_s=rl.proxy_recovery_m_per_s,
             force_rate_n_per_s=rl.force_n_per_s,
+            release_time_s=rl.release_time_s,
             approach_axis_world=tuple(
                 preset.approach_axis_world if approach_axis_world is None else approach_axis_world
             ),

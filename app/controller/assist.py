@@ -82,6 +82,7 @@ class AssistSettings:
     new_target_distance_m: float = 0.03
     proxy_recovery_m_per_s: float = 0.05
     force_rate_n_per_s: float = 500.0
+    release_time_s: float = 0.05
     approach_axis_world: Vec3 = (0.0, 0.0, 1.0)
     target_offset_m: float = 0.0
     workspace: WorkspaceMapping = field(default_factory=WorkspaceMapping)
@@ -107,6 +108,7 @@ class AssistSettings:
             "new_target_distance_m",
             "proxy_recovery_m_per_s",
             "force_rate_n_per_s",
+            "release_time_s",
         ):
             _pos(name, getattr(self, name))
         unit_axis(self.approach_axis_world)
@@ -366,31 +368,38 @@ class AssistController:
 
         # ---- boundary ---------------------------------------------------------------
         fbx = fby = fbz = 0.0
-        pen = 0.0
         prox = self._proxy
         if want_boundary and tr is not None and rh > 0.0:
             ax, ay, az = self._axis
             ox, oy, oz = prox.update_raw(
                 wx, wy, wz, tr[0], tr[1], tr[2], rs, rh, _cot_deg(rth), ax, ay, az, dt
             )
-            ex, ey, ez = ox - wx, oy - wy, oz - wz
-            pen = math.sqrt(ex * ex + ey * ey + ez * ez)
-            if pen > 0.0:
-                mi = self._minv
-                # penetration in the device frame, spring-damper along it
-                ux = mi[0] * ex + mi[1] * ey + mi[2] * ez
-                uy = mi[3] * ex + mi[4] * ey + mi[5] * ez
-                uz = mi[6] * ex + mi[7] * ey + mi[8] * ez
-                pd = math.sqrt(ux * ux + uy * uy + uz * uz)
-                ux, uy, uz = ux / pd, uy / pd, uz / pd
-                mag = st.boundary_stiffness_n_per_m * pd - st.boundary_damping_n_s_per_m * (
-                    vx * ux + vy * uy + vz * uz
-                )
-                if mag > 0.0:  # a fixture pushes, never pulls the tool into the wall
-                    fbx, fby, fbz = mag * ux, mag * uy, mag * uz
         else:
-            prox.x, prox.y, prox.z = wx, wy, wz
-            ox, oy, oz = wx, wy, wz
+            # Boundary off: a proxy held away from the tool (the boundary just vanished,
+            # a new target, a mode switch) is released smoothly, not at once, so the
+            # force decays over ~release_time_s instead of dropping in one tick.
+            ex, ey, ez = prox.x - wx, prox.y - wy, prox.z - wz
+            k = 1.0 - dt / st.release_time_s
+            if k <= 0.0 or ex * ex + ey * ey + ez * ez < 1e-14:
+                k = 0.0
+            ox, oy, oz = wx + k * ex, wy + k * ey, wz + k * ez
+            prox.x, prox.y, prox.z = ox, oy, oz
+            prox._piece = 0
+        ex, ey, ez = ox - wx, oy - wy, oz - wz
+        pen = math.sqrt(ex * ex + ey * ey + ez * ez)
+        if pen > 0.0:
+            mi = self._minv
+            # penetration in the device frame, spring-damper along it
+            ux = mi[0] * ex + mi[1] * ey + mi[2] * ez
+            uy = mi[3] * ex + mi[4] * ey + mi[5] * ez
+            uz = mi[6] * ex + mi[7] * ey + mi[8] * ez
+            pd = math.sqrt(ux * ux + uy * uy + uz * uz)
+            ux, uy, uz = ux / pd, uy / pd, uz / pd
+            mag = st.boundary_stiffness_n_per_m * pd - st.boundary_damping_n_s_per_m * (
+                vx * ux + vy * uy + vz * uz
+            )
+            if mag > 0.0:  # a fixture pushes, never pulls the tool into the wall
+                fbx, fby, fbz = mag * ux, mag * uy, mag * uz
 
         # ---- total: cap, then bounded change per tick ------------------------------
         fx, fy, fz = fgx + fbx, fgy + fby, fgz + fbz

@@ -410,7 +410,8 @@ class ProxyRenderer:
             self._piece = _FREE
             r2, h2, d2 = _closest_allowed_rh(r, h, s, hh, c)
             gx, gy, gz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
-            dist = math.sqrt(d2) if d2 > 0.0 else math.dist((gx, gy, gz), (px, py, pz))
+            del d2
+            dist = math.sqrt((gx - px) ** 2 + (gy - py) ** 2 + (gz - pz) ** 2)
             step = self.recovery_m_per_s * dt_s
             if dist > step:
                 k = step / dist
