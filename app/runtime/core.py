@@ -279,6 +279,10 @@ class Core:
                     gaze=devices.gaze,
                     camera=devices.camera,
                 )
+        if not hasattr(assist, "assist_target"):
+            # an older port without the task offset: use the gazed point as is
+            assist.assist_target = lambda p: (float(p[0]), float(p[1]), float(p[2]))
+            log.warning("assist port %s has no assist_target: no target offset", type(assist))
         self._assist = assist
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder

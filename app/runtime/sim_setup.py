@@ -68,7 +68,12 @@ def sim_core_factory(
     from app.runtime.adapters import ComponentMissing, make_assist
     from app.runtime.real_adapters import RealGazePipeline
 
-    model = synthetic_intent_model(float(devices.gaze.rate_hz))
+    try:  # the simulation's own model, fitted on its synthetic eye (labelled synthetic)
+        from app.sim.intent_fit import load_sim_intent_model
+
+        model = load_sim_intent_model()
+    except ImportError:
+        model = synthetic_intent_model(float(devices.gaze.rate_hz))
     gaze = RealGazePipeline(
         gaze_config=None, intent_model=model, gaze=devices.gaze, camera=devices.camera
     )
@@ -83,6 +88,10 @@ def sim_core_factory(
         assist = FakeAssist(mapping=mapping)
         standin = True
         log.warning("using a stand-in assist controller (no boundary): %s", exc)
+    world = devices.extras.get("world")
+    if world is not None and hasattr(world, "set_device_to_world"):
+        # the simulated operator learns the mapping the controller really uses
+        world.set_device_to_world(assist.device_to_world)
     core = Core(
         devices,
         runtime_config=runtime_config,
