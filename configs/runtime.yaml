@@ -21,3 +21,8 @@ realtime:
   priority: 50
   cpu_affinity: null          # e.g. [1]
   spin_s: 0.0003              # sleep until this long before a tick, then spin
+devices:                      # what the runtime drives (gazeguide serve)
+  type: sim                   #   sim: the MuJoCo simulation (SIMULATION); fake: no physics
+  task: grasping
+  seed: 0
+study: default                # recordings are indexed under this study name

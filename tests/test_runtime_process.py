@@ -91,3 +91,45 @@ def test_start_failure_is_reported():
             runtime_config=RuntimeConfig(realtime={"priority_enabled": False}),
             record=False,
         )
+
+
+def test_runtime_from_config_fake_devices_and_bad_config(tmp_path):
+    from app.config.base import ConfigError
+    from app.runtime.process import start_runtime_from_config
+
+    with pytest.raises(ConfigError, match="devices"):
+        start_runtime_from_config(None, overrides=["devices.type=tobii"])
+    h = start_runtime_from_config(
+        None,
+        overrides=[
+            "devices.type=fake",
+            "realtime.priority_enabled=false",
+            f"recording.dir={tmp_path}",
+        ],
+    )
+    try:
+        wait_for(lambda: h.ticks() > 50)
+        assert h.snapshot().simulated
+    finally:
+        h.close()
+
+
+def test_core_process_death_shows_fault_and_close_stays_bounded():
+    import os
+    import signal
+
+    h = start_runtime(
+        device_factory=fake_device_factory,
+        core_factory=fake_core_factory,
+        runtime_config=RuntimeConfig(realtime={"priority_enabled": False}),
+        record=False,
+    )
+    try:
+        wait_for(lambda: h.ticks() > 50)
+        os.kill(h.core_pid, signal.SIGKILL)
+        s = wait_for(lambda: (x := h.snapshot()).estop and x)
+        assert "core process is not running" in s.faults
+    finally:
+        t0 = time.monotonic()
+        h.close()
+        assert time.monotonic() - t0 < 10.0

@@ -6,6 +6,7 @@ them. Load with ``load_runtime_config(path, overrides)``.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -30,6 +31,27 @@ class RealtimeConfig(ConfigModel):
     spin_s: float = Field(0.0003, ge=0.0, le=0.002)  # sleep until this before a tick
 
 
+class SimDevicesConfig(ConfigModel):
+    """The MuJoCo simulation stands in for every device (SIMULATION)."""
+
+    type: Literal["sim"] = "sim"
+    task: Literal["grasping", "cutting"] = "grasping"
+    seed: int = Field(0, ge=0)
+
+
+class FakeDevicesConfig(ConfigModel):
+    """Tiny fake devices (no physics): runtime development and benchmarks only."""
+
+    type: Literal["fake"] = "fake"
+    task: Literal["grasping", "cutting"] = "grasping"  # accepted for a switch from sim
+    seed: int = Field(0, ge=0)  # unused
+
+
+# Real adapters (Geomagic Touch, Tobii, Kinect, Kinova) are optional extras and register
+# another ``type`` here when they exist.
+DevicesConfig = Annotated[SimDevicesConfig | FakeDevicesConfig, Field(discriminator="type")]
+
+
 class RuntimeConfig(ConfigModel):
     """Rates (Hz), watchdog ages (s) and robot command limits (world frame, m, m/s)."""
 
@@ -45,6 +67,8 @@ class RuntimeConfig(ConfigModel):
     stats_window: int = Field(2000, ge=10, le=100_000)  # periods kept per loop for p99
     recording: RecordingConfig = Field(default_factory=RecordingConfig)
     realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
+    devices: DevicesConfig = Field(default_factory=SimDevicesConfig)
+    study: str = Field("default", min_length=1, max_length=100)
 
     @model_validator(mode="after")
     def _check_rates(self) -> RuntimeConfig:

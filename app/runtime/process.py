@@ -535,3 +535,25 @@ def start_demo_runtime(
         frame_renderer_factory=functools.partial(SimFrameRenderer, task, seed),
         **kw,
     )
+
+
+def start_runtime_from_config(
+    path: str | None = None, *, overrides: list[str] | tuple[str, ...] = ()
+) -> RuntimeProcessHandle:
+    """Start the runtime a config file describes (``configs/runtime.yaml`` shape:
+    rates, watchdogs, recording, ``devices: {type: sim|fake, ...}``). A bad value raises
+    :class:`~app.config.base.ConfigError` naming the key. Used by ``gazeguide serve``."""
+    from app.runtime.config import load_runtime_config
+
+    cfg = load_runtime_config(path, overrides or ())
+    dev = cfg.devices
+    if dev.type == "sim":
+        return start_demo_runtime(task=dev.task, seed=dev.seed, runtime_config=cfg, study=cfg.study)
+    from app.runtime.fakes import fake_core_factory, fake_device_factory
+
+    return start_runtime(
+        device_factory=fake_device_factory,
+        core_factory=fake_core_factory,
+        runtime_config=cfg,
+        study=cfg.study,
+    )
