@@ -94,9 +94,37 @@ def test_stable_fixation_is_labelled_fixation_and_saccades_break():
     t, x, y, v, onsets = fixation_recording(rng)
     lab = label_recording(t, x, y, v)
     # every jump between fixation centres is a break: the first sample of each new fixation
-    # is not yet a fixation (window of one sample), the rest are
+    # is not yet a fixation (window of one sample), the rest are, once the window has
+    # settled (a small step, or settle_time_s: a few samples at most at 500 Hz)
     assert np.all(lab[onsets] == SACCADE)
-    assert np.mean(lab[~onsets] == FIXATION) > 0.99
+    assert np.mean(lab[~onsets] == FIXATION) > 0.98
+    after = np.flatnonzero(onsets) + 6
+    assert np.all(lab[after[after < lab.size]] == FIXATION)
+
+
+def test_settling_keeps_a_decelerating_tail_out_of_the_fixation():
+    # a slow, steady glide after a jump (a saccade's tail at 500 Hz) is not a fixation until
+    # a step is as small as the noise, or settle_time_s passed
+    cfg = FixationConfig(settle_time_s=1.0)
+    f = FixationFilter(cfg)
+    rng = np.random.default_rng(0)
+    for i in range(200):  # a fixation with 1 px noise teaches the filter its noise
+        f.push(i * 0.002, 100 + rng.normal(0, 1), 100 + rng.normal(0, 1), True)
+    t0 = 200 * 0.002
+    assert f.push(t0, 400.0, 100.0, True).label == "saccade"  # the jump
+    # a 2.8 px step: inside the step and dispersion thresholds (~5.1 and ~3.2 px here), so
+    # the window grows, but above the settle threshold (1.5 x ~1.7 px): not yet a fixation
+    est = f.push(t0 + 0.002, 402.8, 100.0, True)
+    assert est.label == "saccade" and est.duration_s == pytest.approx(0.002)
+    est = f.push(t0 + 0.004, 401.4, 100.0, True)  # a small step: settled
+    assert est.label == "fixation" and est.duration_s == pytest.approx(0.004)
+    # without the settle rule the 2.8 px step would already count as fixation
+    g = FixationFilter(FixationConfig(settle_time_s=1.0, settle_k=100.0))
+    rng = np.random.default_rng(0)
+    for i in range(200):
+        g.push(i * 0.002, 100 + rng.normal(0, 1), 100 + rng.normal(0, 1), True)
+    g.push(t0, 400.0, 100.0, True)
+    assert g.push(t0 + 0.002, 402.8, 100.0, True).label == "fixation"
 
 
 def test_estimate_is_the_window_centroid_and_duration_grows():

@@ -25,6 +25,8 @@ class FixationParams(ConfigModel):
 
     step_k: float = Field(_FIX.step_k, gt=0, le=50)
     dispersion_k: float = Field(_FIX.dispersion_k, gt=0, le=50)
+    settle_k: float = Field(_FIX.settle_k, gt=0, le=50)
+    settle_time_s: float = Field(_FIX.settle_time_s, ge=0, le=2)
     step_floor_deg: float = Field(_FIX.step_floor_deg, gt=0, le=10)
     step_floor_px: float = Field(_FIX.step_floor_px, gt=0, le=500)
     dispersion_floor_deg: float = Field(_FIX.dispersion_floor_deg, gt=0, le=10)

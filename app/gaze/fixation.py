@@ -30,10 +30,14 @@ The rule, for each *valid* sample ``i`` (both eyes tracked, finite x/y) at time 
    On a break the window falls back to its minimum: the single sample ``i``. Otherwise the
    window grows by ``i``: it keeps growing for as long as the gaze stays put.
 4. **Output** for sample ``i``: the estimate is the window's centroid (screen px);
-   ``duration_s = t_i - t_start``; ``fixating`` when the window holds at least
-   ``min_samples`` samples and ``duration_s >= min_duration_s``; the label is
-   ``fixation`` if fixating, ``saccade`` if not, ``lost`` for an invalid sample (estimate
-   NaN; an invalid sample leaves the window untouched).
+   ``duration_s = t_i - t_start``. The window is *settled* once one of its samples after
+   the first joined it with a step of at most ``settle_k * s`` (the eye has come to
+   rest: a saccade's slow tail at a high rate is not yet a fixation), or once
+   ``duration_s >= settle_time_s`` (at low rates one sample period already exceeds it).
+   ``fixating`` when the window is settled, holds at least ``min_samples`` samples and
+   ``duration_s >= min_duration_s``; the label is ``fixation`` if fixating, ``saccade``
+   if not, ``lost`` for an invalid sample (estimate NaN; an invalid sample leaves the
+   window untouched).
 
 Units: with a :class:`~app.gaze.geometry.ScreenGeometry`, every distance is converted to
 degrees of visual angle with the local scale at sample ``i``
@@ -83,6 +87,8 @@ class FixationConfig:
 
     step_k: float = 3.0
     dispersion_k: float = 3.0
+    settle_k: float = 1.5
+    settle_time_s: float = 0.01
     step_floor_deg: float = 0.04
     step_floor_px: float = 1.5
     dispersion_floor_deg: float = 0.1
@@ -97,7 +103,7 @@ class FixationConfig:
     max_gap_s: float = 0.1
 
     def __post_init__(self) -> None:
-        positive = ("step_k", "dispersion_k", "step_floor_deg", "step_floor_px",
+        positive = ("step_k", "dispersion_k", "settle_k", "step_floor_deg", "step_floor_px",
                     "dispersion_floor_deg", "dispersion_floor_px", "noise_init_deg",
                     "noise_init_px", "max_gap_s")  # fmt: skip
         for name in positive:
@@ -106,6 +112,10 @@ class FixationConfig:
                 raise ValueError(
                     f"FixationConfig.{name} must be a finite number > 0, got {value!r}"
                 )
+        if not (math.isfinite(self.settle_time_s) and self.settle_time_s >= 0):
+            raise ValueError(
+                f"FixationConfig.settle_time_s must be >= 0, got {self.settle_time_s!r}"
+            )
         if not (math.isfinite(self.min_duration_s) and self.min_duration_s >= 0):
             raise ValueError(
                 f"FixationConfig.min_duration_s must be >= 0, got {self.min_duration_s!r}"
@@ -157,6 +167,7 @@ class _Units:
             self.cmx = geometry.cm_per_px_x
             self.cmy = geometry.cm_per_px_y
         self.step_k2 = config.step_k * config.step_k
+        self.settle_k2 = config.settle_k * config.settle_k
         self.disp_k2 = config.dispersion_k * config.dispersion_k
         self.step_floor2 = step_floor * step_floor
         self.disp_floor2 = disp_floor * disp_floor
@@ -175,7 +186,7 @@ class FixationFilter:
     __slots__ = ("config", "geometry", "_u", "_ring", "_nsteps", "_s2", "_sx", "_sy",
                  "_sx0", "_sy0", "_n", "_t_start", "_t_prev", "_t_last", "_x_prev",
                  "_y_prev", "_have_prev", "_dring", "_ndev", "_d2", "_hx", "_hy",
-                 "_nvalid")  # fmt: skip
+                 "_nvalid", "_settled")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -207,6 +218,7 @@ class FixationFilter:
         self._x_prev = 0.0
         self._y_prev = 0.0
         self._have_prev = False
+        self._settled = False  # the window has had a settled step (rule 4)
 
     @property
     def noise(self) -> float:
@@ -276,6 +288,8 @@ class FixationFilter:
                 ex = x - (self._sx - self._sx0) / n
                 ey = y - (self._sy - self._sy0) / n
                 brk = (ex * ex + ey * ey) * scale2 > max(u.disp_k2 * d2, u.disp_floor2)
+                if not brk and step2 <= u.settle_k2 * s2:
+                    self._settled = True
             # record the step for the noise estimate (after it was used: strictly causal)
             ring = self._ring
             ring[self._nsteps % cfg_w] = step2
@@ -289,6 +303,7 @@ class FixationFilter:
             self._sy0 = self._sy
             self._n = 0
             self._t_start = t_s
+            self._settled = False
         self._sx += x
         self._sy += y
         self._n += 1
@@ -298,7 +313,8 @@ class FixationFilter:
         self._y_prev = y
         n = self._n
         dur = t_s - self._t_start
-        fixating = n >= cfg.min_samples and dur >= cfg.min_duration_s
+        settled = self._settled or dur >= cfg.settle_time_s
+        fixating = settled and n >= cfg.min_samples and dur >= cfg.min_duration_s
         return FixationEstimate(
             (self._sx - self._sx0) / n,
             (self._sy - self._sy0) / n,
@@ -468,7 +484,13 @@ def filter_recording(
     start = np.maximum.accumulate(np.where(brk, idx, 0))
     cnt = idx - start + 1
     dur = t - t[start]
-    fix = (cnt >= cfg.min_samples) & (dur >= cfg.min_duration_s)
+    # rule 4: settled once a step within the window (after its first sample) was small
+    small = np.zeros(n, dtype=bool)
+    small[step_idx] = step2 <= u.settle_k2 * s2_steps
+    small &= ~brk
+    cs_small = np.cumsum(small)
+    settled = ((cs_small - cs_small[start]) > 0) | (dur >= cfg.settle_time_s)
+    fix = settled & (cnt >= cfg.min_samples) & (dur >= cfg.min_duration_s)
     labels[vi] = np.where(fix, FIXATION, SACCADE).astype(np.uint8)
     cntf = cnt.astype(float)
     ex_all[vi] = (sx - sx_before[start]) / cntf
