@@ -33,6 +33,7 @@ import logging
 import multiprocessing as mp
 import os
 import queue
+import signal
 import threading
 import time
 import traceback
@@ -142,8 +143,11 @@ def _core_main(
     result_q,
     keep_periods: bool,
 ) -> None:
+    # Ctrl-C goes to the whole process group: the parent decides when the core stops.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.basicConfig(level=logging.INFO, format="[core %(levelname)s] %(message)s")
     status[_PID] = os.getpid()
+    parent_pid = os.getppid()
     granted, msg = try_realtime(cfg.realtime)
     status[_FIFO] = 1.0 if granted else 0.0
     if granted:
@@ -209,6 +213,9 @@ def _core_main(
                 seen += 1
             core.tick(clock())
             ticks += 1
+            if ticks % 200 == 0 and os.getppid() != parent_pid:
+                log.error("console process gone: stopping the core (zero force, robot holds)")
+                break
             if t >= next_pub:
                 if t >= next_stats and len(periods) > 10:
                     recent = sorted(periods[-2000:])
@@ -263,6 +270,7 @@ def _core_main(
 
 
 def _recorder_main(rec_q, root: str, study: str) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped by a "close" message
     with contextlib.suppress(OSError):
         os.nice(5)  # below the core and the console
     logging.basicConfig(level=logging.INFO, format="[recorder %(levelname)s] %(message)s")
