@@ -61,5 +61,8 @@ detectors:
   ball_off_stand_m: 0.03
   cut_max_offset_m: 0.012
   scissors_closed_rad: 0.08
+trial_gaze_filters:
+  ee_exclusion_radius_px: 50.0
+  object_min_height_m: 0.02
 device_scale: 4.0
 device_world_center_m: [0.45, 0.0, 0.24]

@@ -85,6 +85,15 @@ class DetectorConfig(ConfigModel):
     scissors_closed_rad: float = Field(0.08, ge=0.0)
 
 
+class TrialGazeFilters(ConfigModel):
+    """Gaze-to-target filters (SPEC 4, beyond the paper) that headless simulated trials
+    switch on when no gaze config is given: the simulated camera sees the hand occlude
+    the target on the final approach, and glances land on the bare table. None = off."""
+
+    ee_exclusion_radius_px: float | None = Field(50.0, ge=0.0)
+    object_min_height_m: float | None = Field(0.02, ge=0.0)  # above the table (z = 0)
+
+
 class SimConfig(ConfigModel):
     """Everything the simulated device set needs (``configs/sim.yaml``)."""
 
@@ -95,6 +104,7 @@ class SimConfig(ConfigModel):
     operator: OperatorPopulation = OperatorPopulation()
     arm: ArmConfig = ArmConfig()
     detectors: DetectorConfig = DetectorConfig()
+    trial_gaze_filters: TrialGazeFilters = TrialGazeFilters()
     # device workspace -> world, used only when the controller's WorkspaceMapping is not
     # available: p_world = R (scale p_device) + world_center (the controller's defaults)
     device_scale: float = Field(4.0, gt=0.0, le=20.0)

@@ -11,7 +11,8 @@ and produces tracker samples at ``rate_hz`` with:
 * blinks (both eyes invalid for ~150 ms) and tracking losses (invalid for a while);
 * a behaviour script given by the operator: ``scan`` (looking around the objects),
   ``look_ahead`` (fixating the target, the ~3 s before the reach), ``reach`` (mostly the
-  target, with glances at the hand and the obstacles).
+  target, with glances at the hand and the obstacles), ``approach`` (the final approach
+  and the close: eyes on the target, no new glances).
 
 All angles in degrees of visual angle, converted with the screen's local scale at its
 centre (``px_per_deg``).
@@ -124,6 +125,8 @@ class SimEye:
         if phase == self.phase:
             return
         self.phase = phase
+        if phase == "approach":
+            return  # keep looking where it looks; back to the target after a glance
         if phase in ("look_ahead", "reach"):
             self._new_aim("target", 0, t_s, math.inf)
             self.next_glance_s = t_s + (
@@ -149,6 +152,9 @@ class SimEye:
             index = k - 2 if kind == "obstacle" else (k - 2 - n_obs if kind == "extra" else 0)
             lo, hi = cfg.fixation_duration_s
             self._new_aim(kind, index, t_s, t_s + float(self.rng.uniform(lo, hi)))
+        elif self.phase == "approach":
+            if self.aim_kind != "target" and t_s >= self.aim_until_s:
+                self._new_aim("target", 0, t_s, math.inf)
         elif self.phase == "reach":
             if self.aim_kind != "target" and t_s >= self.aim_until_s:
                 self._new_aim("target", 0, t_s, math.inf)

@@ -160,6 +160,13 @@ class SimOperator:
         return self.target + depth * self.cam_axis + lat
 
     @property
+    def final_approach(self) -> bool:
+        """Descending onto the believed target, closing or lifting (eyes stay on it)."""
+        if self.phase in ("closing", "lifting"):
+            return True
+        return self.phase == "reach" and self._wp == len(self._waypoints) - 1
+
+    @property
     def belief_world_m(self) -> np.ndarray:
         return self._belief.copy()
 

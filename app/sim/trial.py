@@ -7,7 +7,7 @@ no threads). Same seed, same result (wall time aside).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 from app.runtime.api import StartTrial, TunableParams
@@ -15,6 +15,19 @@ from app.sim.config import SimConfig
 from app.sim.world import make_sim_devices
 
 ASSIST_MODES = ("none", "guidance", "boundary")
+JSON_KEYS = (
+    "task",
+    "assist",
+    "intent_adjusted",
+    "seed",
+    "success",
+    "failure_reason",
+    "time_s",
+    "attempts",
+    "sim_time_s",
+    "wall_time_s",
+)
+SETTLE_S = 2.0  # the boundary's H ramps up at 5 cm/s after a new target
 
 
 @dataclass(frozen=True)
@@ -32,16 +45,21 @@ class TrialResult:
     attempts: int
     sim_time_s: float
     wall_time_s: float
-    # not in the CLI's JSON: mechanism observables for tests and studies
+    # not in the CLI's JSON: mechanism observables for tests and studies.
+    # depth_errors_*: tool minus target along the camera's optical axis at each close
+    # (m), against the true target and against the assist target the core had then.
     depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
-    max_penetration_m: float = field(default=0.0, repr=False)
+    assist_depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
+    # deepest the tool went into the rendered forbidden region once the boundary had
+    # settled on its target (target unchanged for SETTLE_S), and the controller's own
+    # deepest stylus penetration (m)
     max_tool_penetration_m: float = field(default=0.0, repr=False)
+    max_stylus_penetration_m: float = field(default=0.0, repr=False)
+    boundary_settled_s: float = field(default=0.0, repr=False)
 
     def to_json_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        for k in ("depth_errors_at_close_m", "max_penetration_m", "max_tool_penetration_m"):
-            d.pop(k)
-        return d
+        """Exactly the CLI's JSON keys (issue 4)."""
+        return {k: getattr(self, k) for k in JSON_KEYS}
 
 
 def task_params(
@@ -68,6 +86,29 @@ def task_params(
             else {"bottom_radius_m": 0.03, "height_m": 0.05, "wall_angle_deg": 60.0}
         )
     return TunableParams(task=task, mode=assist, intent_adjusted=intent_adjusted, **preset)
+
+
+def sim_gaze_config(sim_config: SimConfig):
+    """The gaze pipeline config of headless simulated trials: the defaults with the
+    trial's target filters (``SimConfig.trial_gaze_filters``) and the sim's video pane."""
+    from app.gaze.config import GazeConfig
+
+    f = sim_config.trial_gaze_filters
+    s = sim_config.screen
+    target: dict[str, Any] = {"ee_exclusion_radius_px": f.ee_exclusion_radius_px}
+    if f.object_min_height_m is not None:
+        target.update(support_z_m=0.0, min_height_m=f.object_min_height_m)
+    return GazeConfig.model_validate(
+        {
+            "target": target,
+            "video_pane": {
+                "x_px": s.pane_x_px,
+                "y_px": s.pane_y_px,
+                "width_px": s.pane_width_px,
+                "height_px": s.pane_height_px,
+            },
+        }
+    )
 
 
 def _make_core(devices, *, params, intent_model, controller_config, gaze_config, runtime_config):
@@ -106,6 +147,7 @@ def run_trial(
     runtime_config: Any = None,
     intent_model: Any = None,
     max_sim_s: float | None = None,
+    stop_after_attempts: int | None = None,
 ) -> TrialResult:
     """Run one whole simulated trial and return its result (see module docstring)."""
     from app.sim.intent_fit import load_sim_intent_model
@@ -113,6 +155,8 @@ def run_trial(
     sim_config = sim_config or SimConfig()
     params = task_params(task, assist, intent_adjusted, controller_config)
     model = intent_model if intent_model is not None else load_sim_intent_model()
+    if gaze_config is None:
+        gaze_config = sim_gaze_config(sim_config)
     wall0 = time.perf_counter()
     devices = make_sim_devices(task, seed, sim_config)
     world = devices.extras["world"]
@@ -131,16 +175,16 @@ def run_trial(
         world.set_device_to_world(assist_port.device_to_world)
     limit = max_sim_s if max_sim_s is not None else sim_config.detectors.timeout_s + 1.0
     core.submit(StartTrial(who="sim", seed=None))
-    max_tool_pen = 0.0
-    n = 0
+    obs = _Observer(world, core, boundary=(assist == "boundary"))
+    op = world.operator
     try:
         while world.t_s < limit:
             core.tick(world.t_s)
-            n += 1
+            obs.tick(world.t_s)
             if monitor.success is not None:
                 break
-            if assist == "boundary" and n % 10 == 0:
-                max_tool_pen = max(max_tool_pen, _tool_penetration(core, world))
+            if stop_after_attempts is not None and op.attempts >= stop_after_attempts:
+                break
     finally:
         for dev in devices.all():
             dev.close()
@@ -159,18 +203,61 @@ def run_trial(
         attempts=int(monitor.attempts),
         sim_time_s=round(world.t_s, 6),
         wall_time_s=round(wall, 3),
-        depth_errors_at_close_m=tuple(world.operator.depth_errors_at_close_m),
-        max_penetration_m=float(getattr(assist_port, "max_penetration_m", 0.0)),
-        max_tool_penetration_m=max_tool_pen,
+        depth_errors_at_close_m=tuple(op.depth_errors_at_close_m),
+        assist_depth_errors_at_close_m=tuple(obs.assist_depth_errors),
+        max_tool_penetration_m=obs.max_tool_pen,
+        max_stylus_penetration_m=float(getattr(assist_port, "max_penetration_m", 0.0)),
+        boundary_settled_s=obs.settled_s,
     )
 
 
-def _tool_penetration(core, world) -> float:
+class _Observer:
+    """Mechanism observables of a running trial, read from the core's latest state
+    (every 10th tick; at every close of the operator)."""
+
+    def __init__(self, world, core, *, boundary: bool) -> None:
+        import numpy as np
+
+        self.world, self.core, self.boundary = world, core, boundary
+        self.cam_axis = np.asarray(world.camera.T_world_camera[:3, 2], float)
+        self.assist_depth_errors: list[float] = []
+        self.max_tool_pen = 0.0
+        self.settled_s = 0.0
+        self._attempts = 0
+        self._target = None
+        self._target_t = 0.0
+        self._n = 0
+
+    def tick(self, t_s: float) -> None:
+        core, world = self.core, self.world
+        tgt = getattr(core, "_target", None)
+        if tgt != self._target:
+            self._target, self._target_t = tgt, t_s
+        op = world.operator
+        if op.attempts != self._attempts:
+            self._attempts = op.attempts
+            if tgt is not None:
+                tool = world.tool_world_m()
+                e = [tool[i] - tgt[i] for i in range(3)]
+                self.assist_depth_errors.append(
+                    float(sum(e[i] * self.cam_axis[i] for i in range(3)))
+                )
+        self._n += 1
+        if (
+            self.boundary
+            and self._n % 10 == 0
+            and tgt is not None
+            and t_s - self._target_t >= SETTLE_S
+        ):
+            self.settled_s += 10 * core.config.haptic_rate_hz**-1
+            self.max_tool_pen = max(self.max_tool_pen, _tool_penetration(core, world, tgt))
+
+
+def _tool_penetration(core, world, tgt) -> float:
     """How deep the simulated tool is in the rendered forbidden region (m), from the
     core's latest result (the boundary the operator feels)."""
     r = getattr(core, "_result", None)
-    tgt = getattr(core, "_target", None)
-    if r is None or tgt is None:
+    if r is None:
         return 0.0
     try:
         from app.controller.boundary import BoundaryParams, penetration_depth
@@ -179,8 +266,5 @@ def _tool_penetration(core, world) -> float:
     s, h, th = r.boundary_rendered
     if h <= 0.0:
         return 0.0
-    try:
-        bp = BoundaryParams(bottom_radius_m=s, height_m=h, wall_angle_deg=th)
-        return float(penetration_depth(world.tool_world_m(), tgt, bp, r.approach_axis_world))
-    except Exception:  # noqa: BLE001 - an observable for tests, never a fault
-        return 0.0
+    bp = BoundaryParams(bottom_radius_m=s, height_m=h, wall_angle_deg=th)
+    return float(penetration_depth(world.tool_world_m(), tgt, bp, r.approach_axis_world))

@@ -194,7 +194,7 @@ class SimWorld:
             return "scan"
         if t < self._reach_start_s:
             return "look_ahead"
-        return "reach"
+        return "approach" if self.operator.final_approach else "reach"
 
     def _attention(self) -> Attention:
         return Attention(

@@ -1,0 +1,245 @@
+"""Simulated devices, eye, operator's hand and trial detectors (mechanisms)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import math  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from app.devices.base import (  # noqa: E402
+    DepthCamera,
+    DeviceDisconnected,
+    GazeSource,
+    HapticDevice,
+    RobotArm,
+    RobotCommand,
+)
+from app.sim import scene  # noqa: E402
+from app.sim.config import DetectorConfig, OperatorPopulation, SimConfig  # noqa: E402
+from app.sim.eye import px_per_deg  # noqa: E402
+from app.sim.operator import AffineMap, OperatorFeedback, SimOperator, draw_participant  # noqa: E402
+from app.sim.world import make_sim_devices  # noqa: E402
+
+
+@pytest.fixture
+def grasp_devices():
+    ds = make_sim_devices("grasping", 4)
+    yield ds
+    for d in ds.all():
+        d.close()
+
+
+def test_device_set_implements_the_protocols(grasp_devices):
+    ds = grasp_devices
+    assert ds.simulated is True
+    assert isinstance(ds.haptic, HapticDevice)
+    assert isinstance(ds.gaze, GazeSource)
+    assert isinstance(ds.camera, DepthCamera)
+    assert isinstance(ds.robot, RobotArm)
+    assert ds.extras["world"].monitor is ds.extras["trial_monitor"]
+
+
+def test_disconnected_devices_raise_and_bad_force_is_refused_and_zeroed(grasp_devices):
+    ds = grasp_devices
+    w = ds.extras["world"]
+    ds.haptic.write_force((0.2, 0.0, 0.0))
+    with pytest.raises(ValueError, match="finite"):
+        ds.haptic.write_force((math.nan, 0.0, 0.0))
+    assert w._force == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        ds.robot.command(RobotCommand((0.5, math.inf, 0.1), False))
+    ds.haptic.close()
+    with pytest.raises(DeviceDisconnected):
+        ds.haptic.read()
+    ds.haptic.close()  # idempotent
+    ds.robot.hold()  # the safe state is always allowed
+
+
+def test_robot_tracks_commands_and_holds(grasp_devices):
+    ds = grasp_devices
+    w = ds.extras["world"]
+    goal = (0.5, 0.1, 0.25)
+    for _ in range(1500):
+        ds.robot.command(RobotCommand(goal, False))
+        w.step(0.001)
+    st = ds.robot.read_state()
+    assert np.linalg.norm(np.subtract(st.tool_pos_world_m, goal)) < 0.01
+    ds.robot.hold()
+    held = np.array(ds.robot.read_state().tool_pos_world_m)
+    for _ in range(500):
+        w.step(0.001)
+    assert ds.robot.read_state().holding
+    assert np.linalg.norm(np.array(ds.robot.read_state().tool_pos_world_m) - held) < 0.005
+
+
+def test_gaze_samples_at_the_tracker_rate_with_blinks_and_on_target_look_ahead():
+    cfg = SimConfig.model_validate({"eye": {"rate_hz": 120.0, "blink_interval_s": 1.0}})
+    ds = make_sim_devices("grasping", 2, cfg)
+    w = ds.extras["world"]
+    samples = []
+    for _ in range(4800):  # 4.8 s: scan (2 s) then look-ahead at the target
+        w.step(0.001)
+        samples += ds.gaze.read_new()
+    t = np.array([s.t_s for s in samples])
+    assert abs(len(samples) - 4.8 * 120) <= 2
+    np.testing.assert_allclose(np.diff(t), 1 / 120, atol=1e-9)
+    valid = np.array([s.valid for s in samples])
+    assert 0.02 < 1 - valid.mean() < 0.5  # blinks (and maybe a loss) happened
+    # during the look-ahead (after the first 0.4 s of it) the gaze is on the target
+    k = w.camera.intrinsics
+    u, v, _ = w.camera.project(w.layout.target_surface_world_m)
+    tx, ty = w.eye.image_to_screen(u, v)
+    sel = (t > 2.4) & valid
+    d_deg = np.hypot(
+        [s.x_px - tx for s, m in zip(samples, sel, strict=True) if m],
+        [s.y_px - ty for s, m in zip(samples, sel, strict=True) if m],
+    )
+    d_deg /= px_per_deg(cfg.screen)
+    assert np.median(d_deg) < 1.0
+    assert k.width_px == 640
+
+
+def test_hand_impedance_settles_at_force_over_stiffness():
+    p = draw_participant(OperatorPopulation(), 3)
+    mapping = AffineMap(A=np.eye(3) * 4.0, b=np.zeros(3))
+    op = SimOperator(
+        p,
+        task="grasping",
+        target_world_m=(0.5, 0.0, 0.1),
+        clearance_z_world_m=0.2,
+        camera_axis_world=np.array([1.0, 0.0, 0.0]),
+        mapping=mapping,
+        start_world_m=(0.0, 0.0, 0.0),
+        reach_start_s=100.0,  # stays waiting: equilibrium fixed at the start
+        rng=np.random.default_rng(0),
+    )
+    fb = OperatorFeedback(tool_world_m=(0.0, 0.0, 0.0))
+    f = (0.3, 0.0, -0.15)
+    for i in range(5000):
+        if i % 10 == 0:
+            op.decide(i * 1e-3, 0.01, fb)
+        op.dynamics(1e-3, f)
+    k = p.hand_stiffness_n_per_m
+    np.testing.assert_allclose(op.x, np.array(f) / k, atol=2e-4)
+
+
+def test_participants_are_seeded_and_differ():
+    pop = OperatorPopulation()
+    assert draw_participant(pop, 5) == draw_participant(pop, 5)
+    assert draw_participant(pop, 5) != draw_participant(pop, 6)
+
+
+# ---- detectors on constructed failures ---------------------------------------------
+
+
+def _world(task, seed=1, **det):
+    cfg = SimConfig(detectors=DetectorConfig(**det))
+    return make_sim_devices(task, seed, cfg).extras["world"]
+
+
+def _free_qadr(w, name):
+    m = w.model
+    return m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]
+
+
+def test_undisturbed_scene_stays_undecided():
+    w = _world("grasping")
+    for _ in range(300):
+        w.step(0.001)
+    assert w.monitor.update() is None
+
+
+def test_obstacle_disturbed_fires():
+    w = _world("grasping")
+    a = _free_qadr(w, w.layout.obstacles[0].name)
+    w.data.qpos[a] += 0.03  # pushed 3 cm
+    mujoco.mj_forward(w.model, w.data)
+    assert w.monitor.update() == (False, "obstacle_disturbed")
+
+
+def test_ball_dropped_fires_when_the_ball_leaves_the_stand_not_in_hand():
+    w = _world("grasping")
+    a = _free_qadr(w, scene.BALL_BODY)
+    w.data.qpos[a : a + 3] = (w.layout.ball_center_world_m[0] + 0.08, 0.3, scene.BALL_RADIUS_M)
+    mujoco.mj_forward(w.model, w.data)
+    assert w.monitor.update() == (False, "ball_dropped")
+
+
+def test_grasp_and_lift_is_success():
+    ds = make_sim_devices("grasping", 1)
+    w = ds.extras["world"]
+    b = np.array(w.layout.ball_center_world_m)
+
+    def go(p, close, secs):
+        for _ in range(int(secs * 1000)):
+            ds.robot.command(RobotCommand(tuple(p), close))
+            w.step(0.001)
+
+    go(b + [0, 0, 0.15], False, 1.2)
+    go(b, False, 1.2)
+    go(b, True, 0.8)
+    go(b + [0, 0, 0.12], True, 1.2)
+    assert w.monitor.update() == (True, None)
+
+
+def _cut_at(w, ds, p):
+    for close in (False, True):
+        for _ in range(1200 if not close else 400):
+            ds.robot.command(RobotCommand(tuple(p), close))
+            w.step(0.001)
+    return w.monitor.update()
+
+
+def test_cut_in_zone_succeeds_and_outside_fails():
+    ds = make_sim_devices("cutting", 2)
+    w = ds.extras["world"]
+    lay = w.layout
+    above = (lay.strip_x_world_m, lay.zone_center_y_world_m, 0.25)
+    for _ in range(1000):
+        ds.robot.command(RobotCommand(above, False))
+        w.step(0.001)
+    assert _cut_at(w, ds, lay.target_world_m) == (True, None)
+
+    ds = make_sim_devices("cutting", 2)
+    w = ds.extras["world"]
+    y_out = lay.zone_center_y_world_m + (0.06 if lay.zone_center_y_world_m < 0 else -0.06)
+    for _ in range(1000):
+        ds.robot.command(RobotCommand((lay.strip_x_world_m, y_out, 0.25), False))
+        w.step(0.001)
+    p = (lay.strip_x_world_m, y_out, lay.target_world_m[2])
+    assert _cut_at(w, ds, p) == (False, "cut_outside_zone")
+
+
+def test_cut_away_from_the_strip_is_a_miss_not_a_decision():
+    ds = make_sim_devices("cutting", 2)
+    w = ds.extras["world"]
+    lay = w.layout
+    p = (lay.strip_x_world_m - 0.05, lay.zone_center_y_world_m, 0.2)
+    assert _cut_at(w, ds, p) is None
+    assert w.monitor.cuts == []
+
+
+def test_surroundings_hit_fires_on_contact_with_the_table():
+    ds = make_sim_devices("cutting", 2)
+    w = ds.extras["world"]
+    lay = w.layout
+    p = (lay.strip_x_world_m - 0.08, lay.zone_center_y_world_m - 0.05, -0.05)  # into the table
+    for _ in range(3000):
+        ds.robot.command(RobotCommand(p, False))
+        w.step(0.001)
+        if w.monitor.success is not None:
+            break
+    assert w.monitor.update() == (False, "surroundings_hit")
+
+
+def test_timeout_fires():
+    w = _world("grasping", timeout_s=0.2)
+    for _ in range(250):
+        w.step(0.001)
+    assert w.monitor.update() == (False, "timeout")
