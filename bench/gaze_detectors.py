@@ -35,7 +35,9 @@ reports as valid; lost samples are given to the peers as NaN / their missing mar
   the rate, and ``downsampFilter`` off where the error message asks for it.
 
 Run: ``.venv/bin/python bench/gaze_detectors.py [--json] [--seeds N] [--tune]``.
-Timings depend on machine load; say under what load they were measured.
+Timings depend on machine load; say under what load they were measured. ``samples_per_s``
+is wall-clock; ``samples_per_cpu_s`` divides by this process's CPU time (closer to an
+idle core's figure when the machine is shared; every detector here runs on one core).
 """
 
 from __future__ import annotations
@@ -287,6 +289,37 @@ def tune_ours() -> None:
         print(f"{score:.3f} {ks} {cfg}")
 
 
+def throughput() -> dict:
+    """Our filter's speed: batch labelling of a 1,000,000-sample recording (best of 3) and
+    the online push() per sample (median and p99 over 50,000 samples), one core."""
+    from app.gaze.fixation import FixationFilter, filter_recording
+
+    rec = generate_recording(LAB_500HZ, duration_s=2000.0, seed=999)
+    n = rec.t_s.size
+    best, best_cpu = np.inf, np.inf
+    for _ in range(3):
+        t0, c0 = time.perf_counter(), time.process_time()
+        filter_recording(rec.t_s, rec.x_px, rec.y_px, rec.valid, geometry=rec.geometry)
+        best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    f = FixationFilter(geometry=rec.geometry)
+    m = 50_000
+    ts, xs, ys, vs = (a[:m].tolist() for a in (rec.t_s, rec.x_px, rec.y_px, rec.valid))
+    dts = np.empty(m)
+    clock = time.perf_counter_ns
+    for i in range(m):
+        t0 = clock()
+        f.push(ts[i], xs[i], ys[i], vs[i])
+        dts[i] = clock() - t0
+    return {
+        "batch_samples": int(n),
+        "batch_samples_per_s": round(n / best),
+        "batch_samples_per_cpu_s": round(n / max(best_cpu, 1e-9)),
+        "push_median_us": round(float(np.median(dts)) / 1000.0, 2),
+        "push_p99_us": round(float(np.percentile(dts, 99)) / 1000.0, 2),
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -315,15 +348,16 @@ def main(argv=None) -> int:
         n_total = int(sum(r.t_s.size for r in recs))
         per: dict = {}
         for name, fn in dets.items():
-            ks, elapsed, err = [], 0.0, None
+            ks, elapsed, cpu, err = [], 0.0, 0.0, None
             for r in recs:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 try:
                     mask = fn(r)
                 except Exception as exc:  # a detector that refuses the data scores nothing
                     err = f"{type(exc).__name__}: {str(exc)[:160]}"
                     break
                 elapsed += time.perf_counter() - t0
+                cpu += time.process_time() - c0
                 ks.append(kappa(r, mask))
             if err is not None:
                 per[name] = {"error": err}
@@ -332,6 +366,7 @@ def main(argv=None) -> int:
                     "kappa_mean": round(float(np.mean(ks)), 4),
                     "kappa_min": round(float(np.min(ks)), 4),
                     "samples_per_s": round(n_total / max(elapsed, 1e-9)),
+                    "samples_per_cpu_s": round(n_total / max(cpu, 1e-9)),
                 }
         result["datasets"][prof.name] = {
             "rate_hz": prof.rate_hz,
@@ -339,6 +374,7 @@ def main(argv=None) -> int:
             "samples": n_total,
             "detectors": per,
         }
+    result["ours_throughput"] = throughput()
     result["wall_s"] = round(time.perf_counter() - t_start, 1)
     if args.json:
         print(json.dumps(result))
@@ -353,6 +389,7 @@ def main(argv=None) -> int:
                 else:
                     print(f"  {name:22s} kappa {r['kappa_mean']:.3f} (min {r['kappa_min']:.3f})"
                           f"  {r['samples_per_s']:>12,} samples/s")  # fmt: skip
+        print(f"ours, throughput: {result['ours_throughput']}")
         print(f"wall {result['wall_s']} s; pymovements tuned: {pm_tuned}")
     return 0
 

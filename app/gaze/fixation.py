@@ -363,10 +363,11 @@ def _lower_median_schedule(step2: np.ndarray, init2: float, window: int, every: 
         rows = np.lib.stride_tricks.sliding_window_view(step2, window)[big - window]
         k = (window - 1) // 2
         values[~small] = np.partition(rows, k, axis=1)[:, k]
-    # step k (0-based) sees the updates made with count <= k
-    idx = np.searchsorted(counts, np.arange(m), side="right") - 1
-    has = idx >= 0
-    out[has] = values[idx[has]]
+    # step k (0-based) sees the latest update with count <= k: count k itself while
+    # k <= every, else the last multiple of every (index arithmetic over ``counts``)
+    k = np.arange(1, m)
+    idx = np.where(k <= every, k - 1, every + k // every - 2)
+    out[1:] = values[idx]
     return out
 
 
@@ -460,27 +461,27 @@ def filter_recording(
     idx = np.arange(n)
     # dispersion breaks, resolved segment by segment: in each segment only the first failing
     # sample is certain to be a break; it starts a new segment checked on the next pass
+    start = np.maximum.accumulate(np.where(brk, idx, 0))
     todo = np.flatnonzero(~brk)  # samples whose window start may still change
+    st = start[todo]
     while todo.size:
-        start = np.maximum.accumulate(np.where(brk, idx, 0))
-        st = start[todo]
         cnt = (todo - st).astype(float)
         ex = x[todo] - (sx_before[todo] - sx_before[st]) / cnt
         ey = y[todo] - (sy_before[todo] - sy_before[st]) / cnt
         fail = (ex * ex + ey * ey) * scale2[todo] > disp_thr2[todo]
         if not fail.any():
             break
-        f = todo[fail]
         fs = st[fail]
-        first = np.ones(f.size, dtype=bool)
+        first = np.ones(fs.size, dtype=bool)
         first[1:] = fs[1:] != fs[:-1]
-        new = f[first]
+        new = todo[fail][first]
         brk[new] = True
-        # next pass: only the samples after a new break, within its new segment
-        seg_new = np.zeros(n, dtype=bool)
-        seg_new[new] = True
-        start2 = np.maximum.accumulate(np.where(brk, idx, 0))
-        todo = todo[seg_new[start2[todo]] & ~brk[todo]]
+        # next pass: the samples after a new break, whose window now starts there
+        pos = np.searchsorted(new, todo, side="right") - 1
+        cand = np.where(pos >= 0, new[np.maximum(pos, 0)], -1)
+        keep = (cand > st) & (cand != todo)
+        todo = todo[keep]
+        st = cand[keep]
     start = np.maximum.accumulate(np.where(brk, idx, 0))
     cnt = idx - start + 1
     dur = t - t[start]
