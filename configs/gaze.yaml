@@ -30,4 +30,6 @@ target:
   ee_exclusion_radius_px: null   # drop fixations this close to the end effector's pixel
   support_z_m: null              # require an object: world z >= support_z_m + min_height_m
   min_height_m: null
+min_fixation_s: 0.1        # a fixation sets the target once it has lasted this long (s)
+retarget_px: 2.0           # ... and again when its centroid moves this far (image px)
 max_untracked_s: 0.75      # SPEC: confidence 0 after more than this long untracked

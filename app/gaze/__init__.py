@@ -15,6 +15,7 @@ from app.gaze.fixation import (
     label_recording,
 )
 from app.gaze.geometry import ScreenGeometry, VideoPane
+from app.gaze.pipeline import GazeOutput, GazePipeline, PipelineConfig
 from app.gaze.target import GazeTargeter, TargetConfig, TargetResult, depth_patch_from_image
 
 __all__ = [
@@ -26,7 +27,10 @@ __all__ = [
     "FixationConfig",
     "FixationEstimate",
     "FixationFilter",
+    "GazeOutput",
+    "GazePipeline",
     "GazeTargeter",
+    "PipelineConfig",
     "ScreenGeometry",
     "TargetConfig",
     "TargetResult",

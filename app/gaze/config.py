@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from pydantic import Field, model_validator
 
 from app.config.base import CONFIG_DIR, ConfigModel, load_config
+from app.devices.base import CameraIntrinsics
 from app.gaze.fixation import FixationConfig
 from app.gaze.geometry import ScreenGeometry, VideoPane
-from app.gaze.target import TargetConfig
+from app.gaze.pipeline import GazePipeline, PipelineConfig
+from app.gaze.target import GazeTargeter, TargetConfig
 
 _FIX = FixationConfig()
 
@@ -97,10 +100,31 @@ class GazeConfig(ConfigModel):
     screen: ScreenParams | None = None
     video_pane: VideoPaneParams = VideoPaneParams()
     target: TargetParams = TargetParams()
+    min_fixation_s: float = Field(0.1, ge=0, le=5)
+    retarget_px: float = Field(2.0, ge=0, le=1000)
     max_untracked_s: float = Field(0.75, gt=0, le=10)
 
     def geometry(self) -> ScreenGeometry | None:
         return None if self.screen is None else self.screen.to_geometry()
+
+    def build_pipeline(
+        self, *, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray
+    ) -> GazePipeline:
+        """The runtime's gaze path for a camera (intrinsics px, extrinsics 4x4)."""
+        targeter = GazeTargeter(
+            intrinsics=intrinsics, T_world_camera=T_world_camera, config=self.target.to_config()
+        )
+        return GazePipeline(
+            targeter=targeter,
+            pane=self.video_pane.to_pane(),
+            fixation=self.fixation.to_config(),
+            geometry=self.geometry(),
+            config=PipelineConfig(
+                min_fixation_s=self.min_fixation_s,
+                retarget_px=self.retarget_px,
+                max_untracked_s=self.max_untracked_s,
+            ),
+        )
 
 
 DEFAULT_PATH: Path = CONFIG_DIR / "gaze.yaml"

@@ -1,0 +1,133 @@
+"""The whole gaze path for the runtime's gaze loop, one sample at a time:
+
+screen sample -> fixation filter -> (fixating long enough) video pane -> image px ->
+depth -> world-frame target, plus the SPEC's tracking-loss rule.
+
+Target rule (SPEC section 4): a target is (re)computed from the fixation centroid once
+the current fixation has lasted ``min_fixation_s``, again whenever the centroid moves by
+``retarget_px`` image px or a new fixation starts; when there is no valid depth there (or
+a filter drops it, or the gaze is off the video pane) the previous target stays. With no
+target at all the caller keeps assistance off. Pure: no clock, no I/O; the depth camera is
+passed in as a ``depth_patch(u, v, radius_px)`` callable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.gaze.fixation import FixationConfig, FixationEstimate, FixationFilter, TrackingLossMonitor
+from app.gaze.geometry import ScreenGeometry, VideoPane
+from app.gaze.target import DepthPatchFn, GazeTargeter, TargetReason
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PipelineConfig:
+    """When a fixation sets a target: after ``min_fixation_s`` (s) of fixation; again when
+    its centroid moves ``retarget_px`` (image px). ``max_untracked_s``: SPEC's 0.75 s."""
+
+    min_fixation_s: float = 0.1
+    retarget_px: float = 2.0
+    max_untracked_s: float = 0.75
+
+    def __post_init__(self) -> None:
+        for name in ("min_fixation_s", "retarget_px"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"PipelineConfig.{name} must be >= 0, got {v!r}")
+        if not (math.isfinite(self.max_untracked_s) and self.max_untracked_s > 0):
+            raise ValueError(
+                f"PipelineConfig.max_untracked_s must be > 0, got {self.max_untracked_s!r}"
+            )
+
+
+@dataclass(frozen=True, slots=True)
+class GazeOutput:
+    """Result of one sample. ``image_px``: the fixation centroid on the camera image (None
+    when not fixating or off the pane); ``target_world_m``: the current target (world
+    frame, metres; it persists across samples) or None if there never was one;
+    ``target_updated``: True on the sample that set a new target; ``reason``: why the
+    last target attempt gave no target (None if it did or none was tried);
+    ``tracking_lost``: SPEC rule, confidence must be 0 while True."""
+
+    estimate: FixationEstimate
+    image_px: tuple[float, float] | None
+    target_world_m: np.ndarray | None
+    target_updated: bool
+    reason: TargetReason | None
+    tracking_lost: bool
+
+
+class GazePipeline:
+    """Fixation filter + tracking-loss monitor + video pane + targeter (see module doc)."""
+
+    def __init__(
+        self,
+        *,
+        targeter: GazeTargeter,
+        pane: VideoPane,
+        fixation: FixationConfig | None = None,
+        geometry: ScreenGeometry | None = None,
+        config: PipelineConfig | None = None,
+    ) -> None:
+        self.config = config if config is not None else PipelineConfig()
+        self.filter = FixationFilter(fixation, geometry=geometry)
+        self.monitor = TrackingLossMonitor(max_untracked_s=self.config.max_untracked_s)
+        self.targeter = targeter
+        self.pane = pane
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the fixation state and the target."""
+        self.filter.reset()
+        self.monitor.reset()
+        self.target_world_m: np.ndarray | None = None
+        self._last_uv: tuple[float, float] | None = None
+        self._last_start_s = math.nan
+
+    def push(
+        self,
+        t_s: float,
+        x_px: float,
+        y_px: float,
+        valid: bool,
+        depth_patch: DepthPatchFn,
+        *,
+        end_effector_px: tuple[float, float] | None = None,
+    ) -> GazeOutput:
+        """One tracker sample (s, screen px, validity); ``depth_patch`` reads the depth
+        camera; ``end_effector_px`` is the end effector's projected image pixel, if known."""
+        est = self.filter.push(t_s, x_px, y_px, valid)
+        lost = self.monitor.update(t_s, est.label != "lost")
+        uv = None
+        updated = False
+        reason: TargetReason | None = None
+        if est.fixating:
+            uv = self.pane.screen_to_image(est.x_px, est.y_px)
+            if uv is not None and est.duration_s >= self.config.min_fixation_s:
+                start_s = t_s - est.duration_s
+                moved = (
+                    self._last_uv is None
+                    or math.hypot(uv[0] - self._last_uv[0], uv[1] - self._last_uv[1])
+                    >= self.config.retarget_px
+                )
+                if (
+                    moved
+                    or abs(start_s - self._last_start_s) > 1e-6
+                    or math.isnan(self._last_start_s)
+                ):
+                    self._last_uv = uv
+                    self._last_start_s = start_s
+                    res = self.targeter.target_with_reason(
+                        uv[0], uv[1], depth_patch, end_effector_px=end_effector_px
+                    )
+                    if res.p_world_m is not None:
+                        self.target_world_m = res.p_world_m
+                        updated = True
+                    else:
+                        reason = res.reason
+            elif uv is None:
+                reason = "outside_image"
+        return GazeOutput(est, uv, self.target_world_m, updated, reason, lost)
