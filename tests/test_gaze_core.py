@@ -318,3 +318,23 @@ def test_targeter_validates_inputs():
         GazeTargeter(intrinsics=K, T_world_camera=np.diag([2.0, 1, 1, 1]))
     with pytest.raises(ValueError, match="together"):
         TargetConfig(support_z_m=0.0)
+
+
+def test_dropped_samples_and_fractional_irregular_times():
+    # rows missing from the stream (a gap of a few sample periods, no NaN row) and jittered
+    # fractional timestamps do not break a fixation; duration follows the real clock
+    rng = np.random.default_rng(4)
+    t = 1234.5678 + np.arange(300) / 120.0 + rng.normal(0, 0.0005, 300)
+    t = np.sort(t)
+    keep = np.ones(300, dtype=bool)
+    keep[[50, 51, 52, 120, 200, 201]] = False  # dropped rows
+    t = t[keep]
+    x = 700 + rng.normal(0, 2, t.size)
+    y = 300 + rng.normal(0, 2, t.size)
+    est = push_all(t, x, y, np.ones(t.size, dtype=bool))
+    assert np.mean([e.label == "fixation" for e in est]) > 0.97  # rare noise breaks only
+    after_gap = np.flatnonzero(np.diff(t) > 1.5 / 120.0) + 1
+    assert after_gap.size >= 3
+    for k in after_gap:  # the samples right after each drop extend the window
+        assert est[k].label == "fixation"
+        assert est[k].duration_s - est[k - 1].duration_s == pytest.approx(t[k] - t[k - 1])
