@@ -10,8 +10,13 @@ It composes the paper's pieces (SPEC 5-7) on plain floats:
 4. mode "guidance": ``f = gain * guidance_force_cap_n * gf`` (device axes);
    mode "boundary": the god-object proxy follows the tool inside the allowed region and
    a spring-damper pulls the stylus toward it (device-frame stiffness and damping);
-5. the sum is capped at ``force_cap_n`` and its change per tick is bounded by
-   ``force_rate_n_per_s * dt``, so neither a target nor a confidence jump kicks the hand.
+5. whatever an aid held when it switches off or its target jumps is released smoothly
+   (decays over ``release_time_s``), as is a contact that vanishes faster than a hand
+   moves (the region sweeping past the tool); a region that tightens onto the tool
+   carries the proxy out at ``proxy_recovery_m_per_s``;
+6. the sum is capped at ``force_cap_n`` and its change per tick is bounded by
+   ``force_rate_n_per_s * dt`` (a last resort; the steps above keep the change per tick
+   far smaller), so neither a target nor a confidence jump kicks the hand.
 
 The robot target is the proxy in boundary mode, the mapped stylus otherwise, clamped to
 the world workspace box. No target (or mode "none"): no aid force (ramped out), the
@@ -42,6 +47,10 @@ Vec3 = tuple[float, float, float]
 Mode = Literal["none", "guidance", "boundary"]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 MODES = ("none", "guidance", "boundary")
+
+# A contact offset that shrinks by more than twice the tool's step plus this (world m) in
+# one tick was not the hand pulling out: the region moved or the contact vanished.
+_JUMP_MARGIN_M = 1e-4
 
 # Grasping preset (paper's set 5): theta 60 deg, H 5 cm, S 3 cm.
 _GRASPING = BoundaryParams(bottom_radius_m=0.03, height_m=0.05, wall_angle_deg=60.0)
@@ -225,6 +234,12 @@ class AssistController:
         self._guidance_active = False
         self._gain_r = 0.0
         self._f_prev = ZERO3
+        self._offset = ZERO3  # proxy - tool (world m), released when the boundary is off
+        self._releasing = False
+        self._jump_release = False
+        self._tool_prev = self._proxy.position_world_m
+        self._g_release = ZERO3  # guidance force being released (device N)
+        self._fg_prev = ZERO3
         self._rendered_cache: BoundaryParams | None = None
 
     @property
@@ -290,6 +305,8 @@ class AssistController:
         lim = self._limiter
         want_boundary = mode == "boundary" and tgt is not None
         want_guidance = mode == "guidance" and tgt is not None
+        # guidance switching off, or its target jumping (switching on ramps the gain)
+        g_event = self._guidance_active and not want_guidance
         if tgt is None:
             self._target = None
         else:
@@ -305,6 +322,7 @@ class AssistController:
                     self._target = tgt
                     lim.new_target()
                     self._gain_r = 0.0
+                    g_event = g_event or self._guidance_active
                 elif dist > 0.0:
                     step = st.target_rate_m_per_s * dt
                     if dist <= step:
@@ -314,6 +332,10 @@ class AssistController:
                         self._target = (cur[0] + k * ex, cur[1] + k * ey, cur[2] + k * ez)
         if want_boundary and not self._boundary_active:
             lim.new_target()  # the boundary switches on: H rises from 0
+        if lim.height_m == 0.0 and self._offset != ZERO3:
+            # A new target or a boundary switching on: first release what the old
+            # boundary held (see below), then let the new one take the proxy.
+            self._releasing = True
         if want_guidance and not self._guidance_active:
             self._gain_r = 0.0
         self._boundary_active = want_boundary
@@ -366,23 +388,69 @@ class AssistController:
             fgy = -k * d[1] * qy
             fgz = -k * d[2] * qz
 
+        # The field jumps when the target jumps or guidance switches on or off: the
+        # difference to last tick's force is released smoothly (decays over
+        # ~release_time_s) so the hand feels no step.
+        rlx, rly, rlz = self._g_release
+        if g_event:
+            p0 = self._fg_prev
+            rlx, rly, rlz = p0[0] - fgx, p0[1] - fgy, p0[2] - fgz
+        if rlx != 0.0 or rly != 0.0 or rlz != 0.0:
+            fgx, fgy, fgz = fgx + rlx, fgy + rly, fgz + rlz
+            k = 1.0 - dt / st.release_time_s
+            if k <= 0.0 or (rlx * rlx + rly * rly + rlz * rlz) * k * k < 1e-12:
+                k = 0.0
+            self._g_release = (k * rlx, k * rly, k * rlz)
+        self._fg_prev = (fgx, fgy, fgz)
+
         # ---- boundary ---------------------------------------------------------------
         fbx = fby = fbz = 0.0
         prox = self._proxy
-        if want_boundary and tr is not None and rh > 0.0:
+        if want_boundary and tr is not None and rh > 0.0 and not self._releasing:
             ax, ay, az = self._axis
             ox, oy, oz = prox.update_raw(
                 wx, wy, wz, tr[0], tr[1], tr[2], rs, rh, _cot_deg(rth), ax, ay, az, dt
             )
+            ex, ey, ez = ox - wx, oy - wy, oz - wz
+            n2 = ex * ex + ey * ey + ez * ez
+            qx, qy, qz = self._offset
+            q2 = qx * qx + qy * qy + qz * qz
+            tp = self._tool_prev
+            moved = math.sqrt((wx - tp[0]) ** 2 + (wy - tp[1]) ** 2 + (wz - tp[2]) ** 2)
+            # Projection onto a convex piece is 1-Lipschitz: hand motion alone changes the
+            # offset by at most twice the tool's own step.
+            if self._jump_release or (
+                q2 > n2 and math.sqrt(q2) - math.sqrt(n2) > 2.0 * moved + _JUMP_MARGIN_M
+            ):
+                # The contact vanished faster than any hand moves (the region swept past
+                # the tool, or the tool slipped out of the wedge at the rim): release the
+                # held offset smoothly instead of dropping the force in one tick.
+                k = 1.0 - dt / st.release_time_s
+                k = k if k > 0.0 else 0.0
+                d2 = q2 * k * k
+                if n2 >= d2 or d2 < 1e-12:
+                    self._jump_release = False
+                else:
+                    self._jump_release = True
+                    ex, ey, ez = k * qx, k * qy, k * qz
+                    ox, oy, oz = wx + ex, wy + ey, wz + ez
+            self._offset = (ex, ey, ez)
         else:
-            # Boundary off: a proxy held away from the tool (the boundary just vanished,
-            # a new target, a mode switch) is released smoothly, not at once, so the
-            # force decays over ~release_time_s instead of dropping in one tick.
-            ex, ey, ez = prox.x - wx, prox.y - wy, prox.z - wz
-            k = 1.0 - dt / st.release_time_s
-            if k <= 0.0 or ex * ex + ey * ey + ez * ez < 1e-14:
-                k = 0.0
-            ox, oy, oz = wx + k * ex, wy + k * ey, wz + k * ez
+            # Boundary off: a proxy that was held away from the tool (the boundary just
+            # vanished: a new target, a mode switch) is released smoothly, not at once, so
+            # the force decays over ~release_time_s instead of dropping in one tick. In
+            # free motion the offset is zero and the proxy is the tool.
+            ex, ey, ez = self._offset
+            if ex != 0.0 or ey != 0.0 or ez != 0.0:
+                k = 1.0 - dt / st.release_time_s
+                # below 1 um (world) the rest is released at once (~1e-4 N)
+                if k <= 0.0 or (ex * ex + ey * ey + ez * ez) * k * k < 1e-12:
+                    k = 0.0
+                ex, ey, ez = k * ex, k * ey, k * ez
+                self._offset = (ex, ey, ez)
+            else:
+                self._releasing = False
+            ox, oy, oz = wx + ex, wy + ey, wz + ez
             prox.x, prox.y, prox.z = ox, oy, oz
             prox._piece = 0
         ex, ey, ez = ox - wx, oy - wy, oz - wz
@@ -417,6 +485,7 @@ class AssistController:
             fx, fy, fz = p0[0] + k * ex, p0[1] + k * ey, p0[2] + k * ez
         force = (fx, fy, fz)
         self._f_prev = force
+        self._tool_prev = (wx, wy, wz)
 
         # ---- robot target -----------------------------------------------------------
         lo = self._wlo

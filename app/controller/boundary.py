@@ -403,24 +403,6 @@ class ProxyRenderer:
             self.x, self.y, self.z = xx, xy, xz
             self._piece = _FREE
             return (xx, xy, xz)
-        px, py, pz = self.x, self.y, self.z
-        h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
-        if not _allowed_rh(r, h, s, hh, c):
-            # The region moved under the proxy: recover at a bounded speed.
-            self._piece = _FREE
-            r2, h2, d2 = _closest_allowed_rh(r, h, s, hh, c)
-            gx, gy, gz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
-            del d2
-            dist = math.sqrt((gx - px) ** 2 + (gy - py) ** 2 + (gz - pz) ** 2)
-            step = self.recovery_m_per_s * dt_s
-            if dist > step:
-                k = step / dist
-                px, py, pz = px + k * (gx - px), py + k * (gy - py), pz + k * (gz - pz)
-                self.x, self.y, self.z = px, py, pz
-                return (px, py, pz)
-            px, py, pz = gx, gy, gz
-            h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
-
         # Tool local coordinates (fixed for this tick).
         xh, xr, xqx, xqy, xqz = _local(xx, xy, xz, tx, ty, tz, ax, ay, az)
         tool_allowed = _allowed_rh(xr, xh, s, hh, c)
@@ -428,10 +410,37 @@ class ProxyRenderer:
         if not tool_allowed and piece != _FREE:
             # Sticky contact: while the tool is inside the forbidden region the proxy stays
             # in the convex piece it touched, so it cannot go round the rim (or over the
-            # plane's edge into the funnel) to the far side of the forbidden material.
+            # plane's edge into the funnel) to the far side of the forbidden material. The
+            # piece's nearest point moves only as fast as the tool and the (rate-limited)
+            # boundary do, also when the boundary changes under the proxy.
             gr, gh = _project_piece(piece, xr, xh, s, hh, c)
             px, py, pz = _from_local(gh, gr, xr, xqx, xqy, xqz, tx, ty, tz, ax, ay, az)
         else:
+            px, py, pz = self.x, self.y, self.z
+            h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
+            if not _allowed_rh(r, h, s, hh, c):
+                # The region moved under a free proxy (it tightened, or a new boundary
+                # rose, onto the tool): carry the proxy at a bounded speed to where the
+                # tool's contact will be -- the tool's nearest allowed point -- and take up
+                # contact there, so neither the way there nor the arrival kicks.
+                if tool_allowed:
+                    gx, gy, gz = xx, xy, xz
+                    gpiece = _FREE
+                else:
+                    r2, h2, _ = _closest_allowed_rh(xr, xh, s, hh, c)
+                    gx, gy, gz = _from_local(h2, r2, xr, xqx, xqy, xqz, tx, ty, tz, ax, ay, az)
+                    gpiece = _piece_of(r2, h2, s, hh, c)
+                dist = math.sqrt((gx - px) ** 2 + (gy - py) ** 2 + (gz - pz) ** 2)
+                step = self.recovery_m_per_s * dt_s
+                if dist > step:
+                    k = step / dist
+                    px, py, pz = px + k * (gx - px), py + k * (gy - py), pz + k * (gz - pz)
+                    self._piece = _FREE
+                else:
+                    px, py, pz = gx, gy, gz
+                    self._piece = gpiece
+                self.x, self.y, self.z = px, py, pz
+                return (px, py, pz)
             piece = _FREE
             for _ in range(self.max_iterations):
                 s_hit, s_mid = self._first_entry(
