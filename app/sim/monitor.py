@@ -32,7 +32,7 @@ class TrialMonitor:
 
     ``update(t_s)`` (the runtime core's call, ~20 Hz) returns None while undecided, else
     ``(success, failure_reason)``; once decided it stays decided. ``check_contacts()``
-    runs every physics step (the world calls it) so a brief touch is never missed.
+    runs every few physics steps (the world calls it, every 10 ms of simulated time).
     """
 
     def __init__(self, world, config: DetectorConfig) -> None:
@@ -81,14 +81,14 @@ class TrialMonitor:
 
     # ---- per physics step -----------------------------------------------------------
     def check_contacts(self) -> None:
-        """Per physics step: cutting's surroundings_hit and the cut itself."""
+        """Every few physics steps: cutting's surroundings_hit and the cut itself."""
         if self.success is not None or self.task != "cutting":
             return
         d = self.world.data
-        for i in range(d.ncon):
-            c = d.contact[i]
-            r1, r2 = self._robot_geom[c.geom1], self._robot_geom[c.geom2]
-            if r1 != r2:  # robot against the world (the strip has no collision)
+        if d.ncon:
+            g = d.contact.geom  # (ncon, 2) geom ids
+            r = self._robot_geom[g]
+            if np.any(r[:, 0] != r[:, 1]):  # robot against the world (the strip: no collision)
                 self._decide(self.world.t_s, False, "surroundings_hit")
                 return
         angle = float(d.qpos[self._blade_qadr])

@@ -42,6 +42,9 @@ from app.sim.operator import (  # noqa: E402
 
 Vec3 = tuple[float, float, float]
 DECISION_PERIOD_S = 0.01  # the simulated person decides and plans at 100 Hz
+# contacts (surroundings_hit) and the scissors' closing are checked every this many physics
+# steps (10 ms at 2 ms): a touch of the arm lasts longer, and it keeps the loop cheap
+CONTACT_CHECK_EVERY = 5
 
 # device (x right, y up, z toward the operator) -> world (-y, +z, -x): the camera looks
 # along world +x over the arm, so "right on the screen" is world -y (the controller's
@@ -227,7 +230,8 @@ class SimWorld:
             if self.task == "grasping":
                 self._grasp_assist()
             self._step_count += 1
-            self.monitor.check_contacts()
+            if self._step_count % CONTACT_CHECK_EVERY == 0:
+                self.monitor.check_contacts()
         if self.t_s + 1e-12 >= self.eye.next_sample_t_s:
             self.eye.set_phase(self._eye_phase(self.t_s), self.t_s)
             self.eye.advance(self.t_s, self._attention())
