@@ -41,12 +41,13 @@ def main(argv: list[str] | None = None) -> int:
     for _ in range(2000):
         mujoco.mj_step(m, d)
     out["physics_timestep_ms"] = m.opt.timestep * 1e3
-    out["mj_step_median_us"] = (time.perf_counter() - t0) / 2000 * 1e6
+    out["mj_step_mean_us"] = (time.perf_counter() - t0) / 2000 * 1e6
     t0 = time.perf_counter()
     for _ in range(3000):
         world.step(0.001)
     out["world_tick_mean_us"] = (time.perf_counter() - t0) / 3000 * 1e6
 
+    run_trial(task="grasping", assist="none", seed=0, max_sim_s=1.0)  # warm-up (imports)
     rtf = {}
     for task in ("grasping", "cutting"):
         for assist in ("none", "guidance", "boundary"):
