@@ -34,13 +34,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from app.runtime.api import StartTrial, StopTrial  # noqa: E402
 
 
+def _sim_devices_one_long_trial(task: str, seed: int):
+    """The simulation's devices without the trial monitor, so the one trial the bench
+    starts stays open (and recorded) for the whole window. Runs in the core process."""
+    from app.runtime.sim_setup import sim_device_factory
+
+    devices = sim_device_factory(task, seed)
+    devices.extras.pop("trial_monitor", None)
+    return devices
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-def _ws_clients(url: str, n: int, seconds: float, out) -> None:
+def _ws_clients(url: str, n: int, stop, out, ready) -> None:
     """n plain WebSocket clients in one process; report messages and bytes per client."""
     import asyncio
 
@@ -48,22 +58,22 @@ def _ws_clients(url: str, n: int, seconds: float, out) -> None:
 
     async def one(i: int, stats: list) -> None:
         msgs = nbytes = 0
-        end = time.monotonic() + seconds
         try:
             async with websockets.connect(url, max_size=None) as ws:
-                while time.monotonic() < end:
+                ready.put(f"ws{i}")
+                t0 = time.monotonic()
+                while not stop.is_set():
                     try:
-                        m = await asyncio.wait_for(
-                            ws.recv(), timeout=max(0.01, end - time.monotonic())
-                        )
+                        m = await asyncio.wait_for(ws.recv(), timeout=0.5)
                     except TimeoutError:
-                        break
+                        continue
                     msgs += 1
                     nbytes += len(m)
         except Exception as exc:  # noqa: BLE001 - reported, not fatal
             stats.append({"client": i, "error": repr(exc)[:200]})
             return
-        stats.append({"client": i, "messages": msgs, "bytes": nbytes})
+        dt = time.monotonic() - t0
+        stats.append({"client": i, "messages": msgs, "bytes": nbytes, "msg_hz": msgs / dt})
 
     async def main() -> list:
         stats: list = []
@@ -73,7 +83,7 @@ def _ws_clients(url: str, n: int, seconds: float, out) -> None:
     out.put(asyncio.run(main()))
 
 
-def _browser(url: str, seconds: float, out) -> None:
+def _browser(url: str, stop, out, ready) -> None:
     """One headless Chromium (software WebGL) on the console page."""
     try:
         from playwright.sync_api import sync_playwright
@@ -84,21 +94,24 @@ def _browser(url: str, seconds: float, out) -> None:
                 args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"],
             )
             page = b.new_page(viewport={"width": 1024, "height": 700})
-            page.goto(url, wait_until="domcontentloaded", timeout=30_000)
-            time.sleep(seconds)
+            page.goto(url, wait_until="load", timeout=60_000)
+            ready.put("browser")
+            while not stop.is_set():
+                time.sleep(0.2)
             b.close()
         out.put({"browser": "ok"})
     except Exception as exc:  # noqa: BLE001
+        ready.put("browser-failed")
         out.put({"browser": "failed", "error": repr(exc)[:200]})
 
 
-def _shm_reader(name: str, seconds: float, out) -> None:
+def _shm_reader(name: str, stop, out, ready) -> None:
     from app.runtime.shm import SnapshotReader
 
     r = SnapshotReader(name)
+    ready.put("reader")
     n = 0
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    while not stop.is_set():
         if r.read() is not None:
             n += 1
         time.sleep(1 / 30)
@@ -115,12 +128,17 @@ def main(argv=None) -> int:
     ap.add_argument("--ws-clients", type=int, default=3)
     ap.add_argument("--no-browser", action="store_true")
     ap.add_argument("--fake", action="store_true", help="fake devices instead of the simulation")
+    ap.add_argument(
+        "--no-realtime", action="store_true", help="do not ask for SCHED_FIFO (for comparison)"
+    )
     args = ap.parse_args(argv)
     if args.seconds <= 0:
         ap.error("--seconds must be > 0")
 
     from app.runtime import process as rp
+    from app.runtime.config import RuntimeConfig
 
+    rt_cfg = RuntimeConfig(realtime={"priority_enabled": not args.no_realtime})
     rec_dir = tempfile.mkdtemp(prefix="gazeguide-bench-")
     result: dict = {"simulation": True, "seconds": args.seconds, "task": args.task}
     ctx = mp.get_context("spawn")
@@ -128,14 +146,28 @@ def main(argv=None) -> int:
     console = None
     procs: list = []
     q = ctx.Queue()
+    ready = ctx.Queue()
+    stop = ctx.Event()
     try:
         devices = "sim"
         if not args.fake:
             try:
-                import app.sim.world  # noqa: F401
+                import functools
 
-                handle = rp.start_demo_runtime(
-                    task=args.task, seed=args.seed, recording_dir=rec_dir
+                import app.sim.world  # noqa: F401
+                from app.runtime.sim_setup import SimFrameRenderer, sim_core_factory, task_params
+
+                handle = rp.start_runtime(
+                    device_factory=functools.partial(
+                        _sim_devices_one_long_trial, args.task, args.seed
+                    ),
+                    core_factory=sim_core_factory,
+                    runtime_config=rt_cfg,
+                    params=task_params(args.task),
+                    recording_dir=rec_dir,
+                    frame_renderer_factory=functools.partial(
+                        SimFrameRenderer, args.task, args.seed
+                    ),
                 )
             except ImportError as exc:
                 result["fallback"] = f"app.sim not available ({exc}): fake devices"
@@ -147,9 +179,9 @@ def main(argv=None) -> int:
                 device_factory=fake_device_factory,
                 core_factory=fake_core_factory,
                 recording_dir=rec_dir,
+                runtime_config=rt_cfg,
             )
         result["devices"] = devices
-        handle.submit(StartTrial(who="bench"))
         try:
             from app.server.console import Console, ConsoleConfig
 
@@ -161,31 +193,58 @@ def main(argv=None) -> int:
             result["fallback_publishing"] = f"console not available ({exc})"
         result["publishing"] = publishing
         time.sleep(1.0)  # let the loop and the console settle before the clients join
-        t_clients = args.seconds
         if console is not None:
             ws_url = f"ws://127.0.0.1:{console.api_port}/api/stream"
             procs.append(
-                ctx.Process(target=_ws_clients, args=(ws_url, args.ws_clients, t_clients, q))
+                ctx.Process(
+                    target=_ws_clients,
+                    args=(ws_url, args.ws_clients, stop, q, ready),
+                    name="ws-clients",
+                )
             )
             if not args.no_browser and os.path.exists("/usr/bin/chromium"):
-                procs.append(ctx.Process(target=_browser, args=(console.viser_url, t_clients, q)))
+                procs.append(ctx.Process(target=_browser, args=(console.viser_url, stop, q, ready)))
             else:
                 result["browser"] = "not run"
         else:
             for _ in range(3):
-                procs.append(ctx.Process(target=_shm_reader, args=(handle.shm_name, t_clients, q)))
-        for p in procs:
-            p.start()
+                procs.append(
+                    ctx.Process(target=_shm_reader, args=(handle.shm_name, stop, q, ready))
+                )
+        # cv2 (imported by the console) puts its own folder on sys.path, and a spawned
+        # child inherits sys.path: there cv2/typing would shadow the stdlib's typing.
+        saved_path = list(sys.path)
+        sys.path[:] = [x for x in sys.path if not x.rstrip("/").endswith("cv2")]
+        try:
+            for p in procs:
+                p.start()
+        finally:
+            sys.path[:] = saved_path
+        # measure only once every client is connected (or 90 s passed)
+        expected = sum(args.ws_clients if p.name == "ws-clients" else 1 for p in procs)
+        joined = []
+        end = time.monotonic() + 90.0
+        while len(joined) < expected and time.monotonic() < end:
+            with contextlib.suppress(Exception):
+                joined.append(ready.get(timeout=0.5))
+        result["clients_connected"] = joined
+        handle.reset_loop_stats()
+        handle.submit(StartTrial(who="bench"))  # one trial, recorded for the whole window
         t0 = time.monotonic()
         while time.monotonic() - t0 < args.seconds:
             time.sleep(0.25)
         snap = handle.snapshot()
+        stop.set()
         handle.submit(StopTrial(who="bench"))
         time.sleep(0.2)
         clients = []
-        for _ in procs:
-            with contextlib.suppress(Exception):
-                clients.append(q.get(timeout=40))
+        end = time.monotonic() + 60.0
+        while len(clients) < len(procs) and time.monotonic() < end:
+            try:
+                clients.append(q.get(timeout=0.5))
+            except Exception:  # noqa: BLE001 - queue.Empty; a crashed client never reports
+                if not any(p.is_alive() for p in procs) and q.empty():
+                    break
         for p in procs:
             p.join(timeout=10)
             if p.is_alive():
@@ -204,9 +263,9 @@ def main(argv=None) -> int:
     with contextlib.suppress(Exception):
         idx = RecordingIndex(Path(rec_dir) / "index.sqlite")
         trials = idx.trials()
-        if trials:
-            rows = len(read_trial(Path(rec_dir) / trials[-1]["dir"])["haptic"])
-            result["trial_complete"] = bool(trials[-1]["complete"])
+        rows = sum(len(read_trial(Path(rec_dir) / t["dir"])["haptic"]) for t in trials)
+        result["trials_recorded"] = len(trials)
+        result["trials_complete"] = sum(bool(t["complete"]) for t in trials)
         idx.close()
     shutil.rmtree(rec_dir, ignore_errors=True)
     result.update(

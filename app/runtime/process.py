@@ -79,7 +79,7 @@ COMMAND_TYPES = (
     OperatorInput,
 )
 # status block (RawArray of doubles) written by the core process
-_READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _AFFINITY = range(7)
+_READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _RESET = range(7)
 _MAX_PERIODS = 600_000  # 10 min at 1 kHz kept for the final report
 
 
@@ -183,6 +183,7 @@ def _core_main(
         pub_period = 1.0 / cfg.publish_rate_hz
         mono = time.monotonic
         seen = 0
+        reset_seen = status[_RESET]
         late = 0
         ticks = 0
         next_t = mono() + period
@@ -204,6 +205,11 @@ def _core_main(
                 if p > 2.0 * period:
                     late += 1
             last = t
+            if status[_RESET] != reset_seen:  # the parent asked for a fresh window
+                reset_seen = status[_RESET]
+                del periods[:]
+                late = 0
+                last = None
             n = cmd_count.value
             while seen < n:
                 try:
@@ -322,6 +328,11 @@ class RuntimeProcessHandle:
 
     def ticks(self) -> int:
         return int(self._status[_TICKS])
+
+    def reset_loop_stats(self) -> None:
+        """Start a fresh measurement window for the report ``close()`` returns (e.g.
+        once a benchmark's clients are connected)."""
+        self._status[_RESET] += 1
 
     def snapshot(self) -> Snapshot:
         with self._lock:
