@@ -166,7 +166,7 @@ def test_proxy_random_walk_never_rests_or_travels_in_forbidden(bp, seed, speed_m
         tool = np.clip(tool + vel * 1e-3, -0.2, 0.2)
         p = np.array(pr.update(tool, T0, bp, dt_s=1e-3))
         assert is_allowed(p, T0, bp)
-        assert _segment_allowed(prev, p, bp)
+        assert _segment_allowed(prev, p, bp, n=9)
         prev = p
 
 

@@ -55,3 +55,17 @@ def test_invalid_mappings_are_refused():
         WorkspaceMapping(scale=(4.0, 0.0, 4.0))
     with pytest.raises(ValueError, match="world_min_m"):
         WorkspaceMapping(world_min_m=(1.0, 0.0, 0.0), world_max_m=(0.5, 1.0, 1.0))
+
+
+def test_mapping_facing_a_camera():
+    np.testing.assert_allclose(
+        WorkspaceMapping.facing_camera((1.0, 0.0, -0.3)).R_world_device, WS.R_world_device
+    )
+    # a camera looking along world +y from the -y side: screen right is world +x
+    m = WorkspaceMapping.facing_camera((0.0, 1.0, -0.5))
+    c = np.asarray(m.device_to_world((0, 0, 0)))
+    np.testing.assert_allclose(np.asarray(m.device_to_world((0.01, 0, 0))) - c, (0.04, 0, 0))
+    np.testing.assert_allclose(np.asarray(m.device_to_world((0, 0, 0.01))) - c, (0, -0.04, 0))
+    assert np.linalg.det(np.asarray(m.R_world_device)) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="horizontal"):
+        WorkspaceMapping.facing_camera((0.0, 0.0, -1.0))

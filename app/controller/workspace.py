@@ -91,6 +91,27 @@ class WorkspaceMapping:
         object.__setattr__(self, "_m", tuple(m.ravel().tolist()))
         object.__setattr__(self, "_minv", tuple(np.linalg.inv(m).ravel().tolist()))
 
+    @classmethod
+    def facing_camera(
+        cls, optical_axis_world: Sequence[float], **kwargs: object
+    ) -> WorkspaceMapping:
+        """A mapping whose device axes follow the camera the operator watches: device x
+        (right) -> the camera's right, horizontal; y (up) -> world up; z (toward the
+        operator) -> against the camera's viewing direction, horizontal. With the camera
+        looking along world +x this is the default rotation. Other fields as keywords."""
+        f = np.asarray(optical_axis_world, dtype=float)
+        fh = np.array([f[0], f[1], 0.0])
+        n = float(np.linalg.norm(fh))
+        if not np.all(np.isfinite(f)) or n < 1e-9:
+            raise ValueError(
+                f"optical axis {tuple(optical_axis_world)!r}: needs a horizontal component"
+            )
+        fh /= n
+        right = np.cross(fh, [0.0, 0.0, 1.0])
+        rot = np.column_stack([right, [0.0, 0.0, 1.0], -fh])
+        r = tuple(tuple(float(v) for v in row) for row in rot)
+        return cls(R_world_device=r, **kwargs)  # type: ignore[arg-type]
+
     # ---- numpy-friendly public API ------------------------------------------------
 
     @property
