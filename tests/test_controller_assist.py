@@ -18,7 +18,13 @@ from app.controller.assist import (
     AssistSettings,
     assist_target,
 )
-from app.controller.boundary import BoundaryParams, ProxyRenderer, is_allowed, unit_axis
+from app.controller.boundary import (
+    BoundaryParams,
+    ProxyRenderer,
+    boundary_force,
+    is_allowed,
+    unit_axis,
+)
 from app.controller.guidance import guidance_strength
 
 CFG = ControllerConfig()
@@ -123,6 +129,15 @@ def test_boundary_step_equals_public_functions(seed, ci, adj, task):
         assert is_allowed(out.proxy_world_m, target, out.boundary_rendered, axis)
         f = _boundary_force_reference(s, out.proxy_world_m, sw, vel)
         np.testing.assert_allclose(out.force_device_n, f, rtol=0, atol=1e-12)
+        e_dev = s.workspace.displacement_world_to_device(np.subtract(out.proxy_world_m, sw))
+        f_pub = boundary_force(
+            e_dev,
+            vel,
+            stiffness_n_per_m=s.boundary_stiffness_n_per_m,
+            damping_n_s_per_m=s.boundary_damping_n_s_per_m,
+            cap_n=s.force_cap_n,
+        )
+        np.testing.assert_allclose(out.force_device_n, f_pub, rtol=0, atol=1e-12)
         assert out.penetration_m == pytest.approx(math.dist(out.proxy_world_m, sw), abs=1e-12)
         np.testing.assert_allclose(
             out.robot_target_world_m, s.workspace.clamp_world(out.proxy_world_m), atol=1e-15

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from app.controller.boundary import (
     BoundaryParams,
     ProxyRenderer,
+    boundary_force,
     closest_allowed_point,
     is_allowed,
     penetration_depth,
@@ -293,3 +294,16 @@ def test_region_moving_under_proxy_recovers_at_bounded_speed():
         prev = p
     assert is_allowed(prev, T0, B45)
     assert prev[2] == pytest.approx(B45.height_m, abs=1e-6)
+
+
+def test_boundary_force_spring_damper_capped_never_pulls():
+    kw = dict(stiffness_n_per_m=300.0, damping_n_s_per_m=2.0, cap_n=3.3)
+    assert boundary_force((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), **kw) == (0.0, 0.0, 0.0)
+    # 5 mm along +y, still: k e
+    assert boundary_force((0.0, 0.005, 0.0), (0.0, 0.0, 0.0), **kw) == pytest.approx((0, 1.5, 0))
+    # moving deeper (against e) adds damping; moving out subtracts it
+    assert boundary_force((0.0, 0.005, 0.0), (0.0, -0.1, 0.0), **kw)[1] == pytest.approx(1.7)
+    assert boundary_force((0.0, 0.005, 0.0), (0.0, 0.1, 0.0), **kw)[1] == pytest.approx(1.3)
+    assert boundary_force((0.0, 0.005, 0.0), (0.0, 5.0, 0.0), **kw) == (0.0, 0.0, 0.0)
+    f = boundary_force((0.03, 0.04, 0.0), (0.0, 0.0, 0.0), **kw)
+    assert math.hypot(*f) == pytest.approx(3.3) and f[0] / f[1] == pytest.approx(0.75)

@@ -26,6 +26,7 @@ from app.controller.assist import (
 from app.controller.boundary import (
     BoundaryParams,
     ProxyRenderer,
+    boundary_force,
     closest_allowed_point,
     is_allowed,
     penetration_depth,
@@ -59,6 +60,7 @@ __all__ = [
     "WorkspaceMapping",
     "adjust_boundary",
     "assist_target",
+    "boundary_force",
     "closest_allowed_point",
     "combined_point",
     "confidence_from_posterior",

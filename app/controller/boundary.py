@@ -14,7 +14,10 @@ from the axis. With ``S = bottom_radius_m``, ``H = height_m``, ``theta = wall_an
 The allowed region is the union of two convex pieces: the half-space ``h >= H`` and the
 frustum ``K = {0 <= h <= H, r <= S + h cot(theta)}``. :class:`ProxyRenderer` uses this:
 the proxy (god-object) only ever moves inside one convex piece at a time, so its path is
-always allowed and it cannot pop through the thin wedge of forbidden material at the rim.
+always allowed; and while the tool is in the forbidden region the proxy keeps to the piece
+it touched ("sticky contact"), so it cannot pop through the thin wedge of forbidden
+material at the rim -- neither from the wall onto the plane nor from under the plane's
+edge down into the funnel.
 
 The hot path is plain floats (a numpy call on a 3-vector costs about 1 us); the public
 functions accept any 3-sequence.
@@ -256,6 +259,33 @@ def penetration_depth(
     """Distance (m) from ``point`` to the allowed region; 0 when allowed."""
     q = closest_allowed_point(point, target, params, axis)
     return math.dist(q, (float(point[0]), float(point[1]), float(point[2])))
+
+
+def boundary_force(
+    penetration_m: Sequence[float],
+    velocity_m_s: Sequence[float],
+    *,
+    stiffness_n_per_m: float,
+    damping_n_s_per_m: float,
+    cap_n: float,
+) -> Vec3:
+    """Spring-damper force of the fixture, in one frame (the assist uses the device frame).
+
+    ``penetration_m`` is proxy minus tool; the force acts along it: ``k |e| - b (v . n)``
+    with ``n = e / |e|`` and ``v`` the tool's velocity, never negative (a fixture pushes,
+    it never pulls the tool in), and capped at ``cap_n`` in magnitude.
+    """
+    ex, ey, ez = (float(penetration_m[0]), float(penetration_m[1]), float(penetration_m[2]))
+    pd = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if pd == 0.0:
+        return (0.0, 0.0, 0.0)
+    ux, uy, uz = ex / pd, ey / pd, ez / pd
+    vn = float(velocity_m_s[0]) * ux + float(velocity_m_s[1]) * uy + float(velocity_m_s[2]) * uz
+    mag = stiffness_n_per_m * pd - damping_n_s_per_m * vn
+    if mag <= 0.0:
+        return (0.0, 0.0, 0.0)
+    mag = min(mag, cap_n)
+    return (mag * ux, mag * uy, mag * uz)
 
 
 # ---- the proxy (god-object) -----------------------------------------------------------
