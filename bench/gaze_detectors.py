@@ -5,7 +5,7 @@ before any tuning): two tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-corr
 noise) and ``lab-500Hz`` (~0.03 deg RMS), each with drift, microsaccades, blinks with lid
 artefacts, data-loss bursts, one-eye-invalid samples, dropped rows and timestamp jitter,
 and a per-recording noise factor. Our filter's defaults were chosen with ``--tune`` on the
-tuning seeds (0-4) with one parameter set for both profiles; the report uses other seeds
+tuning seeds (0-9) with one parameter set for both profiles; the report uses other seeds
 (100 onwards). Peers' "tuned" variants are tuned on the same tuning seeds, per profile.
 
 Human-labelled data: none is used. No package installable here from a registry ships a
@@ -45,6 +45,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import itertools
 import json
 import logging
 import sys
@@ -66,8 +67,8 @@ from app.gaze.synthetic import (  # noqa: E402
     generate_recording,
 )
 
-DURATION_S = {"remote-60Hz": 120.0, "lab-500Hz": 40.0}
-TUNE_SEEDS = (0, 1, 2, 3, 4)
+DURATION_S = {"remote-60Hz": 90.0, "lab-500Hz": 30.0}
+TUNE_SEEDS = tuple(range(10))
 REPORT_SEED0 = 100
 
 
@@ -264,29 +265,24 @@ def tune_pm(profiles) -> dict[str, dict[str, dict]]:
 
 def tune_ours() -> None:
     """Grid over our filter's main parameters on the tuning seeds; one set for both
-    profiles, ranked by the worse of the two mean kappas. Prints the top settings."""
+    profiles, ranked by the sum of the two mean kappas. Prints the top settings. (The
+    defaults were picked from this grid; scatter_baseline 8 over 2, within 0.004 kappa
+    here, because it keeps heavily filtered tracker noise (AR 0.9) from chopping
+    fixations: 98.5 % vs 95.9 % of samples kept as fixation.)"""
     recs = {p.name: recordings(p, TUNE_SEEDS) for p in (REMOTE_60HZ, LAB_500HZ)}
     rows = []
-    for sk in (2.5, 3.0, 3.5, 4.0):
-        for dk in (2.5, 3.0, 4.0, 5.0):
-            for sf in (0.03, 0.06, 0.1):
-                for df in (0.2, 0.4, 0.6):
-                    for ms in (2, 3):
-                        cfg = FixationConfig(
-                            step_k=sk,
-                            dispersion_k=dk,
-                            step_floor_deg=sf,
-                            dispersion_floor_deg=df,
-                            min_samples=ms,
-                        )
-                        ks = {
-                            n: np.mean([kappa(r, run_ours(r, cfg)) for r in rs])
-                            for n, rs in recs.items()
-                        }
-                        rows.append((min(ks.values()), ks, cfg))
+    grid = itertools.product(
+        (2.5, 3.0, 3.5), (2.75, 3.0, 3.25, 3.5), (2, 4, 8), (1.25, 1.5, 2.0), (0.008, 0.01, 0.012)
+    )
+    for sk, dk, sb, stk, stt in grid:
+        cfg = FixationConfig(
+            step_k=sk, dispersion_k=dk, scatter_baseline=sb, settle_k=stk, settle_time_s=stt
+        )
+        ks = {n: float(np.mean([kappa(r, run_ours(r, cfg)) for r in rs])) for n, rs in recs.items()}
+        rows.append((sum(ks.values()), ks, cfg))
     rows.sort(key=lambda r: -r[0])
-    for score, ks, cfg in rows[:8]:
-        print(f"{score:.3f} {ks} {cfg}")
+    for _, ks, cfg in rows[:10]:
+        print({k: round(v, 4) for k, v in ks.items()}, cfg)
 
 
 def throughput() -> dict:
@@ -329,6 +325,8 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     logging.getLogger("remodnav").setLevel(logging.ERROR)
+    # pymovements' I-DT warns on every all-NaN window (lost data); the count says nothing
+    warnings.filterwarnings("ignore", category=RuntimeWarning, module="pymovements")
     if args.tune:
         tune_ours()
         return 0

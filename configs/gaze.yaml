@@ -2,8 +2,8 @@
 # Thresholds in deg apply when `screen` is set; those in px when it is null.
 fixation:
   step_k: 3.0              # step > step_k * step noise breaks the window (a saccade)
-  dispersion_k: 3.0        # distance to window centroid > dispersion_k * scatter breaks it
-  settle_k: 1.5            # a window is settled after a step <= settle_k * step noise ...
+  dispersion_k: 3.5        # distance to window centroid > dispersion_k * scatter breaks it
+  settle_k: 2.0            # a window is settled after a step <= settle_k * step noise ...
   settle_time_s: 0.01      # ... or after this long (s); only settled windows are fixations
   step_floor_deg: 0.04     # smallest step threshold (deg / px)
   step_floor_px: 1.5

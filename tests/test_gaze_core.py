@@ -105,7 +105,7 @@ def test_stable_fixation_is_labelled_fixation_and_saccades_break():
 def test_settling_keeps_a_decelerating_tail_out_of_the_fixation():
     # a slow, steady glide after a jump (a saccade's tail at 500 Hz) is not a fixation until
     # a step is as small as the noise, or settle_time_s passed
-    cfg = FixationConfig(settle_time_s=1.0)
+    cfg = FixationConfig(settle_time_s=1.0, settle_k=1.5, dispersion_k=3.0)
     f = FixationFilter(cfg)
     rng = np.random.default_rng(0)
     for i in range(200):  # a fixation with 1 px noise teaches the filter its noise
@@ -119,7 +119,7 @@ def test_settling_keeps_a_decelerating_tail_out_of_the_fixation():
     est = f.push(t0 + 0.004, 401.4, 100.0, True)  # a small step: settled
     assert est.label == "fixation" and est.duration_s == pytest.approx(0.004)
     # without the settle rule the 2.8 px step would already count as fixation
-    g = FixationFilter(FixationConfig(settle_time_s=1.0, settle_k=100.0))
+    g = FixationFilter(FixationConfig(settle_time_s=1.0, settle_k=100.0, dispersion_k=3.0))
     rng = np.random.default_rng(0)
     for i in range(200):
         g.push(i * 0.002, 100 + rng.normal(0, 1), 100 + rng.normal(0, 1), True)

@@ -86,8 +86,8 @@ class FixationConfig:
     """
 
     step_k: float = 3.0
-    dispersion_k: float = 3.0
-    settle_k: float = 1.5
+    dispersion_k: float = 3.5
+    settle_k: float = 2.0
     settle_time_s: float = 0.01
     step_floor_deg: float = 0.04
     step_floor_px: float = 1.5
