@@ -62,7 +62,7 @@ detectors:
   cut_max_offset_m: 0.012
   scissors_closed_rad: 0.08
 trial_gaze_filters:
-  ee_exclusion_radius_px: 50.0
+  ee_exclusion_radius_px: 25.0
   object_min_height_m: 0.02
 device_scale: 4.0
 device_world_center_m: [0.45, 0.0, 0.24]

@@ -53,14 +53,15 @@ def test_boundary_keeps_the_tool_within_a_few_mm_of_the_allowed_region():
 @pytest.mark.slow
 def test_guidance_reduces_the_depth_error_at_closing():
     """Depth (camera optical axis) error of the tool to the assist target at the first
-    close, mean over simulated participants: smaller with guidance than without."""
+    close, mean over simulated participants of both tasks: smaller with guidance."""
     errs = {}
     for assist in ("none", "guidance"):
         e = []
-        for seed in range(6):
-            r = run_trial(task="grasping", assist=assist, seed=seed, stop_after_attempts=1)
-            if r.assist_depth_errors_at_close_m:
-                e.append(abs(r.assist_depth_errors_at_close_m[0]))
-        assert len(e) >= 4
+        for task in ("grasping", "cutting"):
+            for seed in range(4):
+                r = run_trial(task=task, assist=assist, seed=seed, stop_after_attempts=1)
+                if r.assist_depth_errors_at_close_m:
+                    e.append(abs(r.assist_depth_errors_at_close_m[0]))
+        assert len(e) >= 6
         errs[assist] = float(np.mean(e))
     assert errs["guidance"] < errs["none"]

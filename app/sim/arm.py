@@ -22,7 +22,9 @@ from app.sim import scene
 R_WORLD_TOOL_DOWN = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
 R_WORLD_TOOL_DOWN[:, 1] = np.cross(R_WORLD_TOOL_DOWN[:, 2], R_WORLD_TOOL_DOWN[:, 0])
 
-HOME_TOOL_WORLD_M = (0.40, 0.0, 0.30)
+# up and to the side: from the camera the parked tool is well away (>150 px) from every
+# seed's target in the image, so the end-effector gaze filter never hides a target
+HOME_TOOL_WORLD_M = (0.35, 0.25, 0.35)
 # an elbow-up, wrist-down guess the IK starts from (rad), found by hand for the Jaco
 _HOME_GUESS = (-0.2, 2.8, 4.8, 2.76, 1.36, -3.72)
 

@@ -90,7 +90,7 @@ class TrialGazeFilters(ConfigModel):
     switch on when no gaze config is given: the simulated camera sees the hand occlude
     the target on the final approach, and glances land on the bare table. None = off."""
 
-    ee_exclusion_radius_px: float | None = Field(50.0, ge=0.0)
+    ee_exclusion_radius_px: float | None = Field(25.0, ge=0.0)
     object_min_height_m: float | None = Field(0.02, ge=0.0)  # above the table (z = 0)
 
 
