@@ -26,6 +26,7 @@ def wait_for(pred, timeout_s=10.0):
     raise AssertionError("condition not met in time")
 
 
+@pytest.mark.slow  # ~3.5 s on an idle 2-core machine: two spawned processes
 def test_process_runtime_end_to_end(tmp_path):
     cfg = RuntimeConfig(realtime={"priority_enabled": False})
     h = start_runtime(
