@@ -91,3 +91,19 @@ def test_partial_geometry_and_missing_file_are_errors(tmp_path, capsys):
     assert "go together" in capsys.readouterr().err
     assert main(["gaze", "detect", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "o")]) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+def test_synth_then_detect_round_trip(tmp_path, capsys):
+    rec_csv, out = tmp_path / "rec.csv", tmp_path / "out.csv"
+    assert main(["gaze", "synth", str(rec_csv), "--duration-s", "10", "--seed", "3"]) == 0
+    assert "SIMULATED" in capsys.readouterr().err
+    geo = ["--screen-px", "1920", "1080", "--screen-cm", "53.1", "29.9", "--distance-cm", "60"]
+    assert main(["gaze", "detect", str(rec_csv), "-o", str(out), *geo]) == 0
+    with open(rec_csv, newline="") as fh:
+        truth = [r["true_label"] for r in csv.DictReader(fh)]
+    got = [r[1] for r in read_out(out)]
+    assert len(got) == len(truth)
+    agree = np.mean(
+        [(g == "fixation") == (t == "fixation") for g, t in zip(got, truth, strict=True)]
+    )
+    assert agree > 0.8

@@ -169,6 +169,39 @@ def cmd_detect(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_synth(args: argparse.Namespace) -> int:
+    from app.gaze.synthetic import PROFILES, TRUE_BLINK, TRUE_FIXATION, generate_recording
+
+    try:
+        rec = generate_recording(PROFILES[args.profile], duration_s=args.duration_s, seed=args.seed)
+    except ValueError as exc:
+        print(f"gazeguide gaze synth: error: {exc}", file=sys.stderr)
+        return 2
+    names = {TRUE_FIXATION: "fixation", TRUE_BLINK: "blink"}
+    with open(args.output, "w", newline="") as fh:
+        fh.write("t_s,x_px,y_px,left_valid,right_valid,true_label\n")
+        for t, x, y, lv, rv, c in zip(
+            rec.t_s.tolist(),
+            rec.x_px.tolist(),
+            rec.y_px.tolist(),
+            rec.left_valid.tolist(),
+            rec.right_valid.tolist(),
+            rec.truth.tolist(),
+            strict=True,
+        ):
+            xs = "" if math.isnan(x) else f"{x:.3f}"
+            ys = "" if math.isnan(y) else f"{y:.3f}"
+            fh.write(f"{t:.6f},{xs},{ys},{int(lv)},{int(rv)},{names.get(c, 'saccade')}\n")
+    g = rec.geometry
+    print(
+        f"gaze synth: SIMULATED recording, {rec.t_s.size} samples ({args.profile}, seed "
+        f"{args.seed}); screen {g.width_px}x{g.height_px} px, {g.width_cm}x{g.height_cm} cm at "
+        f"{g.distance_cm} cm",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def register(subparsers) -> None:
     gaze = subparsers.add_parser("gaze", help="gaze tools (fixation detection)")
     sub = gaze.add_subparsers(dest="gaze_command", metavar="GAZE_COMMAND")
@@ -189,3 +222,12 @@ def register(subparsers) -> None:
         "--set", action="append", metavar="KEY=VALUE", help="override, e.g. fixation.step_k=5"
     )
     p.set_defaults(func=cmd_detect)
+    q = sub.add_parser(
+        "synth",
+        help="write a simulated recording with ground truth (CSV) to try 'detect' on",
+    )
+    q.add_argument("output", metavar="OUT.csv")
+    q.add_argument("--profile", choices=("remote-60Hz", "lab-500Hz"), default="remote-60Hz")
+    q.add_argument("--duration-s", type=float, default=60.0)
+    q.add_argument("--seed", type=int, default=0)
+    q.set_defaults(func=cmd_synth)
