@@ -50,7 +50,7 @@ def boundary_mesh(
     bottom_radius_m: float,
     height_m: float,
     wall_angle_deg: float,
-    ring_width_m: float = 0.08,
+    ring_width_m: float = 0.03,
     segments: int = 48,
 ) -> BoundaryMesh | None:
     """Mesh of the boundary surface around ``target_world_m``; ``None`` when off (H = 0).

@@ -47,7 +47,7 @@ class ConsoleConfig:
     token: str | None = None
     publish_hz: float = 30.0
     panel_hz: float = 5.0
-    camera_hz: float = 5.0
+    camera_hz: float = 4.0
     camera_render_size_px: tuple[int, int] = (320, 240)
 
     def __post_init__(self) -> None:
@@ -247,6 +247,19 @@ class Console:
         with self._panels_lock:
             self._panels[client.client_id] = panel
 
+    def _set_initial_view(self) -> None:
+        """Start every browser's view near the scene camera (a little behind and above
+        it), so the workspace fills the view."""
+        cam = None if self.mirror is None else self.mirror.camera()
+        if cam is None:
+            return
+        R, t = cam.T_world_camera[:3, :3], cam.T_world_camera[:3, 3]
+        forward = R[:, 2]
+        ic = self.viser_server.initial_camera
+        ic.position = t - 0.25 * forward + np.array([0.0, 0.0, 0.1])
+        ic.look_at = t + 0.8 * forward
+        ic.up = (0.0, 0.0, 1.0)
+
     def _client_disconnected(self, client) -> None:
         with self._panels_lock:
             self._panels.pop(client.client_id, None)
@@ -271,6 +284,7 @@ class Console:
             self.viser_server.scene.reset()
         size = tuple((snap.extra or {}).get("camera_size_px", (640, 480)))
         self.mirror = SceneMirror(self.viser_server, model, camera_size_px=size)
+        self._set_initial_view()
 
     @staticmethod
     def _scene_key(snap: Snapshot):

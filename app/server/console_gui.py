@@ -115,6 +115,15 @@ class History:
         return out
 
 
+def headline_markdown(snap: Snapshot, *, supervisor: bool) -> str:
+    """One short line: simulation label, role, e-stop."""
+    parts = ["**SIMULATION**"] if snap.simulated else []
+    parts.append("supervisor" if supervisor else "observer (read-only)")
+    if snap.estop:
+        parts.append("**E-STOP**")
+    return " · ".join(parts)
+
+
 def status_markdown(snap: Snapshot, *, supervisor: bool) -> str:
     sim = "**SIMULATION** (all devices simulated)  \n" if snap.simulated else ""
     synth = " (synthetic intent model)" if snap.intent_model_synthetic else ""
@@ -167,7 +176,12 @@ class ClientPanel:
     def _build(self) -> None:
         gui = self.client.gui
         p = self._last_params
-        self.status = gui.add_markdown("connecting...")
+        # top: one short line that never wraps (so the controls below do not move) and the
+        # e-stop, always in reach; the long status comes after the controls
+        self.headline = gui.add_markdown("connecting...")
+        with gui.add_folder("Safety"):
+            self._button("E-STOP", lambda who: EStop(who=who), color="red")
+            self._button("Re-arm", lambda who: Rearm(who=who), color="green")
         with gui.add_folder("Supervisor"):
             self.token_box = gui.add_text("token", initial_value="")
             login = gui.add_button("Become supervisor")
@@ -183,9 +197,6 @@ class ClientPanel:
                 ("Count attempt", lambda who: CountAttempt(who=who)),
             ):
                 self._button(label, make)
-        with gui.add_folder("Safety"):
-            self._button("E-STOP", lambda who: EStop(who=who), color="red")
-            self._button("Re-arm", lambda who: Rearm(who=who), color="green")
         with gui.add_folder("Assistance"):
             self.mode = gui.add_dropdown(
                 "mode", ("none", "guidance", "boundary"), initial_value=p.mode, disabled=True
@@ -221,6 +232,8 @@ class ClientPanel:
             s.on_update(lambda ev, spec=spec, s=s: self._slider_moved(ev, spec, s))
             self._sliders[spec.key] = (spec, s)
             self._inputs.append(s)
+        with gui.add_folder("Status"):
+            self.status = gui.add_markdown("connecting...")
         with gui.add_folder("Plots (last 10 s)"):
             import viser.uplot as up
 
@@ -327,6 +340,7 @@ class ClientPanel:
         self.intent.value = params.intent_adjusted
 
     def refresh(self, snap: Snapshot) -> None:
+        self.headline.content = headline_markdown(snap, supervisor=self.supervisor)
         self.status.content = status_markdown(snap, supervisor=self.supervisor)
         self._sync(self._rt.params())
         h = self._history.arrays()

@@ -131,7 +131,8 @@ class FakeCamera:
 class FakeRuntime:
     """Implements ``RuntimeHandle`` with a 100 Hz thread of plausible data.
 
-    ``seed`` fixes the random targets and noise. Thread-safe; ``close()`` is bounded and
+    ``seed`` fixes the random targets and noise; ``retarget=False`` keeps the target on
+    the ball. Thread-safe; ``close()`` is bounded and
     idempotent.
     """
 
@@ -142,7 +143,8 @@ class FakeRuntime:
         (0.4, 0.15, 0.38),
     )
 
-    def __init__(self, *, seed: int = 0, rate_hz: float = 100.0) -> None:
+    def __init__(self, *, seed: int = 0, rate_hz: float = 100.0, retarget: bool = True) -> None:
+        self._retarget = retarget  # False: the target stays on the ball (tests)
         self._rng = np.random.default_rng(seed)
         self._lock = threading.Lock()
         self._params = TunableParams()
@@ -254,7 +256,7 @@ class FakeRuntime:
         s, p = self._state, self._params
         rng = self._rng
         now = time.monotonic()
-        if t >= s.next_target_t:  # the operator picks a new target
+        if self._retarget and t >= s.next_target_t:  # the operator picks a new target
             s.target_idx = int(rng.integers(len(self.TARGETS_WORLD_M)))
             s.target = np.asarray(self.TARGETS_WORLD_M[s.target_idx])
             s.fixation_start_t = t
@@ -319,7 +321,8 @@ class FakeRuntime:
         elapsed = 0.0 if s.trial_start_t is None else time.monotonic() - s.trial_start_t
         if s.trial_state != "running" and s.trial_end_elapsed is not None:
             elapsed = s.trial_end_elapsed
-        qpos = np.concatenate([s.tool, [0.55, 0.05, 0.465, 1, 0, 0, 0]])
+        # qpos order follows the model's body order: the ball's free joint, then the tool
+        qpos = np.concatenate([[0.55, 0.05, 0.465, 1, 0, 0, 0], s.tool])
         return Snapshot(
             t_s=t,
             simulated=True,

@@ -28,13 +28,14 @@ from app.runtime.api import Snapshot  # noqa: E402
 from app.server.boundary_mesh import boundary_mesh  # noqa: E402
 from app.server.mjcf_to_viser import model_to_meshes  # noqa: E402
 
-BOUNDARY_RGB = (255, 149, 0)
+BOUNDARY_RGB = (255, 120, 0)
 TARGET_RGB = (255, 59, 48)
 GAZE_RGB = (52, 199, 89)
 FORCE_RGB = (0, 122, 255)
 STYLUS_RGB = (90, 200, 250)
 PROXY_RGB = (175, 82, 222)
 FORCE_ARROW_M_PER_N = 0.15
+_NO_SHADOW = {"cast_shadow": False, "receive_shadow": False}
 
 
 @dataclass(frozen=True)
@@ -125,13 +126,22 @@ class SceneMirror:
                     color=(int(255 * r), int(255 * gg), int(255 * b)),
                     opacity=None if a >= 0.999 else float(a),
                     flat_shading=False,
+                    # no shadows: they cost most of the frame with software WebGL
+                    cast_shadow=False,
+                    receive_shadow=False,
                 )
-        self.target = sc.add_icosphere("/overlay/target", radius=0.012, color=TARGET_RGB)
-        self.gaze_hit = sc.add_icosphere("/overlay/gaze_point", radius=0.008, color=GAZE_RGB)
-        self.stylus = sc.add_icosphere("/overlay/stylus", radius=0.01, color=STYLUS_RGB)
-        self.proxy = sc.add_icosphere("/overlay/proxy", radius=0.008, color=PROXY_RGB)
+        self.target = sc.add_icosphere(
+            "/overlay/target", radius=0.012, color=TARGET_RGB, **_NO_SHADOW
+        )
+        self.gaze_hit = sc.add_icosphere(
+            "/overlay/gaze_point", radius=0.008, color=GAZE_RGB, **_NO_SHADOW
+        )
+        self.stylus = sc.add_icosphere(
+            "/overlay/stylus", radius=0.01, color=STYLUS_RGB, **_NO_SHADOW
+        )
+        self.proxy = sc.add_icosphere("/overlay/proxy", radius=0.008, color=PROXY_RGB, **_NO_SHADOW)
         self.gaze_ray = sc.add_line_segments(
-            "/overlay/gaze_ray", np.zeros((1, 2, 3), dtype=np.float32), GAZE_RGB, thickness=0.003
+            "/overlay/gaze_ray", np.zeros((1, 2, 3), dtype=np.float32), GAZE_RGB, thickness=0.002
         )
         self.boundary = None
         self.force = None
@@ -226,7 +236,7 @@ class SceneMirror:
                     mesh.vertices_world_m,
                     mesh.faces,
                     color=BOUNDARY_RGB,
-                    opacity=0.35,
+                    opacity=0.45,
                     side="double",
                     cast_shadow=False,
                     receive_shadow=False,

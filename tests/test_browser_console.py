@@ -1,0 +1,281 @@
+"""Browser tests: headless Debian chromium (software WebGL) driving the real console
+(viser + FastAPI) in front of the console's fake runtime. Few and quick on purpose.
+
+Screenshots go to docs/screenshots/.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from app.server.console import Console, ConsoleConfig
+from app.server.fake_runtime import FakeRuntime
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--enable-unsafe-swiftshader",
+    "--use-gl=swiftshader",
+]
+TOKEN = "browser-test-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+SHOTS = Path(__file__).resolve().parents[1] / "docs" / "screenshots"
+
+if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
+    pytest.skip("Debian chromium not installed", allow_module_level=True)
+sync_api = pytest.importorskip("playwright.sync_api")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def console():
+    c = Console(
+        FakeRuntime(seed=2, retarget=False),
+        config=ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=TOKEN),
+    ).start()
+    yield c
+    c.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+def offline_page(browser, external: list[str]):
+    """A page that may only talk to 127.0.0.1: anything else is recorded and refused."""
+    ctx = browser.new_context(viewport={"width": 1024, "height": 720})
+    page = ctx.new_page()
+    page.set_default_timeout(60_000)  # software WebGL on 2 shared cores is slow
+
+    def route(r):
+        url = r.request.url
+        if url.startswith(("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:")):
+            r.continue_()
+        else:
+            external.append(url)
+            r.abort()
+
+    page.route("**/*", route)
+    return page
+
+
+def api(console, method, path, **kw):
+    return httpx.request(method, console.api_url + path, timeout=5.0, **kw)
+
+
+def put_params(console, **changes):
+    r = api(console, "PUT", "/api/params", json=changes, headers=AUTH)
+    assert r.status_code == 200, r.text
+    t_end = time.monotonic() + 3
+    while time.monotonic() < t_end:
+        p = api(console, "GET", "/api/params").json()
+        if all(p[k] == v for k, v in changes.items()):
+            return p
+        time.sleep(0.02)
+    raise AssertionError(f"params {changes} not applied")
+
+
+def status(console):
+    return api(console, "GET", "/api/status").json()
+
+
+def wait_status(console, pred, timeout_s=5.0):
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        s = status(console)
+        if pred(s):
+            return s
+        time.sleep(0.02)
+    raise AssertionError("status condition not met")
+
+
+def slider_thumb(page, label: str):
+    target = page.get_by_text(label, exact=True).get_attribute("for")
+    return page.locator(f'[id="{target}"] [role="slider"]')
+
+
+def login(page, token: str) -> None:
+    row = page.get_by_text("token", exact=True).locator(
+        "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
+    )
+    box = row.locator("input")
+    box.fill(token)
+    box.press("Enter")
+    page.get_by_role("button", name="Become supervisor").click()
+
+
+def dismiss_notifications(page) -> None:
+    """Close viser's 'software WebGL' notice (expected here) so screenshots are clean."""
+    page.wait_for_timeout(500)
+    for b in page.locator(".mantine-Notification-closeButton").all():
+        b.click()
+
+
+def look_at_target(console, page_index: int = -1) -> None:
+    """Point the newest browser's view at the target from close by."""
+    s = status(console)
+    tgt = np.asarray(s["target_world_m"])
+    client = list(console.viser_server.get_clients().values())[page_index]
+    client.camera.position = tgt + np.array([0.0, -0.28, 0.22])
+    client.camera.look_at = tgt + np.array([0.0, 0.0, 0.03])
+
+
+def changed_fraction(png_a: bytes, png_b: bytes) -> float:
+    """Fraction of scene pixels (left of the GUI panel) that differ clearly."""
+    import cv2
+
+    a, b = (
+        cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR).astype(int)
+        for p in (png_a, png_b)
+    )
+    diff = np.abs(a - b).sum(axis=2)[:, : int(a.shape[1] * 0.72)]
+    return float((diff > 40).mean())
+
+
+def test_supervisor_console_offline_cone_slider_estop(console, browser):
+    put_params(console, mode="boundary", intent_adjusted=False, height_m=0.1, wall_angle_deg=45.0)
+    external: list[str] = []
+    page = offline_page(browser, external)
+    page.goto(console.viser_url)
+    page.get_by_text("SIMULATION").first.wait_for(timeout=20_000)
+    dismiss_notifications(page)
+    assert external == [], f"the console fetched from the network: {external}"
+
+    # the scene shows the cone: it tints the view orange where it is, and stops when off
+    wait_status(console, lambda s: s["boundary_rendered"]["height_m"] > 0.05)
+    look_at_target(console)
+    page.wait_for_timeout(2500)
+    with_cone = page.screenshot()
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    (SHOTS / "browser_cone.png").write_bytes(with_cone)
+    again_with_cone = page.screenshot()
+    put_params(console, mode="none")
+    page.wait_for_timeout(1500)
+    without_cone = page.screenshot()
+    # the cone covers a clear part of the view; what else moves meanwhile is far less
+    noise = changed_fraction(with_cone, again_with_cone)
+    cone = changed_fraction(with_cone, without_cone)
+    print(f"cone changes {100 * cone:.1f} % of the view, motion alone {100 * noise:.1f} %")
+    assert cone > 0.03 and cone > 3 * noise
+    put_params(console, mode="boundary", bottom_radius_m=0.03)
+
+    # observer until the token is entered
+    thumb = slider_thumb(page, "S bottom radius (cm)")
+    assert thumb.get_attribute("aria-disabled") == "true"
+    login(page, TOKEN)
+    page.wait_for_function(
+        "el => el.getAttribute('aria-disabled') !== 'true'", arg=thumb.element_handle()
+    )
+
+    # moving the S slider changes /api/params; the rendered cone follows at its rate limit
+    wait_status(console, lambda s: abs(s["boundary_rendered"]["bottom_radius_m"] - 0.03) < 1e-3)
+    samples: list[tuple[float, float]] = []  # (runtime t_s, rendered S)
+    sampling = threading.Event()
+    sampling.set()
+
+    def sample():
+        while sampling.is_set():
+            st = status(console)
+            samples.append((st["t_s"], st["boundary_rendered"]["bottom_radius_m"]))
+            time.sleep(0.02)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    thumb.focus()
+    t0 = time.monotonic()
+    page.keyboard.press("End")  # S to its maximum, 7 cm
+    # (timing is reported, not asserted: on 2 shared cores with software WebGL a key
+    # press alone can take a second; bench/console_latency.py measures it)
+    while api(console, "GET", "/api/params").json()["bottom_radius_m"] != 0.07:
+        assert time.monotonic() - t0 < 20.0, "the slider did not reach /api/params"
+        time.sleep(0.005)
+    print(f"slider -> /api/params: {1000 * (time.monotonic() - t0):.0f} ms (under load)")
+    wait_status(console, lambda s: s["boundary_rendered"]["bottom_radius_m"] >= 0.07 - 1e-9, 10)
+    sampling.clear()
+    sampler.join()
+    # the rendered S ramps from 3 to 7 cm at the 5 cm/s rate limit (runtime time), never
+    # jumping, and ends at the set value
+    s_values = [v for _, v in samples]
+    assert s_values == sorted(s_values), "rendered S must move monotonically to the set S"
+    for (ta, va), (tb, vb) in zip(samples, samples[1:], strict=False):
+        assert vb - va <= 0.05 * (tb - ta) + 1e-6
+    ramp = [t for t, v in samples if 0.0305 < v < 0.0695]
+    assert ramp and s_values[-1] == pytest.approx(0.07, abs=1e-6)
+    t_start = max(t for t, v in samples if v <= 0.0301)
+    t_end = min(t for t, v in samples if v >= 0.0699)
+    assert t_end - t_start >= 0.04 / 0.05 - 0.05  # 4 cm at 5 cm/s
+
+    # the e-stop button zeroes the force
+    put_params(console, mode="guidance", intent_adjusted=False)
+    wait_status(console, lambda s: s["force_norm_n"] > 0.01)
+    page.get_by_role("button", name="E-STOP").click()
+    s = wait_status(console, lambda s: s["estop"])
+    assert s["force_norm_n"] == 0.0
+    page.wait_for_timeout(600)
+    page.screenshot(path=str(SHOTS / "browser_estop.png"))
+    page.get_by_role("button", name="Re-arm").click()
+    wait_status(console, lambda s: not s["estop"])
+    page.context.close()
+
+
+def test_observer_cannot_change_parameters(console, browser):
+    put_params(console, mode="boundary", bottom_radius_m=0.03)
+    before = api(console, "GET", "/api/params").json()
+    external: list[str] = []
+    page = offline_page(browser, external)
+    page.goto(console.viser_url)
+    page.get_by_text("observer (read-only)").first.wait_for(timeout=20_000)
+    thumb = slider_thumb(page, "S bottom radius (cm)")
+    assert thumb.get_attribute("aria-disabled") == "true"
+    thumb.focus()
+    page.keyboard.press("End")
+    page.get_by_role("button", name="E-STOP").click(force=True)
+    login(page, "wrong-token")
+    page.get_by_text("token refused").wait_for()
+    thumb.focus()
+    page.keyboard.press("End")
+    page.wait_for_timeout(800)
+    assert api(console, "GET", "/api/params").json() == before
+    assert not status(console)["estop"]
+    page.context.close()
+
+
+def test_operator_screen_mouse_is_gaze(console, browser):
+    external: list[str] = []
+    page = offline_page(browser, external)
+    page.goto(f"{console.api_url}/operator?token={TOKEN}")
+    page.wait_for_function("window.__gg && window.__gg.authed === true", timeout=10_000)
+    page.wait_for_function("window.__gg.telemetry && window.__gg.telemetry.simulated")
+    assert page.locator("#sim").is_visible()
+    box = page.locator("#view").bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    s = wait_status(console, lambda s: s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2)
+    assert abs(s["gaze_px"][1] - 240) < 2  # the centre of the 640 x 480 camera image
+    page.wait_for_timeout(500)
+    page.screenshot(path=str(SHOTS / "browser_operator.png"))
+    assert external == []
+    page.context.close()
