@@ -61,3 +61,12 @@ def test_frozen():
     cfg = load_config(_Demo)
     with pytest.raises(Exception):  # noqa: B017 - pydantic raises ValidationError on frozen
         cfg.name = "z"
+
+
+class _Numbered(ConfigModel):
+    sets: dict[int, _Inner] = {1: _Inner(gain=0.5), 2: _Inner(gain=1.5)}
+
+
+def test_nested_override_without_file_changes_one_field():
+    cfg = load_config(_Numbered, None, ["sets.2.gain=0.25"])
+    assert cfg.sets[2].gain == 0.25 and cfg.sets[1].gain == 0.5

@@ -89,12 +89,32 @@ def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]
         path, value = parse_override(text)
         node = out
         for part in path[:-1]:
+            part = _existing_key(node, part)
             child = node.get(part)
             if not isinstance(child, dict):
                 child = {}
                 node[part] = child
             node = child
-        node[path[-1]] = value
+        node[_existing_key(node, path[-1])] = value
+    return out
+
+
+def _existing_key(node: dict[str, Any], part: str) -> Any:
+    """The key of ``node`` that ``part`` names: itself, or the int it spells when the
+    mapping is keyed by ints (e.g. numbered parameter sets)."""
+    if part not in node and part.lstrip("-").isdigit() and int(part) in node:
+        return int(part)
+    return part
+
+
+def _deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in top.items():
+        key = _existing_key(out, key) if isinstance(key, str) else key
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
     return out
 
 
@@ -136,6 +156,9 @@ def load_config(
             data = data.get(section, {}) or {}
             source = f"{path} [{section}]"
     if overrides:
-        data = apply_overrides(data, overrides)
+        # Overrides apply on top of the full defaults, so a nested override such as
+        # ``parameter_sets.2.height_m=0.1`` changes one field, not the whole entry.
+        defaults = model_cls().model_dump(mode="python")
+        data = apply_overrides(_deep_merge(defaults, data), overrides)
         source += " + overrides"
     return validate_config(model_cls, data, source=source)
