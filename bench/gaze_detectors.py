@@ -10,8 +10,10 @@ tuning seeds (0-9) with one parameter set for both profiles; the report uses oth
 
 Human-labelled data: none is used. No package installable here from a registry ships a
 human-labelled eye-movement data set (e.g. Andersson et al. 2017, Lund; GazeCom; Hollywood2
-EM) with its labels; those are downloads from their own sites, and this machine has no
-internet beyond package registries. Nothing is fabricated in their place.
+EM) with its labels; those are downloads from their own sites (remodnav's own labelled
+tests fetch Andersson et al.'s annotated files with datalad at test time; the wheel does
+not contain them), and this machine has no internet beyond package registries. Nothing
+is fabricated in their place.
 
 Detectors (kappa is Cohen's kappa of fixation vs not, over the samples the tracker
 reports as valid; lost samples are given to the peers as NaN / their missing marker):

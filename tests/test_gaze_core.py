@@ -338,3 +338,33 @@ def test_dropped_samples_and_fractional_irregular_times():
     for k in after_gap:  # the samples right after each drop extend the window
         assert est[k].label == "fixation"
         assert est[k].duration_s - est[k - 1].duration_s == pytest.approx(t[k] - t[k - 1])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.floats(-1, 1), min_size=4, max_size=4).filter(
+        lambda q: sum(v * v for v in q) > 0.01
+    ),
+    st.lists(st.floats(-2, 2), min_size=3, max_size=3),
+    st.floats(0, 639),
+    st.floats(0, 479),
+    st.floats(0.2, 5.0),
+)
+def test_deproject_then_project_is_identity(q, trans, u, v, depth):
+    w, x, y, z = np.asarray(q) / np.linalg.norm(q)
+    R = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = trans
+    tg = GazeTargeter(intrinsics=K, T_world_camera=T)
+    p = tg.target_from_image_px(u, v, lambda *_: np.full(5, depth))
+    # the point lies at the given depth along the optical axis of the camera
+    p_cam = R.T @ (p - np.asarray(trans))
+    assert p_cam[2] == pytest.approx(depth, rel=1e-9)
+    assert tg.project_world_to_image(p) == pytest.approx((u, v), abs=1e-6)
