@@ -11,6 +11,8 @@
   // exposed for tests and the latency bench
   const gg = (window.__gg = { telemetry: null, gazeLog: [], errors: [], authed: false });
   let image = null; // ImageBitmap of the latest camera frame
+  // gaze and target are in camera-image px (camera_size_px, e.g. 640 x 480); the JPEG
+  // may be smaller (the console renders it at reduced size) and is scaled to fit
   let imgW = 640, imgH = 480;
   let ws = null;
 
@@ -50,7 +52,7 @@
       const r = await fetch("/api/camera.jpg", { cache: "no-store" });
       if (r.ok) {
         const bmp = await createImageBitmap(await r.blob());
-        image = bmp; imgW = bmp.width; imgH = bmp.height;
+        image = bmp;
       }
     } catch (e) { /* server restarting: keep the last frame */ }
     setTimeout(pollCamera, 100);
@@ -58,7 +60,7 @@
 
   function onTelemetry(t) {
     gg.telemetry = t;
-    if (t.camera_size_px && !image) { imgW = t.camera_size_px[0]; imgH = t.camera_size_px[1]; }
+    if (t.camera_size_px) { imgW = t.camera_size_px[0]; imgH = t.camera_size_px[1]; }
     if (t.gaze_px) gg.gazeLog.push([Date.now() / 1000, t.gaze_px[0], t.gaze_px[1]]);
     if (gg.gazeLog.length > 2000) gg.gazeLog.splice(0, 1000);
     el("sim").hidden = !t.simulated;

@@ -83,8 +83,9 @@ def run_demo(args) -> int:
     except ValueError as exc:
         print(f"gazeguide demo: {exc}", file=sys.stderr)
         return 2
+    print("starting the simulation runtime ...", flush=True)
     runtime = make_demo_runtime(task=args.task, seed=args.seed, fake=args.fake)
-    return _serve(runtime, cfg, banner="gazeguide demo (SIMULATION)")
+    return _serve(runtime, cfg, banner="gazeguide demo (SIMULATION)", scene=(args.task, args.seed))
 
 
 def run_serve(args) -> int:
@@ -107,10 +108,14 @@ def run_serve(args) -> int:
     except ValueError as exc:  # ConfigError is a ValueError and names key and range
         print(f"gazeguide serve: {exc}", file=sys.stderr)
         return 2
-    return _serve(runtime, cfg, banner=f"gazeguide serve ({args.config})")
+    from app.runtime.config import load_runtime_config
+
+    dev = load_runtime_config(args.config, args.set or ()).devices
+    scene = (dev.task, dev.seed) if getattr(dev, "type", None) == "sim" else None
+    return _serve(runtime, cfg, banner=f"gazeguide serve ({args.config})", scene=scene)
 
 
-def _serve(runtime, cfg, *, banner: str) -> int:
+def _serve(runtime, cfg, *, banner: str, scene: tuple[str, int] | None = None) -> int:
     from app.server.console import Console
 
     stop = threading.Event()
@@ -119,7 +124,7 @@ def _serve(runtime, cfg, *, banner: str) -> int:
         stop.set()
 
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    console = Console(runtime, config=cfg, owns_runtime=True)
+    console = Console(runtime, config=cfg, owns_runtime=True, scene=scene)
     try:
         try:
             console.start()

@@ -75,23 +75,23 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
-ModelFactory = Callable[[Snapshot], "tuple[object, object]"]
+SceneKey = tuple
+ModelFactory = Callable[[SceneKey], object]
 
 
-def default_scene_model(snap: Snapshot):
-    """(key, MjModel) of the scene the snapshot comes from: the fake runtime's own
-    scene, else ``app.sim.scene.build_model(task, seed)`` (seed from ``extra``)."""
+def default_scene_model(key: SceneKey):
+    """The MjModel of a scene key: ``("fake",)`` is the fake runtime's own scene, else
+    ``(task, seed)`` is ``app.sim.scene.build_model(task, seed=seed)``."""
     import mujoco
 
-    extra = snap.extra or {}
-    if extra.get("source") == "fake":
+    if key == ("fake",):
         from app.server.fake_runtime import FAKE_SCENE_XML
 
-        return ("fake",), mujoco.MjModel.from_xml_string(FAKE_SCENE_XML)
+        return mujoco.MjModel.from_xml_string(FAKE_SCENE_XML)
     from app.sim.scene import build_model
 
-    seed = int(extra.get("scene_seed", extra.get("seed", 0)) or 0)
-    return (snap.task, seed), build_model(snap.task, seed=seed)
+    task, seed = key
+    return build_model(task, seed=seed)
 
 
 class Console:
@@ -103,13 +103,17 @@ class Console:
         *,
         config: ConsoleConfig = ConsoleConfig(),
         owns_runtime: bool = True,
+        scene: tuple[str, int] | None = None,
         model_factory: ModelFactory = default_scene_model,
     ) -> None:
+        """``scene`` = (task, seed) of the simulation the runtime runs, for the mirror when
+        the snapshots do not say (``extra["scene_seed"]``)."""
         self.runtime = runtime
         self.config = config
         self.token = config.token or secrets.token_urlsafe(12)
         self._owns_runtime = owns_runtime
         self._model_factory = model_factory
+        self._scene = scene
         self._stop = threading.Event()
         self._closed = False
         self._close_lock = threading.Lock()
@@ -248,16 +252,21 @@ class Console:
             self._panels[client.client_id] = panel
 
     def _set_initial_view(self) -> None:
-        """Start every browser's view near the scene camera (a little behind and above
-        it), so the workspace fills the view."""
+        """Start every browser's view on the workspace the scene camera watches, from a
+        three-quarter angle beside the camera (not through it: its frustum is drawn)."""
         cam = None if self.mirror is None else self.mirror.camera()
         if cam is None:
             return
         R, t = cam.T_world_camera[:3, :3], cam.T_world_camera[:3, 3]
         forward = R[:, 2]
+        # the point the camera looks at, where its axis meets the table (z = 0) or 0.8 m
+        depth = -t[2] / forward[2] if forward[2] < -1e-3 else 0.8
+        look_at = t + min(max(depth, 0.3), 2.0) * forward
+        a = np.radians(50.0)
+        rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0, 0, 1.0]])
         ic = self.viser_server.initial_camera
-        ic.position = t - 0.25 * forward + np.array([0.0, 0.0, 0.1])
-        ic.look_at = t + 0.8 * forward
+        ic.position = look_at + 0.9 * (rz @ (t - look_at))
+        ic.look_at = look_at
         ic.up = (0.0, 0.0, 1.0)
 
     def _client_disconnected(self, client) -> None:
@@ -276,7 +285,7 @@ class Console:
 
         self._mirror_key = self._scene_key(snap)  # also on failure: no retry storm
         try:
-            _, model = self._model_factory(snap)
+            model = self._model_factory(self._mirror_key)
         except Exception:
             log.exception("cannot build the scene model; the scene shows no robot")
             return
@@ -286,12 +295,15 @@ class Console:
         self.mirror = SceneMirror(self.viser_server, model, camera_size_px=size)
         self._set_initial_view()
 
-    @staticmethod
-    def _scene_key(snap: Snapshot):
+    def _scene_key(self, snap: Snapshot) -> SceneKey:
         extra = snap.extra or {}
         if extra.get("source") == "fake":
             return ("fake",)
-        return (snap.task, int(extra.get("scene_seed", extra.get("seed", 0)) or 0))
+        if "scene_seed" in extra:
+            return (snap.task, int(extra["scene_seed"]))
+        if self._scene is not None:
+            return tuple(self._scene)
+        return (snap.task, 0)
 
     def _publish_loop(self) -> None:
         period = 1.0 / self.config.publish_hz

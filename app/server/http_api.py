@@ -506,8 +506,13 @@ def create_app(
         return HTMLResponse(_index_html(viser_url))
 
     @app.get("/operator", include_in_schema=False)
-    def operator_page() -> RedirectResponse:
-        return RedirectResponse("/web/operator.html")
+    def operator_page(request: Request) -> RedirectResponse:
+        query = request.url.query  # keeps ?token=... for the page's script
+        return RedirectResponse("/web/operator.html" + (f"?{query}" if query else ""))
+
+    @app.get("/favicon.ico", include_in_schema=False)
+    def favicon() -> Response:
+        return Response(status_code=204)
 
     if WEB_DIR.is_dir():
         app.mount("/web", StaticFiles(directory=WEB_DIR), name="web")
