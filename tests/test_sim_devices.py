@@ -243,3 +243,23 @@ def test_timeout_fires():
     for _ in range(250):
         w.step(0.001)
     assert w.monitor.update() == (False, "timeout")
+
+
+def test_reset_starts_a_fresh_trial_world_on_a_running_clock():
+    ds = make_sim_devices("grasping", 3)
+    w = ds.extras["world"]
+    a = _free_qadr(w, w.layout.obstacles[0].name)
+    w.data.qpos[a] += 0.05
+    for _ in range(200):
+        w.step(0.001)
+    assert w.monitor.update() == (False, "obstacle_disturbed")
+    t = w.t_s
+    w.reset(seed=4)
+    assert w.seed == 4 and w.t0_s == t and w.t_s == t  # the core's clock never goes back
+    assert ds.camera.model is w.model  # the same camera device, on the new scene
+    assert w.monitor.update() is None
+    assert w.layout == scene.object_layout("grasping", seed=4)
+    for _ in range(100):
+        w.step(0.001)
+    samples = ds.gaze.read_new()
+    assert samples and all(s.t_s >= t for s in samples[-5:])

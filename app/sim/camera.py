@@ -82,6 +82,14 @@ class SimDepthCamera:
         # the robot's own geoms are excluded from nothing: the camera sees the arm too
         self._ray_group = None
 
+    def rebind(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Point this camera at a new model/data (a world reset to another layout); the
+        camera's pose and intrinsics are the scene's and do not change."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.model, self.data = model, data
+
     # ---- lifecycle -----------------------------------------------------------------
     def connect(self) -> None:
         self._connected = True

@@ -63,6 +63,7 @@ class SimEye:
         image_px_of: Callable[[tuple[float, float, float]], tuple[float, float]],
         *,
         rng: np.random.Generator,
+        t0_s: float = 0.0,
     ) -> None:
         self.cfg = config
         self.screen = screen
@@ -71,20 +72,20 @@ class SimEye:
         self.rng = rng
         self.ppd = px_per_deg(screen)
         self.period_s = 1.0 / config.rate_hz
-        self.next_sample_t_s = 0.0
+        self.next_sample_t_s = t0_s
         self.phase: Phase = "idle"
         # aim: which point, its kind, until when
         self.aim_kind = "center"
         self.aim_index = 0
-        self.aim_until_s = 0.0
+        self.aim_until_s = t0_s
         self.eye_px = np.array([screen.width_px / 2.0, screen.height_px / 2.0])
         self.offset_px = np.zeros(2)  # landing error + drift + microsaccades, screen px
         self.saccade: tuple[np.ndarray, np.ndarray, float, float] | None = None
-        self.next_micro_s = self._exp(1.0 / max(config.microsaccade_rate_hz, 1e-6))
-        self.next_blink_s = self._exp(config.blink_interval_s)
+        self.next_micro_s = t0_s + self._exp(1.0 / max(config.microsaccade_rate_hz, 1e-6))
+        self.next_blink_s = t0_s + self._exp(config.blink_interval_s)
         self.blink_end_s = -1.0
         rate_loss = config.loss_rate_per_min / 60.0
-        self.next_loss_s = self._exp(1.0 / rate_loss) if rate_loss > 0 else math.inf
+        self.next_loss_s = t0_s + self._exp(1.0 / rate_loss) if rate_loss > 0 else math.inf
         self.loss_end_s = -1.0
         self.next_glance_s = math.inf
         self.samples: list[GazeSample] = []

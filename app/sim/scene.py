@@ -465,11 +465,12 @@ def build_spec(task: TaskName, *, seed: int) -> mujoco.MjSpec:
     frame.pos = [0.0, 0.0, 0.0]
     spec.attach(arm, prefix=ARM_PREFIX, frame=frame)
 
-    # joint position servos (the real arm's low-level controller); the IK in arm.py
+    # joint position servos (the real arm's low-level controller), near critical damping
+    # for the joints' armature (4 and 2 kg m2); the IK in arm.py
     # turns the commanded tool position into their set points
     for jn in ARM_JOINTS:
         big = jn[-1] in "123"
-        _position_actuator(spec, jn, jn, kp=800.0 if big else 300.0, kv=60.0 if big else 15.0)
+        _position_actuator(spec, jn, jn, kp=800.0 if big else 300.0, kv=110.0 if big else 45.0)
     if task == "grasping":
         for i, jn in enumerate(FINGER_JOINTS, start=1):
             a = _position_actuator(spec, f"{GRIPPER_ACTUATOR}_{i}", jn, kp=4.0, kv=0.3)

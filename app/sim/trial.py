@@ -50,10 +50,13 @@ class TrialResult:
     # (m), against the true target and against the assist target the core had then.
     depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
     assist_depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
-    # deepest the tool went into the rendered forbidden region once the boundary had
-    # settled on its target (target unchanged for SETTLE_S), and the controller's own
-    # deepest stylus penetration (m)
+    # deepest the tool / the controller's proxy went into the rendered forbidden region
+    # once the boundary had settled on its target (target unchanged for SETTLE_S), the
+    # most the tool was deeper than the proxy (the arm's tracking), and the controller's
+    # own deepest stylus penetration (m)
     max_tool_penetration_m: float = field(default=0.0, repr=False)
+    max_proxy_penetration_m: float = field(default=0.0, repr=False)
+    max_tool_beyond_proxy_m: float = field(default=0.0, repr=False)
     max_stylus_penetration_m: float = field(default=0.0, repr=False)
     boundary_settled_s: float = field(default=0.0, repr=False)
 
@@ -206,6 +209,8 @@ def run_trial(
         depth_errors_at_close_m=tuple(op.depth_errors_at_close_m),
         assist_depth_errors_at_close_m=tuple(obs.assist_depth_errors),
         max_tool_penetration_m=obs.max_tool_pen,
+        max_proxy_penetration_m=obs.max_proxy_pen,
+        max_tool_beyond_proxy_m=obs.max_tool_beyond_proxy,
         max_stylus_penetration_m=float(getattr(assist_port, "max_penetration_m", 0.0)),
         boundary_settled_s=obs.settled_s,
     )
@@ -222,6 +227,8 @@ class _Observer:
         self.cam_axis = np.asarray(world.camera.T_world_camera[:3, 2], float)
         self.assist_depth_errors: list[float] = []
         self.max_tool_pen = 0.0
+        self.max_proxy_pen = 0.0
+        self.max_tool_beyond_proxy = 0.0
         self.settled_s = 0.0
         self._attempts = 0
         self._target = None
@@ -250,21 +257,29 @@ class _Observer:
             and t_s - self._target_t >= SETTLE_S
         ):
             self.settled_s += 10 * core.config.haptic_rate_hz**-1
-            self.max_tool_pen = max(self.max_tool_pen, _tool_penetration(core, world, tgt))
+            tool_pen, proxy_pen = _penetrations(core, world, tgt)
+            self.max_tool_pen = max(self.max_tool_pen, tool_pen)
+            self.max_proxy_pen = max(self.max_proxy_pen, proxy_pen)
+            self.max_tool_beyond_proxy = max(self.max_tool_beyond_proxy, tool_pen - proxy_pen)
 
 
-def _tool_penetration(core, world, tgt) -> float:
-    """How deep the simulated tool is in the rendered forbidden region (m), from the
-    core's latest result (the boundary the operator feels)."""
+def _penetrations(core, world, tgt) -> tuple[float, float]:
+    """How deep the simulated tool and the controller's proxy are in the rendered
+    forbidden region (m), from the core's latest result (the boundary the operator
+    feels)."""
     r = getattr(core, "_result", None)
     if r is None:
-        return 0.0
+        return 0.0, 0.0
     try:
         from app.controller.boundary import BoundaryParams, penetration_depth
     except ImportError:
-        return 0.0
+        return 0.0, 0.0
     s, h, th = r.boundary_rendered
     if h <= 0.0:
-        return 0.0
+        return 0.0, 0.0
     bp = BoundaryParams(bottom_radius_m=s, height_m=h, wall_angle_deg=th)
-    return float(penetration_depth(world.tool_world_m(), tgt, bp, r.approach_axis_world))
+    ax = r.approach_axis_world
+    return (
+        float(penetration_depth(world.tool_world_m(), tgt, bp, ax)),
+        float(penetration_depth(r.proxy_world_m, tgt, bp, ax)),
+    )

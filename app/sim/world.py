@@ -84,17 +84,33 @@ class SimWorld:
         device_to_world: Callable[[Vec3], Vec3] | None = None,
     ) -> None:
         self.task = task
-        self.seed = int(seed)
-        self.cfg = cfg = config or SimConfig()
+        self.cfg = config or SimConfig()
+        self._device_to_world = device_to_world or default_device_to_world(self.cfg)
+        self.t_s = 0.0
+        self.camera: SimDepthCamera | None = None
+        self.trial_index = 0
+        self._build(int(seed), t0_s=0.0)
+
+    def reset(self, *, seed: int | None = None) -> None:
+        """Start a fresh trial world (the runtime core calls this on StartTrial with a
+        seed and on ResetTrial): ``seed`` None keeps the layout. The clock ``t_s`` keeps
+        running (the core's time is the world's); the camera device stays the same
+        object, re-pointed at the new model."""
+        self.trial_index += 1
+        self._build(self.seed if seed is None else int(seed), t0_s=self.t_s)
+
+    def _build(self, seed: int, *, t0_s: float) -> None:
+        task, cfg = self.task, self.cfg
+        self.seed = seed
         self.layout = scene.object_layout(task, seed=seed)
         self.model = scene.build_model(task, seed=seed)
         self.model.opt.timestep = cfg.physics_timestep_s
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
         scene.reset_data(m, d)
-        self.rng = np.random.default_rng([self.seed, 11])
-        self.t_s = 0.0
-        self.t0_s = 0.0
+        # a reset with the same seed is a new trial: new noise, same participant
+        rs = [self.seed, self.trial_index]
+        self.t0_s = t0_s
         # arm
         self.ik = ArmIK(m, config=IKConfig(damping=cfg.arm.ik_damping_m))
         self.q_des = d.qpos[self.ik.qadr].copy()
@@ -116,11 +132,12 @@ class SimWorld:
         self._sp = [float(v) for v in d.site_xpos[self.site_id]]  # set point (world, m)
         self._tc = tuple(self._sp)  # last commanded tool position (world, m)
         self._physics_debt_s = 0.0
-        self._next_decision_s = 0.0
+        self._next_decision_s = t0_s
         self._force = (0.0, 0.0, 0.0)
         d.ctrl[: self.n_arm] = self.q_des
         d.ctrl[self.gripper_ids] = self._grip_open
         self._ik_every = max(1, round(cfg.arm.ik_period_s / cfg.physics_timestep_s))
+        self._kv_arm = -m.actuator_biasprm[: self.n_arm, 2].copy()  # servo damping (N m s)
         self._step_count = 0
         self.grasp_active = False
         self.finger_geoms: dict[int, int] = {}
@@ -130,15 +147,18 @@ class SimWorld:
                 if name.endswith((f"c_prox_{i}", f"c_tip_{i}")):
                     self.finger_geoms[g] = i
         # camera, eye, operator
-        self.camera = SimDepthCamera(m, d)
+        if self.camera is None:
+            self.camera = SimDepthCamera(m, d)
+        else:
+            self.camera.rebind(m, d)
         participant_id = cfg.participant if cfg.participant is not None else self.seed
         self.participant = draw_participant(cfg.operator, participant_id)
-        self.mapping = AffineMap.from_function(device_to_world or default_device_to_world(cfg))
+        self.mapping = AffineMap.from_function(self._device_to_world)
         cam_axis = self.camera.T_world_camera[:3, 2]
         obstacle_top = max(
             (o.pos_world_m[2] + o.half_size_m[2] for o in self.layout.obstacles), default=0.0
         )
-        self._reach_start_s = cfg.eye.scan_duration_s + cfg.eye.look_ahead_s
+        self._reach_start_s = t0_s + cfg.eye.scan_duration_s + cfg.eye.look_ahead_s
         self.operator = SimOperator(
             self.participant,
             task=task,
@@ -149,7 +169,7 @@ class SimWorld:
             mapping=self.mapping,
             start_world_m=tuple(self._sp),
             reach_start_s=self._reach_start_s,
-            rng=np.random.default_rng([self.seed, 12]),
+            rng=np.random.default_rng([*rs, 12]),
         )
         k = self.camera.intrinsics
         self.eye = SimEye(
@@ -157,7 +177,8 @@ class SimWorld:
             cfg.screen,
             (k.width_px, k.height_px),
             lambda p: self.camera.project(p)[:2],
-            rng=np.random.default_rng([self.seed, 13]),
+            rng=np.random.default_rng([*rs, 13]),
+            t0_s=t0_s,
         )
         self._obstacle_points = tuple(
             (o.pos_world_m[0], o.pos_world_m[1], o.pos_world_m[2] + o.half_size_m[2])
@@ -178,6 +199,7 @@ class SimWorld:
     def set_device_to_world(self, device_to_world: Callable[[Vec3], Vec3]) -> None:
         """Use the controller's device->world mapping for the operator's idea of it (and
         move the hand so the stylus maps to where the tool is now)."""
+        self._device_to_world = device_to_world
         self.mapping = AffineMap.from_function(device_to_world)
         op = self.operator
         op.mapping = self.mapping
@@ -193,7 +215,7 @@ class SimWorld:
 
     # ---- stepping ------------------------------------------------------------------
     def _eye_phase(self, t: float) -> str:
-        if t < self.cfg.eye.scan_duration_s:
+        if t - self.t0_s < self.cfg.eye.scan_duration_s:
             return "scan"
         if t < self._reach_start_s:
             return "look_ahead"
@@ -253,7 +275,13 @@ class SimWorld:
                 sp[1] += ey * k
                 sp[2] += ez * k
         if self._step_count % self._ik_every == 0:
-            self.q_des = self.ik.step(self.q_des, np.array(self._sp))
+            q_new = self.ik.step(self.q_des, np.array(self._sp))
+            # velocity feed-forward: the servos' damping then acts on the velocity error
+            # (kv (qd_des - qd)), not on the velocity itself, so a moving set point is
+            # followed without the lag kv/kp (75 ms) would give
+            qd_des = (q_new - self.q_des) / (self._ik_every * ts)
+            d.qfrc_applied[self.ik.dadr] = self._kv_arm * qd_des
+            self.q_des = q_new
             d.ctrl[: self.n_arm] = self.q_des
             d.ctrl[self.gripper_ids] = (
                 self._grip_closed if self.gripper_closed_cmd else self._grip_open
