@@ -32,4 +32,6 @@ target:
   min_height_m: null
 min_fixation_s: 0.1        # a fixation sets the target once it has lasted this long (s)
 retarget_px: 2.0           # ... and again when its centroid moves this far (image px)
+history_window_s: null     # e.g. 2.0: target = candidate with most fixation time in this window (s)
+history_merge_radius_m: 0.03   # targets closer than this are one candidate (m)
 max_untracked_s: 0.75      # SPEC: confidence 0 after more than this long untracked

@@ -18,12 +18,13 @@ PANE = VideoPane(
 )
 
 
-def make_pipeline(**target_kw):
+def make_pipeline(history_window_s=None, **target_kw):
     T = np.eye(4)
     T[:3, :3] = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])  # looking down from 1 m
     T[:3, 3] = [0.0, 0.0, 1.0]
     tg = GazeTargeter(intrinsics=K, T_world_camera=T, config=TargetConfig(**target_kw))
-    return GazePipeline(targeter=tg, pane=PANE, config=PipelineConfig(min_fixation_s=0.1))
+    cfg = PipelineConfig(min_fixation_s=0.1, history_window_s=history_window_s)
+    return GazePipeline(targeter=tg, pane=PANE, config=cfg)
 
 
 def look(p, t0, x, y, patch, *, dur=0.3, rate=60.0, valid=True):
@@ -99,3 +100,34 @@ def test_gaze_config_yaml_restates_defaults_and_builds_a_pipeline():
         load_gaze_config(None, ["fixation.step_k=-1"])
     with pytest.raises(ConfigError, match="set together"):
         load_gaze_config(None, ["target.support_z_m=0.0"])
+
+
+@pytest.mark.parametrize("history", [None, 2.0])
+def test_gaze_history_keeps_the_most_looked_at_candidate(history):
+    depth = np.full((480, 640), 0.8)
+    patch = depth_patch_from_image(depth)
+    p = make_pipeline(history_window_s=history)
+    look(p, 0.0, 960.0, 540.0, patch, dur=1.0)  # object A at the image centre, 1 s
+    outs = look(p, 1.0, 1200.0, 540.0, patch, dur=0.3)  # a 0.3 s glance at B
+    a = np.array([0.0, 0.0, 0.2])
+    if history is None:  # latest fixation wins
+        assert outs[-1].target_world_m[0] > 0.05
+    else:  # A has more fixation time in the last 2 s
+        np.testing.assert_allclose(outs[-1].target_world_m, a, atol=1e-9)
+        outs = look(p, 1.3, 1200.0, 540.0, patch, dur=1.5)  # now B for longer
+        assert outs[-1].target_world_m[0] > 0.05
+
+
+def test_target_history_window_and_merging():
+    from app.gaze.pipeline import TargetHistory
+
+    h = TargetHistory(window_s=1.0, merge_radius_m=0.05)
+    h.observe(0.0, np.array([0.0, 0.0, 0.0]), 0.5)
+    h.observe(0.1, np.array([0.02, 0.0, 0.0]), 0.2)  # same candidate
+    h.observe(0.2, np.array([1.0, 0.0, 0.0]), 0.6)
+    ranked = h.dwell(0.5)
+    assert len(ranked) == 2 and ranked[0][1] == pytest.approx(0.7)
+    assert h.dwell(1.05)[0][1] == pytest.approx(0.6)  # the first one aged out
+    assert h.best(5.0) is None
+    with pytest.raises(ValueError, match="window_s"):
+        TargetHistory(window_s=0.0)

@@ -15,7 +15,7 @@ from app.gaze.fixation import (
     label_recording,
 )
 from app.gaze.geometry import ScreenGeometry, VideoPane
-from app.gaze.pipeline import GazeOutput, GazePipeline, PipelineConfig
+from app.gaze.pipeline import GazeOutput, GazePipeline, PipelineConfig, TargetHistory
 from app.gaze.target import GazeTargeter, TargetConfig, TargetResult, depth_patch_from_image
 
 __all__ = [
@@ -33,6 +33,7 @@ __all__ = [
     "PipelineConfig",
     "ScreenGeometry",
     "TargetConfig",
+    "TargetHistory",
     "TargetResult",
     "TrackingLossMonitor",
     "VideoPane",

@@ -23,16 +23,79 @@ from app.gaze.geometry import ScreenGeometry, VideoPane
 from app.gaze.target import DepthPatchFn, GazeTargeter, TargetReason
 
 
+class TargetHistory:
+    """Gaze history over candidate targets (SPEC section 4, beyond the paper): fixation
+    time (s) spent on each candidate (world points within ``merge_radius_m`` are one
+    candidate) over the last ``window_s``; :meth:`best` is the most-looked-at candidate, so
+    a glance at an obstacle does not steal the target from the object being worked on."""
+
+    def __init__(self, *, window_s: float = 2.0, merge_radius_m: float = 0.03) -> None:
+        if not (math.isfinite(window_s) and window_s > 0):
+            raise ValueError(f"TargetHistory.window_s must be > 0, got {window_s!r}")
+        if not (math.isfinite(merge_radius_m) and merge_radius_m > 0):
+            raise ValueError(f"TargetHistory.merge_radius_m must be > 0, got {merge_radius_m!r}")
+        self.window_s = window_s
+        self.merge_radius_m = merge_radius_m
+        self._cands: list[tuple[np.ndarray, list[tuple[float, float]]]] = []
+
+    def reset(self) -> None:
+        self._cands.clear()
+
+    def observe(self, t_s: float, p_world_m: np.ndarray, dwell_s: float) -> None:
+        """Add ``dwell_s`` seconds of fixation on ``p_world_m`` (world, m) at time ``t_s``."""
+        p = np.asarray(p_world_m, dtype=float).reshape(3)
+        self._prune(t_s)
+        best_i, best_d = -1, math.inf
+        for i, (c, _) in enumerate(self._cands):
+            d = float(np.linalg.norm(c - p))
+            if d < best_d:
+                best_i, best_d = i, d
+        if best_i >= 0 and best_d <= self.merge_radius_m:
+            self._cands[best_i][1].append((t_s, dwell_s))
+        else:
+            self._cands.append((p.copy(), [(t_s, dwell_s)]))
+
+    def dwell(self, t_s: float) -> list[tuple[np.ndarray, float]]:
+        """Candidates and their fixation time (s) within the window, most first."""
+        self._prune(t_s)
+        out = [(c.copy(), sum(d for _, d in obs)) for c, obs in self._cands]
+        return sorted(out, key=lambda cd: -cd[1])
+
+    def best(self, t_s: float) -> np.ndarray | None:
+        ranked = self.dwell(t_s)
+        return ranked[0][0] if ranked else None
+
+    def _prune(self, t_s: float) -> None:
+        lo = t_s - self.window_s
+        kept = []
+        for c, obs in self._cands:
+            obs = [o for o in obs if o[0] > lo]
+            if obs:
+                kept.append((c, obs))
+        self._cands = kept
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class PipelineConfig:
     """When a fixation sets a target: after ``min_fixation_s`` (s) of fixation; again when
-    its centroid moves ``retarget_px`` (image px). ``max_untracked_s``: SPEC's 0.75 s."""
+    its centroid moves ``retarget_px`` (image px). ``max_untracked_s``: SPEC's 0.75 s.
+    ``history_window_s``: when set, the target is the candidate with the most fixation
+    time over that window (:class:`TargetHistory`), else the latest fixation's."""
 
     min_fixation_s: float = 0.1
     retarget_px: float = 2.0
     max_untracked_s: float = 0.75
+    history_window_s: float | None = None
+    history_merge_radius_m: float = 0.03
 
     def __post_init__(self) -> None:
+        if self.history_window_s is not None and not (
+            math.isfinite(self.history_window_s) and self.history_window_s > 0
+        ):
+            raise ValueError(
+                "PipelineConfig.history_window_s must be > 0 or None, "
+                f"got {self.history_window_s!r}"
+            )
         for name in ("min_fixation_s", "retarget_px"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -77,6 +140,12 @@ class GazePipeline:
         self.monitor = TrackingLossMonitor(max_untracked_s=self.config.max_untracked_s)
         self.targeter = targeter
         self.pane = pane
+        c = self.config
+        self.history = (
+            None
+            if c.history_window_s is None
+            else TargetHistory(window_s=c.history_window_s, merge_radius_m=c.history_merge_radius_m)
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -86,6 +155,10 @@ class GazePipeline:
         self.target_world_m: np.ndarray | None = None
         self._last_uv: tuple[float, float] | None = None
         self._last_start_s = math.nan
+        self._fix_target: np.ndarray | None = None  # the current fixation's own target
+        self._t_prev = math.nan
+        if self.history is not None:
+            self.history.reset()
 
     def push(
         self,
@@ -104,6 +177,10 @@ class GazePipeline:
         uv = None
         updated = False
         reason: TargetReason | None = None
+        dt = 0.0 if math.isnan(self._t_prev) else t_s - self._t_prev
+        self._t_prev = t_s
+        if not est.fixating:
+            self._fix_target = None
         if est.fixating:
             uv = self.pane.screen_to_image(est.x_px, est.y_px)
             if uv is not None and est.duration_s >= self.config.min_fixation_s:
@@ -113,21 +190,32 @@ class GazePipeline:
                     or math.hypot(uv[0] - self._last_uv[0], uv[1] - self._last_uv[1])
                     >= self.config.retarget_px
                 )
-                if (
-                    moved
-                    or abs(start_s - self._last_start_s) > 1e-6
-                    or math.isnan(self._last_start_s)
-                ):
+                new_window = (
+                    math.isnan(self._last_start_s) or abs(start_s - self._last_start_s) > 1e-6
+                )
+                if new_window:
+                    self._fix_target = None
+                if moved or new_window:
                     self._last_uv = uv
                     self._last_start_s = start_s
                     res = self.targeter.target_with_reason(
                         uv[0], uv[1], depth_patch, end_effector_px=end_effector_px
                     )
                     if res.p_world_m is not None:
-                        self.target_world_m = res.p_world_m
-                        updated = True
+                        self._fix_target = res.p_world_m
+                        if self.history is None:
+                            self.target_world_m = res.p_world_m
+                            updated = True
                     else:
                         reason = res.reason
             elif uv is None:
                 reason = "outside_image"
+        if self.history is not None and self._fix_target is not None:
+            self.history.observe(t_s, self._fix_target, dt)
+            best = self.history.best(t_s)
+            if best is not None and (
+                self.target_world_m is None or not np.array_equal(best, self.target_world_m)
+            ):
+                self.target_world_m = best
+                updated = True
         return GazeOutput(est, uv, self.target_world_m, updated, reason, lost)
