@@ -263,3 +263,16 @@ def test_reset_starts_a_fresh_trial_world_on_a_running_clock():
         w.step(0.001)
     samples = ds.gaze.read_new()
     assert samples and all(s.t_s >= t for s in samples[-5:])
+
+
+def test_sim_config_errors_name_the_key_and_range(tmp_path):
+    from app.config.base import ConfigError
+    from app.sim.config import load_sim_config
+
+    with pytest.raises(ConfigError, match=r"eye\.rate_hz = 500.*<= 120"):
+        load_sim_config(None, ["eye.rate_hz=500"])
+    bad = tmp_path / "sim.yaml"
+    bad.write_text("detectors:\n  timeout_seconds: 3\n")
+    with pytest.raises(ConfigError, match="unknown key 'detectors.timeout_seconds'"):
+        load_sim_config(bad)
+    assert load_sim_config() == SimConfig()  # configs/sim.yaml restates the defaults

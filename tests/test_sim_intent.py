@@ -45,3 +45,12 @@ def test_regenerating_gives_the_shipped_model():
     np.testing.assert_allclose(fresh.theta, shipped.theta, rtol=1e-9)
     np.testing.assert_allclose(fresh.var, shipped.var, rtol=1e-9)
     np.testing.assert_allclose(fresh.prior, shipped.prior, rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_another_tracker_rate_gets_a_model_fitted_at_that_rate():
+    from app.sim.config import EyeConfig
+
+    m = intent_fit.sim_intent_model_for(EyeConfig(rate_hz=30.0))
+    assert m.rate_hz == 30.0 and m.metadata["synthetic"] is True
+    assert intent_fit.sim_intent_model_for(EyeConfig()).rate_hz == 60.0  # the shipped one

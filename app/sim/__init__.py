@@ -1,0 +1,13 @@
+"""MuJoCo simulation of the study tasks (everything here is SIMULATION).
+
+- :mod:`app.sim.scene`: ``build_model(task, seed=)``, ``object_layout(task, seed=)``,
+  ``reset_data``; names of joints, sites, camera.
+- :mod:`app.sim.world`: ``make_sim_devices(task, seed, config)`` -> ``DeviceSet``
+  (``simulated=True``, ``extras["world"]``, ``extras["trial_monitor"]``); ``SimWorld``.
+- :mod:`app.sim.trial`: ``run_trial(task=, assist=, intent_adjusted=, seed=)`` headless.
+- :mod:`app.sim.intent_fit`: the intent model fitted from simulated collection sessions.
+- :mod:`app.sim.camera`, :mod:`app.sim.eye`, :mod:`app.sim.operator`,
+  :mod:`app.sim.monitor`, :mod:`app.sim.arm`: the pieces.
+
+Importing this package imports nothing heavy (MuJoCo loads with the submodules).
+"""

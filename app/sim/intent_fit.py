@@ -41,9 +41,9 @@ def simulate_session(
     presses: int = DEFAULT_PRESSES,
     eye: EyeConfig | None = None,
     screen: ScreenConfig | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One simulated collection session: arrays ``t_s, x_px, y_px, valid, intent``
-    (screen px; ``intent`` per the paper's rule) and the press times."""
+    (screen px; ``intent`` per the paper's rule) and the press times (s)."""
     eye_cfg = eye or EyeConfig()
     scr = screen or ScreenConfig()
     rng = np.random.default_rng([int(seed), 101])
@@ -172,6 +172,20 @@ def load_sim_intent_model(path: Path | None = None):
     from app.controller.intent import IntentModel
 
     return IntentModel.from_json(Path(path or SHIPPED_MODEL).read_text())
+
+
+_FITTED: dict = {}
+
+
+def sim_intent_model_for(eye: EyeConfig):
+    """The intent model for a simulated eye: the shipped one when it was fitted at this
+    eye's rate, else one fitted now (same protocol, about 4 s) and kept for the process."""
+    shipped = load_sim_intent_model()
+    if shipped.rate_hz == eye.rate_hz:
+        return shipped
+    if eye not in _FITTED:
+        _FITTED[eye] = fit_sim_intent_model(eye=eye)
+    return _FITTED[eye]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -153,11 +153,11 @@ def run_trial(
     stop_after_attempts: int | None = None,
 ) -> TrialResult:
     """Run one whole simulated trial and return its result (see module docstring)."""
-    from app.sim.intent_fit import load_sim_intent_model
+    from app.sim.intent_fit import sim_intent_model_for
 
     sim_config = sim_config or SimConfig()
     params = task_params(task, assist, intent_adjusted, controller_config)
-    model = intent_model if intent_model is not None else load_sim_intent_model()
+    model = intent_model if intent_model is not None else sim_intent_model_for(sim_config.eye)
     if gaze_config is None:
         gaze_config = sim_gaze_config(sim_config)
     wall0 = time.perf_counter()
