@@ -276,3 +276,33 @@ def test_sim_config_errors_name_the_key_and_range(tmp_path):
     with pytest.raises(ConfigError, match="unknown key 'detectors.timeout_seconds'"):
         load_sim_config(bad)
     assert load_sim_config() == SimConfig()  # configs/sim.yaml restates the defaults
+
+
+def test_eye_glances_during_the_reach_but_not_in_the_final_approach():
+    from app.sim.config import EyeConfig, ScreenConfig
+    from app.sim.eye import Attention, SimEye
+
+    eye = SimEye(
+        EyeConfig(glance_interval_s=0.5),
+        ScreenConfig(),
+        (640, 480),
+        lambda p: (p[0], p[1]),  # "world" points are image px here
+        rng=np.random.default_rng(1),
+    )
+    att = Attention(
+        target_world_m=(320, 240, 0), tool_world_m=(100, 100, 0), obstacles_world_m=((500, 400, 0),)
+    )
+    kinds = set()
+    eye.set_phase("reach", 0.0)
+    for k in range(1, 600):  # 10 s at 60 Hz
+        eye.advance(k / 60, att)
+        kinds.add(eye.aim_kind)
+    assert {"target", "tool"} <= kinds
+    eye.set_phase("approach", 10.0)
+    for k in range(601, 700):
+        eye.advance(k / 60, att)
+    later = set()
+    for k in range(700, 1000):
+        eye.advance(k / 60, att)
+        later.add(eye.aim_kind)
+    assert later == {"target"}
