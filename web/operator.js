@@ -15,6 +15,7 @@
   // may be smaller (the console renders it at reduced size) and is scaled to fit
   let imgW = 640, imgH = 480;
   let ws = null;
+  let dirty = true; // redraw only when something changed: a busy page slows everything
 
   function layout() {
     // image px -> canvas px: fit, centred
@@ -24,6 +25,9 @@
   }
 
   function draw() {
+    requestAnimationFrame(draw);
+    if (!dirty) return;
+    dirty = false;
     const dpr = window.devicePixelRatio || 1;
     const w = Math.round(canvas.clientWidth * dpr), h = Math.round(canvas.clientHeight * dpr);
     if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
@@ -44,15 +48,15 @@
         ctx.beginPath(); ctx.arc(ox + x * s, oy + y * s, 14 * dpr, 0, 2 * Math.PI); ctx.stroke();
       }
     }
-    requestAnimationFrame(draw);
   }
+  window.addEventListener("resize", () => { dirty = true; });
 
   async function pollCamera() {
     try {
       const r = await fetch("/api/camera.jpg", { cache: "no-store" });
       if (r.ok) {
         const bmp = await createImageBitmap(await r.blob());
-        image = bmp;
+        image = bmp; dirty = true;
       }
     } catch (e) { /* server restarting: keep the last frame */ }
     setTimeout(pollCamera, 100);
@@ -60,6 +64,7 @@
 
   function onTelemetry(t) {
     gg.telemetry = t;
+    dirty = true;
     if (t.camera_size_px) { imgW = t.camera_size_px[0]; imgH = t.camera_size_px[1]; }
     if (t.gaze_px) gg.gazeLog.push([Date.now() / 1000, t.gaze_px[0], t.gaze_px[1]]);
     if (gg.gazeLog.length > 2000) gg.gazeLog.splice(0, 1000);

@@ -97,6 +97,7 @@ class ApiState:
     token: str
     camera: CameraSource
     broadcaster: TelemetryBroadcaster | None = None
+    jpeg_cache: tuple | None = None
 
 
 def get_state(request: Request) -> ApiState:
@@ -156,13 +157,19 @@ def camera_jpeg(state: State) -> Response:
     if frame is None:
         raise HTTPException(status_code=503, detail="no camera image yet")
     t_s, rgb = frame
-    ok, buf = cv2.imencode(
-        ".jpg", np.ascontiguousarray(rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, 80]
-    )
-    if not ok:
-        raise HTTPException(status_code=500, detail="JPEG encoding failed")
+    cached = state.jpeg_cache
+    if cached is not None and cached[0] == t_s and cached[1] is rgb:
+        data = cached[2]  # every browser polls: encode each frame once
+    else:
+        ok, buf = cv2.imencode(
+            ".jpg", np.ascontiguousarray(rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, 80]
+        )
+        if not ok:
+            raise HTTPException(status_code=500, detail="JPEG encoding failed")
+        data = buf.tobytes()
+        state.jpeg_cache = (t_s, rgb, data)
     return Response(
-        content=buf.tobytes(),
+        content=data,
         media_type="image/jpeg",
         headers={"Cache-Control": "no-store", "X-Frame-Time-S": f"{t_s:.3f}"},
     )

@@ -1,0 +1,244 @@
+"""The console process without a browser: config rules, panel roles and commands (with
+a stand-in GUI), the live mirror, and shutdown (ports freed, Ctrl-C bounded)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import httpx
+import pytest
+
+from app.runtime.api import EStop, SetParams, StartTrial
+from app.server.console import Console, ConsoleConfig
+from app.server.console_gui import SLIDERS, ClientPanel, History, slider_update
+from app.server.fake_runtime import FakeRuntime
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def port_free(port: int) -> bool:
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+# ---- config -------------------------------------------------------------------------
+
+
+def test_binding_another_address_requires_a_token():
+    with pytest.raises(ValueError, match="requires a supervisor token"):
+        ConsoleConfig(host="0.0.0.0")
+    assert ConsoleConfig(host="0.0.0.0", token="t").token == "t"
+    assert ConsoleConfig(host="::1").host == "::1"  # loopback: a random token is made
+    with pytest.raises(ValueError, match="must differ"):
+        ConsoleConfig(viser_port=9000, api_port=9000)
+
+
+# ---- panels with a stand-in GUI -----------------------------------------------------
+
+
+class _Handle:
+    def __init__(self, value=None, disabled=False):
+        self.value, self.disabled, self.content, self.data = value, disabled, "", None
+        self.cbs = []
+
+    def on_update(self, cb):
+        self.cbs.append(cb)
+
+    on_click = on_update
+
+    def user_sets(self, value, client):
+        """What viser does when a browser changes the control."""
+        self.value = value
+        for cb in self.cbs:
+            cb(SimpleNamespace(client=client, target=self))
+
+
+class _Gui:
+    def __init__(self):
+        self.by_label: dict[str, _Handle] = {}
+
+    def _add(self, label, value=None, disabled=False):
+        h = _Handle(value, disabled)
+        self.by_label[label] = h
+        return h
+
+    def add_markdown(self, content):
+        return self._add(f"md{len(self.by_label)}", content)
+
+    def add_folder(self, label):
+        return contextlib.nullcontext()
+
+    def add_text(self, label, initial_value=""):
+        return self._add(label, initial_value)
+
+    def add_button(self, label, disabled=False, color=None):
+        return self._add(label, False, disabled)
+
+    def add_dropdown(self, label, options, initial_value=None, disabled=False):
+        return self._add(label, initial_value, disabled)
+
+    def add_checkbox(self, label, initial_value=False, disabled=False):
+        return self._add(label, initial_value, disabled)
+
+    def add_slider(self, label, min, max, step, initial_value, disabled=False):
+        return self._add(label, initial_value, disabled)
+
+    def add_uplot(self, **kw):
+        return self._add(f"plot{len(self.by_label)}")
+
+
+class RecordingRuntime(FakeRuntime):
+    def __init__(self, **kw):
+        self.sent = []
+        super().__init__(**kw)
+
+    def submit(self, command):
+        self.sent.append(command)
+        super().submit(command)
+
+
+@pytest.fixture()
+def panel():
+    rt = RecordingRuntime(seed=0)
+    client = SimpleNamespace(client_id=7, gui=_Gui())
+    p = ClientPanel(client, runtime=rt, token="sekret", history=History())
+    yield p, client.gui.by_label, rt, client
+    rt.close()
+
+
+def test_observer_controls_are_disabled_and_spoofed_changes_are_undone(panel):
+    p, h, rt, client = panel
+    s = h["S bottom radius (cm)"]
+    assert s.disabled and h["E-STOP"].disabled and h["mode"].disabled
+    s.user_sets(6.5, client)  # a crafted message despite the disabled control
+    h["E-STOP"].user_sets(True, client)
+    h["mode"].user_sets("none", client)
+    assert rt.sent == []
+    assert s.value == pytest.approx(3.0) and h["mode"].value == "boundary"
+
+
+def test_wrong_token_stays_observer_right_token_enables_and_sends_si(panel):
+    p, h, rt, client = panel
+    h["token"].value = "nope"
+    h["Become supervisor"].user_sets(True, client)
+    assert not p.supervisor and h["S bottom radius (cm)"].disabled
+    h["token"].value = "sekret"
+    h["Become supervisor"].user_sets(True, client)
+    assert p.supervisor and not h["S bottom radius (cm)"].disabled
+    assert h["token"].value == ""  # not left on screen
+    h["S bottom radius (cm)"].user_sets(5.5, client)
+    h["d z (depth)"].user_sets(0.8, client)
+    h["E-STOP"].user_sets(True, client)
+    h["Start trial"].user_sets(True, client)
+    cmds = rt.sent
+    assert isinstance(cmds[0], SetParams) and cmds[0].update.bottom_radius_m == 0.055
+    assert cmds[1].update.d == [0.3, 0.3, 0.8]
+    assert isinstance(cmds[2], EStop) and isinstance(cmds[3], StartTrial)
+    assert cmds[0].who == "viser:client7"
+
+
+def test_panel_follows_changes_made_elsewhere(panel):
+    p, h, rt, client = panel
+    from app.runtime.api import ParamsUpdate
+
+    rt.submit(SetParams(update=ParamsUpdate(height_m=0.12, mode="guidance")))
+    t_end = time.monotonic() + 2
+    while rt.params().height_m != 0.12 and time.monotonic() < t_end:
+        time.sleep(0.01)
+    p.refresh(rt.snapshot())
+    assert h["H height (cm)"].value == pytest.approx(12.0) and h["mode"].value == "guidance"
+    assert "SIMULATION" in next(v.content for k, v in h.items() if k.startswith("md"))
+
+
+def test_every_slider_maps_to_a_valid_update():
+    from app.runtime.api import TunableParams
+
+    p = TunableParams()
+    for spec in SLIDERS:
+        for shown in (spec.lo, spec.hi):
+            upd = slider_update(p, spec, shown)
+            upd.apply_to(p)  # within the API's ranges at both ends
+
+
+# ---- the live console ---------------------------------------------------------------
+
+
+def test_console_mirrors_serves_and_frees_its_ports():
+    vp, ap = free_port(), free_port()
+    c = Console(
+        FakeRuntime(seed=1), config=ConsoleConfig(viser_port=vp, api_port=ap, token="t")
+    ).start()
+    try:
+        t_end = time.monotonic() + 10
+        while (c.frames_published < 10 or c.camera_frame() is None) and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert c.frames_published >= 10
+        t_s, img = c.camera_frame()
+        assert img.ndim == 3 and img.shape[2] == 3 and img.std() > 5  # a rendered scene
+        assert c.mirror is not None and c.mirror.model.nbody > 2
+        assert httpx.get(c.api_url + "/api/status").json()["simulated"] is True
+        assert httpx.get(c.viser_url).status_code == 200
+        assert c.urls()["operator"].endswith("/operator?token=t")
+    finally:
+        c.close()
+        c.close()  # idempotent
+    assert port_free(vp) and port_free(ap)
+
+
+def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
+    vp, ap = free_port(), free_port()
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "demo", "--fake", "--port", str(vp), "--api-port", str(ap)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        lines = []
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end:
+            line = proc.stdout.readline()
+            lines.append(line)
+            if "Ctrl-C" in line or proc.poll() is not None:
+                break
+        out = "".join(lines)
+        assert "supervisor token:" in out and f"http://127.0.0.1:{vp}" in out, out
+        token = out.split("supervisor token:")[1].split()[0]
+        r = httpx.post(
+            f"http://127.0.0.1:{ap}/api/estop", headers={"Authorization": f"Bearer {token}"}
+        )
+        assert r.status_code == 200
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=10)
+        took = time.monotonic() - t0
+        print(f"demo exited {took:.2f} s after SIGINT (under load)")
+        assert proc.returncode == 0
+        assert took < 5.0  # the 2 s design bound, with slack for a loaded CI machine
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert port_free(vp) and port_free(ap)
