@@ -242,3 +242,32 @@ def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
             proc.kill()
             proc.wait()
     assert port_free(vp) and port_free(ap)
+
+
+def test_demo_trial_loop_restarts_after_an_outcome_but_not_after_a_stop():
+    from app.runtime.api import MarkOutcome, StopTrial
+    from app.server.cli import TrialLoop
+
+    rt = RecordingRuntime(seed=0)
+    loop = TrialLoop(rt, pause_s=0.1)
+
+    def settle(pred):
+        t_end = time.monotonic() + 3
+        while not pred(rt.snapshot()) and time.monotonic() < t_end:
+            loop.poll()
+            time.sleep(0.02)
+        return rt.snapshot()
+
+    try:
+        assert settle(lambda s: s.trial_state == "running").trial_number == 1
+        rt.submit(MarkOutcome(success=False))
+        assert settle(lambda s: s.trial_number == 2).trial_state == "running"
+        rt.submit(StopTrial())
+        settle(lambda s: s.trial_state == "stopped")
+        for _ in range(20):
+            loop.poll()
+            time.sleep(0.02)
+        assert rt.snapshot().trial_state == "stopped"
+        assert sum(isinstance(c, StartTrial) for c in rt.sent) == 2
+    finally:
+        rt.close()

@@ -25,6 +25,12 @@ def register(subparsers) -> None:
     demo.add_argument("--task", choices=("grasping", "cutting"), default="grasping")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument(
+        "--no-loop",
+        action="store_true",
+        help="do not start trials automatically (by default a new trial starts a few "
+        "seconds after one succeeds or fails; one stopped by a person is left stopped)",
+    )
+    demo.add_argument(
         "--fake",
         action="store_true",
         help="use the console's stand-in runtime (plausible data, no physics) instead of "
@@ -85,7 +91,13 @@ def run_demo(args) -> int:
         return 2
     print("starting the simulation runtime ...", flush=True)
     runtime = make_demo_runtime(task=args.task, seed=args.seed, fake=args.fake)
-    return _serve(runtime, cfg, banner="gazeguide demo (SIMULATION)", scene=(args.task, args.seed))
+    return _serve(
+        runtime,
+        cfg,
+        banner="gazeguide demo (SIMULATION)",
+        scene=(args.task, args.seed),
+        trial_loop=not args.no_loop,
+    )
 
 
 def run_serve(args) -> int:
@@ -115,7 +127,47 @@ def run_serve(args) -> int:
     return _serve(runtime, cfg, banner=f"gazeguide serve ({args.config})", scene=scene)
 
 
-def _serve(runtime, cfg, *, banner: str, scene: tuple[str, int] | None = None) -> int:
+class TrialLoop:
+    """The demo's trials in a loop, through the command queue like any client: start one
+    when idle, and the next ``pause_s`` after one succeeded or failed. A trial stopped by
+    a person, or an e-stop, is left alone."""
+
+    def __init__(self, runtime, *, pause_s: float = 3.0) -> None:
+        self._rt = runtime
+        self._pause_s = pause_s
+        self._ended_at: float | None = None
+        self._started_once = False
+
+    def poll(self) -> None:
+        import time
+
+        from app.runtime.api import StartTrial
+
+        snap = self._rt.snapshot()
+        if snap.estop or snap.trial_state in ("running", "stopped"):
+            self._ended_at = None
+            return
+        if snap.trial_state == "idle" and not self._started_once:
+            self._started_once = True
+            self._rt.submit(StartTrial(who="demo-loop"))
+            return
+        if snap.trial_state in ("succeeded", "failed"):
+            now = time.monotonic()
+            if self._ended_at is None:
+                self._ended_at = now
+            elif now - self._ended_at >= self._pause_s:
+                self._ended_at = None
+                self._rt.submit(StartTrial(who="demo-loop"))
+
+
+def _serve(
+    runtime,
+    cfg,
+    *,
+    banner: str,
+    scene: tuple[str, int] | None = None,
+    trial_loop: bool = False,
+) -> int:
     from app.server.console import Console
 
     stop = threading.Event()
@@ -138,8 +190,10 @@ def _serve(runtime, cfg, *, banner: str, scene: tuple[str, int] | None = None) -
         print(f"  API docs:                       {urls['api_docs']}", flush=True)
         print(f"  supervisor token:               {console.token}", flush=True)
         print("  Ctrl-C to stop", flush=True)
+        loop = TrialLoop(runtime) if trial_loop else None
         while not stop.wait(0.2):
-            pass
+            if loop is not None:
+                loop.poll()
     finally:
         console.close()
         for s, h in old.items():

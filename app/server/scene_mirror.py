@@ -143,6 +143,13 @@ class SceneMirror:
         self.gaze_ray = sc.add_line_segments(
             "/overlay/gaze_ray", np.zeros((1, 2, 3), dtype=np.float32), GAZE_RGB, thickness=0.002
         )
+        # the 3D view says so too whenever the data is simulated
+        self.sim_label = sc.add_label(
+            "/overlay/simulation_label",
+            "SIMULATION",
+            position=self._label_position(),
+            visible=False,
+        )
         self.boundary = None
         self.force = None
         self.frustum = None
@@ -158,6 +165,11 @@ class SceneMirror:
                 wxyz=rotmat_to_wxyz(cam.T_world_camera[:3, :3]),
                 position=cam.T_world_camera[:3, 3],
             )
+
+    def _label_position(self) -> np.ndarray:
+        """Above the middle of the scene's extent."""
+        stat = self.model.stat
+        return np.asarray(stat.center, dtype=float) + np.array([0.0, 0.0, 0.6 * stat.extent])
 
     # ---- per frame ------------------------------------------------------------------
 
@@ -187,6 +199,7 @@ class SceneMirror:
 
     def _update_overlays(self, snap: Snapshot, cam: PinholeCamera | None) -> None:
         sc = self._server.scene
+        self.sim_label.visible = bool(snap.simulated)
         tgt = snap.target_world_m
         self.target.visible = tgt is not None
         if tgt is not None:
