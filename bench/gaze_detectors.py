@@ -19,8 +19,11 @@ Detectors (kappa is Cohen's kappa of fixation vs not, over the samples the track
 reports as valid; lost samples are given to the peers as NaN / their missing marker):
 
 - ``ours``: :func:`app.gaze.fixation.label_recording` with the default
-  :class:`FixationConfig` and the screen geometry (thresholds in deg). Causal: every label
-  is the one the online ``push()`` gives at that sample.
+  :class:`FixationConfig` and the screen geometry (thresholds in deg): the final labels
+  that the online ``push()`` reports with a decision delay of one valid sample (rule 5 of
+  :mod:`app.gaze.fixation`: 17 ms at 60 Hz, 2 ms at 500 Hz). ``ours/online``: the same
+  filter's undelayed labels (``decision_delay_samples=0``), final when each sample arrives.
+  ``onset_k`` (-0.5) was picked on the tuning seeds from -1, -0.5, -0.25, 0.
 - ``pm-ivt`` / ``pm-idt`` / ``pm-ihmm``: pymovements I-VT, I-DT, I-HMM on positions in deg
   (velocities: pymovements' ``pos2vel``, method "smooth"), timesteps in ms.
   ``default``: documented defaults (I-VT 20 deg/s, I-DT 1.0 deg, 100 ms minimum duration).
@@ -234,7 +237,10 @@ PM_GRIDS = {
 
 def detectors(pm_tuned: dict[str, dict[str, dict]]):
     """name -> fn(rec) for every detector and variant."""
-    out = {"ours": lambda r: run_ours(r)}
+    out = {
+        "ours": lambda r: run_ours(r),
+        "ours/online": lambda r: run_ours(r, FixationConfig(decision_delay_samples=0)),
+    }
     for m in ("ivt", "idt", "ihmm"):
         out[f"pm-{m}/default"] = lambda r, m=m: run_pm(r, m, PM_DEFAULTS[m])
         out[f"pm-{m}/tuned"] = lambda r, m=m: run_pm(r, m, pm_tuned[r.profile.name][m])
@@ -322,6 +328,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--seeds", type=int, default=3, help="report recordings per profile")
+    ap.add_argument("--seed0", type=int, default=REPORT_SEED0, help="first report seed")
     ap.add_argument(
         "--tune", action="store_true", help="grid-search our filter on the tuning seeds"
     )
@@ -338,13 +345,13 @@ def main(argv=None) -> int:
     dets = detectors(pm_tuned)
     result: dict = {
         "data": "simulation (app.gaze.synthetic); no human-labelled data available offline",
-        "report_seeds": list(range(REPORT_SEED0, REPORT_SEED0 + args.seeds)),
+        "report_seeds": list(range(args.seed0, args.seed0 + args.seeds)),
         "tune_seeds": list(TUNE_SEEDS),
         "pm_tuned_params": pm_tuned,
         "datasets": {},
     }
     for prof in profiles:
-        recs = recordings(prof, range(REPORT_SEED0, REPORT_SEED0 + args.seeds))
+        recs = recordings(prof, range(args.seed0, args.seed0 + args.seeds))
         n_total = int(sum(r.t_s.size for r in recs))
         per: dict = {}
         for name, fn in dets.items():

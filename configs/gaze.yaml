@@ -17,6 +17,8 @@ fixation:
   min_samples: 2           # a window of at least this many samples is a fixation
   min_duration_s: 0.0      # ... lasting at least this long (s)
   max_gap_s: 0.1           # longer data loss (blink) ends the fixation (s)
+  decision_delay_samples: 1   # final label waits 1 valid sample (saccade onsets); 0: off
+  onset_k: -0.5            # ... onset unless that far (x scatter) behind the centroid
 screen: null               # e.g. {width_px: 1920, height_px: 1080, width_cm: 53.0, height_cm: 30.0, distance_cm: 60.0}
 video_pane:                # where the camera image is drawn on the operator's screen
   x_px: 320.0

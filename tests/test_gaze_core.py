@@ -19,6 +19,7 @@ from app.gaze.fixation import (
     FixationFilter,
     TrackingLossMonitor,
     filter_recording,
+    final_labels_of,
     label_recording,
 )
 from app.gaze.geometry import ScreenGeometry, VideoPane
@@ -159,7 +160,10 @@ def test_push_and_batch_agree_exactly(geometry):
     est = push_all(t, x, y, v, geometry=geometry)
     res = filter_recording(t, x, y, v, geometry=geometry)
     codes = np.array([LABEL_NAMES.index(e.label) for e in est], dtype=np.uint8)
-    np.testing.assert_array_equal(codes, res.labels)
+    np.testing.assert_array_equal(codes, res.labels_online)
+    final = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
+    np.testing.assert_array_equal(final, res.labels)
+    assert np.sum(final != codes) > 10  # the decision delay revises some onsets here
     np.testing.assert_array_equal(np.array([e.x_px for e in est]), res.x_px)
     np.testing.assert_array_equal(np.array([e.y_px for e in est]), res.y_px)
     np.testing.assert_array_equal(np.array([e.duration_s for e in est]), res.duration_s)
@@ -186,8 +190,10 @@ def test_push_and_batch_agree_on_arbitrary_input(samples, min_samples, window):
     t = np.cumsum(dt)
     cfg = FixationConfig(min_samples=min_samples, noise_window=window, noise_update_every=3)
     est = push_all(t, x, y, v.astype(bool), config=cfg)
-    codes = np.array([LABEL_NAMES.index(e.label) for e in est], dtype=np.uint8)
+    codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))
+    online = np.array([LABEL_NAMES.index(e.label) for e in est], dtype=np.uint8)
+    np.testing.assert_array_equal(online, filter_recording(t, x, y, v, config=cfg).labels_online)
 
 
 def test_noise_estimate_adapts_to_noise_level():
@@ -232,6 +238,10 @@ def test_bad_timestamps_are_refused():
 def test_config_validation():
     with pytest.raises(ValueError, match="step_k"):
         FixationConfig(step_k=0.0)
+    with pytest.raises(ValueError, match="decision_delay_samples"):
+        FixationConfig(decision_delay_samples=2)
+    with pytest.raises(ValueError, match="onset_k"):
+        FixationConfig(onset_k=math.nan)
     with pytest.raises(ValueError, match="min_samples"):
         FixationConfig(min_samples=0)
 
@@ -241,9 +251,15 @@ def test_any_rate(rate_hz):
     rng = np.random.default_rng(int(rate_hz))
     dwell = max(int(rate_hz * 0.3), 6)
     t, x, y, v, onsets = fixation_recording(rng, n=dwell * 20, rate_hz=rate_hz, dwell=dwell)
-    lab = label_recording(t, x, y, v, geometry=GEO)
-    assert np.all(lab[onsets] == SACCADE)
-    assert np.mean(lab[~onsets] == FIXATION) > 0.97
+    res = filter_recording(t, x, y, v, geometry=GEO)
+    online, lab = res.labels_online, res.labels
+    assert np.all(online[onsets] == SACCADE) and np.all(lab[onsets] == SACCADE)
+    assert np.mean(online[~onsets] == FIXATION) > 0.97
+    # rule 5 calls the sample before an (instantaneous) jump its onset; elsewhere it acts
+    # only before the rare noise step that breaks a window
+    pre = np.roll(onsets, -1)
+    assert np.mean(lab[~pre] != online[~pre]) < 0.03
+    assert np.mean(lab[~onsets & ~pre] == FIXATION) > 0.97
 
 
 def test_all_lost_recording():
@@ -368,3 +384,44 @@ def test_deproject_then_project_is_identity(q, trans, u, v, depth):
     p_cam = R.T @ (p - np.asarray(trans))
     assert p_cam[2] == pytest.approx(depth, rel=1e-9)
     assert tg.project_world_to_image(p) == pytest.approx((u, v), abs=1e-6)
+
+
+def _fixation_then(f, last_xy):
+    """Push a 200 ms noiseless-ish fixation at (100, 100) (500 Hz), one more sample at
+    ``last_xy``, then a saccade sample at (400, 100); return the last two estimates."""
+    rng = np.random.default_rng(5)
+    for i in range(100):
+        f.push(i * 0.002, 100 + rng.normal(0, 1), 100 + rng.normal(0, 1), True)
+    small = f.push(0.200, *last_xy, True)
+    jump = f.push(0.202, 400.0, 100.0, True)
+    return small, jump
+
+
+def test_decision_delay_revises_the_saccade_onset():
+    # the eye starts moving towards x = 400: online still a fixation, finally a saccade
+    small, jump = _fixation_then(FixationFilter(), (101.5, 100.0))
+    assert small.label == "fixation" and jump.label == "saccade"
+    assert jump.prev_label == "saccade" and jump.prev_t_s == 0.200
+    # the same sample lying behind the centroid (away from the saccade) stays a fixation
+    small, jump = _fixation_then(FixationFilter(), (97.0, 100.0))
+    assert small.label == "fixation" and jump.prev_label == "fixation"
+    # decision delay off: the final label is the online label
+    small, jump = _fixation_then(
+        FixationFilter(FixationConfig(decision_delay_samples=0)), (101.5, 100.0)
+    )
+    assert jump.prev_label == "fixation"
+    # a lost sample carries no decision; the previous valid sample's comes with the next
+    f = FixationFilter()
+    f.push(0.0, 1.0, 1.0, True)
+    assert f.push(0.002, 1.0, 1.0, True).prev_label == "saccade"  # window of one: online
+    assert f.push(0.004, math.nan, 1.0, True).prev_label is None
+    assert f.push(0.006, 1.0, 1.0, True).prev_t_s == 0.002
+
+
+def test_decision_delay_off_gives_online_labels_in_batch():
+    rng = np.random.default_rng(11)
+    t, x, y, v, _ = fixation_recording(rng, n=2000, rate_hz=60.0, noise_px=8.0, dwell=15)
+    cfg = FixationConfig(decision_delay_samples=0)
+    res = filter_recording(t, x, y, v, config=cfg)
+    np.testing.assert_array_equal(res.labels, res.labels_online)
+    np.testing.assert_array_equal(res.labels_online, filter_recording(t, x, y, v).labels_online)

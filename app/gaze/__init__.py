@@ -12,6 +12,7 @@ from app.gaze.fixation import (
     FixationFilter,
     TrackingLossMonitor,
     filter_recording,
+    final_labels_of,
     label_recording,
 )
 from app.gaze.geometry import ScreenGeometry, VideoPane
@@ -39,5 +40,6 @@ __all__ = [
     "VideoPane",
     "depth_patch_from_image",
     "filter_recording",
+    "final_labels_of",
     "label_recording",
 ]

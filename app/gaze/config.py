@@ -42,6 +42,8 @@ class FixationParams(ConfigModel):
     min_samples: int = Field(_FIX.min_samples, ge=1, le=1000)
     min_duration_s: float = Field(_FIX.min_duration_s, ge=0, le=2)
     max_gap_s: float = Field(_FIX.max_gap_s, gt=0, le=5)
+    onset_k: float = Field(_FIX.onset_k, ge=-50, le=50)
+    decision_delay_samples: int = Field(_FIX.decision_delay_samples, ge=0, le=1)
 
     def to_config(self) -> FixationConfig:
         return FixationConfig(**self.model_dump())

@@ -37,7 +37,22 @@ The rule, for each *valid* sample ``i`` (both eyes tracked, finite x/y) at time 
    ``fixating`` when the window is settled, holds at least ``min_samples`` samples and
    ``duration_s >= min_duration_s``; the label is ``fixation`` if fixating, ``saccade``
    if not, ``lost`` for an invalid sample (estimate NaN; an invalid sample leaves the
-   window untouched).
+   window untouched). This is the *online* label, final the moment the sample arrives.
+5. **Decision delay** (``decision_delay_samples`` = 1, the default; 0 turns it off). An
+   online label is blind to the one sample of a saccade that is still small when it
+   arrives: the eye has only begun to move, so the sample joins the fixation, and only
+   the next one breaks the window. So the *final* label of valid sample ``j`` waits for
+   the next valid sample ``k``: if ``j`` was labelled fixation, ``j`` had joined its
+   window (was not its first sample), ``k`` breaks the window by a *step* (rule 3, within
+   ``max_gap_s``), and ``j``'s offset from the centroid of the window before it, projected
+   on the saccade's direction ``p_k - p_j``, exceeds ``onset_k * q`` (``q`` as used for
+   ``k``; ``onset_k`` = -0.5 by default: every such sample is a saccade onset unless it lies
+   clearly *behind* the centroid), ``j``'s final label is ``saccade``; otherwise it is its
+   online label. Lost samples' labels are final at once. Latency added: one valid sample
+   period (17 ms at 60 Hz, 2 ms at 500 Hz), up to ``max_gap_s`` while samples are lost
+   (after that the label cannot change). ``push()`` still returns the undelayed estimate
+   for the new sample (the runtime's fixation point does not wait) and carries the final
+   label of the previous valid sample in ``prev_label`` / ``prev_t_s``.
 
 Units: with a :class:`~app.gaze.geometry.ScreenGeometry`, every distance is converted to
 degrees of visual angle with the local scale at sample ``i``
@@ -101,6 +116,8 @@ class FixationConfig:
     min_samples: int = 2
     min_duration_s: float = 0.0
     max_gap_s: float = 0.1
+    onset_k: float = -0.5
+    decision_delay_samples: int = 1
 
     def __post_init__(self) -> None:
         positive = ("step_k", "dispersion_k", "settle_k", "step_floor_deg", "step_floor_px",
@@ -120,6 +137,15 @@ class FixationConfig:
             raise ValueError(
                 f"FixationConfig.min_duration_s must be >= 0, got {self.min_duration_s!r}"
             )
+        if not (isinstance(self.onset_k, int | float) and math.isfinite(self.onset_k)):
+            raise ValueError(f"FixationConfig.onset_k must be finite, got {self.onset_k!r}")
+        if self.decision_delay_samples not in (0, 1) or isinstance(
+            self.decision_delay_samples, bool
+        ):
+            raise ValueError(
+                "FixationConfig.decision_delay_samples must be 0 or 1, "
+                f"got {self.decision_delay_samples!r}"
+            )
         ints = (("noise_window", 1), ("noise_update_every", 1), ("scatter_baseline", 1),
                 ("min_samples", 1))  # fmt: skip
         for name, lo in ints:
@@ -132,13 +158,17 @@ class FixationConfig:
 class FixationEstimate:
     """The filter's output for one sample: the window centroid (screen px; NaN when lost),
     whether the gaze is fixating, how long the current window has lasted (s), and the
-    sample's label."""
+    sample's online label. ``prev_label``/``prev_t_s``: the final label (module docstring,
+    rule 5) of the previous valid sample and its time, decided by this sample; None/NaN
+    when this sample is lost or there was no previous valid sample."""
 
     x_px: float
     y_px: float
     fixating: bool
     duration_s: float
     label: Label
+    prev_label: Label | None = None
+    prev_t_s: float = math.nan
 
 
 class _Units:
@@ -169,6 +199,8 @@ class _Units:
         self.step_k2 = config.step_k * config.step_k
         self.settle_k2 = config.settle_k * config.settle_k
         self.disp_k2 = config.dispersion_k * config.dispersion_k
+        self.onset_k = config.onset_k
+        self.onset_k2 = config.onset_k * config.onset_k
         self.step_floor2 = step_floor * step_floor
         self.disp_floor2 = disp_floor * disp_floor
         self.noise_init2 = init * init
@@ -186,7 +218,7 @@ class FixationFilter:
     __slots__ = ("config", "geometry", "_u", "_ring", "_nsteps", "_s2", "_sx", "_sy",
                  "_sx0", "_sy0", "_n", "_t_start", "_t_prev", "_t_last", "_x_prev",
                  "_y_prev", "_have_prev", "_dring", "_ndev", "_d2", "_hx", "_hy",
-                 "_nvalid", "_settled")  # fmt: skip
+                 "_nvalid", "_settled", "_ox", "_oy", "_o_ok", "_prev_fix")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -219,6 +251,10 @@ class FixationFilter:
         self._y_prev = 0.0
         self._have_prev = False
         self._settled = False  # the window has had a settled step (rule 4)
+        self._ox = 0.0  # previous valid sample's offset from the centroid before it (px)
+        self._oy = 0.0
+        self._o_ok = False  # ... which joined its window (rule 5)
+        self._prev_fix = False  # the previous valid sample's online label was fixation
 
     @property
     def noise(self) -> float:
@@ -257,6 +293,8 @@ class FixationFilter:
             yc = (y - u.cy) * u.cmy
             scale2 = u.k2 / (u.d2 + xc * xc + yc * yc)
         brk = True
+        revise = False  # rule 5: the previous valid sample was a saccade onset
+        ox = oy = 0.0
         s2 = self._s2
         d2 = self._d2
         cfg_w = cfg.noise_window
@@ -288,8 +326,14 @@ class FixationFilter:
                 ex = x - (self._sx - self._sx0) / n
                 ey = y - (self._sy - self._sy0) / n
                 brk = (ex * ex + ey * ey) * scale2 > max(u.disp_k2 * d2, u.disp_floor2)
-                if not brk and step2 <= u.settle_k2 * s2:
-                    self._settled = True
+                if not brk:
+                    ox, oy = ex, ey
+                    if step2 <= u.settle_k2 * s2:
+                        self._settled = True
+            elif self._prev_fix and self._o_ok and cfg.decision_delay_samples:
+                a = (self._ox * dx + self._oy * dy) * scale2  # projection * |step| (deg^2)
+                r2 = u.onset_k2 * d2 * step2
+                revise = (a > 0.0 and a * a > r2) if u.onset_k >= 0 else (a >= 0.0 or a * a < r2)
             # record the step for the noise estimate (after it was used: strictly causal)
             ring = self._ring
             ring[self._nsteps % cfg_w] = step2
@@ -298,6 +342,14 @@ class FixationFilter:
             if c <= every or c % every == 0:
                 vals = sorted(ring) if c >= cfg_w else sorted(ring[:c])
                 self._s2 = vals[(len(vals) - 1) // 2]
+        prev_label: Label | None = None
+        prev_t = math.nan
+        if self._have_prev:
+            prev_t = self._t_prev
+            prev_label = "saccade" if revise or not self._prev_fix else "fixation"
+        self._ox = ox
+        self._oy = oy
+        self._o_ok = not brk
         if brk:
             self._sx0 = self._sx
             self._sy0 = self._sy
@@ -315,12 +367,15 @@ class FixationFilter:
         dur = t_s - self._t_start
         settled = self._settled or dur >= cfg.settle_time_s
         fixating = settled and n >= cfg.min_samples and dur >= cfg.min_duration_s
+        self._prev_fix = fixating
         return FixationEstimate(
             (self._sx - self._sx0) / n,
             (self._sy - self._sy0) / n,
             fixating,
             dur,
             "fixation" if fixating else "saccade",
+            prev_label,
+            prev_t,
         )
 
 
@@ -330,13 +385,15 @@ class FixationFilter:
 @dataclass(frozen=True, slots=True)
 class BatchResult:
     """Per-sample outputs of :func:`filter_recording` (arrays of the input's length):
-    label codes (:data:`FIXATION`, :data:`SACCADE`, :data:`LOST`), window centroid
-    (screen px, NaN when lost) and window duration (s, 0 when lost)."""
+    final label codes (:data:`FIXATION`, :data:`SACCADE`, :data:`LOST`; after the decision
+    delay, rule 5), window centroid (screen px, NaN when lost), window duration (s, 0 when
+    lost) and the online labels (``push().label``, before rule 5)."""
 
     labels: np.ndarray
     x_px: np.ndarray
     y_px: np.ndarray
     duration_s: np.ndarray
+    labels_online: np.ndarray
 
     @property
     def label_names(self) -> np.ndarray:
@@ -420,7 +477,7 @@ def filter_recording(
     vi = np.flatnonzero(v_all)
     n = vi.size
     if n == 0:
-        return BatchResult(labels, ex_all, ey_all, dur_all)
+        return BatchResult(labels, ex_all, ey_all, dur_all, labels.copy())
     t, x, y = t_all[vi], x_all[vi], y_all[vi]
     if geometry is None:
         scale2 = np.ones(n)
@@ -439,7 +496,8 @@ def filter_recording(
         step2, u.noise_init2, cfg.noise_window, cfg.noise_update_every
     )
     brk = np.ones(n, dtype=bool)
-    brk[step_idx] = step2 > np.maximum(u.step_k2 * s2_steps, u.step_floor2)
+    step_brk = step2 > np.maximum(u.step_k2 * s2_steps, u.step_floor2)
+    brk[step_idx] = step_brk
     # global running sums, accumulated in order (np.cumsum is sequential, as in push())
     sx = np.cumsum(x)
     sy = np.cumsum(y)
@@ -493,11 +551,28 @@ def filter_recording(
     settled = ((cs_small - cs_small[start]) > 0) | (dur >= cfg.settle_time_s)
     fix = settled & (cnt >= cfg.min_samples) & (dur >= cfg.min_duration_s)
     labels[vi] = np.where(fix, FIXATION, SACCADE).astype(np.uint8)
+    online = labels.copy()
+    if cfg.decision_delay_samples:
+        # rule 5: sample k breaks by a step, k-1 was a fixation sample that joined its window
+        ks = step_idx[step_brk]
+        ks = ks[fix[ks - 1] & ~brk[ks - 1]]
+        j = ks - 1
+        nb = (j - start[j]).astype(float)  # samples in the window before j
+        ox = x[j] - (sx_before[j] - sx_before[start[j]]) / nb
+        oy = y[j] - (sy_before[j] - sy_before[start[j]]) / nb
+        sdx = x[ks] - x[j]
+        sdy = y[ks] - y[j]
+        st2 = (sdx * sdx + sdy * sdy) * scale2[ks]
+        a = (ox * sdx + oy * sdy) * scale2[ks]
+        r2 = u.onset_k2 * d2_used[ks] * st2
+        pos, neg = (a > 0.0) & (a * a > r2), (a >= 0.0) | (a * a < r2)
+        revise = pos if u.onset_k >= 0 else neg
+        labels[vi[j[revise]]] = SACCADE
     cntf = cnt.astype(float)
     ex_all[vi] = (sx - sx_before[start]) / cntf
     ey_all[vi] = (sy - sy_before[start]) / cntf
     dur_all[vi] = dur
-    return BatchResult(labels, ex_all, ey_all, dur_all)
+    return BatchResult(labels, ex_all, ey_all, dur_all, online)
 
 
 def label_recording(
@@ -510,8 +585,25 @@ def label_recording(
     geometry: ScreenGeometry | None = None,
 ) -> np.ndarray:
     """Label every sample of a recording: uint8 codes (:data:`FIXATION` 0, :data:`SACCADE`
-    1, :data:`LOST` 2; names in :data:`LABEL_NAMES`), exactly the labels of ``push()``."""
+    1, :data:`LOST` 2; names in :data:`LABEL_NAMES`): the final labels (rule 5), exactly
+    those that ``push()`` reports (each valid sample's ``prev_label`` from the next valid
+    push, the last valid sample's own ``label``; see :func:`final_labels_of`)."""
     return filter_recording(t_s, x_px, y_px, valid, config=config, geometry=geometry).labels
+
+
+def final_labels_of(estimates) -> list[Label]:
+    """The final labels (rule 5) of a pushed sequence of :class:`FixationEstimate`: a valid
+    sample's is the next valid estimate's ``prev_label``; the last valid sample, with no
+    successor yet, keeps its online label (its decision is still pending)."""
+    out: list[Label] = [e.label for e in estimates]
+    last = -1
+    for i, e in enumerate(estimates):
+        if e.label == "lost":
+            continue
+        if last >= 0 and e.prev_label is not None:
+            out[last] = e.prev_label
+        last = i
+    return out
 
 
 class TrackingLossMonitor:
