@@ -12,8 +12,11 @@ Human-labelled data: none is used. No package installable here from a registry s
 human-labelled eye-movement data set (e.g. Andersson et al. 2017, Lund; GazeCom; Hollywood2
 EM) with its labels; those are downloads from their own sites (remodnav's own labelled
 tests fetch Andersson et al.'s annotated files with datalad at test time; the wheel does
-not contain them), and this machine has no internet beyond package registries. Nothing
-is fabricated in their place.
+not contain them), and this machine has no internet beyond package registries. Checked
+again in PyPI's package list (eye-movement, saccade, fixation, gaze data-set words): the one
+candidate that ships recordings, ``eyestudio`` 1.0.0 (2010 thesis tool), has stimulus-
+scripted test recordings without human event labels and no licence (``License: UNKNOWN``,
+no licence file), so it is not used. Nothing is fabricated in their place.
 
 Detectors (kappa is Cohen's kappa of fixation vs not, over the samples the tracker
 reports as valid; lost samples are given to the peers as NaN / their missing marker):
