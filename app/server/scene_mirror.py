@@ -221,29 +221,29 @@ class SceneMirror:
         self.gaze_hit.visible = hit is not None
         if hit is not None:
             self.gaze_hit.position = hit
-        # boundary: rebuilt only when its geometry changed
+        # boundary: the mesh is built around the origin and placed at the target, so a
+        # jittering target only moves the node; the mesh is rebuilt only when S, H, theta
+        # or the axis change by 1 mm / 0.5 deg (they ramp at the render rate limit)
         b = snap.boundary_rendered or {}
         key = None
-        if tgt is not None and snap.mode == "boundary" and b.get("height_m", 0.0) > 1e-4:
+        if tgt is not None and snap.mode == "boundary" and b.get("height_m", 0.0) > 1e-3:
             key = (
-                round(b.get("bottom_radius_m", 0.03), 4),
-                round(b["height_m"], 4),
-                round(b.get("wall_angle_deg", 45.0), 2),
-                tuple(round(x, 4) for x in tgt),
+                round(b.get("bottom_radius_m", 0.03), 3),
+                round(b["height_m"], 3),
+                round(2.0 * b.get("wall_angle_deg", 45.0)) / 2.0,
                 tuple(round(x, 3) for x in snap.approach_axis_world),
             )
-        if key != self._boundary_key:
-            self._boundary_key = key
-            if key is None:
-                if self.boundary is not None:
-                    self.boundary.visible = False
-            else:
+        if key is None:
+            if self.boundary is not None:
+                self.boundary.visible = False
+        else:
+            if key != self._boundary_key:
                 mesh = boundary_mesh(
-                    target_world_m=tgt,
+                    target_world_m=(0.0, 0.0, 0.0),
                     approach_axis_world=snap.approach_axis_world,
-                    bottom_radius_m=key[0],
+                    bottom_radius_m=max(key[0], 1e-3),
                     height_m=key[1],
-                    wall_angle_deg=key[2],
+                    wall_angle_deg=min(max(key[2], 1.0), 89.0),
                 )
                 self.boundary = sc.add_mesh_simple(
                     "/overlay/boundary",
@@ -252,9 +252,12 @@ class SceneMirror:
                     color=BOUNDARY_RGB,
                     opacity=0.45,
                     side="double",
-                    cast_shadow=False,
-                    receive_shadow=False,
+                    position=tgt,
+                    **_NO_SHADOW,
                 )
+            self.boundary.position = tgt
+            self.boundary.visible = True
+        self._boundary_key = key
         # guidance force arrow at the tool (world frame, 15 cm per N)
         f = np.asarray(snap.guidance_force_world_n, dtype=float)
         fkey = tuple(np.round(f, 3)) + tuple(np.round(snap.tool_world_m, 3))
