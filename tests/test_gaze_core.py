@@ -184,11 +184,14 @@ def test_push_and_batch_agree_exactly(geometry):
     ),
     st.integers(1, 5),
     st.integers(1, 20),
+    st.sampled_from([-0.5, 0.0, 1.0]),
 )
-def test_push_and_batch_agree_on_arbitrary_input(samples, min_samples, window):
+def test_push_and_batch_agree_on_arbitrary_input(samples, min_samples, window, onset_k):
     dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
     t = np.cumsum(dt)
-    cfg = FixationConfig(min_samples=min_samples, noise_window=window, noise_update_every=3)
+    cfg = FixationConfig(
+        min_samples=min_samples, noise_window=window, noise_update_every=3, onset_k=onset_k
+    )
     est = push_all(t, x, y, v.astype(bool), config=cfg)
     codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))
