@@ -45,7 +45,7 @@ rate_limits:
   guidance_gain_per_s: 2.0        # guidance gain ramps 0 -> 1 in 0.5 s
   target_m_per_s: 0.1             # small target moves (same object) are followed at this speed
   new_target_distance_m: 0.03     # a jump larger than this is a new target (H restarts at 0)
-  proxy_recovery_m_per_s: 0.05    # proxy carried out of a region that moved under it (world)
+  proxy_max_speed_m_per_s: 1.0    # robot command chases the proxy at most this fast (world)
   force_n_per_s: 500.0            # largest change of the device force (0.5 N per 1 ms tick)
   release_time_s: 0.05            # a boundary switching off releases its force over ~this
 

@@ -139,9 +139,11 @@ def test_boundary_step_equals_public_functions(seed, ci, adj, task):
         )
         np.testing.assert_allclose(out.force_device_n, f_pub, rtol=0, atol=1e-12)
         assert out.penetration_m == pytest.approx(math.dist(out.proxy_world_m, sw), abs=1e-12)
+        # the robot gets the command that chases the proxy (bounded speed), always allowed
         np.testing.assert_allclose(
-            out.robot_target_world_m, s.workspace.clamp_world(out.proxy_world_m), atol=1e-15
+            out.robot_target_world_m, s.workspace.clamp_world(ref.command_world_m), atol=1e-15
         )
+        assert is_allowed(ref.command_world_m, target, out.boundary_rendered, axis)
 
 
 # ---- force limits -------------------------------------------------------------------------
@@ -235,10 +237,10 @@ def test_force_change_bounded_under_random_jumps(seed):
 
 def test_no_target_means_no_aid_and_robot_follows_stylus():
     ctl = AssistController(BASE)
-    pos = WS.world_to_device((0.45, 0.05, 0.1))
+    pos = WS.world_to_device((0.45, 0.05, 0.12))
     ctl.reset(pos)
     target = (0.45, 0.0, 0.1)
-    for _ in range(2000):  # in contact with the wall
+    for _ in range(2000):  # the plane rose past the stylus: in contact
         out = ctl.step(_inp(pos, target=target, ci=1.0))
     assert np.linalg.norm(out.force_device_n) > 0.5
     forces = []

@@ -17,6 +17,7 @@ from app.controller.boundary import (
     closest_allowed_point,
     is_allowed,
     penetration_depth,
+    region_step_bound_m,
     unit_axis,
 )
 
@@ -285,15 +286,27 @@ def test_free_motion_proxy_is_the_tool():
     assert pr.update((0.3, 0.0, -0.3), T0, None) == (0.3, 0.0, -0.3)
 
 
-def test_region_moving_under_proxy_recovers_at_bounded_speed():
-    pr = ProxyRenderer(start_world_m=(0.2, 0.0, 0.01), recovery_m_per_s=0.05)
-    prev = np.array(pr.position_world_m)
-    for _ in range(2000):
-        p = np.array(pr.update((0.2, 0.0, 0.01), T0, B45, dt_s=1e-3))
-        assert np.linalg.norm(p - prev) <= 0.05e-3 + 1e-12
-        prev = p
-    assert is_allowed(prev, T0, B45)
-    assert prev[2] == pytest.approx(B45.height_m, abs=1e-6)
+def test_region_rising_past_a_still_tool_keeps_proxy_allowed_with_bounded_steps():
+    """The plane rises (5 cm/s) past a tool held still outside the funnel: the proxy is
+    allowed under every tick's parameters, rides up on the plane, and each step is within
+    region_step_bound_m; the robot command too (plus its chase)."""
+    pr = ProxyRenderer(start_world_m=(0.2, 0.0, 0.01))
+    tool = (0.2, 0.0, 0.01)
+    old = BoundaryParams(bottom_radius_m=0.05, height_m=0.0005, wall_angle_deg=45.0)
+    prev, prev_cmd = np.array(tool), np.array(tool)
+    for i in range(1, 2000):
+        bp = BoundaryParams(
+            bottom_radius_m=0.05, height_m=min(0.0005 + 5e-5 * i, 0.1), wall_angle_deg=45.0
+        )
+        p = np.array(pr.update(tool, T0, bp, dt_s=1e-3))
+        cmd = np.array(pr.command_world_m)
+        assert penetration_depth(p, T0, bp) <= 1e-9
+        assert penetration_depth(cmd, T0, bp) <= 1e-9
+        bound = region_step_bound_m(old, bp)
+        assert np.linalg.norm(p - prev) <= bound + 1e-12
+        assert np.linalg.norm(cmd - prev_cmd) <= bound + 2 * pr.max_speed_m_per_s * 1e-3 + 1e-12
+        prev, prev_cmd, old = p, cmd, bp
+    assert prev[2] == pytest.approx(0.1 + 1e-9, abs=1e-6)  # on the plane, above the tool
 
 
 def test_boundary_force_spring_damper_capped_never_pulls():

@@ -52,11 +52,6 @@ def test_arm_follows_the_boundary_proxy_within_a_few_mm():
         assert r.max_tool_beyond_proxy_m < 0.008
 
 
-@pytest.mark.xfail(
-    reason="controller: the proxy stays inside the forbidden region when the boundary "
-    "tightens around it (rising confidence), ~1 cm here; reported to the lead",
-    strict=False,
-)
 def test_boundary_keeps_the_tool_within_a_few_mm_of_the_allowed_region():
     r = run_trial(task="grasping", assist="boundary", seed=1)
     assert r.boundary_settled_s > 1.0

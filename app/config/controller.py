@@ -123,7 +123,7 @@ class RateLimits(ConfigModel):
     guidance_gain_per_s: float = Field(2.0, gt=0.0, le=1000.0)
     target_m_per_s: float = Field(0.1, gt=0.0, le=10.0)
     new_target_distance_m: float = Field(0.03, gt=0.0, le=1.0)
-    proxy_recovery_m_per_s: float = Field(0.05, gt=0.0, le=1.0)
+    proxy_max_speed_m_per_s: float = Field(1.0, gt=0.0, le=10.0)
     force_n_per_s: float = Field(500.0, gt=0.0, le=10000.0)
     release_time_s: float = Field(0.05, gt=0.0, le=5.0)
 
@@ -362,7 +362,7 @@ class ControllerConfig(ConfigModel):
             guidance_gain_rate_per_s=rl.guidance_gain_per_s,
             target_rate_m_per_s=rl.target_m_per_s,
             new_target_distance_m=rl.new_target_distance_m,
-            proxy_recovery_m_per_s=rl.proxy_recovery_m_per_s,
+            proxy_max_speed_m_per_s=rl.proxy_max_speed_m_per_s,
             force_rate_n_per_s=rl.force_n_per_s,
             release_time_s=rl.release_time_s,
             approach_axis_world=tuple(

@@ -12,14 +12,37 @@ It composes the paper's pieces (SPEC 5-7) on plain floats:
    a spring-damper pulls the stylus toward it (device-frame stiffness and damping);
 5. whatever an aid held when it switches off or its target jumps is released smoothly
    (decays over ``release_time_s``), as is a contact that vanishes faster than a hand
-   moves (the region sweeping past the tool); a region that tightens onto the tool
-   carries the proxy out at ``proxy_recovery_m_per_s``;
+   moves (the region sweeping past the tool) -- the *force's* offset is held and
+   released, the proxy itself never leaves the allowed region;
 6. the sum is capped at ``force_cap_n`` and its change per tick is bounded by
    ``force_rate_n_per_s * dt`` (a last resort; the steps above keep the change per tick
    far smaller), so neither a target nor a confidence jump kicks the hand.
 
-The robot target is the proxy in boundary mode, the mapped stylus otherwise, clamped to
-the world workspace box. No target (or mode "none"): no aid force (ramped out), the
+Boundary mode keeps the proxy, and the robot command, in the region allowed by the
+*rendered* parameters on every tick (SPEC 6: "always allowed and moves continuously"):
+
+- Engagement rule: the rendered H leaves 0 (a new target, the boundary switching on, the
+  confidence asking for H > 0 again) only once what the old boundary held is released and
+  both the tool and the robot command are allowed under the boundary it would render
+  that tick. Until then H stays 0 (everything allowed, nothing felt), so a region never
+  appears around the tool (e.g. a tool below a new target's bottom plane waits until it
+  is above it).
+- Once engaged the region's surface moves at bounded speed (S, H, theta and the target
+  are rate-limited), so a region that tightens onto the proxy puts it on its nearest
+  allowed point, at most :func:`~app.controller.boundary.region_step_bound_m` away:
+  ``dt * (v_target + max(v_H, v_S + H * w_theta / sin^2 theta))``, about 0.2 mm per tick
+  for grasping's defaults (H <= 10 cm, theta >= 60 deg). The force follows from it, so its
+  change per tick is at most the device stiffness times that (plus the hand's own
+  motion), and the last-resort slew limit still applies.
+- The robot command chases the proxy at most ``proxy_max_speed_m_per_s`` (world) and is
+  projected onto the allowed region each tick: allowed, and its step per tick is at most
+  the region's step plus ``2 * proxy_max_speed_m_per_s * dt``, also where the proxy jumps
+  (a tool pushed under the plane slipping into the funnel). In free motion at hand speeds
+  below that the command is the proxy, i.e. the tool.
+
+The robot target is that command in boundary mode (the mapped stylus otherwise, reached
+at the same bounded speed after a boundary switches off), clamped to the world workspace
+box. No target (or mode "none"): no aid force (ramped out), the
 robot follows the stylus. Bad inputs raise ``ValueError``; the caller then renders
 :meth:`AssistController.zero_output` (zero force, robot holds).
 """
@@ -39,7 +62,14 @@ from app.controller.adjust import (
     BoundaryRateLimiter,
     BoundaryRates,
 )
-from app.controller.boundary import BoundaryParams, ProxyRenderer, _cot_deg, unit_axis
+from app.controller.boundary import (
+    BoundaryParams,
+    ProxyRenderer,
+    _allowed_rh,
+    _cot_deg,
+    _local,
+    unit_axis,
+)
 from app.controller.guidance import gf_max
 from app.controller.workspace import WorkspaceMapping
 
@@ -89,7 +119,7 @@ class AssistSettings:
     guidance_gain_rate_per_s: float = 2.0
     target_rate_m_per_s: float = 0.1
     new_target_distance_m: float = 0.03
-    proxy_recovery_m_per_s: float = 0.05
+    proxy_max_speed_m_per_s: float = 1.0
     force_rate_n_per_s: float = 500.0
     release_time_s: float = 0.05
     approach_axis_world: Vec3 = (0.0, 0.0, 1.0)
@@ -115,7 +145,7 @@ class AssistSettings:
             "guidance_gain_rate_per_s",
             "target_rate_m_per_s",
             "new_target_distance_m",
-            "proxy_recovery_m_per_s",
+            "proxy_max_speed_m_per_s",
             "force_rate_n_per_s",
             "release_time_s",
         ):
@@ -216,7 +246,7 @@ class AssistController:
         self._gfmax = gf_max(settings.sigma, settings.d)
         self._axis = unit_axis(settings.approach_axis_world)
         self._limiter.rates = settings.rates
-        self._proxy.recovery_m_per_s = settings.proxy_recovery_m_per_s
+        self._proxy.max_speed_m_per_s = settings.proxy_max_speed_m_per_s
         ib = settings.initial_boundary
         self._initial_bp = ib
         self._set_cache: tuple[float, bool, BoundaryParams] | None = None
@@ -342,8 +372,27 @@ class AssistController:
         self._guidance_active = want_guidance
 
         # ---- rendered boundary ------------------------------------------------------
+        tr0 = self._target
         if want_boundary:
+            h_before = lim.height_m
             lim.step_raw(bset.bottom_radius_m, bset.height_m, bset.wall_angle_deg, dt)
+            if h_before == 0.0 and lim.height_m > 0.0:
+                # Engagement rule: H leaves 0 only once what the old boundary held is
+                # released and the tool (= the proxy, with H = 0) is allowed under the
+                # boundary it would render now, so a region never appears around the tool.
+                engage = not self._releasing and self._offset == ZERO3 and tr0 is not None
+                if engage:
+                    ax, ay, az = self._axis
+                    bs, bh, bc = lim.bottom_radius_m, lim.height_m, _cot_deg(lim.wall_angle_deg)
+                    prox = self._proxy
+                    # the tool, and the robot command (which may lag it a little)
+                    for qx, qy, qz in ((wx, wy, wz), (prox.cx, prox.cy, prox.cz)):
+                        qh, qr, _, _, _ = _local(qx, qy, qz, tr0[0], tr0[1], tr0[2], ax, ay, az)
+                        if not _allowed_rh(qr, qh, bs, bh, bc):
+                            engage = False
+                            break
+                if not engage:
+                    lim.height_m = 0.0
         else:
             lim.step_raw(bset.bottom_radius_m, 0.0, bset.wall_angle_deg, dt)
             lim.height_m = 0.0
@@ -431,9 +480,10 @@ class AssistController:
                 if n2 >= d2 or d2 < 1e-12:
                     self._jump_release = False
                 else:
+                    # the force's offset is held and released; the proxy (and the robot
+                    # command chasing it) stays where the region allows it
                     self._jump_release = True
                     ex, ey, ez = k * qx, k * qy, k * qz
-                    ox, oy, oz = wx + ex, wy + ey, wz + ez
             self._offset = (ex, ey, ez)
         else:
             # Boundary off: a proxy that was held away from the tool (the boundary just
@@ -451,11 +501,10 @@ class AssistController:
             else:
                 self._releasing = False
             ox, oy, oz = wx + ex, wy + ey, wz + ez
-            prox.x, prox.y, prox.z = ox, oy, oz
-            prox._piece = 0
-        ex, ey, ez = ox - wx, oy - wy, oz - wz
-        pen = math.sqrt(ex * ex + ey * ey + ez * ez)
-        if pen > 0.0:
+            prox.follow_free(ox, oy, oz, dt)  # rendered H is 0 here: everything allowed
+        # (ex, ey, ez): the force's offset, proxy - tool unless a release holds it
+        pen = math.sqrt((ox - wx) ** 2 + (oy - wy) ** 2 + (oz - wz) ** 2)
+        if ex != 0.0 or ey != 0.0 or ez != 0.0:
             mi = self._minv
             # penetration in the device frame, spring-damper along it
             ux = mi[0] * ex + mi[1] * ey + mi[2] * ez
@@ -490,9 +539,10 @@ class AssistController:
         # ---- robot target -----------------------------------------------------------
         lo = self._wlo
         hi = self._whi
-        rx = lo[0] if ox < lo[0] else hi[0] if ox > hi[0] else ox
-        ry = lo[1] if oy < lo[1] else hi[1] if oy > hi[1] else oy
-        rz = lo[2] if oz < lo[2] else hi[2] if oz > hi[2] else oz
+        cx, cy, cz = prox.cx, prox.cy, prox.cz
+        rx = lo[0] if cx < lo[0] else hi[0] if cx > hi[0] else cx
+        ry = lo[1] if cy < lo[1] else hi[1] if cy > hi[1] else cy
+        rz = lo[2] if cz < lo[2] else hi[2] if cz > hi[2] else cz
 
         r = self._rot
         return AssistOutput(

@@ -288,6 +288,32 @@ def boundary_force(
     return (mag * ux, mag * uy, mag * uz)
 
 
+def region_step_bound_m(
+    old: BoundaryParams, new: BoundaryParams, *, target_moved_m: float = 0.0
+) -> float:
+    """How far (m) any point allowed under ``old`` can be from the region allowed under
+    ``new`` (same approach axis; the target moved by ``target_moved_m``): the largest
+    step the proxy needs to stay allowed when the rendered boundary changes.
+
+    A point on or above the old plane is at most ``max(0, H1 - H0)`` below the new one; a
+    point in the old funnel at height ``h <= H0`` is at most ``max(0, S0 - S1) +
+    H0 * max(0, cot(theta0) - cot(theta1))`` outside the new wall, radially; a moving
+    target adds its displacement. With the rendered parameters rate-limited (S, H at
+    ``v`` m/s, theta at ``w`` rad/s) that is ``dt * (v_target + max(v, v + H w /
+    sin^2(theta_min)))`` per tick (``|d cot(theta)| <= d theta / sin^2 theta``). A boundary
+    that appears (``H0 == 0 < H1``) has no bound (``inf``): the assist controller only
+    lets H rise from 0 once the tool is allowed under it.
+    """
+    if new.height_m <= 0.0:
+        return 0.0
+    if old.height_m <= 0.0:
+        return math.inf
+    dh = max(0.0, new.height_m - old.height_m)
+    dc = max(0.0, _cot_deg(old.wall_angle_deg) - _cot_deg(new.wall_angle_deg))
+    dr = max(0.0, old.bottom_radius_m - new.bottom_radius_m) + old.height_m * dc
+    return float(target_moved_m) + max(dh, dr) + 2.0 * _INSET_M
+
+
 # ---- the proxy (god-object) -----------------------------------------------------------
 
 _FREE = 0  # not in contact
@@ -344,37 +370,100 @@ class ProxyRenderer:
     a tool pushed through a wall, the rim, the plane edge or the bottom drags the proxy
     along the surface, never through to the other side.
 
-    If the allowed region itself moves under a resting proxy (the rendered boundary
-    changes, or a new target appears), the proxy is carried to the nearest allowed point
-    at most ``recovery_m_per_s`` fast, so the change never kicks the stylus.
+    If the allowed region itself moves under the proxy (the rendered boundary changes, the
+    rendered target moves), the proxy is first put on the nearest allowed point of the new
+    region -- at most :func:`region_step_bound_m` away, since the region's surface moves
+    at bounded speed -- and then walks toward the tool as usual. So the proxy is allowed
+    under the parameters of every tick, never only "on its way back".
+
+    The robot command (:attr:`command_world_m`) chases this proxy at most
+    ``max_speed_m_per_s`` fast and is projected onto the allowed region every tick: it is
+    allowed too, and its step per tick is at most ``region step + 2 * max_speed * dt``
+    (the step toward the proxy, then a projection no longer than that step plus the
+    region's own move), even where the proxy itself jumps (a tool that was pushed under
+    the plane slipping into the funnel takes the proxy from the plane down to the tool in
+    one tick). The force is computed from the proxy (no lag in free motion).
     """
 
-    __slots__ = ("x", "y", "z", "recovery_m_per_s", "max_iterations", "_piece")
+    __slots__ = ("x", "y", "z", "cx", "cy", "cz", "max_speed_m_per_s", "max_iterations",
+                 "_piece")  # fmt: skip
 
     def __init__(
         self,
         *,
         start_world_m: Sequence[float] = (0.0, 0.0, 0.0),
-        recovery_m_per_s: float = 0.05,
+        max_speed_m_per_s: float = 1.0,
         max_iterations: int = 4,
     ) -> None:
-        if not recovery_m_per_s > 0.0:
-            raise ValueError(f"recovery_m_per_s = {recovery_m_per_s!r}: must be > 0")
+        if not (math.isfinite(max_speed_m_per_s) and max_speed_m_per_s > 0.0):
+            raise ValueError(f"max_speed_m_per_s = {max_speed_m_per_s!r}: must be > 0")
         self.x, self.y, self.z = (float(start_world_m[0]), float(start_world_m[1]),
                                   float(start_world_m[2]))  # fmt: skip
-        self.recovery_m_per_s = float(recovery_m_per_s)
+        self.cx, self.cy, self.cz = self.x, self.y, self.z
+        self.max_speed_m_per_s = float(max_speed_m_per_s)
         self.max_iterations = int(max_iterations)
         self._piece = _FREE
 
     @property
     def position_world_m(self) -> Vec3:
+        """The proxy (god-object), world m: what the force is computed from."""
         return (self.x, self.y, self.z)
+
+    @property
+    def command_world_m(self) -> Vec3:
+        """The robot command, world m: chases the proxy at bounded speed, always allowed."""
+        return (self.cx, self.cy, self.cz)
+
+    def follow_free(self, x: float, y: float, z: float, dt_s: float) -> None:
+        """Boundary off (everything allowed): the proxy is put at (x, y, z) (world m) and
+        the command chases it at ``max_speed_m_per_s``."""
+        self.x, self.y, self.z = x, y, z
+        self._piece = _FREE
+        self._chase(False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, dt_s)
+
+    def _chase(
+        self,
+        on: bool,
+        tx: float,
+        ty: float,
+        tz: float,
+        s: float,
+        hh: float,
+        c: float,
+        ax: float,
+        ay: float,
+        az: float,
+        dt_s: float,
+    ) -> None:
+        """Move the command toward the proxy by at most max_speed * dt; with the region
+        ``on``, keep it allowed (nearest allowed point before and after the move)."""
+        cx, cy, cz = self.cx, self.cy, self.cz
+        if on:
+            h, r, qx, qy, qz = _local(cx, cy, cz, tx, ty, tz, ax, ay, az)
+            if not _allowed_rh(r, h, s, hh, c):
+                r2, h2, _ = _closest_allowed_rh(r, h, s, hh, c)
+                cx, cy, cz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+        ex, ey, ez = self.x - cx, self.y - cy, self.z - cz
+        d2 = ex * ex + ey * ey + ez * ez
+        step = self.max_speed_m_per_s * dt_s
+        if d2 <= step * step:
+            cx, cy, cz = self.x, self.y, self.z  # the proxy is allowed: nothing to check
+        else:
+            k = step / math.sqrt(d2)
+            cx, cy, cz = cx + k * ex, cy + k * ey, cz + k * ez
+            if on:
+                h, r, qx, qy, qz = _local(cx, cy, cz, tx, ty, tz, ax, ay, az)
+                if not _allowed_rh(r, h, s, hh, c):
+                    r2, h2, _ = _closest_allowed_rh(r, h, s, hh, c)
+                    cx, cy, cz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+        self.cx, self.cy, self.cz = cx, cy, cz
 
     def reset(self, position_world_m: Sequence[float]) -> None:
         """Put the proxy at ``position_world_m`` (the caller makes sure it is allowed, e.g.
         with :func:`closest_allowed_point`)."""
         self.x, self.y, self.z = (float(position_world_m[0]), float(position_world_m[1]),
                                   float(position_world_m[2]))  # fmt: skip
+        self.cx, self.cy, self.cz = self.x, self.y, self.z
         self._piece = _FREE
 
     def update(
@@ -393,8 +482,7 @@ class ProxyRenderer:
         """
         xx, xy, xz = float(tool_world_m[0]), float(tool_world_m[1]), float(tool_world_m[2])
         if target_world_m is None or params is None or params.height_m <= 0.0:
-            self.x, self.y, self.z = xx, xy, xz
-            self._piece = _FREE
+            self.follow_free(xx, xy, xz, dt_s)
             return (xx, xy, xz)
         return self.update_raw(
             xx,
@@ -430,8 +518,7 @@ class ProxyRenderer:
     ) -> Vec3:
         """:meth:`update` on plain floats (``c`` = cot(theta)); the haptic hot path."""
         if hh <= 0.0:
-            self.x, self.y, self.z = xx, xy, xz
-            self._piece = _FREE
+            self.follow_free(xx, xy, xz, dt_s)
             return (xx, xy, xz)
         # Tool local coordinates (fixed for this tick).
         xh, xr, xqx, xqy, xqz = _local(xx, xy, xz, tx, ty, tz, ax, ay, az)
@@ -449,28 +536,14 @@ class ProxyRenderer:
             px, py, pz = self.x, self.y, self.z
             h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
             if not _allowed_rh(r, h, s, hh, c):
-                # The region moved under a free proxy (it tightened, or a new boundary
-                # rose, onto the tool): carry the proxy at a bounded speed to where the
-                # tool's contact will be -- the tool's nearest allowed point -- and take up
-                # contact there, so neither the way there nor the arrival kicks.
-                if tool_allowed:
-                    gx, gy, gz = xx, xy, xz
-                    gpiece = _FREE
-                else:
-                    r2, h2, _ = _closest_allowed_rh(xr, xh, s, hh, c)
-                    gx, gy, gz = _from_local(h2, r2, xr, xqx, xqy, xqz, tx, ty, tz, ax, ay, az)
-                    gpiece = _piece_of(r2, h2, s, hh, c)
-                dist = math.sqrt((gx - px) ** 2 + (gy - py) ** 2 + (gz - pz) ** 2)
-                step = self.recovery_m_per_s * dt_s
-                if dist > step:
-                    k = step / dist
-                    px, py, pz = px + k * (gx - px), py + k * (gy - py), pz + k * (gz - pz)
-                    self._piece = _FREE
-                else:
-                    px, py, pz = gx, gy, gz
-                    self._piece = gpiece
-                self.x, self.y, self.z = px, py, pz
-                return (px, py, pz)
+                # The region moved under a free proxy (it tightened, a new boundary rose,
+                # the target moved): put the proxy on the nearest allowed point. The old
+                # proxy was allowed under last tick's region, whose surface moved by at
+                # most region_step_bound_m, so this moves the proxy no further than that;
+                # then walk on toward the tool from there, as usual.
+                r2, h2, _ = _closest_allowed_rh(r, h, s, hh, c)
+                px, py, pz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+                h, r, qx, qy, qz = _local(px, py, pz, tx, ty, tz, ax, ay, az)
             piece = _FREE
             for _ in range(self.max_iterations):
                 s_hit, s_mid = self._first_entry(
@@ -501,6 +574,7 @@ class ProxyRenderer:
             px, py, pz = _from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
         self._piece = piece
         self.x, self.y, self.z = px, py, pz
+        self._chase(True, tx, ty, tz, s, hh, c, ax, ay, az, dt_s)
         return (px, py, pz)
 
     @staticmethod
