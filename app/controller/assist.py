@@ -30,8 +30,8 @@ Boundary mode keeps the proxy, and the robot command, in the region allowed by t
 - Once engaged the region's surface moves at bounded speed (S, H, theta and the target
   are rate-limited), so a region that tightens onto the proxy puts it on its nearest
   allowed point, at most :func:`~app.controller.boundary.region_step_bound_m` away:
-  ``dt * (v_target + max(v_H, v_S + H * w_theta / sin^2 theta))``, about 0.2 mm per tick
-  for grasping's defaults (H <= 10 cm, theta >= 60 deg). The force follows from it, so its
+  ``dt * (v_target + max(v_H, v_S + H * w_theta / sin^2 theta))``, about 0.3 mm per tick
+  for grasping's defaults (H <= 10 cm, theta >= 60 deg, target 0.1 m/s). The force follows from it, so its
   change per tick is at most the device stiffness times that (plus the hand's own
   motion), and the last-resort slew limit still applies.
 - The robot command chases the proxy at most ``proxy_max_speed_m_per_s`` (world) and is
@@ -274,7 +274,13 @@ class AssistController:
 
     @property
     def proxy_world_m(self) -> Vec3:
+        """The proxy (god-object) the force is computed from, world m."""
         return self._proxy.position_world_m
+
+    @property
+    def command_world_m(self) -> Vec3:
+        """The robot command before the workspace clamp, world m (chases the proxy)."""
+        return self._proxy.command_world_m
 
     def zero_output(self, stylus_pos_device_m: Vec3 | None = None) -> AssistOutput:
         """The safe state: zero force, robot target = the current proxy (hold)."""
