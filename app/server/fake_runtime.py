@@ -154,6 +154,7 @@ class FakeRuntime:
         self._camera = FakeCamera()
         self._t0 = time.monotonic()
         self._tick = 0
+        self._last_t = 0.0
         self._state = _FakeState()
         self._snapshot = self._build_snapshot(0.0)
         self._thread = threading.Thread(target=self._run, name="fake-runtime", daemon=True)
@@ -197,7 +198,10 @@ class FakeRuntime:
             for c in cmds:
                 self._apply(c)
             t = time.monotonic() - self._t0
-            self._step(t, period)
+            # the real elapsed time, so the rate limits hold against t_s even when ticks
+            # bunch up after a late one
+            self._step(t, min(max(t - self._last_t, 0.0), 0.1))
+            self._last_t = t
             snap = self._build_snapshot(t)
             with self._lock:
                 self._snapshot = snap
