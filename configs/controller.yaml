@@ -15,11 +15,23 @@ parameter_sets:
   8: {wall_angle_deg: 60.0, height_m: 0.10, bottom_radius_m: 0.05}
 
 # Task presets: the paper chose set 2 for cutting, set 5 for grasping. The assist target is
-# the gazed surface point moved target_offset_m deeper along the approach axis (grasping:
-# about the tennis ball's radius, so the fingers close around its centre).
+# the gazed surface point moved target_offset_m deeper (grasping: about the tennis ball's
+# radius, so the fingers close around its centre), along target_offset_direction:
+# approach_axis (SPEC 4's wording) or view_ray (from the camera through the gazed point;
+# beyond SPEC 4's letter: an oblique camera sees the ball's near side, whose centre lies
+# one radius further along the ray, not below along world up; needs the camera position,
+# falls back to approach_axis without it). Cutting has no offset, so its direction is moot.
 tasks:
-  cutting: {parameter_set: 2, target_offset_m: 0.0, approach_axis_world: [0.0, 0.0, 1.0]}
-  grasping: {parameter_set: 5, target_offset_m: 0.0335, approach_axis_world: [0.0, 0.0, 1.0]}
+  cutting:
+    parameter_set: 2
+    target_offset_m: 0.0
+    target_offset_direction: approach_axis
+    approach_axis_world: [0.0, 0.0, 1.0]
+  grasping:
+    parameter_set: 5
+    target_offset_m: 0.0335
+    target_offset_direction: view_ray
+    approach_axis_world: [0.0, 0.0, 1.0]
 
 # Ranges the adjusted parameters are clamped to (S 1-7 cm, H 0-15 cm, theta 5-85 deg).
 ranges:

@@ -81,6 +81,10 @@ def test_assist_settings_from_config_and_live_params():
         ("workspace.scale=[4, -1, 4]", ["workspace", "scale"]),
         ("workspace.R_world_device=[[1,0,0],[0,1,0],[0,0,-1]]", ["workspace", "rotation"]),
         ("intent.window_s=-2", ["intent.window_s = -2", "> 0.0"]),
+        (
+            "tasks.grasping.target_offset_direction=sideways",
+            ["tasks.grasping.target_offset_direction", "sideways", "view_ray"],
+        ),
         ("stiffness=3", ["unknown key 'stiffness'"]),
     ],
 )

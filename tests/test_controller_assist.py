@@ -306,8 +306,53 @@ def test_settings_validation_and_target_offset():
     with pytest.raises(ValueError, match="axis"):
         _settings(approach_axis_world=(0.0, 0.0, 0.0))
     grasp = CFG.assist_settings("grasping")
+    assert grasp.target_offset_direction == "view_ray"
+    # no camera position: down the approach axis (SPEC 4's wording)
     assert assist_target((0.5, 0.0, 0.2), grasp) == pytest.approx((0.5, 0.0, 0.2 - 0.0335))
+    # camera straight above: the view ray is the approach axis
+    got = assist_target((0.5, 0.0, 0.2), grasp, camera_world_m=(0.5, 0.0, 1.0))
+    assert got == pytest.approx((0.5, 0.0, 0.2 - 0.0335), abs=1e-12)
+    with pytest.raises(ValueError, match="target_offset_direction"):
+        _settings(target_offset_direction="sideways")
     assert assist_target((0.5, 0.0, 0.2), CFG.assist_settings("cutting")) == (0.5, 0.0, 0.2)
     b = BoundaryParams(bottom_radius_m=0.02, height_m=0.08, wall_angle_deg=40.0)
     got = CFG.assist_settings("cutting", bottom_radius_m=0.02, height_m=0.08, wall_angle_deg=40.0)
     assert got.initial_boundary == b
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.floats(0.3, 1.5),
+    st.floats(-math.pi, math.pi),
+    st.floats(math.radians(15.0), math.radians(80.0)),
+    st.floats(0.0, 0.8),
+)
+def test_view_ray_offset_reaches_the_ball_centre_from_an_oblique_camera(dist, az, elev, aim):
+    """A ball (radius = the grasping offset) seen from a camera looking down at an angle:
+    the gazed point is where a ray from the camera first meets the ball. Moved along the
+    view ray by the radius it lands on the centre when the ray goes through the centre;
+    along world up it is off by about radius * sqrt(2 - 2 sin(elevation))."""
+    s = CFG.assist_settings("grasping")
+    rad = s.target_offset_m
+    centre = np.array([0.45, 0.05, 0.1])
+    cam = centre + dist * np.array(
+        [math.cos(elev) * math.cos(az), math.cos(elev) * math.sin(az), math.sin(elev)]
+    )
+    d = (centre - cam) / np.linalg.norm(centre - cam)
+    gazed = cam + (np.linalg.norm(centre - cam) - rad) * d  # near side, on the ray
+    got = np.asarray(assist_target(tuple(gazed), s, camera_world_m=tuple(cam)))
+    np.testing.assert_allclose(got, centre, atol=1e-12)
+    down = np.asarray(assist_target(tuple(gazed), s))
+    want_err = rad * math.sqrt(2.0 - 2.0 * math.sin(elev))
+    assert np.linalg.norm(down - centre) == pytest.approx(want_err, abs=1e-9)
+    # a ray that misses the centre (gaze off-centre on the ball): the view-ray target is
+    # still within the ball, at most the aiming offset away from the centre's depth
+    perp = np.cross(d, [0.0, 0.0, 1.0])
+    perp /= np.linalg.norm(perp)
+    q = centre + aim * rad * perp  # a point the gaze ray passes through
+    d2 = (q - cam) / np.linalg.norm(q - cam)
+    b = float(np.dot(cam - centre, d2))
+    t = -b - math.sqrt(b * b - (np.dot(cam - centre, cam - centre) - rad * rad))
+    hit = cam + t * d2
+    got2 = np.asarray(assist_target(tuple(hit), s, camera_world_m=tuple(cam)))
+    assert np.linalg.norm(got2 - centre) <= rad + 1e-12

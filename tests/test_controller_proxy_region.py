@@ -28,6 +28,22 @@ DT = 1e-3
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.sampled_from(["cutting", "grasping"]))
 def test_proxy_and_command_allowed_every_tick_under_random_jumps(seed, task):
+    _random_session(seed, task)
+
+
+def test_random_sessions_really_engage_and_touch_the_boundary():
+    """The property above is not vacuous: its sessions raise the boundary and press on it."""
+    engaged = contact = 0
+    for seed in range(4):
+        for task in ("cutting", "grasping"):
+            e, c = _random_session(seed, task)
+            engaged += e
+            contact += c
+    assert engaged > 1000 and contact > 100, (engaged, contact)
+
+
+def _random_session(seed: int, task: str) -> tuple[int, int]:
+    """Checks every tick; returns (ticks with the boundary up, ticks in contact)."""
     rng = np.random.default_rng(seed)
     s = CFG.assist_settings(task)
     ws = s.workspace
@@ -43,7 +59,7 @@ def test_proxy_and_command_allowed_every_tick_under_random_jumps(seed, task):
     prev = None
     prev_cmd = np.asarray(ctl.command_world_m)
     prev_f = np.zeros(3)
-    engaged_ticks = 0
+    engaged_ticks = contact_ticks = 0
     vmax = s.proxy_max_speed_m_per_s
     for _ in range(1500):
         u = rng.random()
@@ -68,6 +84,7 @@ def test_proxy_and_command_allowed_every_tick_under_random_jumps(seed, task):
         tr = out.target_rendered_world_m
         if rb.height_m > 0.0:
             engaged_ticks += 1
+            contact_ticks += out.penetration_m > 1e-6
             assert penetration_depth(out.proxy_world_m, tr, rb, axis) <= 1e-9
             assert penetration_depth(cmd, tr, rb, axis) <= 1e-9
         region = 0.0
@@ -80,7 +97,7 @@ def test_proxy_and_command_allowed_every_tick_under_random_jumps(seed, task):
         assert np.linalg.norm(f - prev_f) <= s.force_rate_n_per_s * DT + 1e-12
         prev = (rb, tr)
         prev_cmd, prev_f = cmd, f
-    assert engaged_ticks > 0 or mode != "boundary"
+    return engaged_ticks, contact_ticks
 
 
 params_st = st.builds(

@@ -15,7 +15,7 @@ Typical use (the runtime)::
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
@@ -69,10 +69,21 @@ PAPER_SETS: dict[int, BoundarySet] = {
 
 
 class TaskPreset(ConfigModel):
-    """A task's boundary set and target offset (m, deeper along the approach axis)."""
+    """A task's boundary set and target offset (m, deeper than the gazed surface point).
+
+    ``target_offset_direction`` says along what the offset goes: ``"approach_axis"``
+    (SPEC 4's literal wording: along the approach axis) or ``"view_ray"`` (along the ray
+    from the camera through the gazed point). The gaze lands on the surface the camera
+    sees, so for a ball seen from an oblique camera the centre lies one radius further
+    along that ray, not one radius below the point along world up (2-3 cm off in the
+    simulated scene); "view_ray" is what makes SPEC 4's intent -- the fingers close
+    around the ball's centre -- come true. It needs the camera position; without it the
+    approach axis is used.
+    """
 
     parameter_set: int = Field(ge=1, le=8)
     target_offset_m: float = Field(0.0, ge=0.0, le=0.2)
+    target_offset_direction: Literal["approach_axis", "view_ray"] = "approach_axis"
     approach_axis_world: Float3 = (0.0, 0.0, 1.0)
 
     @field_validator("approach_axis_world")
@@ -199,7 +210,9 @@ class ControllerConfig(ConfigModel):
     tasks: dict[str, TaskPreset] = Field(
         default_factory=lambda: {
             "cutting": TaskPreset(parameter_set=2, target_offset_m=0.0),
-            "grasping": TaskPreset(parameter_set=5, target_offset_m=0.0335),
+            "grasping": TaskPreset(
+                parameter_set=5, target_offset_m=0.0335, target_offset_direction="view_ray"
+            ),
         }
     )
     ranges: Ranges = Field(default_factory=Ranges)
@@ -369,6 +382,7 @@ class ControllerConfig(ConfigModel):
                 preset.approach_axis_world if approach_axis_world is None else approach_axis_world
             ),
             target_offset_m=preset.target_offset_m,
+            target_offset_direction=preset.target_offset_direction,
             workspace=self.workspace.mapping(),
         )
 

@@ -31,9 +31,9 @@ Boundary mode keeps the proxy, and the robot command, in the region allowed by t
   are rate-limited), so a region that tightens onto the proxy puts it on its nearest
   allowed point, at most :func:`~app.controller.boundary.region_step_bound_m` away:
   ``dt * (v_target + max(v_H, v_S + H * w_theta / sin^2 theta))``, about 0.3 mm per tick
-  for grasping's defaults (H <= 10 cm, theta >= 60 deg, target 0.1 m/s). The force follows from it, so its
-  change per tick is at most the device stiffness times that (plus the hand's own
-  motion), and the last-resort slew limit still applies.
+  for grasping's defaults (H <= 10 cm, theta >= 60 deg, target 0.1 m/s). The force
+  follows from it, so its change per tick is at most the device stiffness times that
+  (plus the hand's own motion), and the last-resort slew limit still applies.
 - The robot command chases the proxy at most ``proxy_max_speed_m_per_s`` (world) and is
   projected onto the allowed region each tick: allowed, and its step per tick is at most
   the region's step plus ``2 * proxy_max_speed_m_per_s * dt``, also where the proxy jumps
@@ -124,6 +124,7 @@ class AssistSettings:
     release_time_s: float = 0.05
     approach_axis_world: Vec3 = (0.0, 0.0, 1.0)
     target_offset_m: float = 0.0
+    target_offset_direction: Literal["approach_axis", "view_ray"] = "approach_axis"
     workspace: WorkspaceMapping = field(default_factory=WorkspaceMapping)
 
     def __post_init__(self) -> None:
@@ -151,14 +152,37 @@ class AssistSettings:
         ):
             _pos(name, getattr(self, name))
         unit_axis(self.approach_axis_world)
+        if self.target_offset_direction not in ("approach_axis", "view_ray"):
+            raise ValueError(
+                f"AssistSettings.target_offset_direction = {self.target_offset_direction!r}: "
+                "must be 'approach_axis' or 'view_ray'"
+            )
 
 
-def assist_target(gazed_world_m: Vec3, settings: AssistSettings) -> Vec3:
-    """The assist target: the gazed surface point moved ``target_offset_m`` deeper along
-    the approach axis (grasping: about the ball's radius; cutting: none). World, m."""
-    ax, ay, az = unit_axis(settings.approach_axis_world)
+def assist_target(
+    gazed_world_m: Vec3, settings: AssistSettings, *, camera_world_m: Vec3 | None = None
+) -> Vec3:
+    """The assist target (world, m): the gazed surface point moved ``target_offset_m``
+    deeper (grasping: about the ball's radius; cutting: none).
+
+    With ``target_offset_direction == "view_ray"`` and the camera's position
+    ``camera_world_m`` (world, m; the translation of ``T_world_camera``) the offset goes
+    along the ray from the camera through the gazed point: the camera sees the ball's
+    near side, whose centre lies one radius further along that ray. Otherwise (or with no
+    camera position, or a camera at the gazed point) it goes down the approach axis, as
+    SPEC 4 words it.
+    """
+    gx, gy, gz = float(gazed_world_m[0]), float(gazed_world_m[1]), float(gazed_world_m[2])
     o = settings.target_offset_m
-    return (gazed_world_m[0] - o * ax, gazed_world_m[1] - o * ay, gazed_world_m[2] - o * az)
+    if settings.target_offset_direction == "view_ray" and camera_world_m is not None:
+        dx = gx - float(camera_world_m[0])
+        dy = gy - float(camera_world_m[1])
+        dz = gz - float(camera_world_m[2])
+        n = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if math.isfinite(n) and n > 1e-9:
+            return (gx + o * dx / n, gy + o * dy / n, gz + o * dz / n)
+    ax, ay, az = unit_axis(settings.approach_axis_world)
+    return (gx - o * ax, gy - o * ay, gz - o * az)
 
 
 @dataclass(frozen=True, slots=True)

@@ -52,8 +52,8 @@ class ControllerAssist:
     def device_to_world(self, p_device_m: Vec3) -> Vec3:
         return self._settings.workspace.device_to_world(p_device_m)
 
-    def assist_target(self, surface_world_m: Vec3) -> Vec3:
-        return assist_target(surface_world_m, self._settings)
+    def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
+        return assist_target(surface_world_m, self._settings, camera_world_m=camera_world_m)
 
     def step(
         self,

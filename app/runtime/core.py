@@ -281,7 +281,7 @@ class Core:
                 )
         if not hasattr(assist, "assist_target"):
             # an older port without the task offset: use the gazed point as is
-            assist.assist_target = lambda p: (float(p[0]), float(p[1]), float(p[2]))
+            assist.assist_target = lambda p, **_: (float(p[0]), float(p[1]), float(p[2]))
             log.warning("assist port %s has no assist_target: no target offset", type(assist))
         self._assist = assist
         self._gaze_pipe = gaze_pipeline
@@ -624,15 +624,24 @@ class Core:
             )
 
     def _set_target(self, surface_world_m: tuple, t_s: float) -> None:
-        # The gaze lands on the surface; the tool works deeper along the approach axis
-        # by the task's offset (the controller config owns it).
-        p = self._assist.assist_target(surface_world_m)
+        # The gaze lands on the surface; the tool works deeper by the task's offset, along
+        # the approach axis or the view ray from the camera (the controller config owns it).
+        p = self._assist.assist_target(surface_world_m, camera_world_m=self._camera_world_m())
         new = (float(p[0]), float(p[1]), float(p[2]))
         if new != self._target:
             self._target = new
             self._event(
                 t_s, "target", "gaze", "target_world_m=({:.4f}, {:.4f}, {:.4f})".format(*new)
             )
+
+    def _camera_world_m(self) -> tuple[float, float, float] | None:
+        """The camera's position (world m, translation of T_world_camera); None if unknown."""
+        try:
+            T = np.asarray(self._devices.camera.T_world_camera, dtype=float)
+            p = (float(T[0, 3]), float(T[1, 3]), float(T[2, 3]))
+        except Exception:  # noqa: BLE001 - optional: the offset falls back to the axis
+            return None
+        return p if all(math.isfinite(v) for v in p) else None
 
     def _end_effector_px(self) -> tuple[float, float] | None:
         """The tool point projected into the camera image (px), for the targeter's

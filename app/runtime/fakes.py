@@ -242,7 +242,7 @@ class FakeAssist:
     mapping: Callable[[Vec3], Vec3] | None = None  # device -> world; default scale+offset
     target_offset_m: dict = field(default_factory=lambda: {"grasping": 0.033, "cutting": 0.0})
 
-    def assist_target(self, surface_world_m: Vec3) -> Vec3:
+    def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
         task = self.params.task if self.params is not None else "grasping"
         o = self.target_offset_m.get(task, 0.0)
         return (surface_world_m[0], surface_world_m[1], surface_world_m[2] - o)

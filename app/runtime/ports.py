@@ -59,9 +59,10 @@ class AssistPort(Protocol):
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3: ...
 
-    def assist_target(self, surface_world_m: Vec3) -> Vec3:
-        """The gazed surface point moved by the task's offset along the approach axis
-        (grasping: about the ball's radius deeper; cutting: none). World, m."""
+    def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
+        """The gazed surface point moved by the task's offset (grasping: about the ball's
+        radius deeper; cutting: none), along the approach axis or, per the task preset,
+        along the view ray from ``camera_world_m`` (the camera position). World, m."""
         ...
 
 

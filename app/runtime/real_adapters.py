@@ -136,5 +136,5 @@ class RealAssist:
     def device_to_world(self, p_device_m: Vec3) -> Vec3:
         return self._impl.device_to_world(p_device_m)
 
-    def assist_target(self, surface_world_m: Vec3) -> Vec3:
-        return self._impl.assist_target(surface_world_m)
+    def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
+        return self._impl.assist_target(surface_world_m, camera_world_m=camera_world_m)
