@@ -7,7 +7,9 @@ person at a browser uses); the console (viser + FastAPI) in this process; headle
 chromium with the measured operator screen plus ``--extra-clients`` more browsers (viser
 console pages by default) connected. Each sample: a new gaze point is submitted to the
 runtime (t0, wall clock); the operator page logs when the telemetry carrying that gaze
-point arrives (``Date.now()``, the same clock). Reports p50/p95/max in ms.
+point arrives (``Date.now()``, the same clock). Reports p50/p95/max in ms over the
+samples that arrived; ``missed`` counts samples overwritten by the next one before they
+arrived (latency above ``--interval-s``).
 
 Usage: ``python bench/console_latency.py [--json] [--samples N] [--extra-clients K]``.
 Timings depend on the machine's load: the JSON carries the 1-minute load average.

@@ -271,3 +271,13 @@ def test_demo_trial_loop_restarts_after_an_outcome_but_not_after_a_stop():
         assert sum(isinstance(c, StartTrial) for c in rt.sent) == 2
     finally:
         rt.close()
+
+
+def test_preset_menu_sends_the_paper_set(panel):
+    p, h, rt, client = panel
+    p.set_supervisor(True)
+    h["preset"].user_sets("task: cutting (set 2)", client)
+    h["preset"].user_sets("set 7: theta 60 deg, H 10 cm, S 3 cm", client)
+    a, b = (c.update for c in rt.sent)
+    assert (a.task, a.bottom_radius_m, a.height_m, a.wall_angle_deg) == ("cutting", 0.05, 0.05, 30)
+    assert (b.task, b.bottom_radius_m, b.height_m, b.wall_angle_deg) == (None, 0.03, 0.1, 60)
