@@ -310,7 +310,7 @@ class FakeRuntime:
             / math.exp(-0.5)
         )
         f = np.zeros(3) if dist < 1e-9 else delta / dist * mag
-        if p.mode == "none":
+        if p.mode != "guidance":  # the fake renders no boundary force
             f = np.zeros(3)
         if s.estop:
             f = np.zeros(3)
