@@ -37,8 +37,14 @@ def test_guidance_pulls_toward_gazed_target_and_estop_zeroes():
     _run(core, clock, 2.0)
     s = core.snapshot()
     assert s.target_world_m is not None
-    # grasping: the controller config's offset (ball radius) moves it down the approach axis
-    assert s.target_world_m[2] == pytest.approx(-0.0335, abs=1e-6)
+    # grasping: the controller config's offset (ball radius) moves the gazed surface point
+    # (on the z = 0 plane) one radius further along the camera's viewing ray
+    cam = dev.camera.T_world_camera[:3, 3]
+    ray = [s.target_world_m[i] - cam[i] for i in range(3)]
+    ray_len = math.sqrt(sum(r * r for r in ray))
+    gazed_z_along_ray = s.target_world_m[2] - 0.0335 * ray[2] / ray_len
+    assert gazed_z_along_ray == pytest.approx(0.0, abs=1e-6)
+    assert s.target_world_m[2] < -0.02
     f = dev.haptic.last_force
     assert math.sqrt(sum(x * x for x in f)) > 0.01
     # the pull has a positive component toward the target (in world axes)
