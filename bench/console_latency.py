@@ -105,6 +105,7 @@ def run(
     ).start()
     lat_ms: list[float] = []
     missed = 0
+    console_cpu = float("nan")
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -121,12 +122,14 @@ def run(
             page.wait_for_function("window.__gg && window.__gg.telemetry !== null")
             time.sleep(2.0)  # let the extra clients finish loading
             sent = []
+            cpu0, wall0 = time.process_time(), time.monotonic()
             for i in range(samples):
                 x, y = 100.0 + 17.0 * (i % 25), 90.0 + 29.0 * (i % 11)
                 t0 = time.time()
                 runtime.submit(OperatorInput(gaze_x_px=x, gaze_y_px=y))
                 sent.append((t0, x, y))
                 time.sleep(interval_s)
+            console_cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
             time.sleep(1.0)
             log = page.evaluate("window.__gg.gazeLog")
             for t0, x, y in sent:
@@ -153,6 +156,7 @@ def run(
         "runtime": "process (runtime fake devices, gaze from operator input)",
         "runtime_publish_hz": rcfg.publish_rate_hz,
         "console_camera_hz": camera_hz,
+        "console_process_cpu_fraction": round(console_cpu, 3),  # of one core
         "load_avg_1min": os.getloadavg()[0],
         "cpu_count": os.cpu_count(),
     }
