@@ -1,13 +1,15 @@
 """Browser tests: headless Debian chromium (software WebGL) driving the real console
 (viser + FastAPI) in front of the console's fake runtime. Few and quick on purpose.
 
-Screenshots go to docs/screenshots/.
+Screenshots go to $GAZEGUIDE_SCREENSHOT_DIR (default: a temp dir).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -34,7 +36,12 @@ ARGS = [
 ]
 TOKEN = "browser-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
-SHOTS = Path(__file__).resolve().parents[1] / "docs" / "screenshots"
+# CI writes them to a temp dir; GAZEGUIDE_SCREENSHOT_DIR=docs/screenshots refreshes the repo's
+SHOTS = Path(
+    os.environ.get(
+        "GAZEGUIDE_SCREENSHOT_DIR", str(Path(tempfile.gettempdir()) / "gazeguide-screenshots")
+    )
+)
 
 if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
     pytest.skip("Debian chromium not installed", allow_module_level=True)
@@ -236,6 +243,7 @@ def test_supervisor_console_offline_cone_slider_estop(console, browser):
     s = wait_status(console, lambda s: s["estop"])
     assert s["force_norm_n"] == 0.0
     page.wait_for_timeout(600)
+    SHOTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(SHOTS / "browser_estop.png"))
     page.get_by_role("button", name="Re-arm").click()
     wait_status(console, lambda s: not s["estop"])
@@ -276,6 +284,7 @@ def test_operator_screen_mouse_is_gaze(console, browser):
     s = wait_status(console, lambda s: s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2)
     assert abs(s["gaze_px"][1] - 240) < 2  # the centre of the 640 x 480 camera image
     page.wait_for_timeout(500)
+    SHOTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(SHOTS / "browser_operator.png"))
     assert external == []
     page.context.close()
