@@ -131,6 +131,19 @@ class OperatorInput:
     close: bool | None = None
 
 
+OperatorKind = Literal["simulated", "person"]
+
+
+@dataclass(frozen=True)
+class SetOperator:
+    """Who operates in a simulation: the simulated eye and hand, or a person at a
+    browser (mouse = gaze, keyboard/drag/gamepad = stylus, via :class:`OperatorInput`).
+    The current kind is reported in ``Snapshot.extra["operator"]``."""
+
+    kind: OperatorKind
+    who: str = "unknown"
+
+
 Command = (
     SetParams
     | StartTrial
@@ -141,6 +154,7 @@ Command = (
     | EStop
     | Rearm
     | OperatorInput
+    | SetOperator
 )
 
 
