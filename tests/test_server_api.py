@@ -7,7 +7,7 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
-from app.runtime.api import EStop, OperatorInput, SetParams, StartTrial
+from app.runtime.api import EStop, OperatorInput, SetOperator, SetParams, StartTrial
 from app.server.fake_runtime import FakeRuntime
 from app.server.http_api import create_app
 
@@ -100,6 +100,18 @@ def test_estop_zeroes_force_and_rearm_clears(client):
     assert s["force_norm_n"] == 0.0 and "e-stop" in s["faults"]
     client.post("/api/rearm", headers=AUTH)
     wait_for(lambda: not client.get("/api/status").json()["estop"])
+
+
+def test_operator_kind_needs_token_refuses_bad_kind_and_is_reported(client):
+    assert client.get("/api/status").json()["operator"] == "simulated"
+    assert client.post("/api/operator", json={"kind": "person"}).status_code == 401
+    r = client.post("/api/operator", json={"kind": "robot"}, headers=AUTH)
+    assert r.status_code == 422
+    assert r.json()["detail"][0]["field"] == "kind"
+    assert client.rt.sent == []
+    assert client.post("/api/operator", json={"kind": "person"}, headers=AUTH).status_code == 200
+    assert client.rt.sent[-1] == SetOperator(kind="person", who=client.rt.sent[-1].who)
+    wait_for(lambda: client.get("/api/status").json()["operator"] == "person")
 
 
 def test_trial_start_and_outcome(client):

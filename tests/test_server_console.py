@@ -3,12 +3,15 @@ a stand-in GUI), the live mirror, and shutdown (ports freed, Ctrl-C bounded)."""
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import dataclasses
 import os
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -202,6 +205,99 @@ def test_console_mirrors_serves_and_frees_its_ports():
         c.close()
         c.close()  # idempotent
     assert port_free(vp) and port_free(ap)
+
+
+class _SeededRuntime:
+    """The fake runtime's snapshots as a simulation would report them: no "source", a
+    ``scene_seed`` that the test changes (as StartTrial/ResetTrial do)."""
+
+    def __init__(self, inner: FakeRuntime) -> None:
+        self.inner, self.seed = inner, 3
+        self._cache = (None, None, None)
+
+    def snapshot(self):
+        snap = self.inner.snapshot()
+        if self._cache[0] is not snap or self._cache[1] != self.seed:
+            extra = {k: v for k, v in snap.extra.items() if k != "source"}
+            extra["scene_seed"] = self.seed
+            self._cache = (snap, self.seed, dataclasses.replace(snap, extra=extra))
+        return self._cache[2]
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def test_only_viser_loop_pushes_and_a_new_scene_seed_rebuilds_the_mirror(monkeypatch):
+    """Every scene/GUI message is pushed from viser's event-loop thread (pushes from other
+    threads raced asyncio.Event and raised "deque mutated during iteration"), with two
+    browsers connected; a new scene_seed rebuilds the mirrored scene."""
+    import mujoco
+    from viser.infra._async_message_buffer import AsyncMessageBuffer
+    from websockets.sync.client import connect
+
+    from app.server.fake_runtime import FAKE_SCENE_XML
+
+    foreign: list[str] = []
+    push = AsyncMessageBuffer.push
+
+    def checked_push(self, message):
+        try:
+            loop_thread = asyncio.get_running_loop() is self.event_loop
+        except RuntimeError:
+            loop_thread = False
+        if not loop_thread:
+            foreign.append(f"{threading.current_thread().name}: {type(message).__name__}")
+        return push(self, message)
+
+    keys: list[tuple] = []
+
+    def factory(key):
+        keys.append(key)
+        return mujoco.MjModel.from_xml_string(FAKE_SCENE_XML)
+
+    rt = _SeededRuntime(FakeRuntime(seed=2))
+    c = Console(
+        rt,
+        config=ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t"),
+        model_factory=factory,
+    ).start()
+    monkeypatch.setattr(AsyncMessageBuffer, "push", checked_push)  # after the setup
+    import msgspec.msgpack
+    import viser
+    from viser._messages import ViewerCameraMessage
+
+    proto = [f"viser-v{viser.__version__}"]
+    url = f"ws://127.0.0.1:{c.viser_port}"
+    # viser counts a browser as connected once it reports its camera
+    hello = msgspec.msgpack.encode(
+        ViewerCameraMessage(
+            (1.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0), 1.0, 0.01, 10.0, 480, 640, (0, 0, 0), (0, 0, 1)
+        ).as_serializable_dict()
+    )
+    try:
+        with connect(url, subprotocols=proto) as w1, connect(url, subprotocols=proto) as w2:
+            w1.send(hello), w2.send(hello)
+            t_end = time.monotonic() + 10
+            while len(c.panels()) < 2 and time.monotonic() < t_end:
+                w1.recv(timeout=1), w2.recv(timeout=1)
+            assert len(c.panels()) == 2
+            n0, gaze0 = c.frames_published, c.gaze_updates
+            first_mirror = c.mirror
+            rt.seed = 4
+            t_end = time.monotonic() + 5
+            while (c.mirror is first_mirror or c.frames_published < n0 + 20) and (
+                time.monotonic() < t_end
+            ):
+                with contextlib.suppress(TimeoutError):
+                    w1.recv(timeout=0.05), w2.recv(timeout=0.05)
+        assert c.mirror is not first_mirror
+        assert keys[0] == ("grasping", 3) and keys[-1] == ("grasping", 4)
+        assert c.frames_published >= n0 + 20
+        assert c.gaze_updates > gaze0  # the fake gaze moves between frames
+    finally:
+        monkeypatch.undo()
+        c.close()
+    assert not foreign, foreign[:5]
 
 
 def test_demo_ctrl_c_stops_within_bound_and_frees_ports():

@@ -2,14 +2,19 @@
 
 Threads (all started by :meth:`Console.start`, all stopped by :meth:`Console.close`):
 
-- viser's own web server (scene, GUI; port ``viser_port``);
+- viser's own web server and event loop (scene, GUI; port ``viser_port``). It is the
+  only thread that changes the scene or a GUI panel: every other thread posts a job to
+  it (:class:`~app.server.viser_dispatch.ViserDispatcher`; viser's message buffer is not
+  safe to push from several threads, see that module). GUI callbacks, which viser runs
+  in its thread pool, post too;
 - uvicorn serving the FastAPI app (port ``api_port``);
-- the publish loop (``publish_hz``, default 30 Hz): reads the runtime's latest snapshot,
-  mirrors it into the scene in one ``server.atomic()`` batch, feeds the plots' history and
-  refreshes each panel's status every few frames;
+- the poller (``poll_hz``, default 250 Hz): reads the runtime's snapshot (cheap: the same
+  object until the runtime writes a new one) and, on a new one, pokes the telemetry
+  stream and pushes the gaze ray at once when the gaze moved; the full frame (bodies,
+  boundary, force, markers) at ``publish_hz``; panel text and plots at ``panel_hz``;
 - the camera loop (``camera_hz``): takes the runtime's camera image, or renders the
-  mirror's camera when the runtime gives none, draws the gaze on it and shows it in the
-  scene and on the operator screen.
+  mirror's camera when the runtime gives none, draws the gaze on it and hands it to
+  the scene and the operator screen.
 
 ``close()`` is bounded (about 2 s at most) and idempotent; the ports are free afterwards.
 """
@@ -46,6 +51,7 @@ class ConsoleConfig:
     api_port: int = 8000
     token: str | None = None
     publish_hz: float = 30.0
+    poll_hz: float = 250.0
     panel_hz: float = 5.0
     camera_hz: float = 4.0
     camera_render_size_px: tuple[int, int] = (320, 240)
@@ -64,6 +70,8 @@ class ConsoleConfig:
             raise ValueError(f"viser_port and api_port must differ (both {self.api_port})")
         if not (1.0 <= self.publish_hz <= 120.0):
             raise ValueError(f"publish_hz = {self.publish_hz}: must be in 1..120")
+        if not (self.publish_hz <= self.poll_hz <= 1000.0):
+            raise ValueError(f"poll_hz = {self.poll_hz}: must be in publish_hz..1000")
 
 
 def _is_loopback(host: str) -> bool:
@@ -123,10 +131,13 @@ class Console:
         self._camera_lock = threading.Lock()
         self._camera_frame: tuple[float, np.ndarray] | None = None
         self.viser_server = None
+        self.dispatch = None  # ViserDispatcher, once viser runs
+        self._app = None
         self._uvicorn = None
         self.mirror = None
         self._mirror_key = None
         self.frames_published = 0
+        self.gaze_updates = 0
 
     # ---- lifecycle ------------------------------------------------------------------
 
@@ -134,15 +145,17 @@ class Console:
         import viser
 
         from app.server.console_gui import History
+        from app.server.viser_dispatch import ViserDispatcher
 
         cfg = self.config
         self.history = History(seconds=10.0, rate_hz=cfg.publish_hz)
         self.viser_server = viser.ViserServer(
             host=cfg.host, port=cfg.viser_port, label="gazeguide console", verbose=False
         )
+        self.dispatch = ViserDispatcher(self.viser_server.get_event_loop())
         self.viser_server.on_client_connect(self._client_connected)
         self.viser_server.on_client_disconnect(self._client_disconnected)
-        self._ensure_mirror(self.runtime.snapshot())
+        self._ensure_mirror(self.runtime.snapshot(), wait=True)
         self._start_api()
         for name, target in (
             ("console-publish", self._publish_loop),
@@ -164,7 +177,9 @@ class Console:
             viser_url=self.viser_url,
             camera=self.camera_frame,
             project=self._project,
+            stream_poll_s=0.05,  # a fallback: the poller pokes on every new snapshot
         )
+        self._app = app
         config = uvicorn.Config(
             app,
             host=self.config.host,
@@ -199,6 +214,8 @@ class Console:
         for t in self._threads:
             if t is not threading.current_thread():
                 t.join(timeout=1.5)
+        if self.dispatch is not None:
+            self.dispatch.close()
         if self.viser_server is not None:
             try:
                 self.viser_server.stop()
@@ -245,11 +262,22 @@ class Console:
     # ---- clients --------------------------------------------------------------------
 
     def _client_connected(self, client) -> None:
+        # viser calls this in its thread pool: the panel is built on the loop thread
+        self.dispatch.post(lambda: self._add_panel(client))
+
+    def _add_panel(self, client) -> None:
         from app.server.console_gui import ClientPanel
 
-        panel = ClientPanel(client, runtime=self.runtime, token=self.token, history=self.history)
+        panel = ClientPanel(
+            client,
+            runtime=self.runtime,
+            token=self.token,
+            history=self.history,
+            post=self.dispatch.post,
+        )
         with self._panels_lock:
             self._panels[client.client_id] = panel
+        panel.refresh(self.runtime.snapshot())
 
     def _set_initial_view(self) -> None:
         """Start every browser's view on the workspace the scene camera watches, from a
@@ -270,8 +298,19 @@ class Console:
         ic.up = (0.0, 0.0, 1.0)
 
     def _client_disconnected(self, client) -> None:
-        with self._panels_lock:
-            self._panels.pop(client.client_id, None)
+        # posted, so it lands after a pending _add_panel of the same client
+        def drop() -> None:
+            with self._panels_lock:
+                self._panels.pop(client.client_id, None)
+
+        self.dispatch.post(drop)
+
+    def _refresh_panels(self, snap: Snapshot) -> None:
+        for panel in self.panels().values():
+            try:
+                panel.refresh(snap)
+            except Exception:  # one browser's panel must not stop the others
+                log.exception("panel refresh failed")
 
     def panels(self) -> dict[int, object]:
         with self._panels_lock:
@@ -279,21 +318,31 @@ class Console:
 
     # ---- loops ----------------------------------------------------------------------
 
-    def _ensure_mirror(self, snap: Snapshot) -> None:
-        """(Re)build the mirror for the snapshot's scene (at start and on a new scene)."""
-        from app.server.scene_mirror import SceneMirror
-
+    def _ensure_mirror(self, snap: Snapshot, *, wait: bool = False) -> None:
+        """(Re)build the mirror for the snapshot's scene (at start, and whenever the
+        scene changes, e.g. a new ``extra["scene_seed"]`` on StartTrial/ResetTrial).
+        The model is built here; the scene nodes on viser's loop thread."""
         self._mirror_key = self._scene_key(snap)  # also on failure: no retry storm
         try:
             model = self._model_factory(self._mirror_key)
         except Exception:
             log.exception("cannot build the scene model; the scene shows no robot")
             return
-        if self.mirror is not None:
-            self.viser_server.scene.reset()
         size = tuple((snap.extra or {}).get("camera_size_px", (640, 480)))
-        self.mirror = SceneMirror(self.viser_server, model, camera_size_px=size)
-        self._set_initial_view()
+
+        def build() -> None:
+            from app.server.scene_mirror import SceneMirror
+
+            if self.mirror is not None:
+                self.viser_server.scene.reset()
+            self.mirror = SceneMirror(self.viser_server, model, camera_size_px=size)
+            self._set_initial_view()
+            self.mirror.update(snap)
+
+        if wait:
+            self.dispatch.call(build)
+        else:
+            self.dispatch.post(build, key="mirror")
 
     def _scene_key(self, snap: Snapshot) -> SceneKey:
         extra = snap.extra or {}
@@ -306,32 +355,55 @@ class Console:
         return (snap.task, 0)
 
     def _publish_loop(self) -> None:
-        period = 1.0 / self.config.publish_hz
-        panel_every = max(1, round(self.config.publish_hz / self.config.panel_hz))
-        next_t = time.monotonic()
+        """The poller: one thread decides what to show; viser's loop shows it."""
+        cfg = self.config
+        poll_s = 1.0 / cfg.poll_hz
+        frame_s = 1.0 / cfg.publish_hz
+        panel_s = 1.0 / cfg.panel_hz
+        next_frame = next_panel = time.monotonic()
         last = None
-        while not self._stop.is_set():
-            next_t += period
+        last_gaze = None
+        post = self.dispatch.post
+        while not self._stop.wait(poll_s):
             try:
                 snap = self.runtime.snapshot()
-                if snap is not last:
-                    last = snap
-                    if self._scene_key(snap) != self._mirror_key:
-                        self._ensure_mirror(snap)
-                    if self.mirror is not None:
-                        self.mirror.update(snap)
+                if snap is last:
+                    continue
+                last = snap
+                self._poke_stream()
+                if self._scene_key(snap) != self._mirror_key:
+                    self._ensure_mirror(snap)
+                now = time.monotonic()
+                gaze = (snap.gaze_px, snap.gaze_valid)
+                if now >= next_frame:
+                    next_frame = max(next_frame + frame_s, now)
+                    post(lambda snap=snap: self._frame_job(snap), key="frame")
                     self.history.add(snap)
-                    self.frames_published += 1
-                    if self.frames_published % panel_every == 0:
-                        for panel in self.panels().values():
-                            panel.refresh(snap)
+                elif gaze != last_gaze:
+                    post(lambda snap=snap: self._gaze_job(snap), key="gaze")
+                last_gaze = gaze
+                if now >= next_panel:
+                    next_panel = max(next_panel + panel_s, now)
+                    post(lambda snap=snap: self._refresh_panels(snap), key="panels")
             except Exception:  # keep mirroring; a bad frame is logged, not fatal
                 log.exception("publish loop frame failed")
-            delay = next_t - time.monotonic()
-            if delay > 0:
-                self._stop.wait(delay)
-            else:
-                next_t = time.monotonic()
+                self._stop.wait(0.1)
+
+    def _frame_job(self, snap: Snapshot) -> None:
+        if self.mirror is not None:
+            self.mirror.update(snap)
+            self.frames_published += 1
+
+    def _gaze_job(self, snap: Snapshot) -> None:
+        if self.mirror is not None:
+            self.mirror.update_gaze(snap)
+            self.gaze_updates += 1
+
+    def _poke_stream(self) -> None:
+        state = getattr(getattr(self._app, "state", None), "api", None)
+        bc = getattr(state, "broadcaster", None)
+        if bc is not None:
+            bc.poke()
 
     def _project(self, p_world_m):
         m = self.mirror
@@ -378,7 +450,8 @@ class Console:
                 scale = img.shape[1] / float(size[0])
                 tgt = None if snap.target_world_m is None else self._project(snap.target_world_m)
                 if mirror is not None:
-                    mirror.set_camera_image(draw_gaze_overlay(img, snap.gaze_px, tgt, scale))
+                    shown = draw_gaze_overlay(img, snap.gaze_px, tgt, scale)
+                    self.dispatch.post(lambda m=mirror, i=shown: m.set_camera_image(i), key="cam")
             except Exception:
                 log.exception("camera loop failed; retrying")
                 renderer, model = None, None

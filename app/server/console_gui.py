@@ -5,6 +5,9 @@ Every browser sees the same live scene; each gets its own panel. A panel is read
 enabled. Each control sends a :class:`~app.runtime.api.Command` through the runtime's
 queue (applied at a tick boundary); a callback never touches controller or simulation
 state. Controls show the parameters as *set*; the status shows what is *rendered*.
+
+viser runs GUI callbacks in its thread pool; a panel's callbacks only ``post`` their
+work to the thread that owns the GUI (viser's loop, see :mod:`app.server.viser_dispatch`).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from app.runtime.api import (
     Rearm,
     ResetTrial,
     RuntimeHandle,
+    SetOperator,
     SetParams,
     Snapshot,
     StartTrial,
@@ -148,6 +152,23 @@ def status_markdown(snap: Snapshot, *, supervisor: bool) -> str:
     )
 
 
+def operator_kind(snap: Snapshot) -> str | None:
+    """``"simulated"`` or ``"person"`` (``Snapshot.extra["operator"]``), None if unknown."""
+    op = (snap.extra or {}).get("operator")
+    if isinstance(op, dict):
+        op = op.get("kind")
+    return None if op is None else str(op)
+
+
+def operator_markdown(snap: Snapshot) -> str:
+    kind = operator_kind(snap)
+    if kind == "person":
+        return "operator: **a person** at the operator screen (mouse = gaze)"
+    if kind == "simulated":
+        return "operator: **simulated** eye and hand"
+    return "operator: the devices' own (no browser operator)"
+
+
 class ClientPanel:
     """The GUI of one browser. Built on connect; ``refresh`` is called at a few Hz."""
 
@@ -159,8 +180,12 @@ class ClientPanel:
         token: str,
         history: History,
         on_role_change: Callable[[int, bool], None] | None = None,
+        post: Callable[[Callable[[], None]], None] | None = None,
     ) -> None:
+        """``post(job)`` runs ``job`` on the thread that owns the GUI (default: at once,
+        for a stand-in GUI in tests)."""
         self.client = client
+        self._post = post if post is not None else (lambda job: job())
         self._rt = runtime
         self._token = token
         self._history = history
@@ -185,8 +210,18 @@ class ClientPanel:
         with gui.add_folder("Supervisor"):
             self.token_box = gui.add_text("token", initial_value="")
             login = gui.add_button("Become supervisor")
-            login.on_click(lambda ev: self._login())
+            login.on_click(self._cb(lambda ev: self._login()))
             self.login_msg = gui.add_markdown("read-only until the supervisor token is entered")
+        with gui.add_folder("Operator"):
+            self.operator_md = gui.add_markdown("operator: ...")
+            self._button(
+                "Person takes control",
+                lambda who: SetOperator(kind="person", who=who),
+            )
+            self._button(
+                "Hand back to the simulated operator",
+                lambda who: SetOperator(kind="simulated", who=who),
+            )
         with gui.add_folder("Trial"):
             for label, make in (
                 ("Start trial", lambda who: StartTrial(who=who)),
@@ -201,20 +236,22 @@ class ClientPanel:
             self.mode = gui.add_dropdown(
                 "mode", ("none", "guidance", "boundary"), initial_value=p.mode, disabled=True
             )
-            self.mode.on_update(lambda ev: self._set(ev, mode=self.mode.value))
+            self.mode.on_update(self._cb(lambda ev: self._set(ev, mode=self.mode.value)))
             self.task = gui.add_dropdown(
                 "task", ("grasping", "cutting"), initial_value=p.task, disabled=True
             )
-            self.task.on_update(lambda ev: self._set(ev, task=self.task.value))
+            self.task.on_update(self._cb(lambda ev: self._set(ev, task=self.task.value)))
             self.intent = gui.add_checkbox(
                 "intent adjustment", initial_value=p.intent_adjusted, disabled=True
             )
-            self.intent.on_update(lambda ev: self._set(ev, intent_adjusted=self.intent.value))
+            self.intent.on_update(
+                self._cb(lambda ev: self._set(ev, intent_adjusted=self.intent.value))
+            )
             self._presets = {pr.label: pr for pr in presets()}
             self.preset = gui.add_dropdown(
                 "preset", ("(choose)", *self._presets), initial_value="(choose)", disabled=True
             )
-            self.preset.on_update(self._preset_chosen)
+            self.preset.on_update(self._cb(self._preset_chosen))
             self._inputs += [self.mode, self.task, self.intent, self.preset]
         folders: dict[str, object] = {}
         for spec in SLIDERS:
@@ -229,7 +266,7 @@ class ClientPanel:
                     initial_value=float(round(param_value(p, spec.key) / spec.to_si, 6)),
                     disabled=True,
                 )
-            s.on_update(lambda ev, spec=spec, s=s: self._slider_moved(ev, spec, s))
+            s.on_update(self._cb(lambda ev, spec=spec, s=s: self._slider_moved(ev, spec, s)))
             self._sliders[spec.key] = (spec, s)
             self._inputs.append(s)
         with gui.add_folder("Status"):
@@ -260,9 +297,13 @@ class ClientPanel:
                 aspect=2.0,
             )
 
+    def _cb(self, fn: Callable[[object], None]) -> Callable[[object], None]:
+        """A viser callback that hands its work to the GUI's own thread."""
+        return lambda ev: self._post(lambda: fn(ev))
+
     def _button(self, label: str, make, color: str | None = None) -> None:
         b = self.client.gui.add_button(label, disabled=True, color=color)
-        b.on_click(lambda ev: self._send(make(self._who())))
+        b.on_click(self._cb(lambda ev: self._send(make(self._who()))))
         self._inputs.append(b)
 
     # ---- roles ----------------------------------------------------------------------
@@ -342,6 +383,7 @@ class ClientPanel:
     def refresh(self, snap: Snapshot) -> None:
         self.headline.content = headline_markdown(snap, supervisor=self.supervisor)
         self.status.content = status_markdown(snap, supervisor=self.supervisor)
+        self.operator_md.content = operator_markdown(snap)
         self._sync(self._rt.params())
         h = self._history.arrays()
         if len(h) >= 2:

@@ -28,6 +28,7 @@ from app.runtime.api import (
     OperatorInput,
     Rearm,
     ResetTrial,
+    SetOperator,
     SetParams,
     Snapshot,
     StartTrial,
@@ -239,6 +240,8 @@ class FakeRuntime:
                 self._end_trial("stopped")
         elif isinstance(c, Rearm):
             s.estop = False
+        elif isinstance(c, SetOperator):
+            s.operator_kind = c.kind
         elif isinstance(c, OperatorInput):
             now = time.monotonic()
             if c.gaze_x_px is not None and c.gaze_y_px is not None:
@@ -362,6 +365,7 @@ class FakeRuntime:
             intent_model_synthetic=True,
             extra={
                 "source": "fake",
+                "operator": s.operator_kind,
                 "T_world_camera": self._camera.T_world_camera.tolist(),
                 "camera_size_px": list(CAMERA_SIZE_PX),
                 "target_px": self._camera.project(s.target),
@@ -378,6 +382,7 @@ class _FakeState:
         self.gaze: tuple[float, float] | None = None
         self.operator_gaze_px = (0.0, 0.0)
         self.operator_gaze_until = -1.0
+        self.operator_kind = "simulated"
         self.operator_stylus_until = -1.0
         self.p_intent = 0.5
         self.ci = 0.0

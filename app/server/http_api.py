@@ -35,10 +35,12 @@ from app.runtime.api import (
     EStop,
     MarkOutcome,
     OperatorInput,
+    OperatorKind,
     ParamsUpdate,
     Rearm,
     ResetTrial,
     RuntimeHandle,
+    SetOperator,
     SetParams,
     StartTrial,
     StopTrial,
@@ -275,6 +277,21 @@ class OperatorInputBody(BaseModel):
         )
 
 
+class OperatorBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: OperatorKind = Field(
+        description="'person': a person at the operator screen (mouse = gaze, keys / drag / "
+        "gamepad = stylus); 'simulated': the simulated eye and hand"
+    )
+
+
+@operator_router.post("/operator")
+def set_operator(body: OperatorBody, state: State, who: Supervisor) -> dict:
+    """Who operates the simulation; the current kind is ``operator`` in the status."""
+    state.runtime.submit(SetOperator(kind=body.kind, who=who))
+    return {"queued": "operator", "kind": body.kind}
+
+
 @operator_router.post("/operator_input")
 def operator_input(body: OperatorInputBody, state: State, who: Supervisor) -> dict:
     state.runtime.submit(body.to_command())
@@ -304,9 +321,11 @@ def _target_px(snap, project: Projector | None):
 class TelemetryBroadcaster:
     """One task serialises the latest snapshot for every client.
 
-    It polls the runtime every few ms and publishes when the snapshot changed and either
-    the gaze moved (sent at most every ``min_period_s``, for a responsive gaze marker)
-    or ``max_period_s`` passed (the ~30 Hz telemetry rate).
+    It looks at the runtime's snapshot whenever it is poked (:meth:`poke`, thread-safe:
+    the console's poller pokes on every new snapshot) or every ``poll_s`` otherwise, and
+    publishes when the snapshot changed and either the gaze moved (at once, at most
+    every ``min_period_s``: the gaze marker is what a person watches) or ``max_period_s``
+    passed (the ~30 Hz telemetry rate).
     """
 
     def __init__(
@@ -315,18 +334,31 @@ class TelemetryBroadcaster:
         *,
         min_period_s: float,
         max_period_s: float,
+        poll_s: float = 0.004,
         project: Projector | None = None,
     ):
         self._runtime = runtime
         self._project = project
         self._min, self._max = min_period_s, max_period_s
+        self._poll_s = poll_s
         self.version = 0
         self.text = "{}"
         self._cond = asyncio.Condition()
+        self._wake = asyncio.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
         self._task: asyncio.Task | None = None
 
     def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
         self._task = asyncio.create_task(self._run(), name="telemetry-broadcaster")
+
+    def poke(self) -> None:
+        """A new snapshot may be there: look now. Safe from any thread."""
+        loop = self._loop
+        if loop is None:
+            return
+        with contextlib.suppress(RuntimeError):  # loop closed at shutdown
+            loop.call_soon_threadsafe(self._wake.set)
 
     async def stop(self) -> None:
         if self._task is not None:
@@ -339,7 +371,9 @@ class TelemetryBroadcaster:
         last_gaze = None
         last_sent = 0.0
         while True:
-            await asyncio.sleep(0.004)
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._wake.wait(), timeout=self._poll_s)
+            self._wake.clear()
             try:
                 snap = self._runtime.snapshot()
             except Exception:  # a dying runtime must not kill the stream task
@@ -450,8 +484,9 @@ def create_app(
     viser_url: str | None = None,
     camera: CameraSource | None = None,
     project: Projector | None = None,
-    stream_min_period_s: float = 1 / 60,
+    stream_min_period_s: float = 0.002,
     stream_max_period_s: float = 1 / 30,
+    stream_poll_s: float = 0.004,
 ) -> FastAPI:
     """The console's FastAPI app.
 
@@ -473,6 +508,7 @@ def create_app(
             rt,
             min_period_s=stream_min_period_s,
             max_period_s=stream_max_period_s,
+            poll_s=stream_poll_s,
             project=project,
         )
         state.broadcaster.start()

@@ -89,8 +89,10 @@ def rotmat_to_wxyz(r: np.ndarray) -> np.ndarray:
 
 
 class SceneMirror:
-    """Owns the viser scene nodes of one model. ``update(snapshot)`` is called by one
-    thread (the console's publish loop); ``camera_image`` may be read by others."""
+    """Owns the viser scene nodes of one model. Every method that changes the scene
+    (construction, ``update``, ``update_gaze``, ``set_camera_image``) runs on viser's
+    event-loop thread (:mod:`app.server.viser_dispatch`); ``qpos_copy`` and ``camera``
+    may be called from any thread."""
 
     def __init__(self, server, model: mujoco.MjModel, *, camera_size_px=(640, 480)) -> None:
         self._server = server
@@ -196,16 +198,15 @@ class SceneMirror:
                 frame.position = self.data.xpos[bid]
                 frame.wxyz = self.data.xquat[bid]
             self._update_overlays(snap, cam)
+            self._update_gaze(snap, cam)
 
-    def _update_overlays(self, snap: Snapshot, cam: PinholeCamera | None) -> None:
-        sc = self._server.scene
-        self.sim_label.visible = bool(snap.simulated)
-        tgt = snap.target_world_m
-        self.target.visible = tgt is not None
-        if tgt is not None:
-            self.target.position = tgt
-        self.stylus.position = snap.stylus_world_m
-        self.proxy.position = snap.proxy_world_m
+    def update_gaze(self, snap: Snapshot) -> None:
+        """Only the gaze ray and its hit point (sent the moment a new gaze sample
+        arrives, between the full frames)."""
+        with self._server.atomic():
+            self._update_gaze(snap, self.camera())
+
+    def _update_gaze(self, snap: Snapshot, cam: PinholeCamera | None) -> None:
         # gaze ray: from the camera through the gaze pixel to the first surface it hits
         hit = None
         if cam is not None and snap.gaze_px is not None and snap.gaze_valid:
@@ -221,6 +222,16 @@ class SceneMirror:
         self.gaze_hit.visible = hit is not None
         if hit is not None:
             self.gaze_hit.position = hit
+
+    def _update_overlays(self, snap: Snapshot, cam: PinholeCamera | None) -> None:
+        sc = self._server.scene
+        self.sim_label.visible = bool(snap.simulated)
+        tgt = snap.target_world_m
+        self.target.visible = tgt is not None
+        if tgt is not None:
+            self.target.position = tgt
+        self.stylus.position = snap.stylus_world_m
+        self.proxy.position = snap.proxy_world_m
         # boundary: the mesh is built around the origin and placed at the target, so a
         # jittering target only moves the node; the mesh is rebuilt only when S, H, theta
         # or the axis change by 1 mm / 0.5 deg (they ramp at the render rate limit)

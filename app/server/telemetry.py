@@ -23,11 +23,15 @@ def _clean(x):
 
 
 def snapshot_to_json(snap: Snapshot) -> dict:
-    """Every Snapshot field except the joint state, plus ``force_norm_n`` (|force|, N)."""
+    """Every Snapshot field except the joint state, plus ``force_norm_n`` (|force|, N),
+    ``camera_size_px``, ``operator`` and ``scene_seed`` (from ``extra``)."""
     out = {f.name: _clean(getattr(snap, f.name)) for f in fields(snap) if f.name not in _SKIP}
     out["loops"] = [_clean(asdict(lp)) for lp in snap.loops]
     f = snap.force_device_n
     out["force_norm_n"] = float(math.sqrt(sum(v * v for v in f)))
     extra = snap.extra or {}
     out["camera_size_px"] = _clean(extra.get("camera_size_px", [640, 480]))
+    op = extra.get("operator")  # "simulated" | "person"; None: no browser operator
+    out["operator"] = op.get("kind") if isinstance(op, dict) else op
+    out["scene_seed"] = extra.get("scene_seed")
     return out
