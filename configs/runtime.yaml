@@ -3,7 +3,8 @@
 # one key on the command line: --set robot_rate_hz=30
 haptic_rate_hz: 1000.0        # haptic tick (stylus -> controller -> force)
 robot_rate_hz: 20.0           # robot commands, as in the paper
-publish_rate_hz: 30.0         # snapshots to the console
+publish_rate_hz: 100.0        # snapshots to the console (shared memory), at least
+publish_on_gaze: true         # and on every new gaze sample (console latency)
 gaze_rate_hz: null            # null: the eye tracker's own rate
 stylus_max_age_s: 0.005       # older stylus data -> zero force, robot holds
 gaze_max_age_s: 0.75          # no valid gaze for longer -> confidence 0 (SPEC 3)

@@ -66,3 +66,7 @@ trial_gaze_filters:
   object_min_height_m: 0.02
 device_scale: 4.0
 device_world_center_m: [0.45, 0.0, 0.24]
+person:                       # a person at a browser as the operator (SetOperator person)
+  gaze_timeout_s: 0.5         # no mouse position for longer -> lost gaze samples
+  stylus_half_extent_m: [0.08, 0.06, 0.035]  # virtual stylus box (device frame, m)
+  stylus_velocity_tau_s: 0.03 # low-pass of the stylus velocity

@@ -42,7 +42,8 @@ def test_device_set_implements_the_protocols(grasp_devices):
     assert isinstance(ds.gaze, GazeSource)
     assert isinstance(ds.camera, DepthCamera)
     assert isinstance(ds.robot, RobotArm)
-    assert ds.extras["world"].monitor is ds.extras["trial_monitor"]
+    # the core's handle on the monitor follows the world's current one (across resets)
+    assert ds.extras["trial_monitor"].layout is ds.extras["world"].monitor.layout
 
 
 def test_disconnected_devices_raise_and_bad_force_is_refused_and_zeroed(grasp_devices):

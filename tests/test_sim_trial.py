@@ -38,9 +38,17 @@ def test_cli_prints_exactly_the_issue_json(capsys):
     out = json.loads(capsys.readouterr().out)
     assert tuple(out) == JSON_KEYS
     assert out["task"] == "grasping" and out["assist"] == "none" and out["seed"] == 0
-    assert out["intent_adjusted"] is True
+    # assist none: there is no aid for the intent to adjust, so it reports false
+    assert out["intent_adjusted"] is False
     assert (out["failure_reason"] is None) == out["success"]
     assert out["sim_time_s"] >= out["time_s"] >= 0.0
+
+
+def test_intent_adjusted_is_reported_only_where_there_is_an_aid_to_adjust():
+    short = dict(task="grasping", seed=0, max_sim_s=0.2)
+    assert run_trial(assist="guidance", **short).intent_adjusted is True
+    assert run_trial(assist="boundary", intent_adjusted=False, **short).intent_adjusted is False
+    assert run_trial(assist="none", intent_adjusted=True, **short).intent_adjusted is False
 
 
 def test_arm_follows_the_boundary_proxy_within_a_few_mm():

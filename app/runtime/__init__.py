@@ -1,5 +1,5 @@
-"""The runtime: the loops (haptic 1 kHz, gaze, robot ~20 Hz, publish ~30 Hz), watchdogs
-and safe state, e-stop, command queue and recorder.
+"""The runtime: the loops (haptic 1 kHz, gaze, robot ~20 Hz, publish >= 100 Hz and on
+each new gaze sample), watchdogs and safe state, e-stop, command queue and recorder.
 
 Public API (imported lazily, so ``import app.runtime`` stays cheap):
 

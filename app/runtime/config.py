@@ -57,7 +57,10 @@ class RuntimeConfig(ConfigModel):
 
     haptic_rate_hz: float = Field(1000.0, ge=100.0, le=5000.0)
     robot_rate_hz: float = Field(20.0, ge=1.0, le=500.0)
-    publish_rate_hz: float = Field(30.0, ge=1.0, le=120.0)
+    # snapshots into shared memory: at least this often, and on every new gaze sample
+    # (publish_on_gaze) so the console's gaze marker waits for no timer
+    publish_rate_hz: float = Field(100.0, ge=1.0, le=250.0)
+    publish_on_gaze: bool = True
     gaze_rate_hz: float | None = Field(None, ge=1.0, le=2000.0)  # None: the tracker's rate
     stylus_max_age_s: float = Field(0.005, gt=0.0, le=0.1)
     gaze_max_age_s: float = Field(0.75, gt=0.0, le=5.0)

@@ -54,6 +54,7 @@ from app.runtime.api import (
     OperatorInput,
     Rearm,
     ResetTrial,
+    SetOperator,
     SetParams,
     Snapshot,
     StartTrial,
@@ -142,9 +143,17 @@ class TrialMonitor(Protocol):
 
 
 class OperatorInputSink(Protocol):
-    """A device set that accepts a browser operator's input (``extras["operator_input"]``)."""
+    """Who operates a simulated device set (``extras["operator_input"]``): the simulated
+    eye and hand, or a person at a browser (mouse = gaze, steps = stylus).
 
-    def apply_operator_input(self, cmd: OperatorInput) -> None: ...
+    ``kind`` is ``"simulated"`` or ``"person"``; ``set_kind`` switches (SetOperator);
+    ``apply`` takes one :class:`OperatorInput`. An older sink with only
+    ``apply_operator_input(cmd)`` is still accepted (it cannot switch)."""
+
+    kind: str
+
+    def set_kind(self, kind: str) -> None: ...
+    def apply(self, cmd: OperatorInput) -> None: ...
 
 
 @dataclass
@@ -315,6 +324,7 @@ class Core:
         self._result: AssistResult | None = None
         self._force: tuple[float, float, float] = ZERO3
         # gaze
+        self._gaze_samples = 0  # processed so far (the publisher writes on a change)
         self._gaze_last_result: GazeResult | None = None
         self._gaze_last_valid_t_s: float | None = None
         self._gaze_stale = True
@@ -350,6 +360,21 @@ class Core:
     def holding(self) -> bool:
         """True in the safe state: zero force, robot holds."""
         return self._estop or bool(self._latched) or self._stylus_stale
+
+    @property
+    def gaze_samples_processed(self) -> int:
+        """How many gaze samples the gaze task has processed (a new one -> publish)."""
+        return self._gaze_samples
+
+    @property
+    def operator_kind(self) -> str:
+        """``"simulated"`` or ``"person"``: the operator sink's kind; without one, a
+        simulated set is operated by its simulation (or a test), real devices by a
+        person."""
+        k = getattr(self._operator, "kind", None)
+        if k in ("simulated", "person"):
+            return k
+        return "simulated" if self._devices.simulated else "person"
 
     @property
     def config(self) -> RuntimeConfig:
@@ -416,7 +441,8 @@ class Core:
                 self._warn_once("recorder", f"recorder failed: {exc!r}")
 
     def snapshot(self) -> Snapshot:
-        """The latest state, immutable. Cheap enough for ~30 Hz, not for every tick."""
+        """The latest state, immutable. Cheap enough for the publisher (~100-200 Hz),
+        not for every tick."""
         r = self._result
         g = self._gaze_last_result
         p = self._params
@@ -441,6 +467,24 @@ class Core:
                 f"no valid gaze for more than {self._cfg.gaze_max_age_s} s: confidence 0"
             )
         warnings.extend(self._warned.values())
+        extra = {
+            "warnings": tuple(warnings),
+            "holding": self.holding,
+            "no_depth_count": self._no_depth_count,
+            "operator": self.operator_kind,
+            "gaze_samples": self._gaze_samples,
+            "section_us": {
+                c.name: c.last_section_us
+                for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
+            },
+            "section_max_us": {
+                c.name: c.max_section_us
+                for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
+            },
+        }
+        seed = getattr(self._world, "seed", None)
+        if isinstance(seed, int | np.integer):
+            extra["scene_seed"] = int(seed)  # the console rebuilds its scene on a change
         return Snapshot(
             t_s=self._now_s,
             simulated=bool(self._devices.simulated),
@@ -475,19 +519,7 @@ class Core:
             loops=self.loop_stats(),
             qpos=self._qpos(),
             intent_model_synthetic=self._intent_model_synthetic,
-            extra={
-                "warnings": tuple(warnings),
-                "holding": self.holding,
-                "no_depth_count": self._no_depth_count,
-                "section_us": {
-                    c.name: c.last_section_us
-                    for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
-                },
-                "section_max_us": {
-                    c.name: c.max_section_us
-                    for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
-                },
-            },
+            extra=extra,
         )
 
     # ---- tasks ------------------------------------------------------------------------
@@ -583,6 +615,7 @@ class Core:
 
     def _push_gaze(self, s: GazeSample) -> None:
         r = self._gaze_pipe.push(s)
+        self._gaze_samples += 1
         self._gaze_last_result = r
         if s.valid:
             self._gaze_last_valid_t_s = s.t_s
@@ -781,8 +814,12 @@ class Core:
             if self._trial_state == "running":
                 self._close_trial(now_s, "stopped", "restarted", who=cmd.who)
             if cmd.seed is not None and hasattr(self._world, "reset"):
+                # a new scene: the world rebuilds itself (and its trial monitor)
                 self._reset_pipeline()
                 self._world.reset(seed=cmd.seed)
+            elif self._monitor is not None and hasattr(self._monitor, "reset"):
+                # same world, new trial: judged afresh (a decided monitor would end it)
+                self._monitor.reset(now_s)
             self._trial_number += 1
             self._trial_state = "running"
             self._trial_t0_s, self._trial_t1_s = now_s, None
@@ -822,10 +859,24 @@ class Core:
             self._trial_t1_s = None
             self._event(now_s, "reset", cmd.who, "")
         elif isinstance(cmd, OperatorInput):
-            if self._operator is None:
+            op = self._operator
+            if op is None:
                 self._warn_once("operator", "these devices take no browser operator input")
+            elif hasattr(op, "apply"):
+                op.apply(cmd)
             else:
-                self._operator.apply_operator_input(cmd)
+                op.apply_operator_input(cmd)
+        elif isinstance(cmd, SetOperator):
+            op = self._operator
+            if op is None or not hasattr(op, "set_kind"):
+                self._warn_once(
+                    "operator-kind", f"these devices cannot switch the operator to {cmd.kind!r}"
+                )
+            else:
+                before = self.operator_kind
+                op.set_kind(cmd.kind)
+                if self.operator_kind != before:
+                    self._event(now_s, "operator", cmd.who, f"{before} -> {self.operator_kind}")
         else:
             raise TypeError(f"unknown command type {type(cmd).__name__}")
 

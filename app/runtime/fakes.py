@@ -101,6 +101,7 @@ class FakeGaze(_Conn):
         self.screen_height_px = 480
         self._queue: list[GazeSample] = []
         self.fixate_px: tuple[float, float] | None = None  # auto-generate while set
+        self.fixate_until_s: float | None = None  # after this the auto samples are lost
         self._next_auto_t_s: float | None = None
         self.fail: BaseException | None = None
 
@@ -116,7 +117,11 @@ class FakeGaze(_Conn):
                 self._next_auto_t_s = now
             while self._next_auto_t_s <= now:
                 x, y = self.fixate_px
-                self._queue.append(GazeSample(t_s=self._next_auto_t_s, x_px=x, y_px=y))
+                t = self._next_auto_t_s
+                if self.fixate_until_s is not None and t > self.fixate_until_s:
+                    self._queue.append(GazeSample(t, math.nan, math.nan, False, False))
+                else:
+                    self._queue.append(GazeSample(t_s=t, x_px=x, y_px=y))
                 self._next_auto_t_s += 1.0 / self.rate_hz
         else:
             self._next_auto_t_s = None
@@ -204,15 +209,72 @@ class FakeWorld:
         return np.array([self.t_s, math.sin(self.t_s), 0.0, 0.0, 0.0, 0.0])
 
 
+class FakeOperatorInput:
+    """``extras["operator_input"]`` of the fake set: with kind ``"person"`` the mouse
+    (image px; the fake camera's image is the fake screen) is the tracker's steady
+    gaze until ``gaze_timeout_s`` after the last position, stylus steps move
+    ``haptic.pos_device_m`` (clamped to +-``half_extent_m``), ``close`` is the button.
+    With ``"simulated"`` the test's script drives the fakes; person-only input is
+    ignored (counted in ``ignored_inputs``)."""
+
+    def __init__(
+        self,
+        haptic: FakeHaptic,
+        gaze: FakeGaze,
+        *,
+        gaze_timeout_s: float = 0.5,
+        half_extent_m: Vec3 = (0.08, 0.06, 0.035),
+    ) -> None:
+        self.haptic, self.gaze = haptic, gaze
+        self.kind = "simulated"
+        self.gaze_timeout_s = gaze_timeout_s
+        self.half_extent_m = half_extent_m
+        self.ignored_inputs = 0
+        self._scripted_fixate: tuple[float, float] | None = None
+
+    def set_kind(self, kind: str) -> None:
+        if kind not in ("simulated", "person"):
+            raise ValueError(f"operator kind {kind!r}: expected 'simulated' or 'person'")
+        if kind == self.kind:
+            return
+        g = self.gaze
+        if kind == "person":
+            self._scripted_fixate = g.fixate_px
+            g.fixate_px, g.fixate_until_s = None, None
+        else:
+            g.fixate_px, g.fixate_until_s = self._scripted_fixate, None
+        self.kind = kind
+
+    def apply(self, cmd) -> None:
+        person = self.kind == "person"
+        if cmd.gaze_x_px is not None and cmd.gaze_y_px is not None and person:
+            self.gaze.fixate_px = (float(cmd.gaze_x_px), float(cmd.gaze_y_px))
+            self.gaze.fixate_until_s = self.gaze.clock() + self.gaze_timeout_s
+        if cmd.stylus_delta_device_m is None and cmd.close is None:
+            return
+        if not person:
+            self.ignored_inputs += 1
+            return
+        if cmd.stylus_delta_device_m is not None:
+            p, d, he = self.haptic.pos_device_m, cmd.stylus_delta_device_m, self.half_extent_m
+            self.haptic.pos_device_m = tuple(
+                min(max(float(p[i]) + float(d[i]), -he[i]), he[i]) for i in range(3)
+            )
+        if cmd.close is not None:
+            self.haptic.button_close = bool(cmd.close)
+
+
 def make_fake_devices(clock: Callable[[], float], *, world: bool = True) -> DeviceSet:
-    """A connected fake DeviceSet on ``clock`` (labelled simulated and fake)."""
+    """A connected fake DeviceSet on ``clock`` (labelled simulated and fake), with a
+    :class:`FakeOperatorInput` as ``extras["operator_input"]``."""
+    haptic, gaze = FakeHaptic(clock), FakeGaze(clock)
     ds = DeviceSet(
-        haptic=FakeHaptic(clock),
-        gaze=FakeGaze(clock),
+        haptic=haptic,
+        gaze=gaze,
         camera=FakeCamera(),
         robot=FakeRobot(clock),
         simulated=True,
-        extras={"fake": True},
+        extras={"fake": True, "operator_input": FakeOperatorInput(haptic, gaze)},
     )
     if world:
         ds.extras["world"] = FakeWorld()

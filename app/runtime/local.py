@@ -69,6 +69,8 @@ class InProcessRuntime:
     def _run(self) -> None:
         next_t = time.monotonic()
         next_pub = next_t
+        gaze_seen = -1
+        on_gaze = self._core.config.publish_on_gaze
         try:
             while not self._stop.is_set():
                 if self._realtime:
@@ -84,7 +86,9 @@ class InProcessRuntime:
                     self._core.tick(self._clock())
                     self.ticks += 1
                     now = time.monotonic()
-                    if now >= next_pub:
+                    g = self._core.gaze_samples_processed
+                    if now >= next_pub or (on_gaze and g != gaze_seen):
+                        gaze_seen = g
                         self._snapshot = self._core.snapshot()
                         next_pub = now + self._publish_period_s
                 if not self._realtime:

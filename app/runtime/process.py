@@ -5,8 +5,9 @@
     console process                 core process (SCHED_FIFO when granted)
     ---------------                 ------------------------------------------
     RuntimeProcessHandle            paced 1 kHz loop: sleep until ~0.3 ms before the
-      snapshot()  <---- seqlock ---- tick, spin, Core.tick(now); every 1/30 s write the
-                        shared mem   snapshot (fixed float layout, qpos included)
+      snapshot()  <---- seqlock ---- tick, spin, Core.tick(now); write the snapshot on
+                        shared mem   each new gaze sample and at least every 10 ms
+                                     (fixed float layout, qpos included; ~tens of us)
       submit()    ---- mp.Queue ---> drained at the next tick edge
       camera_frame(): renders HERE       |
         from its own MjModel copy        | BatchingSink: a batch per stream per 50 ms,
@@ -54,6 +55,7 @@ from app.runtime.api import (
     OperatorInput,
     Rearm,
     ResetTrial,
+    SetOperator,
     SetParams,
     Snapshot,
     StartTrial,
@@ -77,6 +79,7 @@ COMMAND_TYPES = (
     EStop,
     Rearm,
     OperatorInput,
+    SetOperator,
 )
 # status block (RawArray of doubles) written by the core process
 _READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _RESET = range(7)
@@ -113,6 +116,24 @@ def try_realtime(rt: RealtimeConfig) -> tuple[bool, str]:
     else:
         msgs.append("real-time priority disabled in the config")
     return granted, "; ".join(msgs)
+
+
+def _publish_summary(build_s: array, write_s: array, window_s: float) -> dict[str, Any]:
+    """Cost of publishing in the core process: building the Snapshot and writing it into
+    shared memory (us), and how often it happened."""
+    if not build_s:
+        return {"publishes": 0}
+    b = np.frombuffer(build_s, dtype=np.float64) * 1e6
+    w = np.frombuffer(write_s, dtype=np.float64) * 1e6
+    return {
+        "publishes": int(b.size),
+        "publish_hz": float(b.size / window_s) if window_s > 0 else float("nan"),
+        "snapshot_build_p50_us": float(np.percentile(b, 50)),
+        "snapshot_build_p99_us": float(np.percentile(b, 99)),
+        "shm_write_p50_us": float(np.percentile(w, 50)),
+        "shm_write_p99_us": float(np.percentile(w, 99)),
+        "shm_write_max_us": float(w.max()),
+    }
 
 
 def _period_summary(periods: array, period_s: float) -> dict[str, Any]:
@@ -158,6 +179,8 @@ def _core_main(
     core = None
     writer = None
     periods = array("d")
+    pub_build_s, pub_write_s = array("d"), array("d")  # publishing cost, this window
+    window_t0 = time.monotonic()
     try:
         devices = device_factory()
         for d in devices.all():
@@ -181,6 +204,8 @@ def _core_main(
         period = 1.0 / cfg.haptic_rate_hz
         spin = cfg.realtime.spin_s
         pub_period = 1.0 / cfg.publish_rate_hz
+        on_gaze = cfg.publish_on_gaze
+        gaze_seen = core.gaze_samples_processed
         mono = time.monotonic
         seen = 0
         reset_seen = status[_RESET]
@@ -208,6 +233,9 @@ def _core_main(
             if status[_RESET] != reset_seen:  # the parent asked for a fresh window
                 reset_seen = status[_RESET]
                 del periods[:]
+                del pub_build_s[:]
+                del pub_write_s[:]
+                window_t0 = t
                 late = 0
                 last = None
             n = cmd_count.value
@@ -222,7 +250,11 @@ def _core_main(
             if ticks % 200 == 0 and os.getppid() != parent_pid:
                 log.error("console process gone: stopping the core (zero force, robot holds)")
                 break
-            if t >= next_pub:
+            # Publish on a new gaze sample (the console's gaze marker is what lags most)
+            # and at least every pub_period; at most once per tick.
+            gaze_new = on_gaze and core.gaze_samples_processed != gaze_seen
+            if gaze_new or t >= next_pub:
+                gaze_seen = core.gaze_samples_processed
                 if t >= next_stats and len(periods) > 10:
                     recent = sorted(periods[-2000:])
                     mean = sum(recent) / len(recent)
@@ -234,12 +266,19 @@ def _core_main(
                         late,
                     )
                     next_stats = t + 0.5
+                t0 = mono()
                 snap = core.snapshot()
-                writer.write(dataclasses.replace(snap, loops=(*snap.loops, wall_stats)))
+                snap = dataclasses.replace(snap, loops=(*snap.loops, wall_stats))
+                t1 = mono()
+                writer.write(snap)
+                if len(pub_build_s) < _MAX_PERIODS:
+                    pub_build_s.append(t1 - t0)
+                    pub_write_s.append(mono() - t1)
                 status[_TICKS], status[_LATE] = ticks, late
-                next_pub += pub_period
-                if t - next_pub > pub_period:
-                    next_pub = t + pub_period
+                if t >= next_pub:
+                    next_pub += pub_period
+                    if t - next_pub > pub_period:
+                        next_pub = t + pub_period
             next_t += period
             if mono() - next_t > period:
                 # Missed whole ticks (CPU taken away): skip them rather than burst through
@@ -267,6 +306,7 @@ def _core_main(
         if writer is not None:
             writer.close()
         summary = _period_summary(periods, 1.0 / cfg.haptic_rate_hz)
+        summary.update(_publish_summary(pub_build_s, pub_write_s, time.monotonic() - window_t0))
         summary["sched_fifo"] = bool(granted)
         summary["realtime_message"] = msg
         if keep_periods:
@@ -377,7 +417,11 @@ class RuntimeProcessHandle:
                 return self._frame_cache
             if self._renderer is None:
                 self._renderer = self._frame_renderer_factory()
-            img = self._renderer.render(snap.qpos)
+            seed = (snap.extra or {}).get("scene_seed")
+            r = self._renderer
+            if seed is not None and hasattr(r, "set_seed") and getattr(r, "seed", seed) != seed:
+                r.set_seed(seed)  # StartTrial(seed) rebuilt the world with a new layout
+            img = r.render(snap.qpos)
             self._frame_cache = (snap.t_s, img)
             return self._frame_cache
 

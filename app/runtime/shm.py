@@ -24,6 +24,7 @@ from app.runtime.api import LoopStats, Snapshot
 TASKS = ("grasping", "cutting")
 MODES = ("none", "guidance", "boundary")
 TRIAL_STATES = ("idle", "running", "succeeded", "failed", "stopped")
+OPERATORS = ("simulated", "person")
 MAX_LOOPS = 6
 TEXT_BYTES = 8192
 
@@ -60,6 +61,9 @@ _FIELDS = (
     ("nq", 1),
     ("text_len", 1),
     ("holding", 1),
+    ("gaze_samples", 1),  # extra["gaze_samples"]: processed so far
+    ("operator", 1),  # extra["operator"]: index in OPERATORS
+    ("scene_seed", 1),  # extra["scene_seed"], NaN when the devices have none
 )
 _OFF: dict[str, slice] = {}
 _o = 0
@@ -154,7 +158,12 @@ class SnapshotWriter:
         f[o["boundary_rendered"]] = [s.boundary_rendered[k] for k in _BKEYS]
         f[o["estop"]] = s.estop
         f[o["intent_model_synthetic"]] = s.intent_model_synthetic
-        f[o["holding"]] = bool(s.extra.get("holding", False))
+        ex = s.extra
+        f[o["holding"]] = bool(ex.get("holding", False))
+        f[o["gaze_samples"]] = ex.get("gaze_samples", 0)
+        f[o["operator"]] = OPERATORS.index(ex.get("operator", "simulated"))
+        seed = ex.get("scene_seed")
+        f[o["scene_seed"]] = math.nan if seed is None else seed
         loops = s.loops[:MAX_LOOPS]
         f[o["n_loops"]] = len(loops)
         for i, lp in enumerate(loops):
@@ -290,8 +299,21 @@ class SnapshotReader:
             loops=tuple(loops),
             qpos=f[qb : qb + nq].copy() if nq else None,
             intent_model_synthetic=bool(one("intent_model_synthetic")),
-            extra={"warnings": tuple(meta.get("warnings", ())), "holding": bool(one("holding"))},
+            extra=self._extra(meta, one),
         )
+
+    @staticmethod
+    def _extra(meta: dict, one) -> dict:
+        ex = {
+            "warnings": tuple(meta.get("warnings", ())),
+            "holding": bool(one("holding")),
+            "gaze_samples": int(one("gaze_samples")),
+            "operator": OPERATORS[int(one("operator"))],
+        }
+        seed = one("scene_seed")
+        if not math.isnan(seed):
+            ex["scene_seed"] = int(seed)
+        return ex
 
     def close(self) -> None:
         self._seq = self._f = None  # release the views, or the block cannot close

@@ -112,16 +112,26 @@ class SimFrameRenderer:
 
     def __init__(self, task: str, seed: int) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
+        self.task = task
+        self.camera = None
+        self.set_seed(seed)
+
+    def set_seed(self, seed: int) -> None:
+        """Rebuild for the scene of ``seed`` (the snapshot's ``extra["scene_seed"]``)."""
         import mujoco
 
         from app.sim import scene
         from app.sim.camera import SimDepthCamera
 
         self._mj = mujoco
-        self.model = scene.build_model(task, seed=seed)
+        self.seed = int(seed)
+        self.model = scene.build_model(self.task, seed=self.seed)
         self.data = mujoco.MjData(self.model)
-        self.camera = SimDepthCamera(self.model, self.data)
-        self.camera.connect()
+        if self.camera is None:
+            self.camera = SimDepthCamera(self.model, self.data)
+            self.camera.connect()
+        else:
+            self.camera.rebind(self.model, self.data)
 
     def render(self, qpos: np.ndarray) -> np.ndarray:
         n = min(len(qpos), self.model.nq)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from app.config.base import CONFIG_DIR, ConfigModel, load_config
 
@@ -94,6 +94,28 @@ class TrialGazeFilters(ConfigModel):
     object_min_height_m: float | None = Field(0.02, ge=0.0)  # above the table (z = 0)
 
 
+class PersonConfig(ConfigModel):
+    """A person at a browser as the operator (``SetOperator("person")``): the mouse over
+    the camera image is the gaze, stylus displacements move a virtual stylus."""
+
+    # no mouse position for longer -> the tracker reports lost samples (as a real
+    # tracker does when the eyes leave the screen)
+    gaze_timeout_s: float = Field(0.5, gt=0.0, le=5.0)
+    # the virtual stylus stays in the device's usable box around the device origin
+    # (device frame, m; a Geomagic Touch's, as the controller's default workspace)
+    stylus_half_extent_m: tuple[float, float, float] = (0.08, 0.06, 0.035)
+    # velocity = low-pass of the finite difference (a browser sends steps at ~30-60 Hz;
+    # a raw 1 ms difference would spike)
+    stylus_velocity_tau_s: float = Field(0.03, gt=0.0, le=1.0)
+
+    @field_validator("stylus_half_extent_m")
+    @classmethod
+    def _positive(cls, v):
+        if any(not (x > 0.0) for x in v):
+            raise ValueError(f"every half extent must be > 0 m, got {v!r}")
+        return v
+
+
 class SimConfig(ConfigModel):
     """Everything the simulated device set needs (``configs/sim.yaml``)."""
 
@@ -105,6 +127,7 @@ class SimConfig(ConfigModel):
     arm: ArmConfig = ArmConfig()
     detectors: DetectorConfig = DetectorConfig()
     trial_gaze_filters: TrialGazeFilters = TrialGazeFilters()
+    person: PersonConfig = PersonConfig()
     # device workspace -> world, used only when the controller's WorkspaceMapping is not
     # available: p_world = R (scale p_device) + world_center (the controller's defaults)
     device_scale: float = Field(4.0, gt=0.0, le=20.0)

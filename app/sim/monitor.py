@@ -44,6 +44,7 @@ class TrialMonitor:
         self.success: bool | None = None
         self.failure_reason: str | None = None
         self.decided_t_s: float | None = None
+        self.t0_s = float(world.t0_s)  # the timeout counts from here
         self.cuts: list[tuple[float, float, float]] = []  # cutting point at each cut
         self._obstacles = []
         for ob in self.layout.obstacles:
@@ -68,8 +69,18 @@ class TrialMonitor:
 
     @property
     def attempts(self) -> int:
-        """Closes of the fingers / scissors so far (the simulated operator's count)."""
-        return self.world.operator.attempts
+        """Closes of the fingers / scissors so far (the simulated operator's and a
+        browser operator's presses)."""
+        person = getattr(self.world, "person", None)
+        return self.world.operator.attempts + (person.attempts if person is not None else 0)
+
+    def reset(self, t_s: float) -> None:
+        """A new trial in the same world (StartTrial without a seed): undecided again,
+        the timeout counted from ``t_s``."""
+        self.success = self.failure_reason = self.decided_t_s = None
+        self.cuts.clear()
+        self._contact_hit = False
+        self.t0_s = float(t_s)
 
     @property
     def reach_started_t_s(self) -> float:
@@ -160,7 +171,7 @@ class TrialMonitor:
             ):
                 self._decide(t_s, False, "ball_dropped")
                 return
-        if t_s - self.world.t0_s >= cfg.timeout_s:
+        if t_s - self.t0_s >= cfg.timeout_s:
             self._decide(t_s, False, "timeout")
 
     def update(self, t_s: float | None = None) -> tuple[bool, str | None] | None:

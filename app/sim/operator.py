@@ -271,6 +271,19 @@ class SimOperator:
         self.tool_at_close_world_m.append(tuple(float(v) for v in tool))
         self._set_phase("closing", t_s)
 
+    def resume_from(self, x_device_m, tool_world_m, t_s: float) -> None:
+        """Take the stylus back where a person left it (device m), at rest, and carry on
+        with the current phase: a reach is re-planned from the tool (it may have moved
+        anywhere), a close or lift goes on from here."""
+        self.x = [float(v) for v in x_device_m]
+        self.v = [0.0, 0.0, 0.0]
+        self.ff = np.array(self.x)
+        self.corr[:] = 0.0
+        self._xeq = tuple(self.x)
+        if self.phase == "reach":
+            self._plan(np.asarray(tool_world_m, float))
+            self.phase_t0 = t_s
+
     def dynamics(self, dt_s: float, force_device_n) -> None:
         """One tick of the hand: ``m a = k (x_eq - x) - c v + F`` (semi-implicit Euler,
         stable for these stiffnesses at 1 ms), device frame, plain floats."""

@@ -33,7 +33,9 @@ SETTLE_S = 2.0  # the boundary's H ramps up at 5 cm/s after a new target
 @dataclass(frozen=True)
 class TrialResult:
     """One trial's outcome. ``time_s``: simulated s from the start of the reach to
-    success or failure; ``sim_time_s``: all simulated time; ``wall_time_s``: wall clock."""
+    success or failure; ``sim_time_s``: all simulated time; ``wall_time_s``: wall clock.
+    ``intent_adjusted`` is whether the intent adjusted the assistance: always False with
+    assist ``"none"`` (no aid to adjust), whatever was asked for."""
 
     task: str
     assist: str
@@ -198,7 +200,8 @@ def run_trial(
     return TrialResult(
         task=task,
         assist=assist,
-        intent_adjusted=bool(intent_adjusted),
+        # without assistance there is nothing for the intent to adjust: report false
+        intent_adjusted=bool(intent_adjusted) and assist != "none",
         seed=int(seed),
         success=success,
         failure_reason=None if success else reason,

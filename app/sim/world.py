@@ -39,6 +39,7 @@ from app.sim.operator import (  # noqa: E402
     SimOperator,
     draw_participant,
 )
+from app.sim.person import PersonOperator  # noqa: E402
 
 Vec3 = tuple[float, float, float]
 DECISION_PERIOD_S = 0.01  # the simulated person decides and plans at 100 Hz
@@ -89,7 +90,9 @@ class SimWorld:
         self.t_s = 0.0
         self.camera: SimDepthCamera | None = None
         self.trial_index = 0
+        self.person: PersonOperator | None = None
         self._build(int(seed), t0_s=0.0)
+        self.person = PersonOperator(self, self.cfg.person)
 
     def reset(self, *, seed: int | None = None) -> None:
         """Start a fresh trial world (the runtime core calls this on StartTrial with a
@@ -185,6 +188,8 @@ class SimWorld:
             for o in self.layout.obstacles
         )
         self.monitor = TrialMonitor(self, cfg.detectors)
+        if self.person is not None and self.person.active:
+            self.person.rehome(self.operator.x)
         if task == "grasping":
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, scene.BALL_BODY)
             self._ball_qadr = m.jnt_qposadr[jid]
@@ -210,8 +215,23 @@ class SimWorld:
         op._xeq = tuple(op.x)
 
     def stylus_device_m(self) -> Vec3:
-        x = self.operator.x
+        """Where the stylus is (device m): the simulated hand's, or the person's."""
+        p = self.person
+        x = p.stylus_device_m if p is not None and p.active else self.operator.x
         return (float(x[0]), float(x[1]), float(x[2]))
+
+    @property
+    def operator_kind(self) -> str:
+        """``"simulated"`` (eye and hand) or ``"person"`` (a browser operator)."""
+        return self.person.kind if self.person is not None else "simulated"
+
+    def resume_simulated_operator(self, x_device_m: Vec3) -> None:
+        """The simulated eye and hand take over again from now (PersonOperator calls
+        this): the hand from the stylus position ``x_device_m``, the eye sampling from
+        now (no burst for the paused time)."""
+        self.operator.resume_from(x_device_m, self.tool_world_m(), self.t_s)
+        self._next_decision_s = self.t_s
+        self.eye.next_sample_t_s = max(self.eye.next_sample_t_s, self.t_s)
 
     # ---- stepping ------------------------------------------------------------------
     def _eye_phase(self, t: float) -> str:
@@ -233,9 +253,15 @@ class SimWorld:
         decisions at ~100 Hz, physics in whole steps of its timestep, and the eye."""
         m, d = self.model, self.data
         op = self.operator
-        op.dynamics(dt_s, self._force)
-        self.t_s += dt_s
-        if self.t_s + 1e-12 >= self._next_decision_s:
+        person = self.person is not None and self.person.active
+        if person:
+            # a person operates: the simulated hand and eye pause where they are
+            self.t_s += dt_s
+            self.person.step(self.t_s, dt_s)
+        else:
+            op.dynamics(dt_s, self._force)
+            self.t_s += dt_s
+        if not person and self.t_s + 1e-12 >= self._next_decision_s:
             lifted = False
             if self.task == "grasping" and op.phase == "lifting":
                 rest_z = self.layout.ball_center_world_m[2]
@@ -254,7 +280,7 @@ class SimWorld:
             self._step_count += 1
             if self._step_count % CONTACT_CHECK_EVERY == 0:
                 self.monitor.check_contacts()
-        if self.t_s + 1e-12 >= self.eye.next_sample_t_s:
+        if not person and self.t_s + 1e-12 >= self.eye.next_sample_t_s:
             self.eye.set_phase(self._eye_phase(self.t_s), self.t_s)
             self.eye.advance(self.t_s, self._attention())
 
@@ -357,13 +383,18 @@ class SimHaptic(_Device):
 
     def read(self) -> StylusSample:
         self._check()
-        op = self.world.operator
-        x, v = op.x, op.v
+        w = self.world
+        src = w.person if w.person is not None and w.person.active else None
+        if src is not None:
+            x, v, button = src.stylus_device_m, src.vel_device_m_s, src.button
+        else:
+            op = w.operator
+            x, v, button = op.x, op.v, op.button
         return StylusSample(
-            t_s=self.world.t_s,
+            t_s=w.t_s,
             pos_device_m=(float(x[0]), float(x[1]), float(x[2])),
             vel_device_m_s=(float(v[0]), float(v[1]), float(v[2])),
-            button_close=op.button,
+            button_close=bool(button),
         )
 
     def write_force(self, force_device_n) -> None:
@@ -386,8 +417,14 @@ class SimGaze(_Device):
         self.screen_height_px = int(s.height_px)
 
     def read_new(self) -> list[GazeSample]:
+        """The simulated eye's samples, or the person's mouse samples (both drained: at
+        a switch of operator the older ones come first)."""
         self._check()
-        return self.world.eye.drain()
+        w = self.world
+        out = w.eye.drain()
+        if w.person is not None and w.person.samples:
+            out.extend(w.person.drain())
+        return out
 
 
 class SimRobot(_Device):
@@ -414,6 +451,23 @@ class SimRobot(_Device):
         )
 
 
+class CurrentMonitor:
+    """The world's current :class:`TrialMonitor`: ``SimWorld.reset`` builds a new one
+    for the new model, and whoever holds this (the runtime core) follows it."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self._world = world
+
+    def update(self, t_s: float | None = None):
+        return self._world.monitor.update(t_s)
+
+    def reset(self, t_s: float) -> None:
+        self._world.monitor.reset(t_s)
+
+    def __getattr__(self, name: str):
+        return getattr(self._world.monitor, name)
+
+
 def make_sim_devices(
     task: str,
     seed: int,
@@ -423,8 +477,9 @@ def make_sim_devices(
     connect: bool = True,
 ) -> DeviceSet:
     """The simulated device set of one trial world: ``simulated=True``,
-    ``extras["world"]`` the :class:`SimWorld`, ``extras["trial_monitor"]`` its
-    :class:`TrialMonitor`."""
+    ``extras["world"]`` the :class:`SimWorld`, ``extras["trial_monitor"]`` its current
+    :class:`TrialMonitor` (:class:`CurrentMonitor`: the same object across resets),
+    ``extras["operator_input"]`` its :class:`~app.sim.person.PersonOperator`."""
     world = SimWorld(task, seed=seed, config=config, device_to_world=device_to_world)
     devices = DeviceSet(
         haptic=SimHaptic(world),
@@ -432,7 +487,11 @@ def make_sim_devices(
         camera=world.camera,
         robot=SimRobot(world),
         simulated=True,
-        extras={"world": world, "trial_monitor": world.monitor},
+        extras={
+            "world": world,
+            "trial_monitor": CurrentMonitor(world),
+            "operator_input": world.person,
+        },
     )
     if connect:
         for dev in devices.all():
@@ -445,6 +504,7 @@ __all__ = [
     "SimHaptic",
     "SimGaze",
     "SimRobot",
+    "CurrentMonitor",
     "make_sim_devices",
     "default_device_to_world",
     "R_WORLD_DEVICE",
