@@ -283,8 +283,30 @@ def test_operator_screen_mouse_is_gaze(console, browser):
     page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     s = wait_status(console, lambda s: s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2)
     assert abs(s["gaze_px"][1] - 240) < 2  # the centre of the 640 x 480 camera image
+    # the person takes control and hands it back (SetOperator through POST /api/operator)
+    take = page.locator("#take")
+    take.wait_for(state="visible")
+    assert take.text_content() == "Take control"
+    take.click()
+    wait_status(console, lambda s: s["operator"] == "person")
+    page.get_by_text("Hand back to the simulated operator").wait_for()
+    assert "a person" in page.locator("#operator").text_content()
+    page.mouse.move(box["x"] + box["width"] * 0.4, box["y"] + box["height"] * 0.45)
     page.wait_for_timeout(500)
     SHOTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(SHOTS / "browser_operator.png"))
+    take.click()
+    wait_status(console, lambda s: s["operator"] == "simulated")
+    page.get_by_text("Take control").wait_for()
+    assert external == [] and page.evaluate("window.__gg.errors") == []
+    page.context.close()
+
+
+def test_api_docs_render_offline(console, browser):
+    external: list[str] = []
+    page = offline_page(browser, external)
+    page.goto(f"{console.api_url}/docs")
+    page.locator(".swagger-ui .opblock-summary-path", has_text="/api/params").first.wait_for()
+    assert page.locator(".swagger-ui .opblock").count() >= 10
     assert external == []
     page.context.close()

@@ -73,7 +73,39 @@
     const f = t.force_norm_n || 0;
     el("force-bar").style.width = Math.min(100, (f / 1.0) * 100) + "%";
     el("force-text").textContent = f.toFixed(2) + " N";
+    showOperator(t.operator);
   }
+
+  // ---- who operates: the simulated eye and hand, or the person at this screen ----
+  let operatorKind = null;
+  function showOperator(kind) {
+    if (kind === operatorKind) return;
+    operatorKind = kind;
+    const take = el("take");
+    if (kind === "person") {
+      el("operator").textContent = "operator: a person (mouse = gaze)";
+      take.textContent = "Hand back to the simulated operator";
+      take.className = "person";
+    } else if (kind === "simulated") {
+      el("operator").textContent = "operator: simulated";
+      take.textContent = "Take control";
+      take.className = "";
+    } else {
+      el("operator").textContent = "";
+    }
+    take.hidden = !(gg.authed && (kind === "person" || kind === "simulated"));
+  }
+  el("take").addEventListener("click", async () => {
+    const kind = operatorKind === "person" ? "simulated" : "person";
+    try {
+      const r = await fetch("/api/operator", {
+        method: "POST",
+        headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+        body: JSON.stringify({ kind }),
+      });
+      if (!r.ok) gg.errors.push(await r.text());
+    } catch (e) { gg.errors.push(String(e)); }
+  });
 
   function connect() {
     const proto = location.protocol === "https:" ? "wss" : "ws";
@@ -88,7 +120,8 @@
       if (m.type === "telemetry") onTelemetry(m);
       else if (m.type === "auth") {
         gg.authed = m.ok;
-        el("role").textContent = m.ok ? "operator" : "token refused: view only";
+        el("role").textContent = m.ok ? "may operate" : "token refused: view only";
+        const k = operatorKind; operatorKind = undefined; showOperator(k);
       } else if (m.type === "error") gg.errors.push(m.detail);
     };
     ws.onclose = () => { el("conn").textContent = "reconnecting..."; setTimeout(connect, 500); };
