@@ -20,6 +20,7 @@ import pytest
 
 from app.server.console import Console, ConsoleConfig
 from app.server.fake_runtime import FakeRuntime
+from app.server.http_api import swagger_assets_dir
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -306,7 +307,11 @@ def test_api_docs_render_offline(console, browser):
     external: list[str] = []
     page = offline_page(browser, external)
     page.goto(f"{console.api_url}/docs")
-    page.locator(".swagger-ui .opblock-summary-path", has_text="/api/params").first.wait_for()
-    assert page.locator(".swagger-ui .opblock").count() >= 10
+    if swagger_assets_dir() is None:  # without fastapi-offline: the plain endpoint list
+        page.get_by_text("/api/params").first.wait_for()
+    else:
+        path = page.locator(".swagger-ui .opblock-summary-path", has_text="/api/params")
+        path.first.wait_for()
+        assert page.locator(".swagger-ui .opblock").count() >= 10
     assert external == []
     page.context.close()

@@ -177,3 +177,25 @@ def test_camera_jpeg_503_without_image_then_jpeg():
         r = c.get("/api/camera.jpg")
         assert r.status_code == 200 and r.content[:2] == b"\xff\xd8"
     rt.close()
+
+
+@pytest.mark.parametrize("assets", [True, False])
+def test_docs_need_no_cdn(monkeypatch, assets):
+    """/docs: Swagger UI from fastapi-offline's files, else a plain endpoint list."""
+    import app.server.http_api as http_api
+
+    if not assets:
+        monkeypatch.setattr(http_api, "swagger_assets_dir", lambda: None)
+    elif http_api.swagger_assets_dir() is None:
+        pytest.skip("fastapi-offline not installed")
+    rt = FakeRuntime(seed=1)
+    with TestClient(create_app(token=TOKEN, runtime=rt)) as c:
+        page = c.get("/docs").text
+        assert "cdn" not in page.lower() and "https://" not in page
+        if assets:
+            assert c.get("/docs-assets/swagger-ui-bundle.js").status_code == 200
+            assert "/docs-assets/swagger-ui-bundle.js" in page
+        else:
+            for path in ("/api/status", "/api/params", "/api/operator", "/api/estop"):
+                assert f"<code>{path}</code>" in page
+    rt.close()
