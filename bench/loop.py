@@ -13,6 +13,11 @@ no console -> 3 reader processes of the shared-memory snapshot at 30 Hz
 (``publishing: "shm-readers"``).
 
     .venv/bin/python bench/loop.py --json --seconds 20
+    .venv/bin/python bench/loop.py --json --seconds 20 --publish-hz 30 --no-publish-on-gaze
+
+The second line is the publishing of before the console-latency work (30 Hz timer only),
+for a comparison under the same load. The JSON also reports the publishing cost in the
+core process (Snapshot build and shared-memory write, us) and its measured rate.
 """
 
 from __future__ import annotations
@@ -131,6 +136,17 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--no-realtime", action="store_true", help="do not ask for SCHED_FIFO (for comparison)"
     )
+    ap.add_argument(
+        "--publish-hz",
+        type=float,
+        default=None,
+        help="snapshot timer rate (default: configs' publish_rate_hz, 100)",
+    )
+    ap.add_argument(
+        "--no-publish-on-gaze",
+        action="store_true",
+        help="publish on the timer only, not on each new gaze sample (the old behaviour)",
+    )
     args = ap.parse_args(argv)
     if args.seconds <= 0:
         ap.error("--seconds must be > 0")
@@ -138,7 +154,10 @@ def main(argv=None) -> int:
     from app.runtime import process as rp
     from app.runtime.config import RuntimeConfig
 
-    rt_cfg = RuntimeConfig(realtime={"priority_enabled": not args.no_realtime})
+    pub: dict = {"publish_on_gaze": not args.no_publish_on_gaze}
+    if args.publish_hz is not None:
+        pub["publish_rate_hz"] = args.publish_hz
+    rt_cfg = RuntimeConfig(realtime={"priority_enabled": not args.no_realtime}, **pub)
     rec_dir = tempfile.mkdtemp(prefix="gazeguide-bench-")
     result: dict = {"simulation": True, "seconds": args.seconds, "task": args.task}
     ctx = mp.get_context("spawn")
@@ -278,6 +297,15 @@ def main(argv=None) -> int:
             "sched_fifo_granted": report.get("sched_fifo"),
             "realtime_message": report.get("realtime_message"),
             "recorded_haptic_rows": rows,
+            # publishing in the core process: Snapshot build + shared-memory write (us)
+            "publish_rate_hz": rt_cfg.publish_rate_hz,
+            "publish_on_gaze": rt_cfg.publish_on_gaze,
+            "publish_measured_hz": report.get("publish_hz"),
+            "snapshot_build_p50_us": report.get("snapshot_build_p50_us"),
+            "snapshot_build_p99_us": report.get("snapshot_build_p99_us"),
+            "shm_write_p50_us": report.get("shm_write_p50_us"),
+            "shm_write_p99_us": report.get("shm_write_p99_us"),
+            "shm_write_max_us": report.get("shm_write_max_us"),
             "targets": {"haptic_period_p99_ms": 1.1, "late_fraction_over_2ms": 0.001},
             "cpu_count": os.cpu_count(),
             "load_avg_1min": os.getloadavg()[0],
