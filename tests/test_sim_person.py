@@ -232,3 +232,16 @@ def test_reset_trial_keeps_the_layout_and_gives_a_fresh_monitor():
     assert world.layout.target_world_m == target
     assert world.monitor is not old_monitor
     assert devices.extras["trial_monitor"].layout is world.layout
+
+
+def test_console_side_renderer_follows_the_scene_seed():
+    from app.runtime.sim_setup import SimFrameRenderer
+
+    r = SimFrameRenderer("grasping", 1)
+    w1 = make_sim_devices("grasping", 1).extras["world"]
+    w7 = make_sim_devices("grasping", 7).extras["world"]
+    img1 = r.render(w1.data.qpos)
+    r.set_seed(7)  # what camera_frame() does when extra["scene_seed"] changes
+    assert r.seed == 7 and r.model.nq == w7.model.nq
+    img7 = r.render(w7.data.qpos)
+    assert img7.shape == img1.shape and not np.array_equal(img1, img7)
