@@ -83,6 +83,8 @@ def run(
     interval_s: float,
     publish_hz: float | None = None,
     camera_hz: float = 4.0,
+    scene_hz: float = 30.0,
+    gaze_scene_hz: float = 60.0,
 ) -> dict:
     from playwright.sync_api import sync_playwright
 
@@ -99,7 +101,12 @@ def run(
     console = Console(
         runtime,
         config=ConsoleConfig(
-            viser_port=free_port(), api_port=free_port(), token=TOKEN, camera_hz=camera_hz
+            viser_port=free_port(),
+            api_port=free_port(),
+            token=TOKEN,
+            camera_hz=camera_hz,
+            publish_hz=scene_hz,
+            gaze_scene_hz=gaze_scene_hz,
         ),
         owns_runtime=True,
     ).start()
@@ -156,6 +163,8 @@ def run(
         "runtime": "process (runtime fake devices, gaze from operator input)",
         "runtime_publish_hz": rcfg.publish_rate_hz,
         "console_camera_hz": camera_hz,
+        "console_scene_hz": scene_hz,
+        "console_gaze_scene_hz": gaze_scene_hz,
         "console_process_cpu_fraction": round(console_cpu, 3),  # of one core
         "load_avg_1min": os.getloadavg()[0],
         "cpu_count": os.cpu_count(),
@@ -171,6 +180,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--extra-kind", choices=("viser", "operator"), default="viser")
     ap.add_argument("--publish-hz", type=float, default=None, help="runtime snapshot rate")
     ap.add_argument("--camera-hz", type=float, default=4.0, help="console camera image rate")
+    ap.add_argument("--scene-hz", type=float, default=30.0, help="viser full-frame rate")
+    ap.add_argument(
+        "--gaze-scene-hz", type=float, default=60.0, help="gaze-only viser batches (0: none)"
+    )
     args = ap.parse_args(argv)
     if not Path(CHROMIUM).exists():
         print(f"{CHROMIUM} not found", file=sys.stderr)
@@ -182,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         interval_s=args.interval_s,
         publish_hz=args.publish_hz,
         camera_hz=args.camera_hz,
+        scene_hz=args.scene_hz,
+        gaze_scene_hz=args.gaze_scene_hz,
     )
     if args.json:
         print(json.dumps(res))

@@ -52,6 +52,7 @@ class ConsoleConfig:
     token: str | None = None
     publish_hz: float = 30.0
     poll_hz: float = 250.0
+    gaze_scene_hz: float = 60.0  # gaze-only scene batches between frames; 0: with frames
     panel_hz: float = 5.0
     camera_hz: float = 4.0
     camera_render_size_px: tuple[int, int] = (320, 240)
@@ -361,8 +362,10 @@ class Console:
         frame_s = 1.0 / cfg.publish_hz
         panel_s = 1.0 / cfg.panel_hz
         next_frame = next_panel = time.monotonic()
+        gaze_s = 1.0 / cfg.gaze_scene_hz if cfg.gaze_scene_hz > 0 else float("inf")
         last = None
         last_gaze = None
+        last_scene = 0.0
         post = self.dispatch.post
         while not self._stop.wait(poll_s):
             try:
@@ -379,9 +382,12 @@ class Console:
                     next_frame = max(next_frame + frame_s, now)
                     post(lambda snap=snap: self._frame_job(snap), key="frame")
                     self.history.add(snap)
-                elif gaze != last_gaze:
+                    last_gaze, last_scene = gaze, now
+                elif gaze != last_gaze and now - last_scene >= gaze_s:
+                    # every scene batch costs each browser a render (software WebGL:
+                    # most of a core), so gaze-only batches are capped at gaze_scene_hz
                     post(lambda snap=snap: self._gaze_job(snap), key="gaze")
-                last_gaze = gaze
+                    last_gaze, last_scene = gaze, now
                 if now >= next_panel:
                     next_panel = max(next_panel + panel_s, now)
                     post(lambda snap=snap: self._refresh_panels(snap), key="panels")
