@@ -161,7 +161,8 @@ class SnapshotWriter:
         ex = s.extra
         f[o["holding"]] = bool(ex.get("holding", False))
         f[o["gaze_samples"]] = ex.get("gaze_samples", 0)
-        f[o["operator"]] = OPERATORS.index(ex.get("operator", "simulated"))
+        op = ex.get("operator", "simulated")
+        f[o["operator"]] = OPERATORS.index(op) if op in OPERATORS else 0
         seed = ex.get("scene_seed")
         f[o["scene_seed"]] = math.nan if seed is None else seed
         loops = s.loops[:MAX_LOOPS]
