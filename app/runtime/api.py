@@ -1,8 +1,9 @@
 """The runtime's public handle: what the console (and tests, and headless tools) may use.
 
 The console never touches controller or simulation state. It reads immutable
-:class:`Snapshot` objects (published at ~30 Hz from the core's latest state) and sends
-:class:`Command` objects, which the core applies at a tick boundary. Parameter writes
+:class:`Snapshot` objects (published on every new gaze sample and at least at
+``publish_rate_hz``, 100 Hz by default) and sends :class:`Command` objects, which the
+core applies at a tick boundary. Parameter writes
 are validated here first (:class:`ParamsUpdate`), so an out-of-range value is refused
 whole, before anything is queued.
 """
