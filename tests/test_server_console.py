@@ -19,7 +19,7 @@ from types import SimpleNamespace
 import httpx
 import pytest
 
-from app.runtime.api import EStop, SetParams, StartTrial
+from app.runtime.api import EStop, SetOperator, SetParams, StartTrial
 from app.server.console import Console, ConsoleConfig
 from app.server.console_gui import SLIDERS, ClientPanel, History, slider_update
 from app.server.fake_runtime import FakeRuntime
@@ -170,6 +170,28 @@ def test_panel_follows_changes_made_elsewhere(panel):
     p.refresh(rt.snapshot())
     assert h["H height (cm)"].value == pytest.approx(12.0) and h["mode"].value == "guidance"
     assert "SIMULATION" in next(v.content for k, v in h.items() if k.startswith("md"))
+
+
+def test_operator_toggle_shows_who_operates_and_is_supervisor_only(panel):
+    p, h, rt, client = panel
+    take, back = (
+        h["Person takes control (operator screen)"],
+        h["Hand back to the simulated operator"],
+    )
+    p.refresh(rt.snapshot())
+    assert take.visible and not back.visible and take.disabled
+    take.user_sets(True, client)  # an observer's crafted click
+    assert rt.sent == []
+    h["token"].value = "sekret"
+    h["Become supervisor"].user_sets(True, client)
+    take.user_sets(True, client)
+    assert rt.sent[-1] == SetOperator(kind="person", who="viser:client7")
+    t_end = time.monotonic() + 2
+    while rt.snapshot().extra.get("operator") != "person" and time.monotonic() < t_end:
+        time.sleep(0.01)
+    p.refresh(rt.snapshot())
+    assert back.visible and not take.visible
+    assert any("a person" in v.content for k, v in h.items() if k.startswith("md"))
 
 
 def test_every_slider_maps_to_a_valid_update():

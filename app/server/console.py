@@ -281,8 +281,9 @@ class Console:
         panel.refresh(self.runtime.snapshot())
 
     def _set_initial_view(self) -> None:
-        """Start every browser's view on the workspace the scene camera watches, from a
-        three-quarter angle beside the camera (not through it: its frustum is drawn)."""
+        """Start every browser's view on the workspace the scene camera watches, from
+        across the table (140 deg round from the camera, whose frustum and image then
+        show; from beside the camera the arm filled the foreground)."""
         cam = None if self.mirror is None else self.mirror.camera()
         if cam is None:
             return
@@ -290,11 +291,11 @@ class Console:
         forward = R[:, 2]
         # the point the camera looks at, where its axis meets the table (z = 0) or 0.8 m
         depth = -t[2] / forward[2] if forward[2] < -1e-3 else 0.8
-        look_at = t + min(max(depth, 0.3), 2.0) * forward
-        a = np.radians(50.0)
+        look_at = t + min(max(depth, 0.3), 2.0) * forward + np.array([0.0, 0.0, 0.05])
+        a = np.radians(-140.0)
         rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0, 0, 1.0]])
         ic = self.viser_server.initial_camera
-        ic.position = look_at + 0.9 * (rz @ (t - look_at))
+        ic.position = look_at + 0.8 * (rz @ (t - look_at))
         ic.look_at = look_at
         ic.up = (0.0, 0.0, 1.0)
 

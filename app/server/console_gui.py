@@ -209,16 +209,17 @@ class ClientPanel:
             self._button("Re-arm", lambda who: Rearm(who=who), color="green")
         with gui.add_folder("Supervisor"):
             self.token_box = gui.add_text("token", initial_value="")
-            login = gui.add_button("Become supervisor")
+            self.login_button = login = gui.add_button("Become supervisor")
             login.on_click(self._cb(lambda ev: self._login()))
             self.login_msg = gui.add_markdown("read-only until the supervisor token is entered")
         with gui.add_folder("Operator"):
             self.operator_md = gui.add_markdown("operator: ...")
-            self._button(
-                "Person takes control",
+            # one of the two is shown, by who operates now
+            self.take_control = self._button(
+                "Person takes control (operator screen)",
                 lambda who: SetOperator(kind="person", who=who),
             )
-            self._button(
+            self.hand_back = self._button(
                 "Hand back to the simulated operator",
                 lambda who: SetOperator(kind="simulated", who=who),
             )
@@ -301,10 +302,11 @@ class ClientPanel:
         """A viser callback that hands its work to the GUI's own thread."""
         return lambda ev: self._post(lambda: fn(ev))
 
-    def _button(self, label: str, make, color: str | None = None) -> None:
+    def _button(self, label: str, make, color: str | None = None):
         b = self.client.gui.add_button(label, disabled=True, color=color)
         b.on_click(self._cb(lambda ev: self._send(make(self._who()))))
         self._inputs.append(b)
+        return b
 
     # ---- roles ----------------------------------------------------------------------
 
@@ -316,6 +318,8 @@ class ClientPanel:
         self.token_box.value = ""
         self.set_supervisor(ok)
         self.login_msg.content = "supervisor" if ok else "**token refused**: read-only"
+        # once in, the token row is only clutter
+        self.token_box.visible = self.login_button.visible = not ok
 
     def set_supervisor(self, ok: bool) -> None:
         self.supervisor = ok
@@ -384,6 +388,9 @@ class ClientPanel:
         self.headline.content = headline_markdown(snap, supervisor=self.supervisor)
         self.status.content = status_markdown(snap, supervisor=self.supervisor)
         self.operator_md.content = operator_markdown(snap)
+        kind = operator_kind(snap)
+        self.take_control.visible = kind == "simulated"
+        self.hand_back.visible = kind == "person"
         self._sync(self._rt.params())
         h = self._history.arrays()
         if len(h) >= 2:
