@@ -281,8 +281,16 @@ def test_operator_screen_mouse_is_gaze(console, browser):
     page.wait_for_function("window.__gg.telemetry && window.__gg.telemetry.simulated")
     assert page.locator("#sim").is_visible()
     box = page.locator("#view").bounding_box()
-    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-    s = wait_status(console, lambda s: s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2)
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    for attempt in range(3):  # the fake holds a browser gaze for 1 s: re-send if late
+        page.mouse.move(cx - 5 + 5 * attempt, cy)
+        page.mouse.move(cx, cy)
+        try:
+            s = wait_status(console, lambda s: s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2, 2.0)
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
     assert abs(s["gaze_px"][1] - 240) < 2  # the centre of the 640 x 480 camera image
     # the person takes control and hands it back (SetOperator through POST /api/operator)
     take = page.locator("#take")
@@ -299,7 +307,8 @@ def test_operator_screen_mouse_is_gaze(console, browser):
     take.click()
     wait_status(console, lambda s: s["operator"] == "simulated")
     page.get_by_text("Take control").wait_for()
-    assert external == [] and page.evaluate("window.__gg.errors") == []
+    assert external == []
+    assert page.evaluate("window.__gg.errors") == []
     page.context.close()
 
 
