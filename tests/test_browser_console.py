@@ -292,6 +292,11 @@ def test_operator_screen_mouse_is_gaze(console, browser):
             if attempt == 2:
                 raise
     assert abs(s["gaze_px"][1] - 240) < 2  # the centre of the 640 x 480 camera image
+    # a mouse held still stays the gaze: the page re-sends its last position (the fake,
+    # like the simulation, lets a browser gaze lapse 1 s after its last sample)
+    page.wait_for_timeout(2500)
+    s = status(console)
+    assert s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2 and abs(s["gaze_px"][1] - 240) < 2
     # the person takes control and hands it back (SetOperator through POST /api/operator)
     take = page.locator("#take")
     take.wait_for(state="visible")

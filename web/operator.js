@@ -142,12 +142,19 @@
       const k = 0.0002;
       send({ stylus_delta_device_m: [clamp(ev.movementX * k), clamp(-ev.movementY * k), 0] });
     }
+    const inside = x >= 0 && y >= 0 && x <= imgW && y <= imgH;
+    mouseGaze = inside ? { gaze_x_px: x, gaze_y_px: y } : null;
     const now = performance.now();
-    if (x >= 0 && y >= 0 && x <= imgW && y <= imgH && now - lastGazeSend > 15) {
+    if (inside && now - lastGazeSend > 15) {
       lastGazeSend = now;
-      send({ gaze_x_px: x, gaze_y_px: y });
+      send(mouseGaze);
     }
   });
+  // A still mouse sends no pointermove, but the runtime counts gaze as lost 0.5 s after
+  // the last sample (a still mouse and a gone one look alike there): resend the last
+  // position at 30 Hz while the pointer is over the image, and stop when it leaves.
+  let mouseGaze = null;
+  canvas.addEventListener("pointerleave", () => { mouseGaze = null; });
   let dragging = false;
   canvas.addEventListener("pointerdown", () => { dragging = true; });
   window.addEventListener("pointerup", () => { dragging = false; });
@@ -181,6 +188,10 @@
       dz += dead(gp.axes[3] || 0) * v;
     }
     if (dx || dy || dz) send({ stylus_delta_device_m: [dx, dy, dz] });
+    if (mouseGaze && performance.now() - lastGazeSend > 30) {
+      lastGazeSend = performance.now();
+      send(mouseGaze);
+    }
   }, 1000 / 30);
 
   connect();
