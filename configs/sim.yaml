@@ -53,6 +53,8 @@ arm:
   ik_period_s: 0.01
   max_tool_speed_m_s: 0.4
   ik_damping_m: 0.02
+  servo_natural_freq_rad_s: 50.0   # arm joint servos: tracking error = tool beyond command
+  servo_damping_ratio: 1.0
 detectors:
   timeout_s: 60.0
   obstacle_tolerance_m: 0.015

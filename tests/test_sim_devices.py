@@ -79,6 +79,49 @@ def test_robot_tracks_commands_and_holds(grasp_devices):
     assert np.linalg.norm(np.array(ds.robot.read_state().tool_pos_world_m) - held) < 0.005
 
 
+def _tool_vs_20hz_commands(config: SimConfig | None = None) -> tuple[float, float]:
+    """Command the tool in 6 mm steps at 20 Hz (as the runtime does) along a slanted line,
+    then hold the last command; the most the tool got ahead of (along the line) and
+    beside (across it) the command it was going to (m)."""
+    ds = make_sim_devices("cutting", 0, config)
+    w = ds.extras["world"]
+    for _ in range(300):
+        w.step(0.001)
+    p0 = np.array(w.tool_world_m())
+    u = np.array([0.0, -1.0, -0.5]) / np.sqrt(1.25)
+    ahead = beside = 0.0
+    for k in range(16):
+        c = p0 + u * 0.006 * min(k + 1, 10)
+        ds.robot.command(RobotCommand(tuple(float(v) for v in c), False))
+        for _ in range(50):
+            w.step(0.001)
+            e = np.array(w.tool_world_m()) - c
+            ahead = max(ahead, float(e @ u))
+            beside = max(beside, float(np.linalg.norm(e - (e @ u) * u)))
+    return ahead, beside
+
+
+def test_arm_follows_20hz_commands_without_overshooting_them():
+    # the tool must not run past an (allowed) command it is stopping at, nor off the
+    # line between commands: the ~2 Hz servos it had went 2.5 mm ahead and 1.2 mm beside
+    ahead, beside = _tool_vs_20hz_commands()
+    assert ahead < 0.0015
+    assert beside < 0.0005
+    soft = SimConfig.model_validate({"arm": {"servo_natural_freq_rad_s": 14.0}})
+    ahead_soft, beside_soft = _tool_vs_20hz_commands(soft)
+    assert ahead_soft > ahead and beside_soft > 2 * beside  # the check can tell them apart
+
+
+def test_arm_servo_gains_follow_the_inertia_and_refuse_bad_input():
+    kp, kv = scene.arm_servo_gains(4.0, natural_freq_rad_s=50.0, damping_ratio=1.0)
+    assert kp == pytest.approx(10000.0) and kv == pytest.approx(400.0)
+    with pytest.raises(ValueError, match="must be > 0"):
+        scene.arm_servo_gains(0.0)
+    w = make_sim_devices("grasping", 0).extras["world"]
+    a = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_ACTUATOR, scene.ARM_JOINTS[0])
+    assert w.model.actuator_gainprm[a, 0] == pytest.approx(4.0 * 50.0**2)
+
+
 def test_gaze_samples_at_the_tracker_rate_with_blinks_and_on_target_look_ahead():
     cfg = SimConfig.model_validate({"eye": {"rate_hz": 120.0, "blink_interval_s": 1.0}})
     ds = make_sim_devices("grasping", 2, cfg)

@@ -51,19 +51,67 @@ def test_intent_adjusted_is_reported_only_where_there_is_an_aid_to_adjust():
     assert run_trial(assist="none", intent_adjusted=True, **short).intent_adjusted is False
 
 
-def test_arm_follows_the_boundary_proxy_within_a_few_mm():
-    # the robot is commanded (20 Hz) to the controller's proxy; the simulated arm must not
-    # go more than a few mm deeper into the forbidden region than that proxy
-    for task, seed in (("grasping", 2), ("cutting", 2)):
-        r = run_trial(task=task, assist="boundary", seed=seed)
-        assert r.boundary_settled_s > 1.0  # the boundary was up on a settled target
-        assert r.max_tool_beyond_proxy_m < 0.008
+# Boundary mode, once the boundary has settled on its target. The controller keeps its
+# proxy and the robot command allowed on every tick (proxy penetration 0); the runtime
+# sends that command at 20 Hz and the simulated arm goes to it. Two parts of the tool's
+# penetration: the arm's own tracking (tool beyond its command; bounded here), and a
+# region still moving (intent adjustment) taking in the held command before the next one
+# (the command's penetration: up to ~7 mm on cutting seed 5; the controller's to bound).
+TOOL_BEYOND_COMMAND_BOUND_M = 0.003
 
 
-def test_boundary_keeps_the_tool_within_a_few_mm_of_the_allowed_region():
-    r = run_trial(task="grasping", assist="boundary", seed=1)
-    assert r.boundary_settled_s > 1.0
-    assert r.max_tool_penetration_m < 0.008
+def _boundary(task: str, seed: int, *, intent: bool):
+    r = run_trial(task=task, assist="boundary", intent_adjusted=intent, seed=seed)
+    assert r.boundary_settled_s > 1.0  # the boundary was up on a settled target
+    assert r.max_proxy_penetration_m < 1e-4  # the controller's proxy stays allowed
+    return r
+
+
+def test_boundary_keeps_the_tool_within_3mm_of_the_allowed_region_without_intent():
+    # intent adjustment off: the settled region stands still, so each command stays
+    # allowed while the arm goes to it; the tool is then at most the arm's tracking deep
+    # (these seeds: 2.2-2.5 mm; 3.4-6.5 mm with the former ~2 Hz arm servos)
+    for task, seed in (("grasping", 7), ("grasping", 6), ("cutting", 1), ("cutting", 8)):
+        r = _boundary(task, seed, intent=False)
+        assert r.max_command_penetration_m < 1e-4
+        assert r.max_tool_penetration_m < TOOL_BEYOND_COMMAND_BOUND_M, (task, seed)
+
+
+def test_boundary_tool_goes_at_most_3mm_deeper_than_its_commands_with_intent():
+    # intent adjustment on: the region moves; the arm adds at most its tracking to the
+    # deepest the held command went (cutting 5: tool 8.2 mm, command 6.9 mm; the former
+    # arm servos took the tool to 12.1 mm)
+    for task, seed in (("cutting", 5), ("grasping", 3)):
+        r = _boundary(task, seed, intent=True)
+        assert r.max_tool_penetration_m < (
+            r.max_command_penetration_m + TOOL_BEYOND_COMMAND_BOUND_M
+        ), (task, seed, r.max_tool_penetration_m, r.max_command_penetration_m)
+
+
+@pytest.mark.xfail(
+    reason="the 20 Hz robot command is allowed when sent, but a region still moving with "
+    "the intent (wall angle, S, H rate-limited) takes it in up to ~7 mm before the next "
+    "one: the controller should keep it inside by the region's motion over a robot "
+    "period (app/controller, not the simulated arm)",
+    strict=False,
+)
+def test_boundary_keeps_the_tool_within_5mm_of_the_allowed_region_with_intent():
+    r = _boundary("cutting", 5, intent=True)
+    assert r.max_tool_penetration_m < 0.005
+
+
+@pytest.mark.slow
+def test_boundary_tool_penetration_bounds_hold_for_seeds_0_to_9():
+    for task in ("grasping", "cutting"):
+        for seed in range(10):
+            for intent in (False, True):
+                r = run_trial(task=task, assist="boundary", intent_adjusted=intent, seed=seed)
+                assert r.max_proxy_penetration_m < 1e-4
+                if not intent:
+                    assert r.max_tool_penetration_m < TOOL_BEYOND_COMMAND_BOUND_M, (task, seed)
+                assert r.max_tool_penetration_m < (
+                    r.max_command_penetration_m + TOOL_BEYOND_COMMAND_BOUND_M
+                ), (task, seed, intent)
 
 
 @pytest.mark.slow

@@ -71,6 +71,10 @@ class ArmConfig(ConfigModel):
     ik_period_s: float = Field(0.01, ge=0.001, le=0.05)
     max_tool_speed_m_s: float = Field(0.4, gt=0.0, le=2.0)
     ik_damping_m: float = Field(0.02, gt=0.0, le=0.5)
+    # joint position servos (kp = J w^2, kv = 2 zeta J w from each joint's armature J);
+    # their tracking error is what the tool adds beyond its command
+    servo_natural_freq_rad_s: float = Field(50.0, ge=5.0, le=120.0)
+    servo_damping_ratio: float = Field(1.0, ge=0.3, le=3.0)
 
 
 class DetectorConfig(ConfigModel):

@@ -39,6 +39,13 @@ TOOL_PREFIX = "tool/"
 TOOL_SITE = f"{ARM_PREFIX}{TOOL_PREFIX}tool_point"
 CAMERA_NAME = "depth_camera"
 ARM_JOINTS = tuple(f"{ARM_PREFIX}joint_{i}" for i in range(1, 7))
+# the arm joints' position servos: ~8 Hz, critically damped. The servos' tracking error
+# is what the tool adds beyond its command (e.g. into a boundary's forbidden region):
+# ~2 mm here where the former ~2 Hz servos (kp 800, kv 110 on 4 kg m2) gave 7-12 mm
+# when the set point jumps toward a new 20 Hz command or a finger pushes on the ball.
+# 50 rad/s * 2 ms physics step = 0.1: far inside the integrator's stable range.
+ARM_SERVO_NATURAL_FREQ_RAD_S = 50.0
+ARM_SERVO_DAMPING_RATIO = 1.0
 FINGER_JOINTS = tuple(f"{ARM_PREFIX}{TOOL_PREFIX}finger_{i}" for i in range(1, 4))
 SCISSOR_JOINT = f"{ARM_PREFIX}{TOOL_PREFIX}blade_b"
 GRIPPER_ACTUATOR = "gripper"
@@ -465,12 +472,13 @@ def build_spec(task: TaskName, *, seed: int) -> mujoco.MjSpec:
     frame.pos = [0.0, 0.0, 0.0]
     spec.attach(arm, prefix=ARM_PREFIX, frame=frame)
 
-    # joint position servos (the real arm's low-level controller), near critical damping
-    # for the joints' armature (4 and 2 kg m2); the IK in arm.py
+    # joint position servos (the real arm's low-level controller): gains from the joints'
+    # armature (4 and 2 kg m2 in jaco_arm.xml), see arm_servo_gains; the IK in arm.py
     # turns the commanded tool position into their set points
     for jn in ARM_JOINTS:
-        big = jn[-1] in "123"
-        _position_actuator(spec, jn, jn, kp=800.0 if big else 300.0, kv=110.0 if big else 45.0)
+        j_kg_m2 = 4.0 if jn[-1] in "123" else 2.0
+        kp, kv = arm_servo_gains(j_kg_m2)
+        _position_actuator(spec, jn, jn, kp=kp, kv=kv)
     if task == "grasping":
         for i, jn in enumerate(FINGER_JOINTS, start=1):
             a = _position_actuator(spec, f"{GRIPPER_ACTUATOR}_{i}", jn, kp=4.0, kv=0.3)
@@ -479,6 +487,43 @@ def build_spec(task: TaskName, *, seed: int) -> mujoco.MjSpec:
         a = _position_actuator(spec, f"{GRIPPER_ACTUATOR}_1", SCISSOR_JOINT, kp=2.0, kv=0.05)
         a.ctrlrange = [0.0, 0.5]
     return spec
+
+
+def arm_servo_gains(
+    inertia_kg_m2: float,
+    *,
+    natural_freq_rad_s: float = ARM_SERVO_NATURAL_FREQ_RAD_S,
+    damping_ratio: float = ARM_SERVO_DAMPING_RATIO,
+) -> tuple[float, float]:
+    """Position servo gains ``(kp N m/rad, kv N m s/rad)`` of a joint of inertia
+    ``inertia_kg_m2`` for a second-order response at ``natural_freq_rad_s`` with
+    ``damping_ratio``: ``kp = J w^2``, ``kv = 2 zeta J w``."""
+    if not (inertia_kg_m2 > 0.0 and natural_freq_rad_s > 0.0 and damping_ratio > 0.0):
+        raise ValueError(
+            f"servo inertia {inertia_kg_m2}, natural frequency {natural_freq_rad_s}, damping "
+            f"ratio {damping_ratio}: all must be > 0"
+        )
+    w = natural_freq_rad_s
+    return inertia_kg_m2 * w * w, 2.0 * damping_ratio * inertia_kg_m2 * w
+
+
+def set_arm_servo_gains(
+    model: mujoco.MjModel, *, natural_freq_rad_s: float, damping_ratio: float
+) -> None:
+    """Re-tune the arm joints' position servos of a compiled ``model`` (actuators named
+    like ``ARM_JOINTS``) from each joint's armature (its dominant inertia)."""
+    for jn in ARM_JOINTS:
+        a = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, jn)
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, jn)
+        if a < 0 or j < 0:
+            raise ValueError(f"model has no arm joint/actuator {jn!r}")
+        inertia = float(model.dof_armature[model.jnt_dofadr[j]])
+        kp, kv = arm_servo_gains(
+            inertia, natural_freq_rad_s=natural_freq_rad_s, damping_ratio=damping_ratio
+        )
+        model.actuator_gainprm[a, 0] = kp
+        model.actuator_biasprm[a, 1] = -kp
+        model.actuator_biasprm[a, 2] = -kv
 
 
 def _position_actuator(spec, name: str, joint: str, *, kp: float, kv: float):

@@ -52,13 +52,17 @@ class TrialResult:
     # (m), against the true target and against the assist target the core had then.
     depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
     assist_depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
-    # deepest the tool / the controller's proxy went into the rendered forbidden region
-    # once the boundary had settled on its target (target unchanged for SETTLE_S), the
-    # most the tool was deeper than the proxy (the arm's tracking), and the controller's
-    # own deepest stylus penetration (m)
+    # deepest the tool / the controller's proxy / the robot command the arm was going to
+    # went into the rendered forbidden region once the boundary had settled on its target
+    # (target unchanged for SETTLE_S), the most the tool was deeper than the proxy and
+    # than its command (the arm's own tracking), and the controller's own deepest stylus
+    # penetration (m). The command is sent at the runtime's robot rate (20 Hz) and held
+    # in between, so a region moving onto it can take it in before the next one.
     max_tool_penetration_m: float = field(default=0.0, repr=False)
     max_proxy_penetration_m: float = field(default=0.0, repr=False)
+    max_command_penetration_m: float = field(default=0.0, repr=False)
     max_tool_beyond_proxy_m: float = field(default=0.0, repr=False)
+    max_tool_beyond_command_m: float = field(default=0.0, repr=False)
     max_stylus_penetration_m: float = field(default=0.0, repr=False)
     boundary_settled_s: float = field(default=0.0, repr=False)
 
@@ -213,7 +217,9 @@ def run_trial(
         assist_depth_errors_at_close_m=tuple(obs.assist_depth_errors),
         max_tool_penetration_m=obs.max_tool_pen,
         max_proxy_penetration_m=obs.max_proxy_pen,
+        max_command_penetration_m=obs.max_cmd_pen,
         max_tool_beyond_proxy_m=obs.max_tool_beyond_proxy,
+        max_tool_beyond_command_m=obs.max_tool_beyond_cmd,
         max_stylus_penetration_m=float(getattr(assist_port, "max_penetration_m", 0.0)),
         boundary_settled_s=obs.settled_s,
     )
@@ -232,6 +238,8 @@ class _Observer:
         self.max_tool_pen = 0.0
         self.max_proxy_pen = 0.0
         self.max_tool_beyond_proxy = 0.0
+        self.max_cmd_pen = 0.0
+        self.max_tool_beyond_cmd = 0.0
         self.settled_s = 0.0
         self._attempts = 0
         self._target = None
@@ -260,29 +268,32 @@ class _Observer:
             and t_s - self._target_t >= SETTLE_S
         ):
             self.settled_s += 10 * core.config.haptic_rate_hz**-1
-            tool_pen, proxy_pen = _penetrations(core, world, tgt)
+            tool_pen, proxy_pen, cmd_pen = _penetrations(core, world, tgt)
             self.max_tool_pen = max(self.max_tool_pen, tool_pen)
             self.max_proxy_pen = max(self.max_proxy_pen, proxy_pen)
+            self.max_cmd_pen = max(self.max_cmd_pen, cmd_pen)
             self.max_tool_beyond_proxy = max(self.max_tool_beyond_proxy, tool_pen - proxy_pen)
+            self.max_tool_beyond_cmd = max(self.max_tool_beyond_cmd, tool_pen - cmd_pen)
 
 
-def _penetrations(core, world, tgt) -> tuple[float, float]:
-    """How deep the simulated tool and the controller's proxy are in the rendered
-    forbidden region (m), from the core's latest result (the boundary the operator
-    feels)."""
+def _penetrations(core, world, tgt) -> tuple[float, float, float]:
+    """How deep the simulated tool, the controller's proxy and the robot command the arm
+    holds are in the rendered forbidden region (m), from the core's latest result (the
+    boundary the operator feels)."""
     r = getattr(core, "_result", None)
     if r is None:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0
     try:
         from app.controller.boundary import BoundaryParams, penetration_depth
     except ImportError:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0
     s, h, th = r.boundary_rendered
     if h <= 0.0:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0
     bp = BoundaryParams(bottom_radius_m=s, height_m=h, wall_angle_deg=th)
     ax = r.approach_axis_world
     return (
         float(penetration_depth(world.tool_world_m(), tgt, bp, ax)),
         float(penetration_depth(r.proxy_world_m, tgt, bp, ax)),
+        float(penetration_depth(world.commanded_tool_world_m, tgt, bp, ax)),
     )

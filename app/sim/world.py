@@ -108,6 +108,11 @@ class SimWorld:
         self.layout = scene.object_layout(task, seed=seed)
         self.model = scene.build_model(task, seed=seed)
         self.model.opt.timestep = cfg.physics_timestep_s
+        scene.set_arm_servo_gains(
+            self.model,
+            natural_freq_rad_s=cfg.arm.servo_natural_freq_rad_s,
+            damping_ratio=cfg.arm.servo_damping_ratio,
+        )
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
         scene.reset_data(m, d)
@@ -117,6 +122,8 @@ class SimWorld:
         # arm
         self.ik = ArmIK(m, config=IKConfig(damping=cfg.arm.ik_damping_m))
         self.q_des = d.qpos[self.ik.qadr].copy()
+        self._q_ramp = self.q_des.copy()  # the servos' set point (rad), see _arm_control
+        self._dq_ramp = np.zeros(len(self.q_des))
         self.site_id = self.ik.site_id
         self.n_arm = len(scene.ARM_JOINTS)
         self.gripper_ids = [
@@ -304,14 +311,26 @@ class SimWorld:
             q_new = self.ik.step(self.q_des, np.array(self._sp))
             # velocity feed-forward: the servos' damping then acts on the velocity error
             # (kv (qd_des - qd)), not on the velocity itself, so a moving set point is
-            # followed without the lag kv/kp (75 ms) would give
+            # followed without the lag kv/kp would give
             qd_des = (q_new - self.q_des) / (self._ik_every * ts)
             d.qfrc_applied[self.ik.dadr] = self._kv_arm * qd_des
+            # the servos' set point ramps from the last IK solution to this one over the
+            # IK period (consistent with that feed-forward velocity): a set point jumping
+            # a whole period ahead, plus the velocity, put the tool ~1-2 mm beyond a
+            # command it had stopped at
+            self._q_ramp = self.q_des.copy()
+            self._dq_ramp = (q_new - self.q_des) / self._ik_every
             self.q_des = q_new
-            d.ctrl[: self.n_arm] = self.q_des
             d.ctrl[self.gripper_ids] = (
                 self._grip_closed if self.gripper_closed_cmd else self._grip_open
             )
+        self._q_ramp += self._dq_ramp
+        d.ctrl[: self.n_arm] = self._q_ramp
+
+    @property
+    def commanded_tool_world_m(self) -> Vec3:
+        """The last robot command the arm is going to (world, m; the tool when holding)."""
+        return self._tc
 
     @property
     def setpoint(self) -> np.ndarray:
