@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("app.controller.assist")
 
-from app.runtime.api import EStop, ParamsUpdate, SetParams  # noqa: E402
+from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams  # noqa: E402
 from app.runtime.assist_adapter import ControllerAssist  # noqa: E402
 from app.runtime.core import Core  # noqa: E402
 from app.runtime.fakes import FakeClock, FakeGazePipeline, make_fake_devices  # noqa: E402
@@ -70,3 +70,68 @@ def test_set_params_rebuilds_controller_settings():
     assert assist._settings.boundary_stiffness_n_per_m == 100.0
     assert assist._settings.sigma == (0.3, 0.3, 0.3)
     assert not core.snapshot().faults
+
+
+def _norm(v):
+    return math.sqrt(sum(x * x for x in v))
+
+
+def test_first_force_after_rearm_ramps_from_the_rendered_zero():
+    """Stylus pressed into the boundary, e-stop (zero rendered while the controller keeps
+    stepping), Rearm: the first force is one per-tick rate step from zero, not the
+    force the controller kept computing in the safe state."""
+    clock = FakeClock()
+    dev = make_fake_devices(clock)
+    params = task_params("grasping", mode="boundary", intent_adjusted=False)
+    assist = ControllerAssist(params=params)
+    ws = assist._settings.workspace
+    dmax_n = assist._settings.force_rate_n_per_s * 1e-3
+    c = ws.device_center_m
+    dev.haptic.pos_device_m = c
+    core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)
+    p_c = ws.device_to_world(c)
+    dev.gaze.fixate_px = (320 + 500 * (p_c[0] + 0.1), 240 - 500 * p_c[1])
+    _run(core, clock, 2.0)
+    for i in range(1000):  # press slowly down into the bottom plane (device -y)
+        dev.haptic.pos_device_m = (c[0], c[1] - 0.06 * i / 1000, c[2])
+        _run(core, clock, 0.001)
+    pressed_n = _norm(dev.haptic.last_force)
+    assert pressed_n > 2.5 * dmax_n  # the wall pushes back well beyond one rate step
+    core.submit(EStop(who="t"))
+    _run(core, clock, 0.2)
+    assert core.holding and dev.haptic.last_force == (0.0, 0.0, 0.0)
+    core.submit(Rearm(who="t"))
+    n0 = len(dev.haptic.forces)
+    _run(core, clock, 0.001)
+    assert not core.holding
+    first_n = _norm(dev.haptic.forces[n0])
+    assert first_n <= dmax_n + 1e-9
+    _run(core, clock, 0.05)  # and it comes back to the wall's force, ramped
+    assert _norm(dev.haptic.last_force) == pytest.approx(pressed_n, rel=0.05)
+
+
+def test_first_force_after_stale_stylus_recovers_ramps_from_zero():
+    clock = FakeClock()
+    dev = make_fake_devices(clock)
+    params = task_params("grasping", mode="boundary", intent_adjusted=False)
+    assist = ControllerAssist(params=params)
+    ws = assist._settings.workspace
+    dmax_n = assist._settings.force_rate_n_per_s * 1e-3
+    c = ws.device_center_m
+    dev.haptic.pos_device_m = c
+    core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)
+    p_c = ws.device_to_world(c)
+    dev.gaze.fixate_px = (320 + 500 * (p_c[0] + 0.1), 240 - 500 * p_c[1])
+    _run(core, clock, 2.0)
+    for i in range(1000):
+        dev.haptic.pos_device_m = (c[0], c[1] - 0.06 * i / 1000, c[2])
+        _run(core, clock, 0.001)
+    assert _norm(dev.haptic.last_force) > 2.5 * dmax_n
+    dev.haptic.stale_by_s = 1.0
+    _run(core, clock, 0.1)
+    assert core.holding and dev.haptic.last_force == (0.0, 0.0, 0.0)
+    dev.haptic.stale_by_s = 0.0
+    n0 = len(dev.haptic.forces)
+    _run(core, clock, 0.001)
+    assert not core.holding
+    assert _norm(dev.haptic.forces[n0]) <= dmax_n + 1e-9

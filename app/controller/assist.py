@@ -296,6 +296,15 @@ class AssistController:
         self._fg_prev = ZERO3
         self._rendered_cache: BoundaryParams | None = None
 
+    def note_rendered(self, force_device_n: Vec3) -> None:
+        """Tell the controller what the device actually rendered this tick (device N).
+
+        The per-tick force-change limit starts from the previous force; when the caller
+        renders something else (zero in its safe state) the next step must ramp from
+        that, not from the force this controller last computed. Non-finite -> zero."""
+        f = tuple(float(v) for v in force_device_n)
+        self._f_prev = f if len(f) == 3 and all(math.isfinite(v) for v in f) else ZERO3
+
     @property
     def proxy_world_m(self) -> Vec3:
         """The proxy (god-object) the force is computed from, world m."""

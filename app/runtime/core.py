@@ -236,6 +236,26 @@ def _finite3(p: Any) -> bool:
     return p is not None and len(p) == 3 and all(math.isfinite(float(v)) for v in p)
 
 
+def _rendered_hook(assist: Any) -> Callable[[tuple], None] | None:
+    """Where to tell the controller what force was really rendered (device N).
+
+    The port's ``note_rendered`` if it has one; else the wrapped controller's (the
+    ``ControllerAssist`` adapter keeps it as ``_ctl`` and does not forward it yet); else
+    None, with a warning: then the first force after the safe state is rate-limited from
+    the controller's last computed force, not from the zero that was rendered."""
+    fn = getattr(assist, "note_rendered", None)
+    if not callable(fn):
+        fn = getattr(getattr(assist, "_ctl", None), "note_rendered", None)
+    if callable(fn):
+        return fn
+    log.warning(
+        "assist port %s has no note_rendered: the force after a safe state is not "
+        "ramped from zero by the controller",
+        type(assist).__name__,
+    )
+    return None
+
+
 def device_clock(devices: DeviceSet) -> Callable[[], float]:
     """The clock the devices stamp their samples on: ``extras["clock"]`` if given, else
     the simulated world's ``t_s`` (a simulation runs on its own time), else the host's
@@ -293,6 +313,7 @@ class Core:
             assist.assist_target = lambda p, **_: (float(p[0]), float(p[1]), float(p[2]))
             log.warning("assist port %s has no assist_target: no target offset", type(assist))
         self._assist = assist
+        self._note_rendered = _rendered_hook(assist)
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
         self._intent_model_synthetic = intent_model_synthetic
@@ -559,7 +580,11 @@ class Core:
             confidence=self._confidence(),
         )
         self._result = r
-        if not holding:
+        if holding:
+            # The step above ran (it keeps the proxy and ramps alive) but zero was
+            # rendered: its force-change limit must start from zero at the re-arm.
+            self._notify_rendered(ZERO3)
+        else:
             f = r.force_device_n
             if not _finite3(f):
                 raise ValueError(f"controller produced a non-finite force {f!r}")
@@ -756,8 +781,17 @@ class Core:
         self._latched[source] = msg
         self._write_zero_force()
 
+    def _notify_rendered(self, force_device_n: tuple) -> None:
+        fn = self._note_rendered
+        if fn is not None:
+            try:
+                fn(force_device_n)
+            except Exception as exc:  # noqa: BLE001 - a hint to the controller, never a fault
+                self._warn_once("note_rendered", f"assist note_rendered failed: {exc!r}")
+
     def _write_zero_force(self) -> None:
         self._force = ZERO3
+        self._notify_rendered(ZERO3)
         try:
             self._devices.haptic.write_force(ZERO3)
         except Exception as exc:  # noqa: BLE001
