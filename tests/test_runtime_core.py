@@ -3,6 +3,7 @@ commands. Simulated clock, no threads, no timing asserted."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -98,6 +99,43 @@ def test_stale_stylus_zero_force_robot_holds_then_recovers():
     run(core, clock, 0.3)
     assert norm(dev.haptic.last_force) > 0.0
     assert len(dev.robot.commands) > n_cmd and not core.snapshot().faults
+
+
+def test_nan_stylus_timestamp_counts_as_stale():
+    clock, dev, assist, core = make()
+    dev.gaze.fixate_px = (400.0, 300.0)
+    run(core, clock, 0.5)
+    assert norm(dev.haptic.last_force) > 0.0
+    n_cmd = len(dev.robot.commands)
+    dev.haptic.stale_by_s = float("nan")  # the sample's t_s is NaN
+    run(core, clock, 0.2)
+    assert core.holding and any("stylus" in f for f in core.snapshot().faults)
+    assert all(f == (0.0, 0.0, 0.0) for f in dev.haptic.forces[-190:])
+    assert dev.robot.holding and len(dev.robot.commands) == n_cmd
+    dev.haptic.stale_by_s = 0.0  # a good timestamp again: stale is not latched
+    run(core, clock, 0.2)
+    assert not core.holding and norm(dev.haptic.last_force) > 0.0
+
+
+@pytest.mark.parametrize("field", ["pos", "vel"])
+def test_nan_stylus_sample_zero_force_and_robot_holds(field):
+    clock, dev, assist, core = make()
+    dev.gaze.fixate_px = (400.0, 300.0)
+    run(core, clock, 0.5)
+    n_cmd, n_steps = len(dev.robot.commands), assist.steps
+    if field == "pos":
+        dev.haptic.pos_device_m = (float("nan"), 0.0, 0.0)
+    else:
+        read = dev.haptic.read
+        dev.haptic.read = lambda: dataclasses.replace(
+            read(), vel_device_m_s=(0.0, float("inf"), 0.0)
+        )
+    run(core, clock, 0.2)
+    faults = core.snapshot().faults
+    assert any(f.startswith("haptic") and "stylus sample not finite" in f for f in faults)
+    assert assist.steps == n_steps  # the controller never stepped on it
+    assert all(f == (0.0, 0.0, 0.0) for f in dev.haptic.forces[-200:])
+    assert dev.robot.holding and len(dev.robot.commands) == n_cmd
 
 
 def test_gaze_older_than_limit_gives_zero_confidence():

@@ -562,8 +562,15 @@ class Core:
             self._fault("haptic", exc)
             self._write_zero_force()
             return
+        if not (_finite3(s.pos_device_m) and _finite3(s.vel_device_m_s)):
+            # A device fault (latched until Rearm), not data the controller may step on.
+            raise ValueError(
+                f"stylus sample not finite: pos_device_m={s.pos_device_m!r}, "
+                f"vel_device_m_s={s.vel_device_m_s!r}"
+            )
         self._stylus = s
-        self._stylus_stale = (now_s - s.t_s) > self._cfg.stylus_max_age_s
+        # Written so that a NaN timestamp counts as stale (NaN compares False).
+        self._stylus_stale = not ((now_s - s.t_s) <= self._cfg.stylus_max_age_s)
         if s.button_close and not self._last_button and self._trial_state == "running":
             self._attempts += 1
             self._event(now_s, "attempt", "operator", f"close button, attempt {self._attempts}")
