@@ -205,6 +205,38 @@ def test_robot_command_step_and_speed_limited(max_step, max_speed):
     assert cmds[-1][0] > cmds[0][0]
 
 
+def _finite_cmds(dev):
+    return all(math.isfinite(x) for c in dev.robot.commands for x in c.tool_pos_world_m)
+
+
+def test_nan_measured_tool_position_never_reaches_a_command():
+    clock, dev, assist, core = make()
+    dev.robot.tool_pos_world_m = (float("nan"), 0.0, 0.3)  # before the first command
+    run(core, clock, 0.3)
+    assert _finite_cmds(dev) and not dev.robot.commands
+    assert any(f.startswith("robot") and "not finite" in f for f in core.snapshot().faults)
+    assert dev.robot.holding and dev.haptic.last_force == (0.0, 0.0, 0.0)
+    # a NaN measurement while holding, then Rearm: the limiter is not seeded with it
+    dev.robot.tool_pos_world_m = (0.0, 0.0, 0.3)
+    core.submit(Rearm(who="t"))
+    run(core, clock, 0.2)
+    assert dev.robot.commands and _finite_cmds(dev) and not core.holding
+
+
+def test_non_finite_robot_command_is_never_sent(monkeypatch):
+    import app.runtime.core as core_mod
+
+    clock, dev, assist, core = make()
+    run(core, clock, 0.2)
+    n_cmd = len(dev.robot.commands)
+    assert n_cmd > 0
+    monkeypatch.setattr(core_mod, "_limit_step", lambda *a: (float("nan"), 0.0, 0.0))
+    run(core, clock, 0.2)
+    assert len(dev.robot.commands) == n_cmd and _finite_cmds(dev)
+    assert any("robot command not finite" in f for f in core.snapshot().faults)
+    assert dev.robot.holding
+
+
 def test_exception_in_controller_latches_safe_state_until_rearm(caplog):
     clock, dev, assist, core = make()
     dev.gaze.fixate_px = (400.0, 300.0)

@@ -732,6 +732,11 @@ class Core:
         robot = self._devices.robot
         st = robot.read_state()
         self._robot_state = st
+        if not _finite3(st.tool_pos_world_m):
+            # The limiter starts from the measured tool: a NaN there would become a NaN
+            # command. Hold now (the fault latches; the safe state holds it from then on).
+            robot.hold()
+            raise ValueError(f"measured tool position not finite {st.tool_pos_world_m!r}")
         if self.holding or self._result is None:
             robot.hold()
             # Restart the limiter from where the arm is, so a re-arm never jumps.
@@ -749,6 +754,9 @@ class Core:
             dt = min(max(dt, 0.0), 2.0 / self._cfg.robot_rate_hz)
             max_step = min(self._cfg.robot_max_step_m, self._cfg.robot_max_speed_m_s * dt)
             cmd_pos = _limit_step(self._last_cmd, desired, max_step)
+            if not _finite3(cmd_pos):  # never command NaN, whatever produced it
+                robot.hold()
+                raise ValueError(f"robot command not finite {cmd_pos!r}")
             gripper = bool(self._stylus.button_close) if self._stylus is not None else False
             robot.command(RobotCommand(tool_pos_world_m=cmd_pos, gripper_closed=gripper))
             self._last_cmd, self._last_cmd_t_s = cmd_pos, now_s
