@@ -259,6 +259,46 @@ def test_exception_in_controller_latches_safe_state_until_rearm(caplog):
     assert len(dev.robot.commands) > n_cmd
 
 
+class _Events:
+    """A RecordSink that keeps only the events."""
+
+    def __init__(self):
+        self.events = []
+
+    def event(self, t_s, kind, who, detail):
+        self.events.append((kind, who, detail))
+
+    def haptic(self, row): ...
+    def gaze(self, row): ...
+    def robot(self, row): ...
+    def trial_started(self, t_s, trial_number, info): ...
+    def trial_closed(self, t_s, trial_number, outcome): ...
+    def poll(self, now_s): ...
+
+
+def test_changing_fault_message_logs_and_records_once_while_latched(caplog):
+    clock = FakeClock(0.0)
+    dev = make_fake_devices(clock)
+    assist = FakeAssist()
+    rec = _Events()
+    core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), recorder=rec)
+    run(core, clock, 0.1)
+    with caplog.at_level("ERROR", logger="app.runtime.core"):
+        for i in range(200):
+            assist.fail = RuntimeError(f"diverged at tick {i}")
+            run(core, clock, DT)
+    faults = [e for e in rec.events if e[0] == "fault"]
+    assert len(faults) == 1 and "tick 0" in faults[0][2]
+    assert caplog.text.count("diverged at tick") == 1
+    assert any("tick 199" in f for f in core.snapshot().faults)  # shown text is current
+    assist.fail = None
+    core.submit(Rearm(who="t"))
+    run(core, clock, 0.01)
+    assist.fail = RuntimeError("again")  # a new latch after Rearm is a new event
+    run(core, clock, 0.01)
+    assert len([e for e in rec.events if e[0] == "fault"]) == 2
+
+
 def test_non_finite_force_is_a_fault():
     clock, dev, assist, core = make()
     assist.force_override = (float("nan"), 0.0, 0.0)

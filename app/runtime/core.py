@@ -790,7 +790,9 @@ class Core:
 
     def _fault(self, source: str, exc: BaseException) -> None:
         msg = f"{source}: {type(exc).__name__}: {exc}"
-        if self._latched.get(source) != msg:
+        if source not in self._latched:
+            # Once per source while latched: a message that changes every tick (a time,
+            # a value) must not log and record at 1 kHz. The shown text stays current.
             log.error("fault in %s -> safe state (zero force, robot holds): %s", source, msg)
             self._event(self._now_s, "fault", source, msg)
         self._latched[source] = msg
