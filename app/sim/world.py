@@ -122,8 +122,7 @@ class SimWorld:
         # arm
         self.ik = ArmIK(m, config=IKConfig(damping=cfg.arm.ik_damping_m))
         self.q_des = d.qpos[self.ik.qadr].copy()
-        self._q_ramp = self.q_des.copy()  # the servos' set point (rad), see _arm_control
-        self._dq_ramp = np.zeros(len(self.q_des))
+        self._dq_ramp = np.zeros(len(self.q_des))  # servo set point ramp, see _arm_control
         self.site_id = self.ik.site_id
         self.n_arm = len(scene.ARM_JOINTS)
         self.gripper_ids = [
@@ -145,6 +144,7 @@ class SimWorld:
         self._next_decision_s = t0_s
         self._force = (0.0, 0.0, 0.0)
         d.ctrl[: self.n_arm] = self.q_des
+        self._ctrl_arm = d.ctrl[: self.n_arm]  # the arm servos' set points (rad), a view
         d.ctrl[self.gripper_ids] = self._grip_open
         self._ik_every = max(1, round(cfg.arm.ik_period_s / cfg.physics_timestep_s))
         self._kv_arm = -m.actuator_biasprm[: self.n_arm, 2].copy()  # servo damping (N m s)
@@ -318,14 +318,13 @@ class SimWorld:
             # IK period (consistent with that feed-forward velocity): a set point jumping
             # a whole period ahead, plus the velocity, put the tool ~1-2 mm beyond a
             # command it had stopped at
-            self._q_ramp = self.q_des.copy()
+            self._ctrl_arm[:] = self.q_des
             self._dq_ramp = (q_new - self.q_des) / self._ik_every
             self.q_des = q_new
             d.ctrl[self.gripper_ids] = (
                 self._grip_closed if self.gripper_closed_cmd else self._grip_open
             )
-        self._q_ramp += self._dq_ramp
-        d.ctrl[: self.n_arm] = self._q_ramp
+        self._ctrl_arm += self._dq_ramp  # in place: a view of the data's ctrl
 
     @property
     def commanded_tool_world_m(self) -> Vec3:
