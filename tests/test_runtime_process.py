@@ -3,6 +3,7 @@ process, bounded idempotent close. Fake devices; no timing asserted."""
 
 from __future__ import annotations
 
+import queue
 import time
 from multiprocessing import shared_memory
 
@@ -11,7 +12,7 @@ import pytest
 from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams, StartTrial, StopTrial
 from app.runtime.config import RuntimeConfig
 from app.runtime.fakes import FakeFrameRenderer, fake_core_factory, fake_device_factory
-from app.runtime.process import start_runtime
+from app.runtime.process import drain_commands, start_runtime
 from app.runtime.recorder import RecordingIndex, read_trial
 from app.runtime.shm import SnapshotReader
 
@@ -24,6 +25,37 @@ def wait_for(pred, timeout_s=10.0):
             return v
         time.sleep(0.01)
     raise AssertionError("condition not met in time")
+
+
+class _NoBlockQueue:
+    """A command queue that fails the test on any blocking get."""
+
+    def __init__(self, items):
+        self.items = list(items)
+        self.nowait_calls = 0
+
+    def get(self, *a, **kw):
+        raise AssertionError(f"blocking get({a}, {kw}) in the real-time loop")
+
+    def get_nowait(self):
+        self.nowait_calls += 1
+        if not self.items:
+            raise queue.Empty
+        return self.items.pop(0)
+
+
+def test_drain_commands_never_blocks_and_resumes_next_tick():
+    q = _NoBlockQueue(["a"])
+    got = []
+    # three announced, one through the pipe so far: take it, stop at Empty
+    seen = drain_commands(q, got.append, seen=0, announced=3)
+    assert (seen, got) == (1, ["a"])
+    q.items += ["b", "c"]  # the rest arrives: picked up on the next tick
+    seen = drain_commands(q, got.append, seen=seen, announced=3)
+    assert (seen, got) == (3, ["a", "b", "c"])
+    calls = q.nowait_calls
+    assert drain_commands(q, got.append, seen=3, announced=3) == 3
+    assert q.nowait_calls == calls  # nothing announced: the queue is not touched
 
 
 @pytest.mark.slow  # ~3.5 s on an idle 2-core machine: two spawned processes

@@ -86,6 +86,21 @@ _READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _RESET = range(7)
 _MAX_PERIODS = 600_000  # 10 min at 1 kHz kept for the final report
 
 
+def drain_commands(cmd_q: Any, submit: Callable[[Any], None], *, seen: int, announced: int) -> int:
+    """Hand the commands the parent announced (``announced`` counted, ``seen`` taken) to
+    ``submit`` without ever blocking the real-time loop: a command announced but not yet
+    through the queue's pipe (``get_nowait`` -> Empty) is picked up next tick.
+    Returns the new ``seen``."""
+    while seen < announced:
+        try:
+            cmd = cmd_q.get_nowait()
+        except queue.Empty:
+            break
+        submit(cmd)
+        seen += 1
+    return seen
+
+
 def default_core_factory(
     devices: DeviceSet, *, runtime_config: RuntimeConfig, params: TunableParams, recorder
 ) -> Core:
@@ -238,13 +253,7 @@ def _core_main(
                 window_t0 = t
                 late = 0
                 last = None
-            n = cmd_count.value
-            while seen < n:
-                try:
-                    core.submit(cmd_q.get(timeout=0.005))
-                except queue.Empty:
-                    break
-                seen += 1
+            seen = drain_commands(cmd_q, core.submit, seen=seen, announced=cmd_count.value)
             core.tick(clock())
             ticks += 1
             if ticks % 200 == 0 and os.getppid() != parent_pid:
