@@ -121,22 +121,23 @@ def test_operator_scene_seed_and_gaze_count_cross_shared_memory():
         w.close()
 
 
+def _wait_for(pred, hang_guard_s=30.0):
+    """Poll until ``pred()``; the limit only catches a hang, it is no timing claim."""
+    end = time.monotonic() + hang_guard_s
+    while not (v := pred()):
+        if time.monotonic() > end:
+            raise AssertionError("hung: condition never met")
+        time.sleep(0.005)
+    return v
+
+
 def test_the_process_publishes_on_each_new_gaze_sample():
     from app.runtime.fakes import fake_core_factory, fake_device_factory
     from app.runtime.process import start_runtime
 
-    def distinct_snapshots(h, seconds):
-        seen, end, last = 0, time.monotonic() + seconds, None
-        while time.monotonic() < end:
-            s = h.snapshot()
-            if s is not last:
-                seen, last = seen + 1, s
-            time.sleep(0.002)
-        return seen
-
-    counts = {}
+    got = {}
     for on_gaze in (True, False):
-        # a 1 Hz timer: what comes faster comes from the gaze samples (60 Hz fake)
+        # a 1 Hz timer: more publishes than the timer gives come from the gaze samples
         cfg = RuntimeConfig(
             publish_rate_hz=1.0, publish_on_gaze=on_gaze, realtime={"priority_enabled": False}
         )
@@ -146,12 +147,18 @@ def test_the_process_publishes_on_each_new_gaze_sample():
             runtime_config=cfg,
             record=False,
         ) as h:
-            counts[on_gaze] = distinct_snapshots(h, 0.5)
+            t0_s = _wait_for(h.snapshot).t_s
+            s = _wait_for(lambda: (x := h.snapshot()).extra["gaze_samples"] >= 30 and x)
+            # counters, read after that snapshot: publishes so far vs. what it saw
+            got[on_gaze] = (h.snapshots_published(), s.extra["gaze_samples"], s.t_s - t0_s)
             if on_gaze:  # SetOperator crosses the process boundary too
                 h.submit(SetOperator("person", who="t"))
-                end = time.monotonic() + 5.0
-                while h.snapshot().extra["operator"] != "person" and time.monotonic() < end:
-                    time.sleep(0.01)
-                assert h.snapshot().extra["operator"] == "person"
-    assert counts[True] >= 8  # ~30 expected at 60 Hz; generous for a loaded machine
-    assert counts[False] <= 3
+                _wait_for(lambda: h.snapshot().extra["operator"] == "person")
+    pubs, gaze, _ = got[True]
+    # one publish per tick with a new sample; catching up on a loaded machine may put
+    # several samples in one tick, hence the half
+    assert pubs >= gaze // 2
+    pubs, gaze, core_elapsed_s = got[False]
+    # timer only: the first publish, one per core-clock second, one after the read
+    assert pubs <= 2 + int(core_elapsed_s * 1.0) + 1
+    assert pubs < gaze // 4

@@ -4,6 +4,7 @@ process, bounded idempotent close. Fake devices; no timing asserted."""
 from __future__ import annotations
 
 import queue
+import threading
 import time
 from multiprocessing import shared_memory
 
@@ -163,6 +164,12 @@ def test_core_process_death_shows_fault_and_close_stays_bounded():
         s = wait_for(lambda: (x := h.snapshot()).estop and x)
         assert "core process is not running" in s.faults
     finally:
-        t0 = time.monotonic()
-        h.close()
-        assert time.monotonic() - t0 < 10.0
+        closer = threading.Thread(target=h.close, daemon=True)
+        closer.start()
+        closer.join(timeout=60.0)  # a hang guard only: fails if close() never returns
+    assert not closer.is_alive(), "close() hung"
+    assert not h._proc.is_alive()
+    if h._rec_proc is not None:
+        assert not h._rec_proc.is_alive()
+    with pytest.raises(FileNotFoundError):  # the snapshot block is freed
+        shared_memory.SharedMemory(name=h.shm_name)

@@ -82,7 +82,7 @@ COMMAND_TYPES = (
     SetOperator,
 )
 # status block (RawArray of doubles) written by the core process
-_READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _RESET = range(7)
+_READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _RESET, _PUBS = range(8)
 _MAX_PERIODS = 600_000  # 10 min at 1 kHz kept for the final report
 
 
@@ -226,6 +226,7 @@ def _core_main(
         reset_seen = status[_RESET]
         late = 0
         ticks = 0
+        pubs = 0  # snapshots written (a counter the tests compare with gaze samples)
         next_t = mono() + period
         next_pub = next_t
         last = None
@@ -280,10 +281,11 @@ def _core_main(
                 snap = dataclasses.replace(snap, loops=(*snap.loops, wall_stats))
                 t1 = mono()
                 writer.write(snap)
+                pubs += 1
                 if len(pub_build_s) < _MAX_PERIODS:
                     pub_build_s.append(t1 - t0)
                     pub_write_s.append(mono() - t1)
-                status[_TICKS], status[_LATE] = ticks, late
+                status[_TICKS], status[_LATE], status[_PUBS] = ticks, late, pubs
                 if t >= next_pub:
                     next_pub += pub_period
                     if t - next_pub > pub_period:
@@ -377,6 +379,10 @@ class RuntimeProcessHandle:
 
     def ticks(self) -> int:
         return int(self._status[_TICKS])
+
+    def snapshots_published(self) -> int:
+        """Snapshots the core process has written to shared memory so far."""
+        return int(self._status[_PUBS])
 
     def reset_loop_stats(self) -> None:
         """Start a fresh measurement window for the report ``close()`` returns (e.g.
