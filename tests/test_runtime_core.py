@@ -26,6 +26,7 @@ from app.runtime.core import Core
 from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
 
 DT = 0.001
+NAN, INF = float("nan"), float("inf")
 
 
 def make(**cfg):
@@ -136,6 +137,31 @@ def test_nan_stylus_sample_zero_force_and_robot_holds(field):
     assert assist.steps == n_steps  # the controller never stepped on it
     assert all(f == (0.0, 0.0, 0.0) for f in dev.haptic.forces[-200:])
     assert dev.robot.holding and len(dev.robot.commands) == n_cmd
+
+
+@pytest.mark.parametrize(
+    "x,y,left,want",
+    [
+        (1.0, 2.0, True, True),
+        (NAN, 2.0, True, False),
+        (1.0, INF, True, False),
+        (1.0, 2.0, False, False),
+    ],
+)
+def test_gaze_sample_valid_is_a_plain_bool(x, y, left, want):
+    v = GazeSample(0.0, x, y, left_valid=left).valid
+    assert type(v) is bool and v is want
+
+
+def test_haptic_disconnect_writes_one_zero_force_per_tick():
+    clock, dev, assist, core = make()
+    run(core, clock, 0.1)
+    dev.haptic.fail = DeviceDisconnected("unplugged")
+    run(core, clock, 0.01)  # entering the safe state may add its own zero write
+    n0 = len(dev.haptic.forces)
+    run(core, clock, 0.02)
+    assert len(dev.haptic.forces) - n0 == 20
+    assert all(f == (0.0, 0.0, 0.0) for f in dev.haptic.forces[n0:])
 
 
 def test_gaze_older_than_limit_gives_zero_confidence():

@@ -14,6 +14,7 @@ runtime turns that into the safe state (zero force, robot holds).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -54,11 +55,12 @@ class GazeSample:
 
     @property
     def valid(self) -> bool:
-        return (
+        # math.isfinite on scalars: a plain bool, no numpy call per sample
+        return bool(
             self.left_valid
             and self.right_valid
-            and np.isfinite(self.x_px)
-            and np.isfinite(self.y_px)
+            and math.isfinite(self.x_px)
+            and math.isfinite(self.y_px)
         )
 
 

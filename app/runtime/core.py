@@ -559,8 +559,7 @@ class Core:
         try:
             s = dev.read()
         except DeviceDisconnected as exc:
-            self._fault("haptic", exc)
-            self._write_zero_force()
+            self._fault("haptic", exc)  # writes the zero force
             return
         if not (_finite3(s.pos_device_m) and _finite3(s.vel_device_m_s)):
             # A device fault (latched until Rearm), not data the controller may step on.
