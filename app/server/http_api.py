@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 import secrets
 import time
 from collections.abc import Callable
@@ -48,6 +49,8 @@ from app.runtime.api import (
     TunableParams,
 )
 from app.server.telemetry import snapshot_to_json
+
+log = logging.getLogger("app.server.http_api")
 
 WEB_DIR = Path(__file__).resolve().parents[2] / "web"
 
@@ -305,6 +308,20 @@ def operator_input(body: OperatorInputBody, state: State, who: Supervisor) -> di
 Projector = Callable[[tuple[float, float, float]], "tuple[float, float] | None"]
 
 
+_projection_warned: set[str] = set()  # exception types already logged
+
+
+def _warn_projection_once(exc: BaseException) -> None:
+    """Log a failing target projection once per exception type (it runs per telemetry
+    frame, ~30 Hz); later ones at debug level."""
+    key = type(exc).__name__
+    if key in _projection_warned:
+        log.debug("target projection failed again: %r", exc)
+        return
+    _projection_warned.add(key)
+    log.warning("target projection failed, no target overlay (logged once): %r", exc)
+
+
 def _target_px(snap, project: Projector | None):
     """The target on the camera image (px), for the operator screen's overlay."""
     if snap.target_world_m is None:
@@ -312,7 +329,8 @@ def _target_px(snap, project: Projector | None):
     if project is not None:
         try:
             px = project(snap.target_world_m)
-        except Exception:
+        except Exception as exc:  # noqa: BLE001 - the overlay is optional, the stream goes on
+            _warn_projection_once(exc)
             px = None
         return None if px is None else [float(px[0]), float(px[1])]
     px = (snap.extra or {}).get("target_px")
