@@ -21,23 +21,11 @@ BROWSER_PERIOD_S = 1.0 / 60.0  # a browser sends mouse/keyboard input at ~60 Hz
 
 
 def _core(task="grasping", seed=1, assist="boundary"):
-    from app.sim.intent_fit import sim_intent_model_for
-    from app.sim.trial import _make_core, sim_gaze_config, task_params
+    from app.sim.trial import build_sim_core, task_params
 
-    cfg = SimConfig()
-    devices = make_sim_devices(task, seed, cfg)
-    core, _ = _make_core(
-        devices,
-        params=task_params(task, assist, True),
-        intent_model=sim_intent_model_for(cfg.eye),
-        controller_config=None,
-        gaze_config=sim_gaze_config(cfg),
-        runtime_config=None,
-    )
+    devices = make_sim_devices(task, seed, SimConfig())
+    core = build_sim_core(devices, params=task_params(task, assist, True))
     world = devices.extras["world"]
-    a = getattr(core, "_assist", None)
-    if hasattr(a, "device_to_world"):
-        world.set_device_to_world(a.device_to_world)
     return devices, world, core
 
 

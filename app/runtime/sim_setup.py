@@ -9,7 +9,6 @@ model trained on people is given.
 
 from __future__ import annotations
 
-import logging
 import os
 from typing import Any
 
@@ -20,35 +19,20 @@ from app.runtime.api import TunableParams
 from app.runtime.config import RuntimeConfig
 from app.runtime.core import Core
 
-log = logging.getLogger("app.runtime.sim_setup")
 
-# SPEC 6: cutting = set 2 (30 deg, 5 cm, 5 cm), grasping = set 5 (60 deg, 5 cm, 3 cm)
-TASK_PRESETS = {
-    "grasping": {"wall_angle_deg": 60.0, "height_m": 0.05, "bottom_radius_m": 0.03},
-    "cutting": {"wall_angle_deg": 30.0, "height_m": 0.05, "bottom_radius_m": 0.05},
-}
+def task_params(task: str, *, controller_config: Any = None, **changes: Any) -> TunableParams:
+    """TunableParams with the task's preset boundary from the controller config (SPEC 6:
+    cutting = set 2, grasping = set 5), then ``changes``."""
+    from app.config.controller import ControllerConfig
 
-
-def task_params(task: str, **changes: Any) -> TunableParams:
-    """TunableParams with the task's preset boundary (SPEC 6)."""
-    return TunableParams(task=task, **{**TASK_PRESETS[task], **changes})
-
-
-def synthetic_intent_model(rate_hz: float, *, unit: str = "px", seed: int = 0):
-    """A naive Bayes intent model fitted on synthetic features (fixation noise of a few
-    px vs. gaze scattered over the screen). Labelled synthetic in its metadata."""
-    from app.controller.intent import IntentModel, gaze_features
-
-    rng = np.random.default_rng(seed)
-    n = round(2.0 * rate_hz)
-    X, y = [], []
-    for _ in range(60):
-        s = rng.uniform(1.0, 6.0)
-        X.append(gaze_features(s * rng.standard_normal(n), s * rng.standard_normal(n)))
-        y.append(1)
-        X.append(gaze_features(rng.uniform(0, 1500, n), rng.uniform(0, 1000, n)))
-        y.append(0)
-    return IntentModel(rate_hz=rate_hz, unit=unit, metadata={"synthetic": True}).fit(X, y)
+    cfg = controller_config if controller_config is not None else ControllerConfig()
+    b = cfg.task_boundary(task)
+    preset = {
+        "bottom_radius_m": b.bottom_radius_m,
+        "height_m": b.height_m,
+        "wall_angle_deg": b.wall_angle_deg,
+    }
+    return TunableParams(task=task, **{**preset, **changes})
 
 
 def sim_device_factory(task: str, seed: int) -> DeviceSet:
@@ -62,48 +46,12 @@ def sim_device_factory(task: str, seed: int) -> DeviceSet:
 def sim_core_factory(
     devices: DeviceSet, *, runtime_config: RuntimeConfig, params: TunableParams, recorder
 ) -> Core:
-    """Core over the simulated devices: the real gaze pipeline with a synthetic intent
-    model, and the real assist controller when ``app.controller.assist`` is there (else
-    a stand-in that applies no boundary, with a warning)."""
-    from app.runtime.adapters import ComponentMissing, make_assist
-    from app.runtime.real_adapters import RealGazePipeline
+    """Core over the simulated devices, built exactly as headless trials build it
+    (``app.sim.trial.build_sim_core``): the simulation's synthetic intent model, the
+    trial gaze filters, the operator taught the controller's mapping."""
+    from app.sim.trial import build_sim_core
 
-    try:  # the simulation's own model, fitted on its synthetic eye (labelled synthetic)
-        from app.sim.intent_fit import load_sim_intent_model
-
-        model = load_sim_intent_model()
-    except ImportError:
-        model = synthetic_intent_model(float(devices.gaze.rate_hz))
-    gaze = RealGazePipeline(
-        gaze_config=None, intent_model=model, gaze=devices.gaze, camera=devices.camera
-    )
-    try:
-        assist = make_assist(controller_config=None, params=params)
-        standin = False
-    except ComponentMissing as exc:
-        from app.runtime.fakes import FakeAssist
-        from app.sim.world import default_device_to_world
-
-        mapping = default_device_to_world(devices.extras["world"].cfg)
-        assist = FakeAssist(mapping=mapping)
-        standin = True
-        log.warning("using a stand-in assist controller (no boundary): %s", exc)
-    world = devices.extras.get("world")
-    if world is not None and hasattr(world, "set_device_to_world"):
-        # the simulated operator learns the mapping the controller really uses
-        world.set_device_to_world(assist.device_to_world)
-    core = Core(
-        devices,
-        runtime_config=runtime_config,
-        params=params,
-        assist=assist,
-        gaze_pipeline=gaze,
-        recorder=recorder,
-        intent_model_synthetic=True,
-    )
-    if standin:
-        core._warn_once("assist", "stand-in assist controller: no boundary, simple pull")  # noqa: SLF001
-    return core
+    return build_sim_core(devices, params=params, runtime_config=runtime_config, recorder=recorder)
 
 
 class SimFrameRenderer:

@@ -65,21 +65,13 @@ def _console_config(args):
 
 
 def make_demo_runtime(*, task: str, seed: int, fake: bool = False):
-    """The simulated runtime for the demo; the console's stand-in when ``fake`` or when
-    the simulation runtime is not available in this checkout."""
+    """The simulated runtime for the demo, or the console's stand-in when ``fake``."""
     from app.server.fake_runtime import FakeRuntime
 
     if fake:
         return FakeRuntime(seed=seed)
-    try:
-        from app.runtime.process import start_demo_runtime  # type: ignore[attr-defined]
-    except ImportError:
-        print(
-            "note: the simulation runtime is not available; using the console's stand-in "
-            "runtime (simulated, no physics)",
-            file=sys.stderr,
-        )
-        return FakeRuntime(seed=seed)
+    from app.runtime.process import start_demo_runtime
+
     return start_demo_runtime(task=task, seed=seed)
 
 
@@ -106,15 +98,8 @@ def run_serve(args) -> int:
     except ValueError as exc:
         print(f"gazeguide serve: {exc}", file=sys.stderr)
         return 2
-    try:
-        from app.runtime.process import start_runtime_from_config  # type: ignore[attr-defined]
-    except ImportError:
-        print(
-            "gazeguide serve: this checkout has no runtime that reads a device configuration "
-            "yet (app.runtime.process.start_runtime_from_config); use 'gazeguide demo'",
-            file=sys.stderr,
-        )
-        return 2
+    from app.runtime.process import start_runtime_from_config
+
     try:
         runtime = start_runtime_from_config(args.config, overrides=args.set)
     except ValueError as exc:  # ConfigError is a ValueError and names key and range

@@ -55,15 +55,14 @@ class TrialResult:
     # deepest the tool / the controller's proxy / the robot command the arm was going to
     # went into the rendered forbidden region once the boundary had settled on its target
     # (target unchanged for SETTLE_S), the most the tool was deeper than the proxy and
-    # than its command (the arm's own tracking), and the controller's own deepest stylus
-    # penetration (m). The command is sent at the runtime's robot rate (20 Hz) and held
-    # in between, so a region moving onto it can take it in before the next one.
+    # than its command (the arm's own tracking), in metres. The command is sent at the
+    # runtime's robot rate (20 Hz) and held in between, so a region moving onto it can
+    # take it in before the next one.
     max_tool_penetration_m: float = field(default=0.0, repr=False)
     max_proxy_penetration_m: float = field(default=0.0, repr=False)
     max_command_penetration_m: float = field(default=0.0, repr=False)
     max_tool_beyond_proxy_m: float = field(default=0.0, repr=False)
     max_tool_beyond_command_m: float = field(default=0.0, repr=False)
-    max_stylus_penetration_m: float = field(default=0.0, repr=False)
     boundary_settled_s: float = field(default=0.0, repr=False)
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -76,25 +75,13 @@ def task_params(
 ) -> TunableParams:
     """Live parameters for a trial: the task's boundary preset (paper: cutting set 2,
     grasping set 5), the assistance mode, intent adjustment on/off."""
+    from app.runtime.sim_setup import task_params as preset_params
+
     if assist not in ASSIST_MODES:
         raise ValueError(f"assist {assist!r}: expected one of {', '.join(ASSIST_MODES)}")
-    try:
-        from app.config.controller import ControllerConfig
-
-        cfg = controller_config if controller_config is not None else ControllerConfig()
-        b = cfg.task_boundary(task)
-        preset = {
-            "bottom_radius_m": b.bottom_radius_m,
-            "height_m": b.height_m,
-            "wall_angle_deg": b.wall_angle_deg,
-        }
-    except ImportError:
-        preset = (
-            {"bottom_radius_m": 0.05, "height_m": 0.05, "wall_angle_deg": 30.0}
-            if task == "cutting"
-            else {"bottom_radius_m": 0.03, "height_m": 0.05, "wall_angle_deg": 60.0}
-        )
-    return TunableParams(task=task, mode=assist, intent_adjusted=intent_adjusted, **preset)
+    return preset_params(
+        task, controller_config=controller_config, mode=assist, intent_adjusted=intent_adjusted
+    )
 
 
 def sim_gaze_config(sim_config: SimConfig):
@@ -120,28 +107,42 @@ def sim_gaze_config(sim_config: SimConfig):
     )
 
 
-def _make_core(devices, *, params, intent_model, controller_config, gaze_config, runtime_config):
+def build_sim_core(
+    devices,
+    *,
+    params: TunableParams,
+    sim_config: SimConfig | None = None,
+    intent_model: Any = None,
+    controller_config: Any = None,
+    gaze_config: Any = None,
+    runtime_config: Any = None,
+    recorder: Any = None,
+):
+    """The runtime core over simulated devices, built one way for headless trials and
+    the demo: the simulation's own (synthetic) intent model, the trial gaze filters of
+    ``sim_config`` (default: the world's), and the simulated operator taught the
+    device-to-world mapping the controller really uses."""
     from app.runtime.core import Core
+    from app.sim.intent_fit import sim_intent_model_for
 
-    kw: dict[str, Any] = dict(
+    world = devices.extras["world"]
+    sim_config = sim_config if sim_config is not None else world.cfg
+    core = Core(
+        devices,
         controller_config=controller_config,
-        gaze_config=gaze_config,
+        gaze_config=gaze_config if gaze_config is not None else sim_gaze_config(sim_config),
         runtime_config=runtime_config,
-        intent_model=intent_model,
+        intent_model=(
+            intent_model if intent_model is not None else sim_intent_model_for(sim_config.eye)
+        ),
         params=params,
+        recorder=recorder,
         intent_model_synthetic=True,
     )
-    try:
-        return Core(devices, **kw), None
-    except Exception as exc:  # noqa: BLE001 - the runtime's adapter is not there yet
-        from app.runtime.adapters import ComponentMissing
-
-        if not isinstance(exc, ComponentMissing | ImportError):
-            raise
-        from app.sim.assist_port import SimAssistPort
-
-        port = SimAssistPort(controller_config=controller_config, params=params)
-        return Core(devices, assist=port, **kw), port
+    assist = getattr(core, "_assist", None)
+    if assist is not None and hasattr(assist, "device_to_world"):
+        world.set_device_to_world(assist.device_to_world)
+    return core
 
 
 def run_trial(
@@ -159,29 +160,21 @@ def run_trial(
     stop_after_attempts: int | None = None,
 ) -> TrialResult:
     """Run one whole simulated trial and return its result (see module docstring)."""
-    from app.sim.intent_fit import sim_intent_model_for
-
     sim_config = sim_config or SimConfig()
     params = task_params(task, assist, intent_adjusted, controller_config)
-    model = intent_model if intent_model is not None else sim_intent_model_for(sim_config.eye)
-    if gaze_config is None:
-        gaze_config = sim_gaze_config(sim_config)
     wall0 = time.perf_counter()
     devices = make_sim_devices(task, seed, sim_config)
     world = devices.extras["world"]
     monitor = devices.extras["trial_monitor"]
-    core, port = _make_core(
+    core = build_sim_core(
         devices,
         params=params,
-        intent_model=model,
+        sim_config=sim_config,
+        intent_model=intent_model,
         controller_config=controller_config,
         gaze_config=gaze_config,
         runtime_config=runtime_config,
     )
-    assist_port = port if port is not None else getattr(core, "_assist", None)
-    if assist_port is not None and hasattr(assist_port, "device_to_world"):
-        # the simulated person learns the mapping the controller really uses
-        world.set_device_to_world(assist_port.device_to_world)
     limit = max_sim_s if max_sim_s is not None else sim_config.detectors.timeout_s + 1.0
     core.submit(StartTrial(who="sim", seed=None))
     obs = _Observer(world, core, boundary=(assist == "boundary"))
@@ -220,7 +213,6 @@ def run_trial(
         max_command_penetration_m=obs.max_cmd_pen,
         max_tool_beyond_proxy_m=obs.max_tool_beyond_proxy,
         max_tool_beyond_command_m=obs.max_tool_beyond_cmd,
-        max_stylus_penetration_m=float(getattr(assist_port, "max_penetration_m", 0.0)),
         boundary_settled_s=obs.settled_s,
     )
 
