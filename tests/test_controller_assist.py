@@ -356,3 +356,20 @@ def test_view_ray_offset_reaches_the_ball_centre_from_an_oblique_camera(dist, az
     hit = cam + t * d2
     got2 = np.asarray(assist_target(tuple(hit), s, camera_world_m=tuple(cam)))
     assert np.linalg.norm(got2 - centre) <= rad + 1e-12
+
+
+@pytest.mark.parametrize("rendered", [(0.0, 0.0, 0.0), (math.nan, 0.0, 0.0)])
+def test_note_rendered_restarts_the_force_change_limit_from_what_was_rendered(rendered):
+    s = _settings(**{**FAST, "force_rate_n_per_s": 20.0})  # 0.02 N per 1 ms tick
+    ctl = AssistController(s)
+    c = WS.device_center_m
+    target = WS.device_to_world((c[0] + 0.05, c[1], c[2]))
+    for _ in range(200):
+        f = ctl.step(_inp(c, target=target, mode="guidance", adj=False)).force_device_n
+    steady_n = math.sqrt(sum(x * x for x in f))
+    assert steady_n > 0.1  # five ticks of change and more
+    again = ctl.step(_inp(c, target=target, mode="guidance", adj=False)).force_device_n
+    assert math.sqrt(sum(x * x for x in again)) == pytest.approx(steady_n, rel=1e-3)
+    ctl.note_rendered(rendered)  # the caller rendered zero (non-finite counts as zero)
+    first = ctl.step(_inp(c, target=target, mode="guidance", adj=False)).force_device_n
+    assert math.sqrt(sum(x * x for x in first)) <= 0.02 + 1e-9
