@@ -10,6 +10,7 @@ stylus_max_age_s: 0.005       # older stylus data -> zero force, robot holds
 gaze_max_age_s: 0.75          # no valid gaze for longer -> confidence 0 (SPEC 3)
 robot_max_step_m: 0.02        # largest change of the robot command per command
 robot_max_speed_m_s: 0.3      # and its speed limit
+robot_boundary_update_min_s: 0.005  # extra command when the boundary moves onto the held one
 depth_patch_radius_px: 2      # depth neighbourhood under a fixation
 stats_window: 2000            # periods kept per loop for the p99 shown
 recording:

@@ -77,27 +77,20 @@ def test_boundary_keeps_the_tool_within_3mm_of_the_allowed_region_without_intent
         assert r.max_tool_penetration_m < TOOL_BEYOND_COMMAND_BOUND_M, (task, seed)
 
 
-def test_boundary_tool_goes_at_most_3mm_deeper_than_its_commands_with_intent():
-    # intent adjustment on: the region moves; the arm adds at most its tracking to the
-    # deepest the held command went (cutting 5: tool 8.2 mm, command 6.9 mm; the former
-    # arm servos took the tool to 12.1 mm)
+# With intent adjustment on, the region keeps tightening after it settles (S shrinks, H
+# and theta rise at their rate limits) and can move onto the robot command held between
+# two 20 Hz commands; the core then sends the nearest allowed point at once (every 5 ms
+# at most), so the command is at most ~one 5 ms region step inside (before that fix:
+# 6.9 mm on cutting seed 5) and the tool at most the arm's tracking of a moving command.
+INTENT_COMMAND_BOUND_M = 0.001
+INTENT_TOOL_BOUND_M = 0.005
+
+
+def test_boundary_keeps_the_tool_within_5mm_of_the_allowed_region_with_intent():
     for task, seed in (("cutting", 5), ("grasping", 3)):
         r = _boundary(task, seed, intent=True)
-        assert r.max_tool_penetration_m < (
-            r.max_command_penetration_m + TOOL_BEYOND_COMMAND_BOUND_M
-        ), (task, seed, r.max_tool_penetration_m, r.max_command_penetration_m)
-
-
-@pytest.mark.xfail(
-    reason="the 20 Hz robot command is allowed when sent, but a region still moving with "
-    "the intent (wall angle, S, H rate-limited) takes it in up to ~7 mm before the next "
-    "one: the controller should keep it inside by the region's motion over a robot "
-    "period (app/controller, not the simulated arm)",
-    strict=False,
-)
-def test_boundary_keeps_the_tool_within_5mm_of_the_allowed_region_with_intent():
-    r = _boundary("cutting", 5, intent=True)
-    assert r.max_tool_penetration_m < 0.005
+        assert r.max_command_penetration_m < INTENT_COMMAND_BOUND_M, (task, seed)
+        assert r.max_tool_penetration_m < INTENT_TOOL_BOUND_M, (task, seed)
 
 
 @pytest.mark.slow
@@ -107,11 +100,11 @@ def test_boundary_tool_penetration_bounds_hold_for_seeds_0_to_9():
             for intent in (False, True):
                 r = run_trial(task=task, assist="boundary", intent_adjusted=intent, seed=seed)
                 assert r.max_proxy_penetration_m < 1e-4
-                if not intent:
+                if intent:
+                    assert r.max_command_penetration_m < INTENT_COMMAND_BOUND_M, (task, seed)
+                    assert r.max_tool_penetration_m < INTENT_TOOL_BOUND_M, (task, seed)
+                else:
                     assert r.max_tool_penetration_m < TOOL_BEYOND_COMMAND_BOUND_M, (task, seed)
-                assert r.max_tool_penetration_m < (
-                    r.max_command_penetration_m + TOOL_BEYOND_COMMAND_BOUND_M
-                ), (task, seed, intent)
 
 
 @pytest.mark.slow

@@ -19,16 +19,10 @@ class ComponentMissing(RuntimeError):
 
 
 def make_assist(*, controller_config: Any, params: TunableParams) -> AssistPort:
-    """The real assist controller wrapped as an AssistPort."""
-    from app.runtime.real_adapters import RealAssist
+    """The real assist controller (``app.controller.assist``) wrapped as an AssistPort."""
+    from app.runtime.assist_adapter import ControllerAssist
 
-    try:
-        return RealAssist(controller_config=controller_config, params=params)
-    except ImportError as exc:
-        raise ComponentMissing(
-            f"the assist controller is not available ({exc}); pass assist= to Core "
-            "(app.runtime.fakes.FakeAssist for tests)"
-        ) from exc
+    return ControllerAssist(controller_config=controller_config, params=params)
 
 
 def make_gaze_pipeline(*, gaze_config: Any, intent_model: Any, gaze: Any, camera: Any) -> GazePort:

@@ -86,8 +86,10 @@ class ControllerAssist:
             boundary_set=_b3(o.boundary_set),
             boundary_rendered=_b3(o.boundary_rendered),
             approach_axis_world=self._axis,
+            target_rendered_world_m=o.target_rendered_world_m,
         )
 
-
-def build_assist(*, controller_config: Any, params: TunableParams) -> ControllerAssist:
-    return ControllerAssist(controller_config=controller_config, params=params)
+    def note_rendered(self, force_device_n: Vec3) -> None:
+        """Tell the controller what was really rendered (zero in the safe state), so its
+        force-change limit ramps from there."""
+        self._ctl.note_rendered(force_device_n)

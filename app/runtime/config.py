@@ -66,6 +66,9 @@ class RuntimeConfig(ConfigModel):
     gaze_max_age_s: float = Field(0.75, gt=0.0, le=5.0)
     robot_max_step_m: float = Field(0.02, gt=0.0, le=0.2)  # per robot command
     robot_max_speed_m_s: float = Field(0.3, gt=0.0, le=2.0)
+    # Between the regular robot commands, a boundary that moves onto the held command
+    # (rising confidence tightens it) triggers an extra, allowed command at most this often.
+    robot_boundary_update_min_s: float = Field(0.005, ge=0.001, le=0.05)
     depth_patch_radius_px: int = Field(2, ge=0, le=20)
     stats_window: int = Field(2000, ge=10, le=100_000)  # periods kept per loop for p99
     recording: RecordingConfig = Field(default_factory=RecordingConfig)

@@ -38,6 +38,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from app.controller.boundary import BoundaryParams, closest_allowed_point
 from app.devices.base import (
     DeviceDisconnected,
     DeviceSet,
@@ -354,6 +355,9 @@ class Core:
         # robot
         self._robot_state: RobotState | None = None
         self._last_cmd: tuple[float, float, float] | None = None
+        self._last_gripper = False
+        self._last_boundary_update_s = -math.inf
+        self.robot_boundary_updates = 0  # extra commands sent because the region moved
         self._last_cmd_t_s: float | None = None
         # trial
         self._trial_state: TrialState = "idle"
@@ -596,6 +600,7 @@ class Core:
                 raise ValueError(f"controller produced a non-finite force {f!r}")
             self._force = (float(f[0]), float(f[1]), float(f[2]))
             dev.write_force(self._force)
+            self._keep_held_command_allowed(now_s)
         if self._recorder is not None:
             p, sw, px, f, b = (
                 s.pos_device_m,
@@ -752,13 +757,16 @@ class Core:
             dt = now_s - (self._last_cmd_t_s if self._last_cmd_t_s is not None else now_s)
             dt = min(max(dt, 0.0), 2.0 / self._cfg.robot_rate_hz)
             max_step = min(self._cfg.robot_max_step_m, self._cfg.robot_max_speed_m_s * dt)
-            cmd_pos = _limit_step(self._last_cmd, desired, max_step)
+            # The straight step toward an allowed target may cut through the forbidden
+            # region (the allowed region is not convex): move it back onto the region.
+            cmd_pos = self._allowed_command(_limit_step(self._last_cmd, desired, max_step))
             if not _finite3(cmd_pos):  # never command NaN, whatever produced it
                 robot.hold()
                 raise ValueError(f"robot command not finite {cmd_pos!r}")
             gripper = bool(self._stylus.button_close) if self._stylus is not None else False
             robot.command(RobotCommand(tool_pos_world_m=cmd_pos, gripper_closed=gripper))
             self._last_cmd, self._last_cmd_t_s = cmd_pos, now_s
+            self._last_gripper = gripper
         if self._recorder is not None:
             tp = st.tool_pos_world_m
             self._recorder.robot(
@@ -775,6 +783,42 @@ class Core:
                     self.holding,
                 )
             )
+
+    def _allowed_command(self, p: tuple) -> tuple:
+        """``p`` (world, m) moved onto the region the rendered boundary allows; ``p``
+        itself when it is allowed or when no boundary is rendered."""
+        r = self._result
+        if r is None or self._params.mode != "boundary" or r.target_rendered_world_m is None:
+            return p
+        s_m, h_m, theta_deg = r.boundary_rendered
+        if h_m <= 0.0:
+            return p
+        params = BoundaryParams(bottom_radius_m=s_m, height_m=h_m, wall_angle_deg=theta_deg)
+        q = closest_allowed_point(p, r.target_rendered_world_m, params, r.approach_axis_world)
+        return p if q == tuple(p) else q
+
+    def _keep_held_command_allowed(self, now_s: float) -> None:
+        """The robot holds its last command for a whole robot period (50 ms at 20 Hz)
+        while the rendered boundary may keep tightening (rising confidence: S shrinks,
+        H and theta grow). When it moves onto the held command, send the nearest allowed
+        point at once (at most every ``robot_boundary_update_min_s``), so the robot is
+        never commanded into the forbidden region; the region moves at bounded speed, so
+        this command moves continuously too."""
+        held = self._last_cmd
+        if (
+            held is None
+            or now_s - self._last_boundary_update_s < self._cfg.robot_boundary_update_min_s
+        ):
+            return
+        safe = self._allowed_command(held)
+        if safe is held:
+            return
+        self._last_boundary_update_s = now_s
+        self._devices.robot.command(
+            RobotCommand(tool_pos_world_m=safe, gripper_closed=self._last_gripper)
+        )
+        self._last_cmd = safe
+        self.robot_boundary_updates += 1
 
     def _monitor_step(self, now_s: float) -> None:
         if self._trial_state != "running":

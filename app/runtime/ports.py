@@ -38,6 +38,9 @@ class AssistResult:
     boundary_set: tuple[float, float, float]
     boundary_rendered: tuple[float, float, float]
     approach_axis_world: Vec3
+    # the target the rendered boundary is centred on (it follows small target moves at a
+    # bounded speed); None when no boundary is rendered
+    target_rendered_world_m: Vec3 | None = None
 
 
 class AssistPort(Protocol):

@@ -16,8 +16,7 @@ import math
 from typing import Any
 
 from app.devices.base import DepthCamera, GazeSample, GazeSource
-from app.runtime.api import TunableParams
-from app.runtime.ports import AssistResult, GazeResult, Vec3
+from app.runtime.ports import GazeResult, Vec3
 
 log = logging.getLogger("app.runtime.real_adapters")
 
@@ -114,27 +113,3 @@ class RealGazePipeline:
         if p is None:
             return None
         return (float(p[0]), float(p[1]), float(p[2]))
-
-
-class RealAssist:
-    """``AssistController`` as an AssistPort (built once ``app.controller.assist`` exists)."""
-
-    def __init__(self, *, controller_config: Any, params: TunableParams) -> None:
-        from app.runtime.assist_adapter import build_assist  # raises ImportError until ready
-
-        self._impl = build_assist(controller_config=controller_config, params=params)
-
-    def step(self, **kw) -> AssistResult:
-        return self._impl.step(**kw)
-
-    def set_params(self, params: TunableParams) -> None:
-        self._impl.set_params(params)
-
-    def reset(self) -> None:
-        self._impl.reset()
-
-    def device_to_world(self, p_device_m: Vec3) -> Vec3:
-        return self._impl.device_to_world(p_device_m)
-
-    def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
-        return self._impl.assist_target(surface_world_m, camera_world_m=camera_world_m)
