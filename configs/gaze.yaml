@@ -32,6 +32,8 @@ target:
   ee_exclusion_radius_px: null   # drop fixations this close to the end effector's pixel
   support_z_m: null              # require an object: world z >= support_z_m + min_height_m
   min_height_m: null
+# The next four are used by app.gaze.GazePipeline (GazeConfig.build_pipeline). The
+# runtime's gaze loop does not use them yet: it sets the target at each fixation onset.
 min_fixation_s: 0.1        # a fixation sets the target once it has lasted this long (s)
 retarget_px: 2.0           # ... and again when its centroid moves this far (image px)
 history_window_s: null     # e.g. 2.0: target = candidate with most fixation time in this window (s)
