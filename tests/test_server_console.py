@@ -391,6 +391,31 @@ def test_demo_trial_loop_restarts_after_an_outcome_but_not_after_a_stop():
         rt.close()
 
 
+def test_demo_trial_loop_lays_out_a_new_scene_for_each_next_trial():
+    # without a new seed the finished scene (ball already in the hand) would count as
+    # an instant success of the next trial
+    from app.runtime.api import MarkOutcome
+    from app.server.cli import TrialLoop
+
+    rt = RecordingRuntime(seed=0)
+    loop = TrialLoop(rt, pause_s=0.05, first_seed=7)
+    try:
+        for want in (2, 3):
+            t_end = time.monotonic() + 3
+            while rt.snapshot().trial_state != "running" and time.monotonic() < t_end:
+                loop.poll()
+                time.sleep(0.02)
+            rt.submit(MarkOutcome(success=True))
+            t_end = time.monotonic() + 3
+            while rt.snapshot().trial_number < want and time.monotonic() < t_end:
+                loop.poll()
+                time.sleep(0.02)
+        seeds = [c.seed for c in rt.sent if isinstance(c, StartTrial)]
+        assert seeds == [None, 8, 9]  # the first trial runs on the scene built with seed 7
+    finally:
+        rt.close()
+
+
 def test_preset_menu_sends_the_paper_set(panel):
     p, h, rt, client = panel
     p.set_supervisor(True)

@@ -115,13 +115,24 @@ def run_serve(args) -> int:
 class TrialLoop:
     """The demo's trials in a loop, through the command queue like any client: start one
     when idle, and the next ``pause_s`` after one succeeded or failed. A trial stopped by
-    a person, or an e-stop, is left alone."""
+    a person, or an e-stop, is left alone.
 
-    def __init__(self, runtime, *, pause_s: float = 3.0) -> None:
+    With ``first_seed`` (the simulated scene's seed), each next trial gets the next seed,
+    so the world is laid out anew (a new target placed at random, the ball back on its
+    stand); without a new seed the finished scene would count as an instant success."""
+
+    def __init__(self, runtime, *, pause_s: float = 3.0, first_seed: int | None = None) -> None:
         self._rt = runtime
         self._pause_s = pause_s
         self._ended_at: float | None = None
         self._started_once = False
+        self._next_seed = None if first_seed is None else first_seed + 1
+
+    def _next_trial_seed(self) -> int | None:
+        seed = self._next_seed
+        if seed is not None:
+            self._next_seed = seed + 1
+        return seed
 
     def poll(self) -> None:
         import time
@@ -142,7 +153,7 @@ class TrialLoop:
                 self._ended_at = now
             elif now - self._ended_at >= self._pause_s:
                 self._ended_at = None
-                self._rt.submit(StartTrial(who="demo-loop"))
+                self._rt.submit(StartTrial(who="demo-loop", seed=self._next_trial_seed()))
 
 
 def _serve(
@@ -175,7 +186,11 @@ def _serve(
         print(f"  API docs:                       {urls['api_docs']}", flush=True)
         print(f"  supervisor token:               {console.token}", flush=True)
         print("  Ctrl-C to stop", flush=True)
-        loop = TrialLoop(runtime) if trial_loop else None
+        loop = (
+            TrialLoop(runtime, first_seed=scene[1] if scene is not None else None)
+            if trial_loop
+            else None
+        )
         while not stop.wait(0.2):
             if loop is not None:
                 loop.poll()
