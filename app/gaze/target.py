@@ -129,6 +129,23 @@ def _check_transform(T: np.ndarray) -> np.ndarray:
     return T.copy()
 
 
+def project_world_to_image(
+    p_world_m, intrinsics, T_world_camera: np.ndarray
+) -> tuple[float, float] | None:
+    """World point (m) -> image px (u, v) through a pinhole camera (OpenCV frame: x right,
+    y down, z forward), or None unless it lies in front of the camera. ``intrinsics`` is
+    anything with ``fx_px, fy_px, cx_px, cy_px``. The pixel may lie outside the image."""
+    T = np.asarray(T_world_camera, dtype=float)
+    p_cam = T[:3, :3].T @ (np.asarray(p_world_m, dtype=float).reshape(3) - T[:3, 3])
+    if not p_cam[2] > 1e-6:  # also refuses NaN
+        return None
+    k = intrinsics
+    return (
+        float(k.fx_px * p_cam[0] / p_cam[2] + k.cx_px),
+        float(k.fy_px * p_cam[1] / p_cam[2] + k.cy_px),
+    )
+
+
 class GazeTargeter:
     """Turns a gaze point on the camera image into a world-frame target (see module doc)."""
 
@@ -146,7 +163,6 @@ class GazeTargeter:
             )
         self.intrinsics = intrinsics
         self.T_world_camera = _check_transform(T_world_camera)
-        self.T_camera_world = np.linalg.inv(self.T_world_camera)
         self.config = config if config is not None else TargetConfig()
 
     def in_image(self, u_px: float, v_px: float) -> bool:
@@ -169,15 +185,7 @@ class GazeTargeter:
     def project_world_to_image(self, p_world_m) -> tuple[float, float] | None:
         """World point (m) -> image px (u, v), or None if it is not in front of the camera.
         The pixel may lie outside the image."""
-        p = np.asarray(p_world_m, dtype=float).reshape(3)
-        p_cam = self.T_camera_world[:3, :3] @ p + self.T_camera_world[:3, 3]
-        if not p_cam[2] > 1e-9:
-            return None
-        k = self.intrinsics
-        return (
-            float(k.fx_px * p_cam[0] / p_cam[2] + k.cx_px),
-            float(k.fy_px * p_cam[1] / p_cam[2] + k.cy_px),
-        )
+        return project_world_to_image(p_world_m, self.intrinsics, self.T_world_camera)
 
     def target_with_reason(
         self,

@@ -47,6 +47,7 @@ from app.devices.base import (
     RobotState,
     StylusSample,
 )
+from app.gaze.target import project_world_to_image
 from app.runtime.api import (
     CountAttempt,
     EStop,
@@ -720,17 +721,9 @@ class Core:
         if st is None:
             return None
         try:
-            T = np.asarray(cam.T_world_camera, dtype=float)
-            k = cam.intrinsics
-            p_cam = np.linalg.solve(T, np.array([*st.tool_pos_world_m, 1.0]))
+            return project_world_to_image(st.tool_pos_world_m, cam.intrinsics, cam.T_world_camera)
         except Exception:  # noqa: BLE001 - an optional filter input, not a fault
             return None
-        if p_cam[2] <= 1e-6:
-            return None
-        return (
-            float(k.fx_px * p_cam[0] / p_cam[2] + k.cx_px),
-            float(k.fy_px * p_cam[1] / p_cam[2] + k.cy_px),
-        )
 
     def _robot_step(self, now_s: float) -> None:
         robot = self._devices.robot

@@ -19,6 +19,9 @@ import time
 
 import numpy as np
 
+from app.controller.adjust import BoundaryAdjust, adjust_boundary, scaled_confidence
+from app.controller.boundary import BoundaryParams
+from app.gaze.target import project_world_to_image
 from app.runtime.api import (
     Command,
     CountAttempt,
@@ -78,25 +81,26 @@ def _clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
-def scaled_confidence(ci: float, threshold: float) -> float:
-    """SPEC 7: sci in [-1, 1]."""
-    if ci >= threshold:
-        return (ci - threshold) / (1.0 - threshold)
-    return (ci - threshold) / threshold
-
-
 def adjusted_boundary(params: TunableParams, sci: float) -> dict[str, float]:
-    """SPEC 7: initial boundary moved by sci * max_adjust, clamped to the ranges."""
-    if not params.intent_adjusted:
-        sci = 0.0
+    """SPEC 7, by the controller's own ``adjust_boundary``: the initial boundary moved by
+    sci * max_adjust, clamped to the paper's ranges."""
+    b = adjust_boundary(
+        BoundaryParams(
+            bottom_radius_m=params.bottom_radius_m,
+            height_m=params.height_m,
+            wall_angle_deg=params.wall_angle_deg,
+        ),
+        sci if params.intent_adjusted else 0.0,
+        max_adjust=BoundaryAdjust(
+            bottom_radius_m=params.max_adjust_bottom_radius_m,
+            height_m=params.max_adjust_height_m,
+            wall_angle_deg=params.max_adjust_wall_angle_deg,
+        ),
+    )
     return {
-        "bottom_radius_m": _clamp(
-            params.bottom_radius_m + sci * params.max_adjust_bottom_radius_m, 0.01, 0.07
-        ),
-        "height_m": _clamp(params.height_m + sci * params.max_adjust_height_m, 0.0, 0.15),
-        "wall_angle_deg": _clamp(
-            params.wall_angle_deg + sci * params.max_adjust_wall_angle_deg, 5.0, 85.0
-        ),
+        "bottom_radius_m": b.bottom_radius_m,
+        "height_m": b.height_m,
+        "wall_angle_deg": b.wall_angle_deg,
     }
 
 
@@ -119,14 +123,7 @@ class FakeCamera:
 
     def project(self, p_world_m) -> tuple[float, float] | None:
         """Image px of a world point, or None behind the camera."""
-        r, t = self.T_world_camera[:3, :3], self.T_world_camera[:3, 3]
-        pc = r.T @ (np.asarray(p_world_m, dtype=float) - t)
-        if pc[2] <= 1e-6:
-            return None
-        return (
-            float(self.fx_px * pc[0] / pc[2] + self.cx_px),
-            float(self.fy_px * pc[1] / pc[2] + self.cy_px),
-        )
+        return project_world_to_image(p_world_m, self, self.T_world_camera)
 
 
 class FakeRuntime:

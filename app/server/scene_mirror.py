@@ -24,6 +24,7 @@ from dataclasses import dataclass  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from app.gaze.target import project_world_to_image  # noqa: E402
 from app.runtime.api import Snapshot  # noqa: E402
 from app.server.boundary_mesh import boundary_mesh  # noqa: E402
 from app.server.mjcf_to_viser import model_to_meshes  # noqa: E402
@@ -51,14 +52,7 @@ class PinholeCamera:
     T_world_camera: np.ndarray  # 4x4
 
     def project(self, p_world_m) -> tuple[float, float] | None:
-        r, t = self.T_world_camera[:3, :3], self.T_world_camera[:3, 3]
-        pc = r.T @ (np.asarray(p_world_m, dtype=float) - t)
-        if pc[2] <= 1e-6:
-            return None
-        return (
-            float(self.fx_px * pc[0] / pc[2] + self.cx_px),
-            float(self.fy_px * pc[1] / pc[2] + self.cy_px),
-        )
+        return project_world_to_image(p_world_m, self, self.T_world_camera)
 
     def ray_world(self, u_px: float, v_px: float) -> tuple[np.ndarray, np.ndarray]:
         """(origin, unit direction) in the world frame of the ray through pixel (u, v)."""
