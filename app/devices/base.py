@@ -10,6 +10,20 @@ operator, as OpenHaptics reports it), ``_world_m`` the robot base frame (metres,
 Lifecycle for every device: ``connect()`` then reads/writes, ``close()`` bounded and
 idempotent. A read on a disconnected device raises :class:`DeviceDisconnected`; the
 runtime turns that into the safe state (zero force, robot holds).
+
+Two read modes on every kind (as LeRobot's cameras have them):
+
+- ``read_fresh(timeout_s)`` for control: a reading not returned by an earlier
+  ``read_fresh``, waiting at most ``timeout_s`` for it; :class:`DeviceTimeout` when none
+  comes. A lockstep (simulated) device produces readings only when the world steps, and
+  nothing steps it while its caller waits, so there the timeout is honest but useless:
+  call it after a step.
+- ``read_latest(max_age_s)`` for display: the most recent reading, whatever earlier
+  calls returned; :class:`StaleReading` when it is older than ``max_age_s`` on the
+  device's own clock (the one its ``t_s`` stamps are on).
+
+The older single-mode calls (``read``, ``read_new``, ``read_state``, ``depth_patch``,
+``read_color``/``read_depth``) stay: the runtime's loops use them.
 """
 
 from __future__ import annotations
@@ -27,6 +41,19 @@ class DeviceError(RuntimeError):
 
 class DeviceDisconnected(DeviceError):
     """The device is not (or no longer) connected."""
+
+
+class DeviceTimeout(DeviceError):
+    """``read_fresh`` waited ``timeout_s`` and no new reading came."""
+
+
+class StaleReading(DeviceError):
+    """``read_latest``: the newest reading is older than the age asked for."""
+
+
+class DeviceUnavailable(DeviceError):
+    """The device's SDK (or its system library) is not installed or cannot load; the
+    message names the pip extra and the system library to install."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +103,16 @@ class CameraIntrinsics:
     cy_px: float
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class DepthFrame:
+    """One registered RGB-D frame: ``color`` HxWx3 uint8 (RGB), ``depth_m`` HxW float32
+    metres along the optical axis (0 = invalid), depth aligned to colour."""
+
+    t_s: float
+    color: np.ndarray
+    depth_m: np.ndarray
+
+
 @dataclass(frozen=True, slots=True)
 class RobotState:
     """Measured state of the arm: tool reference point (between fingertips / the
@@ -104,6 +141,8 @@ class HapticDevice(Protocol):
     @property
     def is_connected(self) -> bool: ...
     def read(self) -> StylusSample: ...
+    def read_fresh(self, timeout_s: float) -> StylusSample: ...
+    def read_latest(self, max_age_s: float) -> StylusSample: ...
     def write_force(self, force_device_n: tuple[float, float, float]) -> None: ...
 
 
@@ -121,6 +160,8 @@ class GazeSource(Protocol):
     @property
     def is_connected(self) -> bool: ...
     def read_new(self) -> list[GazeSample]: ...
+    def read_fresh(self, timeout_s: float) -> list[GazeSample]: ...  # non-empty, drains
+    def read_latest(self, max_age_s: float) -> GazeSample: ...  # does not drain
 
 
 @runtime_checkable
@@ -142,6 +183,8 @@ class DepthCamera(Protocol):
     def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray: ...
     def read_color(self) -> np.ndarray: ...  # HxWx3 uint8
     def read_depth(self) -> np.ndarray: ...  # HxW float32 metres, 0 = invalid
+    def read_fresh(self, timeout_s: float) -> DepthFrame: ...
+    def read_latest(self, max_age_s: float) -> DepthFrame: ...
 
 
 @runtime_checkable
@@ -155,6 +198,8 @@ class RobotArm(Protocol):
     def command(self, cmd: RobotCommand) -> None: ...
     def hold(self) -> None: ...  # stop where it is (safe state)
     def read_state(self) -> RobotState: ...
+    def read_fresh(self, timeout_s: float) -> RobotState: ...
+    def read_latest(self, max_age_s: float) -> RobotState: ...
 
 
 @dataclass

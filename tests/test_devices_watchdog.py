@@ -1,0 +1,203 @@
+"""The device-side force watchdog, with the fake Touch and the fake Kortex arm: fresh
+commands pass (clamped), stale ones give zero force and stop the arm, and the device
+process exits cleanly when the core is killed (kill -9); a frozen core (SIGSTOP) gets
+zero force and a stopped arm, and resumes after SIGCONT."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from app.devices.base import DeviceDisconnected, RobotCommand
+from app.devices.haptic.config import TouchHapticConfig
+from app.devices.robot.config import KortexRobotConfig
+from app.devices.sdk_fakes.eventlog import read_events
+from app.devices.sdk_fakes.factories import FakeSdkOptions
+from app.devices.watchdog.process import DeviceProcessSpec
+from app.devices.watchdog.proxies import DeviceError, start_device_process
+
+CORE_SCRIPT = Path(__file__).parent / "helpers" / "watchdog_core.py"
+HANG_GUARD_S = 30.0  # bounded waits: a broken watchdog fails, it never hangs the suite
+
+
+def _wait_for(pred, what: str, timeout_s: float = HANG_GUARD_S):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.005)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _spec(log_path=None, **kw) -> DeviceProcessSpec:
+    return DeviceProcessSpec(
+        haptic_factory="app.devices.sdk_fakes.factories:touch_on_fake_sdk",
+        haptic_config=TouchHapticConfig(),
+        robot_factory="app.devices.sdk_fakes.factories:kortex_on_fake_sdk",
+        robot_config=KortexRobotConfig(),
+        context=FakeSdkOptions(log_path=log_path, force_limit_n=2.0),
+        **kw,
+    )
+
+
+def test_fresh_commands_pass_clamped_stale_ones_zero_and_stop(tmp_path):
+    log = tmp_path / "dev.log"
+    with start_device_process(_spec(str(log))) as dp:
+        h, r = dp.haptic, dp.robot
+        h.connect()
+        r.connect()
+        s = h.read_fresh(5.0)
+        assert s.pos_device_m == pytest.approx((0.010, 0.020, 0.030))  # mm -> m
+        for _ in range(50):
+            h.write_force((0.5, 0.0, 0.0))
+            time.sleep(0.001)
+        assert h.force_output_n == pytest.approx((0.5, 0.0, 0.0))
+        for _ in range(50):
+            h.write_force((0.0, 30.0, 0.0))  # beyond the 2 N limit: clamped
+            time.sleep(0.001)
+        assert h.force_output_n == pytest.approx((0.0, 2.0, 0.0))
+        trips = dp.watchdog_counts()["force_trips"]
+        # no command for a while: the servo callback outputs zero on its own
+        _wait_for(lambda: h.force_output_n == (0.0, 0.0, 0.0), "zero force when stale")
+        assert dp.watchdog_counts()["force_trips"] == trips + 1
+        with pytest.raises(ValueError):
+            h.write_force((math.nan, 0.0, 0.0))
+        assert h.force_output_n == (0.0, 0.0, 0.0)
+
+        r.command(RobotCommand(tool_pos_world_m=(0.5, 0.0, 0.3), gripper_closed=True))
+        _wait_for(lambda: not r.read_state().holding, "the arm to take the command")
+        # no further command: the arm is stopped after robot_timeout_s
+        _wait_for(lambda: r.read_state().holding, "the arm stopped when stale")
+        assert dp.watchdog_counts()["robot_trips"] == 1
+        pid = dp.pid
+    assert not dp.alive
+    ev = read_events(log)
+    names = [e[1] for e in ev]
+    assert "gripper" in names and "twist" in names and "stop" in names
+    # the shutdown order: zero force and the Touch closed, then the arm stopped and let go
+    assert names[-1] == "disconnect"
+    assert names.index("close") < len(names) - 1 - names[::-1].index("stop")
+    assert names[-2] == "session_close"
+    assert pid is not None
+
+
+def test_failed_init_says_what_to_check(tmp_path):
+    spec = DeviceProcessSpec(
+        haptic_factory="app.devices.sdk_fakes.factories:touch_on_fake_sdk",
+        haptic_config=TouchHapticConfig(),
+        context=FakeSdkOptions(fail_init=True),
+    )
+    with pytest.raises(DeviceError, match="failed to initialize.*dialout"):
+        start_device_process(spec)
+
+
+def test_proxies_refuse_reads_after_close(tmp_path):
+    dp = start_device_process(_spec())
+    dp.haptic.connect()
+    dp.close()
+    dp.close()  # idempotent
+    with pytest.raises(DeviceDisconnected):
+        dp.haptic.read()
+
+
+# ---- the core killed or frozen (a real separate core process) ----------------------
+
+
+def _is_running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
+def _start_core(log: Path):
+    env = dict(os.environ)
+    proc = subprocess.Popen(
+        [sys.executable, str(CORE_SCRIPT), str(log)],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    line = proc.stdout.readline()
+    assert line.startswith("device_pid "), line
+    dev_pid = int(line.split()[1])
+    _wait_for(lambda: log.exists() and _forces_after(log, 0.0, nonzero=True), "force output")
+    return proc, dev_pid
+
+
+def _forces_after(log: Path, t: float, *, nonzero: bool):
+    out = []
+    for ts, name, vals in read_events(log):
+        if name == "force" and ts > t:
+            mag = sum(abs(float(v)) for v in vals)
+            if (mag > 0.0) == nonzero:
+                out.append(ts)
+    return out
+
+
+def _events_after(log: Path, name: str, t: float):
+    return [ts for ts, n, _ in read_events(log) if n == name and ts > t]
+
+
+def test_core_killed_device_process_zeroes_force_stops_arm_and_exits(tmp_path):
+    log = tmp_path / "dev.log"
+    core, dev_pid = _start_core(log)
+    try:
+        _wait_for(lambda: _events_after(log, "twist", 0.0), "robot commands")
+        t_kill = time.monotonic()
+        core.send_signal(signal.SIGKILL)
+        core.wait(HANG_GUARD_S)
+        _wait_for(lambda: not _is_running(dev_pid), "the device process to exit")
+    finally:
+        if core.poll() is None:
+            core.kill()
+        if _is_running(dev_pid):
+            os.kill(dev_pid, signal.SIGKILL)
+    ev = read_events(log)
+    forces = [(ts, [float(v) for v in vals]) for ts, n, vals in ev if n == "force"]
+    assert any(sum(map(abs, f)) > 0 for ts, f in forces if ts < t_kill)  # it was pushing
+    assert forces[-1][1] == [0.0, 0.0, 0.0]  # and the last output is zero
+    assert _forces_after(log, t_kill, nonzero=False)
+    assert _events_after(log, "stop", t_kill)  # arm stopped after the kill
+    # the clean shutdown path ran: devices closed, the session closed
+    assert _events_after(log, "close", t_kill) and _events_after(log, "session_close", t_kill)
+    zero_after_s = _forces_after(log, t_kill, nonzero=False)[0] - t_kill
+    print(f"zero force {zero_after_s * 1e3:.2f} ms after kill -9 (loaded machine)")
+
+
+def test_core_frozen_gets_zero_force_and_stopped_arm_then_resumes(tmp_path):
+    log = tmp_path / "dev.log"
+    core, dev_pid = _start_core(log)
+    try:
+        _wait_for(lambda: _events_after(log, "twist", 0.0), "robot commands")
+        t_stop = time.monotonic()
+        core.send_signal(signal.SIGSTOP)
+        _wait_for(lambda: _forces_after(log, t_stop, nonzero=False), "zero force while frozen")
+        _wait_for(lambda: _events_after(log, "stop", t_stop), "arm stopped while frozen")
+        assert _is_running(dev_pid)  # the device process stays up for a frozen core
+        t_cont = time.monotonic()
+        assert not _forces_after(log, t_stop, nonzero=True) or all(
+            ts < _forces_after(log, t_stop, nonzero=False)[0]
+            for ts in _forces_after(log, t_stop, nonzero=True)
+        )
+        core.send_signal(signal.SIGCONT)
+        _wait_for(lambda: _forces_after(log, t_cont, nonzero=True), "force after SIGCONT")
+        core.send_signal(signal.SIGKILL)
+        core.wait(HANG_GUARD_S)
+        _wait_for(lambda: not _is_running(dev_pid), "the device process to exit")
+    finally:
+        if core.poll() is None:
+            core.send_signal(signal.SIGCONT)
+            core.kill()
+        if _is_running(dev_pid):
+            os.kill(dev_pid, signal.SIGKILL)
+    assert read_events(log)[-1][1] in ("disconnect", "session_close", "close", "stop")
