@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 
@@ -30,10 +31,8 @@ def _push_until_read(outlet, gaze, rows, *, rounds=200):
     for row in rows:
         outlet.push_sample(row)
     for _ in range(rounds):
-        try:
+        with contextlib.suppress(DeviceTimeout):
             got.extend(gaze.read_fresh(0.05))
-        except DeviceTimeout:
-            pass
         if len(got) >= len(rows):
             break
     return got
