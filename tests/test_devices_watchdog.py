@@ -23,7 +23,7 @@ from app.devices.sdk_fakes.factories import FakeSdkOptions
 from app.devices.watchdog.process import DeviceProcessSpec
 from app.devices.watchdog.proxies import DeviceError, start_device_process
 
-CORE_SCRIPT = Path(__file__).parent / "helpers" / "watchdog_core.py"
+CORE_SCRIPT = Path(__file__).parent / "device_helpers" / "watchdog_core.py"
 HANG_GUARD_S = 30.0  # bounded waits: a broken watchdog fails, it never hangs the suite
 
 

@@ -13,12 +13,11 @@ import importlib
 import math
 import threading
 import time
-from collections import deque
 from typing import Any
 
-from app.devices.base import DeviceDisconnected, DeviceTimeout, DeviceUnavailable, GazeSample
+from app.devices.base import DeviceDisconnected, DeviceUnavailable, GazeSample
 from app.devices.gaze.config import LslGazeConfig
-from app.devices.reads import LatestSlot
+from app.devices.gaze.queue import GazeQueue
 
 _X_NAMES = ("x", "gaze_x", "gazex", "x_px", "screen_x", "norm_pos_x", "gaze_point_x")
 _Y_NAMES = ("y", "gaze_y", "gazey", "y_px", "screen_y", "norm_pos_y", "gaze_point_y")
@@ -79,12 +78,8 @@ class LslGaze:
         self._inlet: Any = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._queue: deque[GazeSample] = deque(maxlen=int(config.max_buffer_s * 5000))
-        self._cond = threading.Condition()
-        self._slot: LatestSlot[GazeSample] = LatestSlot("LSL gaze")
-        self._error: BaseException | None = None
+        self._q = GazeQueue("LSL gaze", max_samples=int(config.max_buffer_s * 5000))
         self._host_minus_lsl_s = 0.0
-        self.samples_received = 0
 
     # ---- lifecycle ----
     def connect(self) -> None:
@@ -125,7 +120,7 @@ class LslGaze:
         self._host_minus_lsl_s = _clock_offset(lsl.local_clock)
         self._inlet = inlet
         self._stop.clear()
-        self._error = None
+        self._q.set_open(True)
         self._thread = threading.Thread(target=self._pull, name="lsl-gaze", daemon=True)
         self._thread.start()
 
@@ -134,45 +129,29 @@ class LslGaze:
         if t is None:
             return
         self._stop.set()
+        self._q.set_open(False)
         t.join(timeout=2.0)
         inlet, self._inlet = self._inlet, None
         if inlet is not None:
             inlet.close_stream()
-        with self._cond:
-            self._cond.notify_all()
 
     @property
     def is_connected(self) -> bool:
-        return self._thread is not None and self._error is None
+        return self._q.open and self._q.error is None
+
+    @property
+    def samples_received(self) -> int:
+        return self._q.received
 
     # ---- reads ----
-    def _check(self) -> None:
-        if self._error is not None:
-            raise DeviceDisconnected(f"LSL gaze stream failed: {self._error}")
-        if self._thread is None:
-            raise DeviceDisconnected("LSL gaze not connected")
-
     def read_new(self) -> list[GazeSample]:
-        self._check()
-        with self._cond:
-            out = list(self._queue)
-            self._queue.clear()
-        return out
+        return self._q.drain()
 
     def read_fresh(self, timeout_s: float) -> list[GazeSample]:
-        self._check()
-        with self._cond:
-            self._cond.wait_for(lambda: self._queue or self._thread is None, timeout_s)
-            out = list(self._queue)
-            self._queue.clear()
-        if not out:
-            self._check()
-            raise DeviceTimeout(f"LSL gaze: no sample within {timeout_s} s")
-        return out
+        return self._q.wait_drain(timeout_s)
 
     def read_latest(self, max_age_s: float) -> GazeSample:
-        self._check()
-        return self._slot.latest(max_age_s)
+        return self._q.latest(max_age_s)
 
     # ---- pull thread ----
     def _to_sample(self, row, t_s: float) -> GazeSample:
@@ -194,18 +173,10 @@ class LslGaze:
                 rows, stamps = inlet.pull_chunk(timeout=_PULL_TIMEOUT_S)
                 if not rows:
                     continue
-                batch = [
-                    self._to_sample(r, float(t) + offset) for r, t in zip(rows, stamps, strict=True)
-                ]
-                with self._cond:
-                    self._queue.extend(batch)
-                    self._cond.notify_all()
-                self._slot.put(batch[-1], batch[-1].t_s)
-                self.samples_received += len(batch)
+                pairs = zip(rows, stamps, strict=True)
+                self._q.push(self._to_sample(r, float(t) + offset) for r, t in pairs)
         except Exception as exc:  # the stream is gone: reads raise DeviceDisconnected
-            self._error = exc
-            with self._cond:
-                self._cond.notify_all()
+            self._q.fail(exc)
 
 
 def _clock_offset(local_clock) -> float:

@@ -79,6 +79,8 @@ class TouchHaptic:
     """:class:`~app.devices.base.HapticDevice` for the Touch; device frame as
     OpenHaptics (x right, y up, z toward the operator), metres."""
 
+    force_feedback = True
+
     def __init__(
         self,
         config: TouchHapticConfig,

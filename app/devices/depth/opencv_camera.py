@@ -1,0 +1,114 @@
+"""Any camera OpenCV opens (``cv2.VideoCapture``: a webcam index, a device path, a
+video file, an RTSP URL), colour only: depth reads are 0 (invalid), so the gaze
+target falls back to whatever the targeting does without depth. OpenCV is a base
+dependency; no extra."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import cv2
+import numpy as np
+
+from app.devices.base import CameraIntrinsics, DepthFrame, DeviceDisconnected
+from app.devices.depth.config import OpenCvCameraConfig
+from app.devices.depth.frames import FrameGrabber
+
+
+class OpenCvCamera:
+    """:class:`~app.devices.base.DepthCamera` over ``cv2.VideoCapture`` (no depth)."""
+
+    has_depth = False
+
+    def __init__(self, config: OpenCvCameraConfig) -> None:
+        self.config = config
+        self.T_world_camera = np.asarray(config.T_world_camera, dtype=float)
+        self.intrinsics = self._intrinsics(config.width_px, config.height_px)
+        self._cap: Any = None
+        self._grabber: FrameGrabber | None = None
+
+    def _intrinsics(self, w: int, h: int) -> CameraIntrinsics:
+        c = self.config
+        fx = c.fx_px or (0.5 * w / math.tan(math.radians(c.horizontal_fov_deg) / 2))
+        fy = c.fy_px or fx
+        cx = c.cx_px if c.cx_px is not None else w / 2
+        cy = c.cy_px if c.cy_px is not None else h / 2
+        return CameraIntrinsics(w, h, fx, fy, cx, cy)
+
+    def connect(self) -> None:
+        if self._cap is not None:
+            return
+        c = self.config
+        cap = cv2.VideoCapture(c.source)
+        if not cap.isOpened():
+            raise DeviceDisconnected(
+                f"OpenCV could not open camera {c.source!r}: is it plugged in (v4l2-ctl "
+                "--list-devices), may this user open /dev/video* (video group), is the "
+                "index right? A file or URL: does it exist / answer?"
+            )
+        cap.set(cv2.CAP_PROP_FRAME_WIDTH, c.width_px)
+        cap.set(cv2.CAP_PROP_FRAME_HEIGHT, c.height_px)
+        cap.set(cv2.CAP_PROP_FPS, c.fps)
+        w = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) or c.width_px
+        h = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)) or c.height_px
+        self.intrinsics = self._intrinsics(w, h)
+        is_file = isinstance(c.source, str) and not c.source.startswith(("rtsp:", "http"))
+
+        def grab() -> DepthFrame | None:
+            ok, bgr = cap.read()
+            if not ok:
+                if is_file:
+                    raise EOFError
+                return None
+            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+            depth = np.zeros(rgb.shape[:2], np.float32)
+            if is_file:
+                time.sleep(1.0 / c.fps)  # a file plays at its frame rate
+            return DepthFrame(t_s=time.monotonic(), color=rgb, depth_m=depth)
+
+        self._cap = cap
+        self._grabber = FrameGrabber("OpenCV camera", grab)
+        self._grabber.start()
+
+    def close(self) -> None:
+        cap, self._cap = self._cap, None
+        if cap is None:
+            return
+        g, self._grabber = self._grabber, None
+        if g is not None:
+            g.stop()
+        cap.release()
+
+    @property
+    def is_connected(self) -> bool:
+        g = self._grabber
+        return self._cap is not None and g is not None and g.error is None
+
+    def _g(self) -> FrameGrabber:
+        if self._grabber is None:
+            raise DeviceDisconnected("OpenCV camera not connected")
+        self._grabber.check()
+        return self._grabber
+
+    def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray:
+        self._g()
+        n = 2 * radius_px + 1
+        return np.zeros((n, n), np.float32)  # no depth: every pixel invalid
+
+    def read_color(self) -> np.ndarray:
+        return self._g().latest_any(self.config.frame_timeout_s).color
+
+    def read_depth(self) -> np.ndarray:
+        return self._g().latest_any(self.config.frame_timeout_s).depth_m
+
+    def read_fresh(self, timeout_s: float) -> DepthFrame:
+        return self._g().slot.wait_fresh(timeout_s)
+
+    def read_latest(self, max_age_s: float) -> DepthFrame:
+        return self._g().slot.latest(max_age_s)
+
+
+def build(config: OpenCvCameraConfig, context: Any = None) -> OpenCvCamera:
+    return OpenCvCamera(config)
