@@ -91,3 +91,13 @@ class LatestSlot(Generic[T]):
             raise StaleReading(f"{self._what}: no reading yet")
         check_age(t_s, self._clock(), max_age_s, self._what)
         return value
+
+
+def host_to_clock(clock: Callable[[], float]) -> Callable[[float], float]:
+    """A map from ``time.monotonic()`` times onto ``clock`` (the runtime's clock, which is
+    the simulated world's in a mix of real and simulated devices): the offset is read
+    at each call, so a clock that drifts from the host's is followed. Identity (no
+    call) when ``clock`` is ``time.monotonic`` itself."""
+    if clock is time.monotonic:
+        return lambda t_host_s: t_host_s
+    return lambda t_host_s: t_host_s + (clock() - time.monotonic())

@@ -17,9 +17,11 @@ class FrameGrabber:
     """Runs ``grab()`` (returns a DepthFrame or None on a timeout) on a thread until
     stopped; an exception ends it and is raised by the next read."""
 
-    def __init__(self, what: str, grab: Callable[[], DepthFrame | None]) -> None:
+    def __init__(
+        self, what: str, grab: Callable[[], DepthFrame | None], clock: Callable[[], float]
+    ) -> None:
         self.what = what
-        self.slot: LatestSlot[DepthFrame] = LatestSlot(what)
+        self.slot: LatestSlot[DepthFrame] = LatestSlot(what, clock)
         self._grab = grab
         self._stop = threading.Event()
         self.error: BaseException | None = None

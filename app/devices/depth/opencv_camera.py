@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import cv2
@@ -22,8 +23,11 @@ class OpenCvCamera:
 
     has_depth = False
 
-    def __init__(self, config: OpenCvCameraConfig) -> None:
+    def __init__(
+        self, config: OpenCvCameraConfig, *, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.config = config
+        self._clock = clock
         self.T_world_camera = np.asarray(config.T_world_camera, dtype=float)
         self.intrinsics = self._intrinsics(config.width_px, config.height_px)
         self._cap: Any = None
@@ -66,10 +70,10 @@ class OpenCvCamera:
             depth = np.zeros(rgb.shape[:2], np.float32)
             if is_file:
                 time.sleep(1.0 / c.fps)  # a file plays at its frame rate
-            return DepthFrame(t_s=time.monotonic(), color=rgb, depth_m=depth)
+            return DepthFrame(t_s=self._clock(), color=rgb, depth_m=depth)
 
         self._cap = cap
-        self._grabber = FrameGrabber("OpenCV camera", grab)
+        self._grabber = FrameGrabber("OpenCV camera", grab, self._clock)
         self._grabber.start()
 
     def close(self) -> None:
@@ -111,4 +115,4 @@ class OpenCvCamera:
 
 
 def build(config: OpenCvCameraConfig, context: Any = None) -> OpenCvCamera:
-    return OpenCvCamera(config)
+    return OpenCvCamera(config, clock=getattr(context, "clock", time.monotonic))

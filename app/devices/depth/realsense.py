@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -36,8 +37,15 @@ def import_pyrealsense2() -> Any:
 class RealSenseCamera:
     """:class:`~app.devices.base.DepthCamera` over a RealSense or its recording."""
 
-    def __init__(self, config: RealSenseDepthConfig, *, sdk: Any = None) -> None:
+    def __init__(
+        self,
+        config: RealSenseDepthConfig,
+        *,
+        sdk: Any = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.config = config
+        self._clock = clock
         self._rs = sdk
         self.T_world_camera = np.asarray(config.T_world_camera, dtype=float)
         self.intrinsics = CameraIntrinsics(
@@ -107,10 +115,10 @@ class RealSenseCamera:
             depth = np.asanyarray(d.get_data()).astype(np.float32) * np.float32(scale)
             depth[depth > max_depth] = 0.0
             rgb = np.array(np.asanyarray(c.get_data()), dtype=np.uint8, copy=True)
-            return DepthFrame(t_s=time.monotonic(), color=rgb, depth_m=depth)
+            return DepthFrame(t_s=self._clock(), color=rgb, depth_m=depth)
 
         self._pipe = pipe
-        self._grabber = FrameGrabber("RealSense", grab)
+        self._grabber = FrameGrabber("RealSense", grab, self._clock)
         self._grabber.start()
 
     def close(self) -> None:
@@ -165,4 +173,4 @@ class RealSenseCamera:
 
 
 def build(config: RealSenseDepthConfig, context: Any = None) -> RealSenseCamera:
-    return RealSenseCamera(config)
+    return RealSenseCamera(config, clock=getattr(context, "clock", time.monotonic))

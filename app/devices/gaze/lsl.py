@@ -4,7 +4,8 @@ A pull thread drains the inlet (``pull_chunk``) into a queue; ``read_new`` and
 ``read_fresh`` drain that queue, ``read_latest`` peeks. Timestamps: the inlet's clock
 synchronisation (``proc_clocksync | proc_dejitter``) maps the sender's clock onto this
 host's LSL clock, and one offset measured at connect maps that onto
-``time.monotonic()``, the clock the runtime stamps everything with.
+``time.monotonic()``; :func:`~app.devices.reads.host_to_clock` maps that onto the
+runtime's clock (``clock``).
 """
 
 from __future__ import annotations
@@ -13,11 +14,13 @@ import importlib
 import math
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from app.devices.base import DeviceDisconnected, DeviceUnavailable, GazeSample
 from app.devices.gaze.config import LslGazeConfig
 from app.devices.gaze.queue import GazeQueue
+from app.devices.reads import host_to_clock
 
 _X_NAMES = ("x", "gaze_x", "gazex", "x_px", "screen_x", "norm_pos_x", "gaze_point_x")
 _Y_NAMES = ("y", "gaze_y", "gazey", "y_px", "screen_y", "norm_pos_y", "gaze_point_y")
@@ -68,8 +71,11 @@ def pick_channel(labels: list[str], wanted: str | int | None, defaults, fallback
 class LslGaze:
     """:class:`~app.devices.base.GazeSource` over an LSL inlet."""
 
-    def __init__(self, config: LslGazeConfig) -> None:
+    def __init__(
+        self, config: LslGazeConfig, *, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.config = config
+        self._to_clock = host_to_clock(clock)
         self.rate_hz = float(config.rate_hz)
         self.screen_width_px = config.screen_width_px
         self.screen_height_px = config.screen_height_px
@@ -78,7 +84,7 @@ class LslGaze:
         self._inlet: Any = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._q = GazeQueue("LSL gaze", max_samples=int(config.max_buffer_s * 5000))
+        self._q = GazeQueue("LSL gaze", clock, max_samples=int(config.max_buffer_s * 5000))
         self._host_minus_lsl_s = 0.0
 
     # ---- lifecycle ----
@@ -173,8 +179,9 @@ class LslGaze:
                 rows, stamps = inlet.pull_chunk(timeout=_PULL_TIMEOUT_S)
                 if not rows:
                     continue
+                shift = self._to_clock(offset)  # LSL -> host -> runtime clock
                 pairs = zip(rows, stamps, strict=True)
-                self._q.push(self._to_sample(r, float(t) + offset) for r, t in pairs)
+                self._q.push(self._to_sample(r, float(t) + shift) for r, t in pairs)
         except Exception as exc:  # the stream is gone: reads raise DeviceDisconnected
             self._q.fail(exc)
 
@@ -192,4 +199,4 @@ def _clock_offset(local_clock) -> float:
 
 
 def build(config: LslGazeConfig, context: Any = None) -> LslGaze:
-    return LslGaze(config)
+    return LslGaze(config, clock=getattr(context, "clock", time.monotonic))

@@ -15,6 +15,7 @@ import importlib
 import math
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ import numpy as np
 from app.devices.base import DeviceDisconnected, DeviceUnavailable, GazeSample
 from app.devices.gaze.config import PupilGazeConfig
 from app.devices.gaze.queue import GazeQueue
+from app.devices.reads import host_to_clock
 
 
 def import_pupil() -> Any:
@@ -36,14 +38,21 @@ def import_pupil() -> Any:
 class PupilGaze:
     """:class:`~app.devices.base.GazeSource` over the Pupil Labs Realtime API."""
 
-    def __init__(self, config: PupilGazeConfig, *, sdk: Any = None) -> None:
+    def __init__(
+        self,
+        config: PupilGazeConfig,
+        *,
+        sdk: Any = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.config = config
+        self._to_clock = host_to_clock(clock)
         self.rate_hz = float(config.rate_hz)
         self.screen_width_px = config.screen_width_px
         self.screen_height_px = config.screen_height_px
         self._sdk = sdk
         self._device: Any = None
-        self._q = GazeQueue("Pupil Labs gaze")
+        self._q = GazeQueue("Pupil Labs gaze", clock)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         if config.scene_to_screen is not None:
@@ -110,7 +119,7 @@ class PupilGaze:
                 d = device.receive_gaze_datum(timeout_seconds=0.1)
                 if d is None:
                     continue
-                t = float(d.timestamp_unix_seconds) + self._offset_s
+                t = self._to_clock(float(d.timestamp_unix_seconds) + self._offset_s)
                 if not d.worn or not (math.isfinite(d.x) and math.isfinite(d.y)):
                     self._q.push([GazeSample(t, math.nan, math.nan, False, False)])
                     continue
@@ -130,4 +139,4 @@ class PupilGaze:
 
 
 def build(config: PupilGazeConfig, context: Any = None) -> PupilGaze:
-    return PupilGaze(config)
+    return PupilGaze(config, clock=getattr(context, "clock", time.monotonic))

@@ -6,19 +6,22 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from app.devices.base import DeviceDisconnected, DeviceTimeout, GazeSample
 from app.devices.reads import LatestSlot
 
 
 class GazeQueue:
-    def __init__(self, what: str, *, max_samples: int = 50_000) -> None:
+    def __init__(
+        self, what: str, clock: Callable[[], float] = time.monotonic, *, max_samples: int = 50_000
+    ) -> None:
         self.what = what
         self._queue: deque[GazeSample] = deque(maxlen=max_samples)
         self._cond = threading.Condition()
-        self._slot: LatestSlot[GazeSample] = LatestSlot(what)
+        self._slot: LatestSlot[GazeSample] = LatestSlot(what, clock)
         self.error: BaseException | None = None
         self.open = False
         self.received = 0

@@ -13,7 +13,8 @@ Gaze arrives by callback on the SDK's thread (``subscribe_to(EYETRACKER_GAZE_DAT
 ..., as_dictionary=True)``): the display-area point of each eye (normalized [0, 1]),
 averaged over the eyes that are valid; ``left_valid``/``right_valid`` carry the
 SDK's validity flags. ``system_time_stamp`` (us, the SDK's system clock) is mapped onto
-``time.monotonic()`` with one offset measured at connect.
+``time.monotonic()`` with one offset measured at connect (then onto the runtime's
+``clock``).
 """
 
 from __future__ import annotations
@@ -22,11 +23,13 @@ import importlib
 import math
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 from app.devices.base import DeviceDisconnected, DeviceUnavailable, GazeSample
 from app.devices.gaze.config import TobiiGazeConfig
 from app.devices.gaze.queue import GazeQueue
+from app.devices.reads import host_to_clock
 
 WHEELS = "tobii-research has wheels for CPython 3.10 (2.x), 3.8 (1.9-1.10.1) and 3.6 (1.8) only"
 
@@ -47,14 +50,21 @@ def import_tobii() -> Any:
 class TobiiGaze:
     """:class:`~app.devices.base.GazeSource` over a Tobii Pro tracker."""
 
-    def __init__(self, config: TobiiGazeConfig, *, sdk: Any = None) -> None:
+    def __init__(
+        self,
+        config: TobiiGazeConfig,
+        *,
+        sdk: Any = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.config = config
+        self._to_clock = host_to_clock(clock)
         self.screen_width_px = config.screen_width_px
         self.screen_height_px = config.screen_height_px
         self.rate_hz = float(config.rate_hz or 60.0)
         self._sdk = sdk
         self._tracker: Any = None
-        self._q = GazeQueue("Tobii gaze")
+        self._q = GazeQueue("Tobii gaze", clock)
         self._offset_s = 0.0
         self.model = ""
 
@@ -99,7 +109,7 @@ class TobiiGaze:
 
     def _on_gaze(self, d: dict) -> None:
         try:
-            t = d["system_time_stamp"] * 1e-6 + self._offset_s
+            t = self._to_clock(d["system_time_stamp"] * 1e-6 + self._offset_s)
             lv = bool(d["left_gaze_point_validity"])
             rv = bool(d["right_gaze_point_validity"])
             pts = []
@@ -128,4 +138,4 @@ class TobiiGaze:
 
 
 def build(config: TobiiGazeConfig, context: Any = None) -> TobiiGaze:
-    return TobiiGaze(config)
+    return TobiiGaze(config, clock=getattr(context, "clock", time.monotonic))

@@ -16,6 +16,7 @@ import importlib
 import math
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from app.devices.base import DeviceDisconnected, DeviceUnavailable, StylusSample
@@ -44,11 +45,18 @@ class SpaceMouseHaptic:
 
     force_feedback = False
 
-    def __init__(self, config: SpaceMouseHapticConfig, *, sdk: Any = None) -> None:
+    def __init__(
+        self,
+        config: SpaceMouseHapticConfig,
+        *,
+        sdk: Any = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.config = config
+        self._clock = clock
         self._sdk = sdk
         self._dev: Any = None
-        self._slot: LatestSlot[StylusSample] = LatestSlot("SpaceMouse")
+        self._slot: LatestSlot[StylusSample] = LatestSlot("SpaceMouse", clock)
         self._pos = [0.0, 0.0, 0.0]
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -95,11 +103,11 @@ class SpaceMouseHaptic:
     def _poll(self) -> None:
         cfg = self.config
         period = 1.0 / cfg.rate_hz
-        t_prev = time.monotonic()
+        t_prev = self._clock()
         try:
             while not self._stop.wait(period):
                 st = self._dev.read()
-                t = time.monotonic()
+                t = self._clock()
                 dt, t_prev = t - t_prev, t
                 v = (
                     cfg.speed_m_s * _deadband(float(st.x), cfg.deadband),
@@ -145,4 +153,4 @@ class SpaceMouseHaptic:
 
 
 def build(config: SpaceMouseHapticConfig, context: Any = None) -> SpaceMouseHaptic:
-    return SpaceMouseHaptic(config)
+    return SpaceMouseHaptic(config, clock=getattr(context, "clock", time.monotonic))

@@ -209,7 +209,11 @@ class TouchHaptic:
 
 def build(config: TouchHapticConfig, context: Any = None) -> TouchHaptic:
     """The Touch, clamped to the controller config's device peak force."""
-    return TouchHaptic(config, force_limit_n=peak_force_n(context))
+    return TouchHaptic(
+        config,
+        force_limit_n=peak_force_n(context),
+        clock=getattr(context, "clock", time.monotonic),
+    )
 
 
 def peak_force_n(context: Any) -> float:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -73,9 +74,15 @@ class KortexArm:
     """:class:`~app.devices.base.RobotArm` for a Kinova arm."""
 
     def __init__(
-        self, config: KortexRobotConfig, *, max_speed_m_s: float, sdk: KortexSdk | None = None
+        self,
+        config: KortexRobotConfig,
+        *,
+        max_speed_m_s: float,
+        sdk: KortexSdk | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.config = config
+        self._clock = clock
         self.max_speed_m_s = float(
             min(max_speed_m_s, config.max_speed_m_s) if config.max_speed_m_s else max_speed_m_s
         )
@@ -186,7 +193,7 @@ class KortexArm:
         self._check()
         with self._lock:
             fb = self._cyclic.RefreshFeedback().base
-        t = time.monotonic()
+        t = self._clock()
         p = self._T_world_base @ np.array([fb.tool_pose_x, fb.tool_pose_y, fb.tool_pose_z, 1.0])
         return RobotState(
             t_s=t,
@@ -202,7 +209,7 @@ class KortexArm:
 
     def read_latest(self, max_age_s: float) -> RobotState:
         s = self.read_state()  # a feedback round trip is the latest there is
-        check_age(s.t_s, time.monotonic(), max_age_s, "Kinova arm")
+        check_age(s.t_s, self._clock(), max_age_s, "Kinova arm")
         return s
 
     # ---- motion ----
@@ -252,7 +259,11 @@ class KortexArm:
 
 
 def build(config: KortexRobotConfig, context: Any = None) -> KortexArm:
-    return KortexArm(config, max_speed_m_s=runtime_max_speed(context))
+    return KortexArm(
+        config,
+        max_speed_m_s=runtime_max_speed(context),
+        clock=getattr(context, "clock", time.monotonic),
+    )
 
 
 def runtime_max_speed(context: Any) -> float:
