@@ -17,6 +17,8 @@ from app.devices.base import CameraIntrinsics, DepthFrame, DeviceDisconnected
 from app.devices.depth.config import OpenCvCameraConfig
 from app.devices.depth.frames import FrameGrabber
 
+SDK_MODULE = "cv2"  # the SDK `gazeguide devices list` checks
+
 
 class OpenCvCamera:
     """:class:`~app.devices.base.DepthCamera` over ``cv2.VideoCapture`` (no depth)."""
@@ -116,3 +118,9 @@ class OpenCvCamera:
 
 def build(config: OpenCvCameraConfig, context: Any = None) -> OpenCvCamera:
     return OpenCvCamera(config, clock=getattr(context, "clock", time.monotonic))
+
+
+def discover(timeout_s: float = 1.0) -> list[str]:
+    import glob
+
+    return [f"video device {p}" for p in sorted(glob.glob("/dev/video*"))]

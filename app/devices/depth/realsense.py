@@ -23,6 +23,8 @@ from app.devices.base import CameraIntrinsics, DepthFrame, DeviceDisconnected, D
 from app.devices.depth.config import RealSenseDepthConfig
 from app.devices.depth.frames import FrameGrabber, patch
 
+SDK_MODULE = "pyrealsense2"  # the SDK `gazeguide devices list` checks
+
 
 def import_pyrealsense2() -> Any:
     try:
@@ -174,3 +176,12 @@ class RealSenseCamera:
 
 def build(config: RealSenseDepthConfig, context: Any = None) -> RealSenseCamera:
     return RealSenseCamera(config, clock=getattr(context, "clock", time.monotonic))
+
+
+def discover(timeout_s: float = 1.0) -> list[str]:
+    rs = import_pyrealsense2()
+    out = []
+    for d in rs.context().query_devices():
+        info = rs.camera_info
+        out.append(f"{d.get_info(info.name)} serial {d.get_info(info.serial_number)}")
+    return out

@@ -26,6 +26,8 @@ _X_NAMES = ("x", "gaze_x", "gazex", "x_px", "screen_x", "norm_pos_x", "gaze_poin
 _Y_NAMES = ("y", "gaze_y", "gazey", "y_px", "screen_y", "norm_pos_y", "gaze_point_y")
 _PULL_TIMEOUT_S = 0.05
 
+SDK_MODULE = "pylsl"  # the SDK `gazeguide devices list` checks
+
 
 def import_pylsl() -> Any:
     try:
@@ -200,3 +202,13 @@ def _clock_offset(local_clock) -> float:
 
 def build(config: LslGazeConfig, context: Any = None) -> LslGaze:
     return LslGaze(config, clock=getattr(context, "clock", time.monotonic))
+
+
+def discover(timeout_s: float = 1.0) -> list[str]:
+    """The LSL streams visible from here (name, type, channels, rate)."""
+    lsl = import_pylsl()
+    return [
+        f"LSL stream {i.name()!r} type {i.type()!r}, {i.channel_count()} ch at "
+        f"{i.nominal_srate():g} Hz from {i.hostname()}"
+        for i in lsl.resolve_streams(wait_time=timeout_s)
+    ]

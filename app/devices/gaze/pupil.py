@@ -25,6 +25,8 @@ from app.devices.gaze.config import PupilGazeConfig
 from app.devices.gaze.queue import GazeQueue
 from app.devices.reads import host_to_clock
 
+SDK_MODULE = "pupil_labs.realtime_api"  # the SDK `gazeguide devices list` checks
+
 
 def import_pupil() -> Any:
     try:
@@ -140,3 +142,8 @@ class PupilGaze:
 
 def build(config: PupilGazeConfig, context: Any = None) -> PupilGaze:
     return PupilGaze(config, clock=getattr(context, "clock", time.monotonic))
+
+
+def discover(timeout_s: float = 1.0) -> list[str]:
+    api = import_pupil()
+    return [f"Pupil Labs {d.phone_name} at {d.phone_ip}" for d in api.discover_devices(timeout_s)]

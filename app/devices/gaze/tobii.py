@@ -33,6 +33,8 @@ from app.devices.reads import host_to_clock
 
 WHEELS = "tobii-research has wheels for CPython 3.10 (2.x), 3.8 (1.9-1.10.1) and 3.6 (1.8) only"
 
+SDK_MODULE = "tobii_research"  # the SDK `gazeguide devices list` checks
+
 
 def import_tobii() -> Any:
     try:
@@ -139,3 +141,8 @@ class TobiiGaze:
 
 def build(config: TobiiGazeConfig, context: Any = None) -> TobiiGaze:
     return TobiiGaze(config, clock=getattr(context, "clock", time.monotonic))
+
+
+def discover(timeout_s: float = 1.0) -> list[str]:
+    tr = import_tobii()
+    return [f"Tobii {t.model} at {t.address}" for t in tr.find_all_eyetrackers()]

@@ -23,6 +23,8 @@ from app.devices.base import DeviceDisconnected, DeviceUnavailable, StylusSample
 from app.devices.haptic.config import SpaceMouseHapticConfig
 from app.devices.reads import LatestSlot
 
+SDK_MODULE = "pyspacemouse"  # the SDK `gazeguide devices list` checks
+
 
 def import_pyspacemouse() -> Any:
     try:
@@ -154,3 +156,8 @@ class SpaceMouseHaptic:
 
 def build(config: SpaceMouseHapticConfig, context: Any = None) -> SpaceMouseHaptic:
     return SpaceMouseHaptic(config, clock=getattr(context, "clock", time.monotonic))
+
+
+def discover(timeout_s: float = 1.0) -> list[str]:
+    sm = import_pyspacemouse()
+    return [f"SpaceMouse {name}" for name in sm.get_connected_devices()]

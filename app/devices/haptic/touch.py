@@ -36,6 +36,8 @@ LINUX_HINTS = (
     "program (another gazeguide, Touch_Diagnostic) holds the device"
 )
 
+SDK_MODULE = "pyOpenHaptics"  # the SDK `gazeguide devices list` checks
+
 
 @dataclass(frozen=True)
 class OpenHapticsSdk:

@@ -40,6 +40,8 @@ INSTALL_HINT = (
     "environment (see app/devices/robot/kortex.py)"
 )
 
+SDK_MODULE = "kortex_api"  # the SDK `gazeguide devices list` checks
+
 
 @dataclass(frozen=True)
 class KortexSdk:
