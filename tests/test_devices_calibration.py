@@ -145,3 +145,48 @@ def test_results_written_into_the_config_and_read_back(tmp_path):
     one = tmp_path / "system.yaml"
     write_calibration(one, {"controller.workspace.scale": [4.0, 4.0, 4.0]})
     assert read_yaml(one) == {"controller": {"workspace": {"scale": [4.0, 4.0, 4.0]}}}
+
+
+def test_calibrate_commands_fit_print_and_write(tmp_path, capsys):
+    import argparse
+
+    import yaml
+
+    from app.devices.calibration import cli
+
+    parser = argparse.ArgumentParser()
+    cli.register(parser.add_subparsers())
+    poses = [_board_on_table(0.28, 0.10, 0), _board_on_table(0.36, -0.02, 20)]
+    img_dir = tmp_path / "imgs"
+    img_dir.mkdir()
+    for i, T_wb in enumerate(poses):
+        img = render_board_view(SPEC, K, np.linalg.inv(T_WORLD_CAMERA) @ T_wb)
+        cv2.imwrite(str(img_dir / f"view{i}.png"), img)
+    (tmp_path / "poses.yaml").write_text(yaml.safe_dump([p.tolist() for p in poses]))
+    out = tmp_path / "system.yaml"
+    args = parser.parse_args(
+        ["calibrate", "camera", "--images", str(img_dir), "--board-poses",
+         str(tmp_path / "poses.yaml"), "--intrinsics", "615,615,318,242", "--write", str(out)]
+    )  # fmt: skip
+    assert args.func(args) == 0
+    text = capsys.readouterr().out
+    assert "reprojection error:" in text and "48 corners in 2 views" in text
+    T = np.asarray(read_yaml(out)["devices"]["depth"]["T_world_camera"])
+    assert np.linalg.norm(T[:3, 3] - T_WORLD_CAMERA[:3, 3]) < 0.005
+
+    rows = ["u_px,v_px,x_screen_px,y_screen_px"] + [
+        f"{u},{v},{320 + 2 * u},{60 + 2 * v}" for u in (50, 300, 600) for v in (40, 400)
+    ]
+    (tmp_path / "pane.csv").write_text("\n".join(rows))
+    args = parser.parse_args(["calibrate", "pane", "--points", str(tmp_path / "pane.csv"),
+                              "--write", str(out)])  # fmt: skip
+    assert args.func(args) == 0
+    pane = read_yaml(out)["gaze"]["video_pane"]
+    assert pane["x_px"] == pytest.approx(320.0) and pane["width_px"] == pytest.approx(1280.0)
+    assert "devices" in read_yaml(out)  # the camera result is kept
+
+    bad = tmp_path / "ws.csv"
+    bad.write_text("1,2,3\n")
+    args = parser.parse_args(["calibrate", "workspace", "--points", str(bad), "--write", str(out)])
+    assert args.func(args) == 1
+    assert "expected 6 columns" in capsys.readouterr().err
