@@ -250,13 +250,13 @@ def test_nan_measured_tool_position_never_reaches_a_command():
 
 
 def test_non_finite_robot_command_is_never_sent(monkeypatch):
-    import app.runtime.core as core_mod
+    import app.runtime.robot_task as robot_task
 
     clock, dev, assist, core = make()
     run(core, clock, 0.2)
     n_cmd = len(dev.robot.commands)
     assert n_cmd > 0
-    monkeypatch.setattr(core_mod, "_limit_step", lambda *a: (float("nan"), 0.0, 0.0))
+    monkeypatch.setattr(robot_task, "limit_step", lambda *a: (float("nan"), 0.0, 0.0))
     run(core, clock, 0.2)
     assert len(dev.robot.commands) == n_cmd and _finite_cmds(dev)
     assert any("robot command not finite" in f for f in core.snapshot().faults)

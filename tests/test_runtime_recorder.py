@@ -14,7 +14,8 @@ import pyarrow.ipc as ipc
 import pytest
 
 from app.runtime.api import EStop, ParamsUpdate, SetParams, StartTrial, StopTrial
-from app.runtime.core import HAPTIC_COLUMNS, Core
+from app.runtime.columns import HAPTIC_COLUMNS
+from app.runtime.core import Core
 from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
 from app.runtime.recorder import BatchingSink, RecordingIndex, ThreadRecorder, read_trial
 

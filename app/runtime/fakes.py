@@ -303,11 +303,15 @@ class FakeAssist:
     resets: int = 0
     mapping: Callable[[Vec3], Vec3] | None = None  # device -> world; default scale+offset
     target_offset_m: dict = field(default_factory=lambda: {"grasping": 0.033, "cutting": 0.0})
+    rendered_n: Vec3 = ZERO3  # the last force the core says it rendered
 
     def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
         task = self.params.task if self.params is not None else "grasping"
         o = self.target_offset_m.get(task, 0.0)
         return (surface_world_m[0], surface_world_m[1], surface_world_m[2] - o)
+
+    def note_rendered(self, force_device_n: Vec3) -> None:
+        self.rendered_n = tuple(force_device_n)
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3:
         if self.mapping is not None:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from app.devices.base import DepthCamera, GazeSample, StylusSample
-from app.runtime.api import TunableParams
+from app.runtime.api import OperatorInput, TunableParams
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -61,6 +61,11 @@ class AssistPort(Protocol):
     def reset(self) -> None: ...
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3: ...
+
+    def note_rendered(self, force_device_n: Vec3) -> None:
+        """The force really rendered this tick (zero in the safe state), so the
+        controller's force-change limit starts from it."""
+        ...
 
     def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
         """The gazed surface point moved by the task's offset (grasping: about the ball's
@@ -120,3 +125,32 @@ class RecordSink(Protocol):
     def trial_started(self, t_s: float, trial_number: int, info: dict) -> None: ...
     def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None: ...
     def poll(self, now_s: float) -> None: ...  # called once per tick: flush when due
+
+
+class World(Protocol):
+    """The simulation stepped in lockstep with the haptic tick (``extras["world"]``)."""
+
+    def step(self, dt_s: float) -> None: ...
+
+
+class TrialMonitor(Protocol):
+    """Failure/success detector of a trial (``extras["trial_monitor"]``).
+
+    ``update(t_s)`` returns None while undecided, else ``(success, reason)``.
+    """
+
+    def update(self, t_s: float) -> tuple[bool, str | None] | None: ...
+
+
+class OperatorInputSink(Protocol):
+    """Who operates a simulated device set (``extras["operator_input"]``): the simulated
+    eye and hand, or a person at a browser (mouse = gaze, steps = stylus).
+
+    ``kind`` is ``"simulated"`` or ``"person"``; ``set_kind`` switches (SetOperator);
+    ``apply`` takes one :class:`OperatorInput`. An older sink with only
+    ``apply_operator_input(cmd)`` is still accepted (it cannot switch)."""
+
+    kind: str
+
+    def set_kind(self, kind: str) -> None: ...
+    def apply(self, cmd: OperatorInput) -> None: ...

@@ -35,7 +35,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.ipc as ipc
 
-from app.runtime.core import GAZE_COLUMNS, HAPTIC_COLUMNS, ROBOT_COLUMNS
+from app.runtime.columns import GAZE_COLUMNS, HAPTIC_COLUMNS, ROBOT_COLUMNS
 
 log = logging.getLogger("app.runtime.recorder")
 

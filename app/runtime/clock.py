@@ -1,0 +1,77 @@
+"""One loop's own clock inside the core's tick: when it is due, its measured periods,
+section time and overruns (the figures in :class:`~app.runtime.api.LoopStats`)."""
+
+from __future__ import annotations
+
+import math
+from array import array
+from dataclasses import dataclass, field
+
+from app.runtime.api import LoopStats
+
+
+@dataclass
+class TaskClock:
+    """One loop's own clock, section timing and overrun counter."""
+
+    name: str
+    rate_hz: float
+    window: int
+    next_due_s: float = -math.inf
+    last_start_s: float | None = None
+    runs: int = 0
+    overruns: int = 0
+    last_section_us: float = 0.0
+    max_section_us: float = 0.0
+    _periods_s: array = field(default_factory=lambda: array("d"))
+    _i: int = 0
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def due(self, now_s: float) -> bool:
+        # 1 us slack: a clock built by summing 1 ms steps lands a hair before the edge.
+        return now_s >= self.next_due_s - 1e-6
+
+    def begin(self, now_s: float) -> None:
+        if self.last_start_s is not None:
+            p = now_s - self.last_start_s
+            if len(self._periods_s) < self.window:
+                self._periods_s.append(p)
+            else:
+                self._periods_s[self._i] = p
+                self._i = (self._i + 1) % self.window
+        self.last_start_s = now_s
+        if self.next_due_s == -math.inf:
+            self.next_due_s = now_s
+        # Fell a whole period behind: count it and resync instead of bursting to catch up.
+        if now_s - self.next_due_s >= self.period_s:
+            self.overruns += 1
+            self.next_due_s = now_s
+        self.next_due_s += self.period_s
+
+    def end(self, section_s: float) -> None:
+        self.runs += 1
+        us = section_s * 1e6
+        self.last_section_us = us
+        if us > self.max_section_us:
+            self.max_section_us = us
+        if section_s > self.period_s:
+            self.overruns += 1
+
+    def stats(self) -> LoopStats:
+        ps = sorted(self._periods_s)
+        if ps:
+            p99 = ps[min(len(ps) - 1, int(0.99 * len(ps)))]
+            mean = sum(ps) / len(ps)
+            hz = 1.0 / mean if mean > 0 else 0.0
+        else:
+            p99, hz = 0.0, 0.0
+        return LoopStats(
+            name=self.name,
+            rate_hz=self.rate_hz,
+            measured_hz=hz,
+            period_p99_ms=p99 * 1e3,
+            overruns=self.overruns,
+        )

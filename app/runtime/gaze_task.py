@@ -1,0 +1,145 @@
+"""The core's gaze task (at the tracker's rate): each new sample through the gaze
+pipeline (fixation filter, intent tracker); on a new fixation, the target under it
+(depth patch under the fixation; none -> the previous target stays), moved by the
+task's offset along the approach axis. Tracks how old the last valid sample is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from app.devices.base import DeviceSet, GazeSample
+from app.gaze.target import project_world_to_image
+from app.runtime.columns import gaze_row
+from app.runtime.ports import AssistPort, GazePort, GazeResult, RecordSink
+from app.runtime.robot_task import finite3
+
+EventFn = Callable[[float, str, str, str], None]
+
+
+class GazeTask:
+    """Owns the gaze state the core publishes: the last pipeline result, whether gaze
+    is stale, the target, and the counters."""
+
+    def __init__(
+        self,
+        pipeline: GazePort,
+        devices: DeviceSet,
+        assist: AssistPort,
+        *,
+        gaze_max_age_s: float,
+        recorder: RecordSink | None,
+        event: EventFn,
+    ) -> None:
+        self._pipe = pipeline
+        self._devices = devices
+        self._assist = assist
+        self._max_age_s = gaze_max_age_s
+        self._recorder = recorder
+        self._event = event
+        self._samples = 0  # processed so far (the publisher writes on a change)
+        self._last_result: GazeResult | None = None
+        self._last_valid_t_s: float | None = None
+        self._stale = True
+        self._target: tuple[float, float, float] | None = None
+        self._no_depth_count = 0
+
+    @property
+    def samples_processed(self) -> int:
+        return self._samples
+
+    @property
+    def last_result(self) -> GazeResult | None:
+        return self._last_result
+
+    @property
+    def stale(self) -> bool:
+        """No valid gaze for more than ``gaze_max_age_s`` (or none yet)."""
+        return self._stale
+
+    @property
+    def target_world_m(self) -> tuple[float, float, float] | None:
+        return self._target
+
+    @property
+    def no_depth_count(self) -> int:
+        """New fixations with no valid depth under them (SPEC 4: no new target)."""
+        return self._no_depth_count
+
+    @property
+    def confidence(self) -> float:
+        """The confidence the assist step uses: 0 while gaze is stale or absent."""
+        g = self._last_result
+        if g is None or self._stale:
+            return 0.0
+        return g.confidence
+
+    def reset(self) -> None:
+        """A new scene or trial reset: the pipeline starts afresh, no target."""
+        self._pipe.reset()
+        self._target = None
+        self._last_result = None
+
+    def step(self, now_s: float, *, start_s: float | None, tool_world_m: tuple | None) -> None:
+        samples = self._devices.gaze.read_new()
+        for s in samples:
+            self._push(s, tool_world_m)
+        last = self._last_valid_t_s
+        ref = last if last is not None else start_s
+        self._stale = (now_s - ref) > self._max_age_s or last is None
+
+    def _push(self, s: GazeSample, tool_world_m: tuple | None) -> None:
+        r = self._pipe.push(s)
+        self._samples += 1
+        self._last_result = r
+        if s.valid:
+            self._last_valid_t_s = s.t_s
+        if r.new_fixation and r.fixation_image_px is not None:
+            u, v = r.fixation_image_px
+            p = self._pipe.target_world_m(
+                u,
+                v,
+                camera=self._devices.camera,
+                end_effector_px=self._end_effector_px(tool_world_m),
+            )
+            if p is not None and finite3(p):
+                self._set_target(tuple(float(x) for x in p), s.t_s)
+            else:
+                # SPEC 4: no valid depth under a new fixation -> no new target.
+                self._no_depth_count += 1
+        if self._recorder is not None:
+            self._recorder.gaze(gaze_row(s, r, self._target))
+
+    def _set_target(self, surface_world_m: tuple, t_s: float) -> None:
+        # The gaze lands on the surface; the tool works deeper by the task's offset, along
+        # the approach axis or the view ray from the camera (the controller config owns it).
+        p = self._assist.assist_target(surface_world_m, camera_world_m=self._camera_world_m())
+        new = (float(p[0]), float(p[1]), float(p[2]))
+        if new != self._target:
+            self._target = new
+            self._event(
+                t_s, "target", "gaze", "target_world_m=({:.4f}, {:.4f}, {:.4f})".format(*new)
+            )
+
+    def _camera_world_m(self) -> tuple[float, float, float] | None:
+        """The camera's position (world m, translation of T_world_camera); None if unknown."""
+        try:
+            T = np.asarray(self._devices.camera.T_world_camera, dtype=float)
+            p = (float(T[0, 3]), float(T[1, 3]), float(T[2, 3]))
+        except Exception:  # noqa: BLE001 - optional: the offset falls back to the axis
+            return None
+        return p if all(math.isfinite(v) for v in p) else None
+
+    def _end_effector_px(self, tool_world_m: tuple | None) -> tuple[float, float] | None:
+        """The tool point projected into the camera image (px), for the targeter's
+        end-effector filter; None if unknown or behind the camera."""
+        if tool_world_m is None:
+            return None
+        cam = self._devices.camera
+        try:
+            return project_world_to_image(tool_world_m, cam.intrinsics, cam.T_world_camera)
+        except Exception:  # noqa: BLE001 - an optional filter input, not a fault
+            return None
