@@ -12,8 +12,9 @@ import pytest
 
 from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams, StartTrial, StopTrial
 from app.runtime.config import RuntimeConfig
+from app.runtime.core_process import drain_commands
 from app.runtime.fakes import FakeFrameRenderer, fake_core_factory, fake_device_factory
-from app.runtime.process import drain_commands, start_runtime
+from app.runtime.process import start_runtime
 from app.runtime.recorder import RecordingIndex, read_trial
 from app.runtime.shm import SnapshotReader
 

@@ -203,6 +203,11 @@ class Core:
     def devices(self) -> DeviceSet:
         return self._devices
 
+    @property
+    def recorder(self) -> RecordSink | None:
+        """The sink the core records into (the process drains it at shutdown)."""
+        return self._recorder
+
     def safe_stop(self) -> None:
         """Zero force and hold the robot now (shutdown, or the driver itself failed)."""
         self._safety.write_zero_force()

@@ -23,34 +23,30 @@ and never the haptic loop's.
 
 Factories cross the process boundary (``spawn``): ``device_factory`` and
 ``core_factory`` must be picklable (module-level functions or ``functools.partial``).
+This module is the parent's side (the handle and the starters); the loop that runs in
+the core process is :mod:`app.runtime.core_process`.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import gc
 import logging
 import multiprocessing as mp
-import os
 import queue
-import signal
 import threading
 import time
-import traceback
-import warnings
-from array import array
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from app.devices.base import DeviceSet
+from app.runtime import core_process
 from app.runtime.api import (
     Command,
     CountAttempt,
     EStop,
-    LoopStats,
     MarkOutcome,
     OperatorInput,
     Rearm,
@@ -62,10 +58,9 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
-from app.runtime.config import RealtimeConfig, RuntimeConfig
-from app.runtime.core import Core, device_clock
-from app.runtime.recorder import BatchingSink, queue_sender, writer_loop
-from app.runtime.shm import SnapshotReader, SnapshotWriter, create_block
+from app.runtime.config import RuntimeConfig
+from app.runtime.core import Core
+from app.runtime.shm import SnapshotReader, create_block
 
 log = logging.getLogger("app.runtime.process")
 
@@ -81,24 +76,6 @@ COMMAND_TYPES = (
     OperatorInput,
     SetOperator,
 )
-# status block (RawArray of doubles) written by the core process
-_READY, _FIFO, _ERROR, _TICKS, _LATE, _PID, _RESET, _PUBS = range(8)
-_MAX_PERIODS = 600_000  # 10 min at 1 kHz kept for the final report
-
-
-def drain_commands(cmd_q: Any, submit: Callable[[Any], None], *, seen: int, announced: int) -> int:
-    """Hand the commands the parent announced (``announced`` counted, ``seen`` taken) to
-    ``submit`` without ever blocking the real-time loop: a command announced but not yet
-    through the queue's pipe (``get_nowait`` -> Empty) is picked up next tick.
-    Returns the new ``seen``."""
-    while seen < announced:
-        try:
-            cmd = cmd_q.get_nowait()
-        except queue.Empty:
-            break
-        submit(cmd)
-        seen += 1
-    return seen
 
 
 def default_core_factory(
@@ -106,232 +83,6 @@ def default_core_factory(
 ) -> Core:
     """The team's real controller and gaze pipeline (see :mod:`app.runtime.adapters`)."""
     return Core(devices, runtime_config=runtime_config, params=params, recorder=recorder)
-
-
-def try_realtime(rt: RealtimeConfig) -> tuple[bool, str]:
-    """Ask for SCHED_FIFO (and CPU affinity). Returns (granted, message); never raises."""
-    msgs = []
-    granted = False
-    if rt.cpu_affinity:
-        try:
-            os.sched_setaffinity(0, set(rt.cpu_affinity))
-            msgs.append(f"affinity {sorted(rt.cpu_affinity)}")
-        except (OSError, AttributeError) as exc:
-            msgs.append(f"affinity refused ({exc})")
-    if rt.priority_enabled:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt.priority))
-            granted = True
-            msgs.append(f"SCHED_FIFO {rt.priority} granted")
-        except (PermissionError, OSError, AttributeError) as exc:
-            msgs.append(
-                f"SCHED_FIFO refused ({exc}): the haptic loop runs at normal priority and may "
-                "miss ticks under load (needs root or CAP_SYS_NICE)"
-            )
-    else:
-        msgs.append("real-time priority disabled in the config")
-    return granted, "; ".join(msgs)
-
-
-def _publish_summary(build_s: array, write_s: array, window_s: float) -> dict[str, Any]:
-    """Cost of publishing in the core process: building the Snapshot and writing it into
-    shared memory (us), and how often it happened."""
-    if not build_s:
-        return {"publishes": 0}
-    b = np.frombuffer(build_s, dtype=np.float64) * 1e6
-    w = np.frombuffer(write_s, dtype=np.float64) * 1e6
-    return {
-        "publishes": int(b.size),
-        "publish_hz": float(b.size / window_s) if window_s > 0 else float("nan"),
-        "snapshot_build_p50_us": float(np.percentile(b, 50)),
-        "snapshot_build_p99_us": float(np.percentile(b, 99)),
-        "shm_write_p50_us": float(np.percentile(w, 50)),
-        "shm_write_p99_us": float(np.percentile(w, 99)),
-        "shm_write_max_us": float(w.max()),
-    }
-
-
-def _period_summary(periods: array, period_s: float) -> dict[str, Any]:
-    if not periods:
-        return {"ticks": 0}
-    a = np.frombuffer(periods, dtype=np.float64)
-    return {
-        "ticks": int(a.size + 1),
-        "period_p50_ms": float(np.percentile(a, 50) * 1e3),
-        "period_p99_ms": float(np.percentile(a, 99) * 1e3),
-        "period_max_ms": float(a.max() * 1e3),
-        "late_fraction": float(np.mean(a > 2.0 * period_s)),  # later than 2 ms at 1 kHz
-    }
-
-
-def _core_main(
-    device_factory,
-    core_factory,
-    cfg: RuntimeConfig,
-    params: TunableParams,
-    shm_name: str,
-    max_nq: int,
-    cmd_q,
-    cmd_count,
-    stop_flag,
-    status,
-    rec_q,
-    result_q,
-    keep_periods: bool,
-) -> None:
-    # Ctrl-C goes to the whole process group: the parent decides when the core stops.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    logging.basicConfig(level=logging.INFO, format="[core %(levelname)s] %(message)s")
-    status[_PID] = os.getpid()
-    parent_pid = os.getppid()
-    granted, msg = try_realtime(cfg.realtime)
-    status[_FIFO] = 1.0 if granted else 0.0
-    if granted:
-        log.info(msg)
-    else:
-        warnings.warn(msg, RuntimeWarning, stacklevel=1)
-        log.warning(msg)
-    core = None
-    writer = None
-    periods = array("d")
-    pub_build_s, pub_write_s = array("d"), array("d")  # publishing cost, this window
-    window_t0 = time.monotonic()
-    try:
-        devices = device_factory()
-        for d in devices.all():
-            if not d.is_connected:
-                d.connect()
-        sink = None
-        if rec_q is not None:
-            sink = BatchingSink(
-                queue_sender(rec_q), flush_interval_s=cfg.recording.flush_interval_s
-            )
-        core = core_factory(devices, runtime_config=cfg, params=params, recorder=sink)
-        clock = device_clock(devices)
-        writer = SnapshotWriter(name=shm_name, max_nq=max_nq)
-        writer.write(core.snapshot())
-        # Everything built so far (MuJoCo model, modules) is long-lived: move it out of
-        # the collector's sight so a full collection never walks it mid-loop.
-        gc.collect()
-        gc.freeze()
-        status[_READY] = 1.0
-
-        period = 1.0 / cfg.haptic_rate_hz
-        spin = cfg.realtime.spin_s
-        pub_period = 1.0 / cfg.publish_rate_hz
-        on_gaze = cfg.publish_on_gaze
-        gaze_seen = core.gaze_samples_processed
-        mono = time.monotonic
-        seen = 0
-        reset_seen = status[_RESET]
-        late = 0
-        ticks = 0
-        pubs = 0  # snapshots written (a counter the tests compare with gaze samples)
-        next_t = mono() + period
-        next_pub = next_t
-        last = None
-        wall_stats = LoopStats("haptic_wall", cfg.haptic_rate_hz, 0.0, 0.0, 0)
-        next_stats = next_t + 0.5
-        while not stop_flag.value:
-            delay = next_t - mono() - spin
-            if delay > 0:
-                time.sleep(delay)
-            while mono() < next_t:
-                pass
-            t = mono()
-            if last is not None:
-                p = t - last
-                if len(periods) < _MAX_PERIODS:
-                    periods.append(p)
-                if p > 2.0 * period:
-                    late += 1
-            last = t
-            if status[_RESET] != reset_seen:  # the parent asked for a fresh window
-                reset_seen = status[_RESET]
-                del periods[:]
-                del pub_build_s[:]
-                del pub_write_s[:]
-                window_t0 = t
-                late = 0
-                last = None
-            seen = drain_commands(cmd_q, core.submit, seen=seen, announced=cmd_count.value)
-            core.tick(clock())
-            ticks += 1
-            if ticks % 200 == 0 and os.getppid() != parent_pid:
-                log.error("console process gone: stopping the core (zero force, robot holds)")
-                break
-            # Publish on a new gaze sample (the console's gaze marker is what lags most)
-            # and at least every pub_period; at most once per tick.
-            gaze_new = on_gaze and core.gaze_samples_processed != gaze_seen
-            if gaze_new or t >= next_pub:
-                gaze_seen = core.gaze_samples_processed
-                if t >= next_stats and len(periods) > 10:
-                    recent = sorted(periods[-2000:])
-                    mean = sum(recent) / len(recent)
-                    wall_stats = LoopStats(
-                        "haptic_wall",
-                        cfg.haptic_rate_hz,
-                        1.0 / mean,
-                        recent[int(0.99 * (len(recent) - 1))] * 1e3,
-                        late,
-                    )
-                    next_stats = t + 0.5
-                t0 = mono()
-                snap = core.snapshot()
-                snap = dataclasses.replace(snap, loops=(*snap.loops, wall_stats))
-                t1 = mono()
-                writer.write(snap)
-                pubs += 1
-                if len(pub_build_s) < _MAX_PERIODS:
-                    pub_build_s.append(t1 - t0)
-                    pub_write_s.append(mono() - t1)
-                status[_TICKS], status[_LATE], status[_PUBS] = ticks, late, pubs
-                if t >= next_pub:
-                    next_pub += pub_period
-                    if t - next_pub > pub_period:
-                        next_pub = t + pub_period
-            next_t += period
-            if mono() - next_t > period:
-                # Missed whole ticks (CPU taken away): skip them rather than burst through
-                # them; the periods above already counted the late tick.
-                next_t = mono() + period
-        status[_TICKS], status[_LATE] = ticks, late
-    except BaseException:  # noqa: BLE001 - report to the parent, then safe stop
-        status[_ERROR] = 1.0
-        tb = traceback.format_exc()
-        log.error("core process failed:\n%s", tb)
-        with contextlib.suppress(Exception):
-            result_q.put_nowait({"error": tb})
-    finally:
-        if core is not None:
-            core.safe_stop()
-            if core._recorder is not None:  # noqa: SLF001
-                with contextlib.suppress(Exception):
-                    core._recorder.drain(2.0)  # noqa: SLF001
-            if writer is not None:
-                with contextlib.suppress(Exception):
-                    writer.write(core.snapshot())
-            with contextlib.suppress(Exception):
-                for d in core.devices.all():
-                    d.close()
-        if writer is not None:
-            writer.close()
-        summary = _period_summary(periods, 1.0 / cfg.haptic_rate_hz)
-        summary.update(_publish_summary(pub_build_s, pub_write_s, time.monotonic() - window_t0))
-        summary["sched_fifo"] = bool(granted)
-        summary["realtime_message"] = msg
-        if keep_periods:
-            summary["periods_s"] = periods.tobytes()
-        with contextlib.suppress(Exception):
-            result_q.put(summary, timeout=2.0)
-
-
-def _recorder_main(rec_q, root: str, study: str) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped by a "close" message
-    with contextlib.suppress(OSError):
-        os.nice(5)  # below the core and the console
-    logging.basicConfig(level=logging.INFO, format="[recorder %(levelname)s] %(message)s")
-    writer_loop(rec_q, root, study)
 
 
 class RuntimeProcessHandle:
@@ -366,11 +117,11 @@ class RuntimeProcessHandle:
 
     @property
     def sched_fifo_granted(self) -> bool:
-        return bool(self._status[_FIFO])
+        return bool(self._status[core_process.FIFO])
 
     @property
     def core_pid(self) -> int:
-        return int(self._status[_PID])
+        return int(self._status[core_process.PID])
 
     @property
     def shm_name(self) -> str:
@@ -378,16 +129,16 @@ class RuntimeProcessHandle:
         return self._block.name
 
     def ticks(self) -> int:
-        return int(self._status[_TICKS])
+        return int(self._status[core_process.TICKS])
 
     def snapshots_published(self) -> int:
         """Snapshots the core process has written to shared memory so far."""
-        return int(self._status[_PUBS])
+        return int(self._status[core_process.PUBS])
 
     def reset_loop_stats(self) -> None:
         """Start a fresh measurement window for the report ``close()`` returns (e.g.
         once a benchmark's clients are connected)."""
-        self._status[_RESET] += 1
+        self._status[core_process.RESET] += 1
 
     def snapshot(self) -> Snapshot:
         with self._lock:
@@ -533,19 +284,21 @@ def start_runtime(
     h._cmd_q = ctx.Queue()
     h._cmd_count = ctx.RawValue("q", 0)
     h._stop = ctx.RawValue("b", 0)
-    h._status = ctx.RawArray("d", 8)
+    h._status = ctx.RawArray("d", core_process.STATUS_SLOTS)
     h._result_q = ctx.Queue()
     h._rec_q = ctx.Queue(maxsize=cfg.recording.queue_max_batches) if record else None
     h._rec_proc = None
     if record:
         root = recording_dir or cfg.recording.dir
         h._rec_proc = ctx.Process(
-            target=_recorder_main, args=(h._rec_q, root, study), name="gazeguide-recorder"
+            target=core_process.recorder_main,
+            args=(h._rec_q, root, study),
+            name="gazeguide-recorder",
         )
         h._rec_proc.daemon = True
         h._rec_proc.start()
     h._proc = ctx.Process(
-        target=_core_main,
+        target=core_process.core_main,
         args=(
             device_factory,
             core_factory,
@@ -567,8 +320,8 @@ def start_runtime(
     h._proc.start()
     h._reader = SnapshotReader(h._block.name, max_nq=max_nq)
     end = time.monotonic() + start_timeout_s
-    while not h._status[_READY]:
-        if h._status[_ERROR] or not h._proc.is_alive():
+    while not h._status[core_process.READY]:
+        if h._status[core_process.ERROR] or not h._proc.is_alive():
             err = None
             with contextlib.suppress(queue.Empty):
                 err = h._result_q.get(timeout=1.0)
