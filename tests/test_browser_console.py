@@ -20,7 +20,7 @@ import pytest
 
 from app.server.console import Console, ConsoleConfig
 from app.server.fake_runtime import FakeRuntime
-from app.server.http_api import swagger_assets_dir
+from app.server.offline_docs import swagger_assets_dir
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 

@@ -1,27 +1,25 @@
 """The console's target overlay: a failing projection is logged once, not swallowed.
 
-(Engineer D's test of app/server/http_api.py review item 8.)"""
+(the overlay projection lives in app/server/broadcast.py)"""
 
 from __future__ import annotations
 
 import logging
 from types import SimpleNamespace
 
-import pytest
-
-http_api = pytest.importorskip("app.server.http_api")
+from app.server import broadcast
 
 
 def test_failing_projection_hides_the_overlay_and_logs_once(caplog, monkeypatch):
-    monkeypatch.setattr(http_api, "_projection_warned", set(), raising=False)
+    monkeypatch.setattr(broadcast, "_projection_warned", set())
     snap = SimpleNamespace(target_world_m=(0.1, 0.2, 0.3), extra={})
 
     def broken(p):
         raise RuntimeError("camera pose not set")
 
-    with caplog.at_level(logging.DEBUG, logger="app.server.http_api"):
+    with caplog.at_level(logging.DEBUG, logger="app.server.broadcast"):
         for _ in range(5):
-            assert http_api._target_px(snap, broken) is None
+            assert broadcast.target_px(snap, broken) is None
     warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
     assert len(warnings) == 1 and "camera pose not set" in warnings[0].getMessage()
     assert sum(r.levelno == logging.DEBUG for r in caplog.records) == 4
@@ -29,4 +27,4 @@ def test_failing_projection_hides_the_overlay_and_logs_once(caplog, monkeypatch)
 
 def test_working_projection_gives_pixels():
     snap = SimpleNamespace(target_world_m=(0.1, 0.2, 0.3), extra={})
-    assert http_api._target_px(snap, lambda p: (10.0, 20.0)) == [10.0, 20.0]
+    assert broadcast.target_px(snap, lambda p: (10.0, 20.0)) == [10.0, 20.0]

@@ -182,11 +182,11 @@ def test_camera_jpeg_503_without_image_then_jpeg():
 @pytest.mark.parametrize("assets", [True, False])
 def test_docs_need_no_cdn(monkeypatch, assets):
     """/docs: Swagger UI from fastapi-offline's files, else a plain endpoint list."""
-    import app.server.http_api as http_api
+    import app.server.offline_docs as offline_docs
 
     if not assets:
-        monkeypatch.setattr(http_api, "swagger_assets_dir", lambda: None)
-    elif http_api.swagger_assets_dir() is None:
+        monkeypatch.setattr(offline_docs, "swagger_assets_dir", lambda: None)
+    elif offline_docs.swagger_assets_dir() is None:
         pytest.skip("fastapi-offline not installed")
     rt = FakeRuntime(seed=1)
     with TestClient(create_app(token=TOKEN, runtime=rt)) as c:

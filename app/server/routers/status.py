@@ -1,0 +1,47 @@
+"""Read-only state: ``GET /api/status`` (the latest snapshot) and ``GET /api/camera.jpg``."""
+
+from __future__ import annotations
+
+import numpy as np
+from fastapi import APIRouter, HTTPException
+from fastapi.responses import Response
+
+from app.server.auth import State
+from app.server.telemetry import snapshot_to_json
+
+router = APIRouter(prefix="/api", tags=["status"])
+
+
+@router.get("/status")
+def get_status(state: State) -> dict:
+    """Latest state: mode, condition, trial, confidence, rendered boundary, force, faults,
+    e-stop. ``simulated`` is true whenever any device is simulated."""
+    return snapshot_to_json(state.runtime.snapshot())
+
+
+@router.get("/camera.jpg", response_class=Response)
+def camera_jpeg(state: State) -> Response:
+    """The latest camera image (JPEG), for the operator screen; 503 when there is none.
+    In simulation it is the simulated camera's (labelled so by ``/api/status``)."""
+    import cv2
+
+    frame = state.camera()
+    if frame is None:
+        raise HTTPException(status_code=503, detail="no camera image yet")
+    t_s, rgb = frame
+    cached = state.jpeg_cache
+    if cached is not None and cached[0] == t_s and cached[1] is rgb:
+        data = cached[2]  # every browser polls: encode each frame once
+    else:
+        ok, buf = cv2.imencode(
+            ".jpg", np.ascontiguousarray(rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, 80]
+        )
+        if not ok:
+            raise HTTPException(status_code=500, detail="JPEG encoding failed")
+        data = buf.tobytes()
+        state.jpeg_cache = (t_s, rgb, data)
+    return Response(
+        content=data,
+        media_type="image/jpeg",
+        headers={"Cache-Control": "no-store", "X-Frame-Time-S": f"{t_s:.3f}"},
+    )

@@ -1,0 +1,54 @@
+"""Trial control: ``POST /api/trial/{start,stop,reset,outcome,attempt}``."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from pydantic import BaseModel, ConfigDict, Field
+
+from app.runtime.api import CountAttempt, MarkOutcome, ResetTrial, StartTrial, StopTrial
+from app.server.auth import State, Supervisor
+
+router = APIRouter(prefix="/api/trial", tags=["trial"])
+
+
+class StartTrialBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    seed: int | None = None
+
+
+class OutcomeBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    success: bool
+    reason: str | None = Field(None, max_length=200)
+
+
+@router.post("/start")
+def trial_start(state: State, who: Supervisor, body: StartTrialBody | None = None) -> dict:
+    state.runtime.submit(StartTrial(who=who, seed=None if body is None else body.seed))
+    return {"queued": "start"}
+
+
+@router.post("/stop")
+def trial_stop(state: State, who: Supervisor) -> dict:
+    state.runtime.submit(StopTrial(who=who))
+    return {"queued": "stop"}
+
+
+@router.post("/reset")
+def trial_reset(state: State, who: Supervisor) -> dict:
+    state.runtime.submit(ResetTrial(who=who))
+    return {"queued": "reset"}
+
+
+@router.post("/outcome")
+def trial_outcome(body: OutcomeBody, state: State, who: Supervisor) -> dict:
+    """Mark the current trial's outcome by hand (real trials)."""
+    state.runtime.submit(MarkOutcome(success=body.success, reason=body.reason, who=who))
+    return {"queued": "outcome"}
+
+
+@router.post("/attempt")
+def trial_attempt(state: State, who: Supervisor) -> dict:
+    """Count one close attempt by hand."""
+    state.runtime.submit(CountAttempt(who=who))
+    return {"queued": "attempt"}
