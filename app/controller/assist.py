@@ -62,15 +62,9 @@ from app.controller.adjust import (
     BoundaryRateLimiter,
     BoundaryRates,
 )
-from app.controller.boundary import (
-    BoundaryParams,
-    ProxyRenderer,
-    _allowed_rh,
-    _cot_deg,
-    _local,
-    unit_axis,
-)
+from app.controller.boundary import BoundaryParams, ProxyRenderer, unit_axis
 from app.controller.guidance import gf_max
+from app.controller.region import allowed_rh, cot_deg, to_local
 from app.controller.workspace import WorkspaceMapping
 
 Vec3 = tuple[float, float, float]
@@ -422,12 +416,12 @@ class AssistController:
                 engage = not self._releasing and self._offset == ZERO3 and tr0 is not None
                 if engage:
                     ax, ay, az = self._axis
-                    bs, bh, bc = lim.bottom_radius_m, lim.height_m, _cot_deg(lim.wall_angle_deg)
+                    bs, bh, bc = lim.bottom_radius_m, lim.height_m, cot_deg(lim.wall_angle_deg)
                     prox = self._proxy
                     # the tool, and the robot command (which may lag it a little)
                     for qx, qy, qz in ((wx, wy, wz), (prox.cx, prox.cy, prox.cz)):
-                        qh, qr, _, _, _ = _local(qx, qy, qz, tr0[0], tr0[1], tr0[2], ax, ay, az)
-                        if not _allowed_rh(qr, qh, bs, bh, bc):
+                        qh, qr, _, _, _ = to_local(qx, qy, qz, tr0[0], tr0[1], tr0[2], ax, ay, az)
+                        if not allowed_rh(qr, qh, bs, bh, bc):
                             engage = False
                             break
                 if not engage:
@@ -497,7 +491,7 @@ class AssistController:
         if want_boundary and tr is not None and rh > 0.0 and not self._releasing:
             ax, ay, az = self._axis
             ox, oy, oz = prox.update_raw(
-                wx, wy, wz, tr[0], tr[1], tr[2], rs, rh, _cot_deg(rth), ax, ay, az, dt
+                wx, wy, wz, tr[0], tr[1], tr[2], rs, rh, cot_deg(rth), ax, ay, az, dt
             )
             ex, ey, ez = ox - wx, oy - wy, oz - wz
             n2 = ex * ex + ey * ey + ez * ez
