@@ -20,7 +20,7 @@ from app.devices.base import (  # noqa: E402
     RobotArm,
     RobotCommand,
 )
-from app.sim import scene  # noqa: E402
+from app.sim import layout, scene  # noqa: E402
 from app.sim.config import DetectorConfig, OperatorPopulation, SimConfig  # noqa: E402
 from app.sim.eye import px_per_deg  # noqa: E402
 from app.sim.operator import AffineMap, OperatorFeedback, SimOperator, draw_participant  # noqa: E402
@@ -210,7 +210,7 @@ def test_obstacle_disturbed_fires():
 def test_ball_dropped_fires_when_the_ball_leaves_the_stand_not_in_hand():
     w = _world("grasping")
     a = _free_qadr(w, scene.BALL_BODY)
-    w.data.qpos[a : a + 3] = (w.layout.ball_center_world_m[0] + 0.08, 0.3, scene.BALL_RADIUS_M)
+    w.data.qpos[a : a + 3] = (w.layout.ball_center_world_m[0] + 0.08, 0.3, layout.BALL_RADIUS_M)
     mujoco.mj_forward(w.model, w.data)
     assert w.monitor.update() == (False, "ball_dropped")
 
@@ -302,7 +302,7 @@ def test_reset_starts_a_fresh_trial_world_on_a_running_clock():
     assert w.seed == 4 and w.t0_s == t and w.t_s == t  # the core's clock never goes back
     assert ds.camera.model is w.model  # the same camera device, on the new scene
     assert w.monitor.update() is None
-    assert w.layout == scene.object_layout("grasping", seed=4)
+    assert w.layout == layout.object_layout("grasping", seed=4)
     for _ in range(100):
         w.step(0.001)
     samples = ds.gaze.read_new()

@@ -10,7 +10,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from app.sim import arm, scene  # noqa: E402
+from app.sim import arm, layout, scene  # noqa: E402
 from app.sim.camera import SimDepthCamera  # noqa: E402
 
 
@@ -23,10 +23,10 @@ def model_data(request):
 
 
 def test_layout_is_deterministic_per_seed_and_varies_between_seeds():
-    for task in scene.TASKS:
-        a = scene.object_layout(task, seed=5)
-        b = scene.object_layout(task, seed=5)
-        c = scene.object_layout(task, seed=6)
+    for task in layout.TASKS:
+        a = layout.object_layout(task, seed=5)
+        b = layout.object_layout(task, seed=5)
+        c = layout.object_layout(task, seed=6)
         assert a == b
         assert a.target_world_m != c.target_world_m
 
@@ -98,7 +98,7 @@ def test_camera_intrinsics_are_kinect_like_and_depth_matches_geometry(model_data
     k = cam.intrinsics
     assert (k.width_px, k.height_px) == (640, 480)
     assert 520 <= k.fx_px <= 580 and k.fx_px == k.fy_px
-    lay = scene.object_layout(task, seed=3)
+    lay = layout.object_layout(task, seed=3)
     u, v, z = cam.project(lay.target_surface_world_m)
     assert 0 <= u < 640 and 0 <= v < 480
     patch = cam.depth_patch(u, v, 2)

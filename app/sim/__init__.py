@@ -1,7 +1,9 @@
 """MuJoCo simulation of the study tasks (everything here is SIMULATION).
 
-- :mod:`app.sim.scene`: ``build_model(task, seed=)``, ``object_layout(task, seed=)``,
-  ``reset_data``; names of joints, sites, camera.
+- :mod:`app.sim.layout`: ``object_layout(task, seed=)``, the fixed geometry and the
+  camera's placement (no MuJoCo);
+- :mod:`app.sim.scene`: ``build_model(task, seed=)``, ``reset_data``; names of joints,
+  sites, camera.
 - :mod:`app.sim.world`: ``make_sim_devices(task, seed, config)`` -> ``DeviceSet``
   (``simulated=True``, ``extras["world"]``, ``extras["trial_monitor"]``); ``SimWorld``.
 - :mod:`app.sim.trial`: ``run_trial(task=, assist=, intent_adjusted=, seed=)`` headless.

@@ -21,7 +21,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import CameraIntrinsics, DeviceDisconnected  # noqa: E402
-from app.sim import scene  # noqa: E402
+from app.sim import (
+    layout,  # noqa: E402
+    scene,  # noqa: E402
+)
 
 # MuJoCo camera frame (x right, y up, looks along -z) -> OpenCV camera frame
 _R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
@@ -55,8 +58,8 @@ class SimDepthCamera:
         data: mujoco.MjData,
         *,
         camera_name: str = scene.CAMERA_NAME,
-        width_px: int = scene.CAMERA_WIDTH_PX,
-        height_px: int = scene.CAMERA_HEIGHT_PX,
+        width_px: int = layout.CAMERA_WIDTH_PX,
+        height_px: int = layout.CAMERA_HEIGHT_PX,
     ) -> None:
         self.model, self.data = model, data
         self.cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name)

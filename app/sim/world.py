@@ -27,7 +27,10 @@ from app.devices.base import (  # noqa: E402
     RobotState,
     StylusSample,
 )
-from app.sim import scene  # noqa: E402
+from app.sim import (
+    layout,  # noqa: E402
+    scene,  # noqa: E402
+)
 from app.sim.arm import ArmIK, IKConfig  # noqa: E402
 from app.sim.camera import SimDepthCamera  # noqa: E402
 from app.sim.config import SimConfig  # noqa: E402
@@ -105,7 +108,7 @@ class SimWorld:
     def _build(self, seed: int, *, t0_s: float) -> None:
         task, cfg = self.task, self.cfg
         self.seed = seed
-        self.layout = scene.object_layout(task, seed=seed)
+        self.layout = layout.object_layout(task, seed=seed)
         self.model = scene.build_model(task, seed=seed)
         self.model.opt.timestep = cfg.physics_timestep_s
         scene.set_arm_servo_gains(
