@@ -29,8 +29,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import mujoco
 
+    from app.sim.devices import make_sim_devices
     from app.sim.trial import run_trial
-    from app.sim.world import make_sim_devices
 
     out: dict = {"simulated": True, "seeds": args.seeds, "max_sim_s": args.max_sim_s}
     # physics step alone and the world's whole tick (hand, eye, arm controller, physics)

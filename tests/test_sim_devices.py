@@ -22,9 +22,9 @@ from app.devices.base import (  # noqa: E402
 )
 from app.sim import layout, scene  # noqa: E402
 from app.sim.config import DetectorConfig, OperatorPopulation, SimConfig  # noqa: E402
+from app.sim.devices import make_sim_devices  # noqa: E402
 from app.sim.eye import px_per_deg  # noqa: E402
 from app.sim.operator import AffineMap, OperatorFeedback, SimOperator, draw_participant  # noqa: E402
-from app.sim.world import make_sim_devices  # noqa: E402
 
 
 @pytest.fixture
@@ -52,7 +52,7 @@ def test_disconnected_devices_raise_and_bad_force_is_refused_and_zeroed(grasp_de
     ds.haptic.write_force((0.2, 0.0, 0.0))
     with pytest.raises(ValueError, match="finite"):
         ds.haptic.write_force((math.nan, 0.0, 0.0))
-    assert w._force == (0.0, 0.0, 0.0)
+    assert w.stylus_force_device_n == (0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="finite"):
         ds.robot.command(RobotCommand((0.5, math.inf, 0.1), False))
     ds.haptic.close()

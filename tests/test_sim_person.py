@@ -14,7 +14,7 @@ import pytest  # noqa: E402
 
 from app.runtime.api import OperatorInput, ResetTrial, SetOperator, StartTrial  # noqa: E402
 from app.sim.config import SimConfig  # noqa: E402
-from app.sim.world import make_sim_devices  # noqa: E402
+from app.sim.devices import make_sim_devices  # noqa: E402
 
 DT = 0.001
 BROWSER_PERIOD_S = 1.0 / 60.0  # a browser sends mouse/keyboard input at ~60 Hz

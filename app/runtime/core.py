@@ -204,6 +204,21 @@ class Core:
         return self._devices
 
     @property
+    def assist(self) -> AssistPort:
+        """The assist port the haptic task steps."""
+        return self._assist
+
+    @property
+    def target_world_m(self) -> tuple[float, float, float] | None:
+        """The current assist target (world m, task offset applied), or None."""
+        return self._gaze.target_world_m
+
+    @property
+    def last_assist_result(self) -> AssistResult | None:
+        """The latest haptic tick's assist result (None before the first tick)."""
+        return self._result
+
+    @property
     def recorder(self) -> RecordSink | None:
         """The sink the core records into (the process drains it at shutdown)."""
         return self._recorder

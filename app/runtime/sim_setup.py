@@ -38,7 +38,7 @@ def task_params(task: str, *, controller_config: Any = None, **changes: Any) -> 
 def sim_device_factory(task: str, seed: int) -> DeviceSet:
     """The simulation's devices (``app.sim.world.make_sim_devices``), connected."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from app.sim.world import make_sim_devices
+    from app.sim.devices import make_sim_devices
 
     return make_sim_devices(task, seed)
 

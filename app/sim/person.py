@@ -6,12 +6,12 @@ runtime core calls ``set_kind(kind)`` on :class:`~app.runtime.api.SetOperator` a
 
 With kind ``"person"``:
 
-* gaze: the simulated eye tracker (:class:`~app.sim.world.SimGaze`) emits samples at
+* gaze: the simulated eye tracker (:class:`~app.sim.devices.SimGaze`) emits samples at
   its rate from the latest mouse position, mapped image px -> operator-screen px
   through the video pane the gaze pipeline maps back with (``SimConfig.screen``); the
   samples are lost (invalid, NaN) while no mouse position has arrived for more than
   ``PersonConfig.gaze_timeout_s`` or while the mouse is outside the image;
-* stylus: the simulated stylus (:class:`~app.sim.world.SimHaptic`) is where the summed
+* stylus: the simulated stylus (:class:`~app.sim.devices.SimHaptic`) is where the summed
   displacements put it (device frame, m), clamped to the usable box; its velocity is a
   low-pass of the motion; the force the controller writes is still computed and reported
   (a person at a browser cannot feel it, the console shows it);

@@ -12,7 +12,7 @@ from typing import Any
 
 from app.runtime.api import StartTrial, TunableParams
 from app.sim.config import SimConfig
-from app.sim.world import make_sim_devices
+from app.sim.devices import make_sim_devices
 
 ASSIST_MODES = ("none", "guidance", "boundary")
 JSON_KEYS = (
@@ -139,9 +139,7 @@ def build_sim_core(
         recorder=recorder,
         intent_model_synthetic=True,
     )
-    assist = getattr(core, "_assist", None)
-    if assist is not None and hasattr(assist, "device_to_world"):
-        world.set_device_to_world(assist.device_to_world)
+    world.set_device_to_world(core.assist.device_to_world)
     return core
 
 
@@ -240,7 +238,7 @@ class _Observer:
 
     def tick(self, t_s: float) -> None:
         core, world = self.core, self.world
-        tgt = getattr(core, "_target", None)
+        tgt = core.target_world_m
         if tgt != self._target:
             self._target, self._target_t = tgt, t_s
         op = world.operator
@@ -272,12 +270,10 @@ def _penetrations(core, world, tgt) -> tuple[float, float, float]:
     """How deep the simulated tool, the controller's proxy and the robot command the arm
     holds are in the rendered forbidden region (m), from the core's latest result (the
     boundary the operator feels)."""
-    r = getattr(core, "_result", None)
+    from app.controller.boundary import BoundaryParams, penetration_depth
+
+    r = core.last_assist_result
     if r is None:
-        return 0.0, 0.0, 0.0
-    try:
-        from app.controller.boundary import BoundaryParams, penetration_depth
-    except ImportError:
         return 0.0, 0.0, 0.0
     s, h, th = r.boundary_rendered
     if h <= 0.0:
