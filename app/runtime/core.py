@@ -275,12 +275,7 @@ class Core:
         not for every tick."""
         r = self._result
         gaze = self._gaze
-        g = gaze.last_result
-        stale = gaze.stale
-        target = gaze.target_world_m
         p = self._params
-        has_target = target is not None
-        confidence = 0.0 if (stale or not has_target or g is None) else g.confidence
         trial = self._trial
         robot_state = self._robot.state
         tool = robot_state.tool_pos_world_m if robot_state is not None else NAN3
@@ -291,7 +286,7 @@ class Core:
             return {"bottom_radius_m": b[0], "height_m": b[1], "wall_angle_deg": b[2]}
 
         warnings = []
-        if stale:
+        if gaze.stale:
             warnings.append(
                 f"no valid gaze for more than {self._cfg.gaze_max_age_s} s: confidence 0"
             )
@@ -325,14 +320,9 @@ class Core:
             trial_elapsed_s=trial.elapsed_s(self._now_s),
             attempts=trial.attempts,
             failure_reason=trial.failure_reason,
-            gaze_px=(g.image_px if (g is not None and not stale) else None),
-            gaze_valid=not stale and g is not None and g.image_px is not None,
-            fixating=bool(g.fixating) if g is not None and not stale else False,
-            p_intent=0.0 if (g is None or stale) else g.p_intent,
-            confidence=confidence,
+            **gaze.snapshot_fields(),
             scaled_confidence=r.scaled_confidence if r is not None else -1.0,
             guidance_gain=(r.guidance_gain if r is not None and not self.holding else 0.0),
-            target_world_m=target,
             tool_world_m=tuple(tool),
             stylus_world_m=r.stylus_world_m if r is not None else NAN3,
             proxy_world_m=r.proxy_world_m if r is not None else NAN3,

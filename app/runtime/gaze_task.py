@@ -77,6 +77,20 @@ class GazeTask:
             return 0.0
         return g.confidence
 
+    def snapshot_fields(self) -> dict:
+        """The gaze part of a :class:`~app.runtime.api.Snapshot`: nothing while stale;
+        the published confidence is 0 without a target."""
+        g, stale, target = self._last_result, self._stale, self._target
+        live = g is not None and not stale
+        return {
+            "gaze_px": g.image_px if live else None,
+            "gaze_valid": live and g.image_px is not None,
+            "fixating": bool(g.fixating) if live else False,
+            "p_intent": g.p_intent if live else 0.0,
+            "confidence": g.confidence if (live and target is not None) else 0.0,
+            "target_world_m": target,
+        }
+
     def reset(self) -> None:
         """A new scene or trial reset: the pipeline starts afresh, no target."""
         self._pipe.reset()
