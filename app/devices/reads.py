@@ -101,3 +101,107 @@ def host_to_clock(clock: Callable[[], float]) -> Callable[[float], float]:
     if clock is time.monotonic:
         return lambda t_host_s: t_host_s
     return lambda t_host_s: t_host_s + (clock() - time.monotonic())
+
+
+# ---- the two read modes over a synchronous device's plain reads ---------------------
+# Mixins for the simulated devices and the fakes: each needs the device's plain read
+# and ``reads_now()``, the clock its samples are stamped on (the world's time for the
+# simulation). A lockstep device makes a new reading only when its world steps.
+
+
+class SyncStylusReads:
+    """``read_fresh``/``read_latest`` over ``read()``."""
+
+    _fresh_t_s: float | None = None
+
+    def read_fresh(self, timeout_s: float):
+        s = poll_fresh(self.read, _stamp, self._fresh_t_s, timeout_s, type(self).__name__)
+        self._fresh_t_s = s.t_s
+        return s
+
+    def read_latest(self, max_age_s: float):
+        s = self.read()
+        check_age(s.t_s, self.reads_now(), max_age_s, type(self).__name__)
+        return s
+
+
+class SyncRobotReads:
+    """``read_fresh``/``read_latest`` over ``read_state()``."""
+
+    _fresh_t_s: float | None = None
+
+    def read_fresh(self, timeout_s: float):
+        s = poll_fresh(self.read_state, _stamp, self._fresh_t_s, timeout_s, type(self).__name__)
+        self._fresh_t_s = s.t_s
+        return s
+
+    def read_latest(self, max_age_s: float):
+        s = self.read_state()
+        check_age(s.t_s, self.reads_now(), max_age_s, type(self).__name__)
+        return s
+
+
+class SyncGazeReads:
+    """``read_fresh`` over ``read_new()`` (waits for a non-empty batch); ``read_latest``
+    is the newest sample any read returned: ``read_new`` must pass its batch through
+    ``self.remember(batch)``."""
+
+    _latest_gaze = None
+
+    def remember(self, batch: list) -> list:
+        if batch:
+            self._latest_gaze = batch[-1]
+        return batch
+
+    def read_fresh(self, timeout_s: float) -> list:
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while True:
+            batch = self.read_new()
+            if batch:
+                return batch
+            if time.monotonic() >= deadline:
+                raise DeviceTimeout(f"{type(self).__name__}: no sample within {timeout_s} s")
+            time.sleep(POLL_INTERVAL_S)
+
+    def read_latest(self, max_age_s: float):
+        s = self._latest_gaze
+        if s is None:
+            raise StaleReading(f"{type(self).__name__}: no sample yet")
+        check_age(s.t_s, self.reads_now(), max_age_s, type(self).__name__)
+        return s
+
+
+class SyncDepthReads:
+    """``read_fresh``/``read_latest`` over ``read_color()``/``read_depth()``: a frame is
+    made on demand and stamped ``reads_now()``; fresh means the clock moved since the
+    last fresh frame; latest reuses the last frame while it is young enough."""
+
+    _frame = None
+    _fresh_t_s: float | None = None
+
+    def _make_frame(self):
+        from app.devices.base import DepthFrame
+
+        t = self.reads_now()
+        self._frame = DepthFrame(t_s=t, color=self.read_color(), depth_m=self.read_depth())
+        return self._frame
+
+    def read_fresh(self, timeout_s: float):
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while self._fresh_t_s is not None and not self.reads_now() > self._fresh_t_s:
+            if time.monotonic() >= deadline:
+                raise DeviceTimeout(f"{type(self).__name__}: no new frame within {timeout_s} s")
+            time.sleep(POLL_INTERVAL_S)
+        f = self._make_frame()
+        self._fresh_t_s = f.t_s
+        return f
+
+    def read_latest(self, max_age_s: float):
+        f = self._frame
+        if f is not None and self.reads_now() - f.t_s <= max_age_s:
+            return f
+        return self._make_frame()  # a synchronous camera always has a frame now
+
+
+def _stamp(sample) -> float:
+    return sample.t_s

@@ -11,6 +11,7 @@ The fakes are scriptable: tests set ``haptic.pos_device_m``, ``haptic.stale_by_s
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -25,6 +26,7 @@ from app.devices.base import (
     RobotState,
     StylusSample,
 )
+from app.devices.reads import SyncDepthReads, SyncGazeReads, SyncRobotReads, SyncStylusReads
 from app.runtime.api import TunableParams
 from app.runtime.ports import ZERO3, AssistResult, GazeResult, Vec3
 
@@ -53,8 +55,12 @@ class _Conn:
     def is_connected(self) -> bool:
         return self._connected
 
+    def reads_now(self) -> float:
+        clock = getattr(self, "clock", None)  # the fake camera has none: it is timeless
+        return clock() if clock is not None else time.monotonic()
 
-class FakeHaptic(_Conn):
+
+class FakeHaptic(SyncStylusReads, _Conn):
     """A stylus at ``pos_device_m``; records every force written."""
 
     def __init__(self, clock: Callable[[], float]) -> None:
@@ -89,7 +95,7 @@ class FakeHaptic(_Conn):
         return self.forces[-1] if self.forces else None
 
 
-class FakeGaze(_Conn):
+class FakeGaze(SyncGazeReads, _Conn):
     """A tracker whose samples are queued by the test (``feed``) or produced by ``fixate``
     (a steady gaze on a screen point at ``rate_hz``)."""
 
@@ -126,10 +132,10 @@ class FakeGaze(_Conn):
         else:
             self._next_auto_t_s = None
         out, self._queue = self._queue, []
-        return out
+        return self.remember(out)
 
 
-class FakeCamera(_Conn):
+class FakeCamera(SyncDepthReads, _Conn):
     """A camera looking straight down from 1 m above the world origin over a flat table
     at z = 0 (depth 1 m everywhere unless ``depth_m`` is changed; 0 = invalid)."""
 
@@ -155,7 +161,7 @@ class FakeCamera(_Conn):
         return np.full((k.height_px, k.width_px), self.depth_m, dtype=np.float32)
 
 
-class FakeRobot(_Conn):
+class FakeRobot(SyncRobotReads, _Conn):
     """An arm that reaches each commanded position at once; records commands/holds."""
 
     def __init__(self, clock: Callable[[], float]) -> None:

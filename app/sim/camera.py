@@ -21,6 +21,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import CameraIntrinsics, DeviceDisconnected  # noqa: E402
+from app.devices.reads import SyncDepthReads  # noqa: E402
 from app.sim import (
     layout,  # noqa: E402
     scene,  # noqa: E402
@@ -45,7 +46,7 @@ def intrinsics_from_model(model: mujoco.MjModel, cam_id: int, width_px: int, hei
     )
 
 
-class SimDepthCamera:
+class SimDepthCamera(SyncDepthReads):
     """The scene's depth camera as an :class:`app.devices.base.DepthCamera`.
 
     ``data`` is the live simulation state (shared with the world); reads see it as it
@@ -142,6 +143,9 @@ class SimDepthCamera:
         if dist < 0 or dist > MAX_DEPTH_M:
             return 0.0
         return float(dist)  # vec has unit depth, so the ray parameter is the depth
+
+    def reads_now(self) -> float:
+        return float(self.data.time)  # the simulation's time
 
     def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray:
         """Depths (m, 0 = invalid) of the pixels within ``radius_px`` of (u, v)."""

@@ -17,6 +17,7 @@ from app.devices.base import (
     RobotState,
     StylusSample,
 )
+from app.devices.reads import SyncGazeReads, SyncRobotReads, SyncStylusReads
 from app.sim.config import SimConfig
 from app.sim.world import SimWorld, Vec3
 
@@ -37,12 +38,15 @@ class _Device:
     def is_connected(self) -> bool:
         return self._connected
 
+    def reads_now(self) -> float:
+        return self.world.t_s  # lockstep: samples are stamped on the world's time
+
     def _check(self) -> None:
         if not self._connected:
             raise DeviceDisconnected(f"simulated {self._name} is not connected")
 
 
-class SimHaptic(_Device):
+class SimHaptic(SyncStylusReads, _Device):
     """The simulated operator's hand holding the stylus (:class:`HapticDevice`)."""
 
     def __init__(self, world: SimWorld) -> None:
@@ -73,7 +77,7 @@ class SimHaptic(_Device):
         self.world.set_stylus_force((float(f[0]), float(f[1]), float(f[2])))
 
 
-class SimGaze(_Device):
+class SimGaze(SyncGazeReads, _Device):
     """The simulated eye tracker (:class:`GazeSource`), operator-screen px."""
 
     def __init__(self, world: SimWorld) -> None:
@@ -91,10 +95,10 @@ class SimGaze(_Device):
         out = w.eye.drain()
         if w.person is not None and w.person.samples:
             out.extend(w.person.drain())
-        return out
+        return self.remember(out)
 
 
-class SimRobot(_Device):
+class SimRobot(SyncRobotReads, _Device):
     """The simulated arm (:class:`RobotArm`)."""
 
     def __init__(self, world: SimWorld) -> None:
