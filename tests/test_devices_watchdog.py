@@ -101,13 +101,19 @@ def test_failed_init_says_what_to_check(tmp_path):
         start_device_process(spec)
 
 
-def test_proxies_refuse_reads_after_close(tmp_path):
+def test_closing_both_proxies_stops_the_process(tmp_path):
     dp = start_device_process(_spec())
     dp.haptic.connect()
-    dp.close()
+    dp.robot.connect()
+    dp.haptic.close()
+    assert dp.alive  # the arm is still in use
+    dp.robot.close()
+    assert not dp.alive  # the runtime closed its last device: the process is gone
     dp.close()  # idempotent
     with pytest.raises(DeviceDisconnected):
         dp.haptic.read()
+    with pytest.raises(DeviceDisconnected):
+        dp.haptic.connect()
 
 
 # ---- the core killed or frozen (a real separate core process) ----------------------

@@ -8,10 +8,11 @@ import contextlib
 import math
 import multiprocessing as mp
 import time
+from collections.abc import Callable
 from typing import Any
 
 from app.devices.base import DeviceDisconnected, DeviceError, RobotCommand, RobotState, StylusSample
-from app.devices.reads import check_age, poll_fresh
+from app.devices.reads import check_age, host_to_clock, poll_fresh
 from app.devices.watchdog.link import STATUS_RUNNING, DeviceLink
 from app.devices.watchdog.process import DeviceProcessSpec, device_process_main
 
@@ -21,9 +22,17 @@ class DeviceProcess:
     ``close()`` is bounded and idempotent: it asks the process to stop (zero force, arm
     stopped, devices closed), waits, kills it if it does not go, frees the link."""
 
-    def __init__(self, spec: DeviceProcessSpec, *, start_timeout_s: float = 30.0) -> None:
+    def __init__(
+        self,
+        spec: DeviceProcessSpec,
+        *,
+        start_timeout_s: float = 30.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         ctx = mp.get_context("spawn")
         self.spec = spec
+        self.clock = clock  # the runtime's: readings are mapped onto it
+        self.to_clock = host_to_clock(clock)
         self.link = DeviceLink.create()
         self._conn, child = ctx.Pipe(duplex=True)
         self._proc = ctx.Process(
@@ -47,6 +56,13 @@ class DeviceProcess:
             raise DeviceError(f"device process failed to connect the devices: {detail}")
         self.haptic = LinkedHaptic(self) if spec.haptic_factory else None
         self.robot = LinkedRobot(self) if spec.robot_factory else None
+        self._open_proxies = sum(p is not None for p in (self.haptic, self.robot))
+
+    def _proxy_closed(self) -> None:
+        """The runtime closes its devices one by one: the last one stops the process."""
+        self._open_proxies -= 1
+        if self._open_proxies <= 0:
+            self.close()
 
     @property
     def pid(self) -> int | None:
@@ -94,15 +110,22 @@ class _Linked:
         self._owner = owner
         self._what = what
         self._connected = False
+        self._closed = False
         self._last_fresh_t: float | None = None
 
     def connect(self) -> None:
+        if self._closed:
+            raise DeviceDisconnected(f"{self._what}: closed (its device process stopped)")
         if not self._owner.ok():
             raise DeviceDisconnected(f"{self._what}: the device process is not running")
         self._connected = True
 
     def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
         self._connected = False
+        self._owner._proxy_closed()
 
     @property
     def is_connected(self) -> bool:
@@ -127,7 +150,7 @@ class LinkedHaptic(_Linked):
         if s["ticks"] == 0:
             raise DeviceDisconnected(f"{self._what}: no servo tick yet")
         return StylusSample(
-            t_s=s["t_s"],
+            t_s=self._owner.to_clock(s["t_s"]),
             pos_device_m=(s["px"], s["py"], s["pz"]),
             vel_device_m_s=(s["vx"], s["vy"], s["vz"]),
             button_close=s["button"] > 0.5,
@@ -140,7 +163,7 @@ class LinkedHaptic(_Linked):
 
     def read_latest(self, max_age_s: float) -> StylusSample:
         s = self.read()
-        check_age(s.t_s, time.monotonic(), max_age_s, self._what)
+        check_age(s.t_s, self._owner.clock(), max_age_s, self._what)
         return s
 
     def write_force(self, force_device_n) -> None:
@@ -187,7 +210,7 @@ class LinkedRobot(_Linked):
         self._check()
         r = self._owner.link.robot.read()
         return RobotState(
-            t_s=r["t_s"],
+            t_s=self._owner.to_clock(r["t_s"]),
             tool_pos_world_m=(r["x"], r["y"], r["z"]),
             gripper_closed=r["gripper"] > 0.5,
             holding=r["holding"] > 0.5,
@@ -200,7 +223,7 @@ class LinkedRobot(_Linked):
 
     def read_latest(self, max_age_s: float) -> RobotState:
         s = self.read_state()
-        check_age(s.t_s, time.monotonic(), max_age_s, self._what)
+        check_age(s.t_s, self._owner.clock(), max_age_s, self._what)
         return s
 
 
