@@ -21,7 +21,7 @@ import sys
 import time
 from typing import Any
 
-from app.config.base import ConfigError, ConfigModel
+from app.config.base import ConfigError, ConfigModel, apply_overrides
 from app.devices.base import DeviceError, DeviceUnavailable
 from app.devices.diagnostics import discover, sdk_status, stream
 from app.devices.registry import KINDS, DeviceContext, build, config_for, entries
@@ -84,9 +84,12 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def device_config(devices_cfg: Any, kind: str, spec: str) -> ConfigModel:
+def device_config(
+    devices_cfg: Any, kind: str, spec: str, overrides: list[str] | tuple[str, ...] = ()
+) -> ConfigModel:
     """The config of ``TYPE[:ARG]`` for ``kind``: the configured settings when the
-    configured type is the same, the type's defaults otherwise, ARG on top."""
+    configured type is the same, the type's defaults otherwise, ARG on top, then
+    ``overrides`` (``key=value`` within this device's mapping)."""
     type_name, _, arg = spec.partition(":")
     configured = getattr(devices_cfg, kind, None)
     if configured is not None and getattr(configured, "type", None) == type_name:
@@ -101,6 +104,8 @@ def device_config(devices_cfg: Any, kind: str, spec: str) -> ConfigModel:
         if key is None:
             raise ValueError(f"{kind} type {type_name!r} takes no ':ARG'")
         data[key] = int(arg) if key == "source" and arg.isdigit() else arg
+    if overrides:
+        data = apply_overrides(data, list(overrides))
     return config_for(kind, data)
 
 
@@ -116,9 +121,20 @@ def cmd_check(args: argparse.Namespace) -> int:
     if not args.seconds > 0:
         print("devices check: --seconds must be > 0", file=sys.stderr)
         return 2
+    # --set devices.<kind>.KEY=V for a checked device applies to that device's settings
+    # (whose type may differ from the configured one); the rest to the system config.
+    mine = {k: [] for k in named}
+    rest = []
+    for text in args.overrides:
+        kind = next((k for k in named if text.startswith(f"devices.{k}.")), None)
+        if kind is None:
+            rest.append(text)
+        else:
+            mine[kind].append(text[len(f"devices.{kind}.") :])
+    args.overrides = rest
     try:
         system = system_config_from_args(args)
-        configs = {k: device_config(system.devices, k, spec) for k, spec in named.items()}
+        configs = {k: device_config(system.devices, k, spec, mine[k]) for k, spec in named.items()}
     except (ConfigError, ValueError) as exc:
         print(f"devices check: {exc}", file=sys.stderr)
         return 2
