@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import pytest
 
@@ -106,3 +107,35 @@ def test_mixed_system_real_lsl_gaze_with_simulated_rest():
         finally:
             for d in ds.all():
                 d.close()
+
+
+def test_serve_path_runs_the_core_on_a_real_lsl_tracker_with_the_simulated_rest(
+    tmp_path, monkeypatch
+):
+    """What ``gazeguide serve --config`` starts (the core process), on a mix: a real LSL
+    gaze stream, simulated stylus, camera and arm (SIMULATION)."""
+    from app.system.config import load_system_config
+    from app.system.runtime import start_runtime
+
+    lsl_cfg = tmp_path / "lsl_api.cfg"  # the core process reads it: loopback only
+    lsl_cfg.write_text("[multicast]\nResolveScope = machine\n[ports]\nIPv6 = disable\n")
+    monkeypatch.setenv("LSLAPICFG", str(lsl_cfg))
+    cfg_dir = tmp_path / "cfg"
+    cfg_dir.mkdir()
+    (cfg_dir / "devices.yaml").write_text(
+        "gaze: {type: lsl, stream_name: gg-serve, screen_width_px: 1920, "
+        "screen_height_px: 1080, resolve_timeout_s: 20}\n"
+    )
+    cfg = load_system_config(cfg_dir, ["runtime.recording.enabled=false"])
+    with _Outlet("gg-serve"):
+        runtime = start_runtime(cfg, start_timeout_s=120.0)
+        try:
+            deadline = time.monotonic() + 60.0
+            snap = runtime.snapshot()
+            while time.monotonic() < deadline and snap.extra.get("gaze_samples", 0) < 20:
+                time.sleep(0.05)
+                snap = runtime.snapshot()
+            assert snap.extra.get("gaze_samples", 0) >= 20  # the real stream reached the core
+            assert snap.simulated  # the rest is the simulation's
+        finally:
+            runtime.close()
