@@ -42,7 +42,13 @@ def kortex_sdk(fake: FakeKortex) -> KortexSdk:
     )
 
 
-def touch_on_fake_sdk(config: TouchHapticConfig, context: FakeSdkOptions) -> TouchHaptic:
+def _options(context) -> FakeSdkOptions:
+    """The fake's options, or its defaults when built with the system's own context."""
+    return context if isinstance(context, FakeSdkOptions) else FakeSdkOptions()
+
+
+def touch_on_fake_sdk(config: TouchHapticConfig, context) -> TouchHaptic:
+    context = _options(context)
     fake = FakeOpenHaptics(
         position_mm=context.stylus_position_mm,
         fail_init=context.fail_init,
@@ -51,6 +57,7 @@ def touch_on_fake_sdk(config: TouchHapticConfig, context: FakeSdkOptions) -> Tou
     return TouchHaptic(config, force_limit_n=context.force_limit_n, sdk=openhaptics_sdk(fake))
 
 
-def kortex_on_fake_sdk(config: KortexRobotConfig, context: FakeSdkOptions) -> KortexArm:
+def kortex_on_fake_sdk(config: KortexRobotConfig, context) -> KortexArm:
+    context = _options(context)
     fake = FakeKortex(tool_pose_m=context.tool_pose_m, log_path=context.log_path)
     return KortexArm(config, max_speed_m_s=context.max_speed_m_s, sdk=kortex_sdk(fake))
