@@ -176,24 +176,64 @@ def _fixating(tr, t0, n, rate_hz=120.0):
     return est, t0 + n / rate_hz
 
 
-def test_tracking_loss_zeroes_confidence_until_tracking_returns(model):
-    tr = IntentTracker(model, rate_hz=120.0)
-    est, t = _fixating(tr, 0.0, 240)
+def _scaled_training(rate_hz):
+    """A model fitted at ``rate_hz`` on 2 s segments of steady fixations (intent) and of
+    gaze wandering over the screen (no intent): G3 counts samples, so it is per rate."""
+    rng = np.random.default_rng(11)
+    n = round(2.0 * rate_hz)
+    X, y = [], []
+    for _ in range(60):
+        X.append(gaze_features(500 + rng.normal(0, 2, n), 300 + rng.normal(0, 2, n)))
+        y.append(1)
+        walk = np.cumsum(rng.normal(0, 15, (n, 2)), axis=0)
+        X.append(gaze_features(500 + walk[:, 0], 300 + walk[:, 1]))
+        y.append(0)
+    return IntentModel(rate_hz=rate_hz, unit="px").fit(X, y)
+
+
+@pytest.mark.parametrize("rate_hz", [60.0, 120.0])
+def test_blink_keeps_confidence_where_the_last_valid_segment_put_it(rate_hz):
+    """SPEC 3: invalid samples are skipped; a 0.3 s blink leaves ci as it was."""
+    tr = IntentTracker(_scaled_training(rate_hz), rate_hz=rate_hz)
+    est, t = _fixating(tr, 0.0, round(3 * rate_hz), rate_hz)
     assert est.confidence > 0.5  # a steady fixation reads as intent
-    # a 0.5 s blink: not lost, and the window is not shortened
-    for i in range(60):
-        e = tr.push(t + i / 120, math.nan, math.nan, False)
-        assert not e.tracking_lost
-    t += 0.5
-    est, t = _fixating(tr, t, 1)
+    n_blink = round(0.3 * rate_hz)
+    during = [tr.push(t + i / rate_hz, math.nan, math.nan, False) for i in range(n_blink)]
+    assert all(e.confidence == est.confidence for e in during)
+    assert all(e.p_intent == est.p_intent and not e.tracking_lost for e in during)
+    # the window was not shortened: the next valid sample has a full segment again
+    after, _ = _fixating(tr, t + 0.3, 1, rate_hz)
+    assert after.features is not None and after.confidence > 0.5
+
+
+@pytest.mark.parametrize("rate_hz", [60.0, 120.0])
+def test_loss_longer_than_limit_gives_zero_until_tracking_returns(rate_hz):
+    tr = IntentTracker(_scaled_training(rate_hz), rate_hz=rate_hz)
+    est, t = _fixating(tr, 0.0, round(3 * rate_hz), rate_hz)
     assert est.confidence > 0.5
-    # 1 s without tracking: lost after 0.75 s, confidence 0 meanwhile
-    lost = [tr.push(t + i / 120, math.nan, math.nan, False) for i in range(120)]
-    assert not lost[80].tracking_lost and lost[100].tracking_lost
-    assert all(e.confidence == 0.0 for e in lost)
+    t_last_valid = t - 1.0 / rate_hz
+    # 1.2 s without tracking: ci kept up to 0.75 s after the last valid sample, 0 after
+    lost = [
+        (t + i / rate_hz, tr.push(t + i / rate_hz, math.nan, math.nan, False))
+        for i in range(round(1.2 * rate_hz))
+    ]
+    for ti, e in lost:
+        if ti - t_last_valid <= 0.75:
+            assert e.confidence == est.confidence and not e.tracking_lost
+        else:
+            assert e.confidence == 0.0 and e.p_intent == 0.0 and e.tracking_lost
+    assert lost[-1][1].tracking_lost
+    # a short gap right after the loss keeps reporting lost (0), not the old estimate
+    assert tr.push(t + 1.25, math.nan, math.nan, False).confidence == 0.0
     # tracking returns: confidence is computed again (SPEC: 0 only while lost)
-    est, _ = _fixating(tr, t + 1.0, 1)
-    assert not est.tracking_lost and est.confidence > 0.5
+    back, _ = _fixating(tr, t + 1.3, 1, rate_hz)
+    assert not back.tracking_lost and back.confidence > 0.5
+
+
+def test_never_tracked_is_lost(model):
+    tr = IntentTracker(model, rate_hz=120.0)
+    e = tr.push(0.0, math.nan, math.nan, False)
+    assert e.tracking_lost and e.confidence == 0.0
 
 
 def test_tracker_restart_after_loss_and_reset(model):

@@ -230,14 +230,48 @@ class IntentEstimate:
     tracking_lost: bool
 
 
+class TrackingLoss:
+    """SPEC 3's tracking-loss rule, the one implementation of it: the eyes count as lost
+    when no valid sample came for more than ``limit_s`` (0.75 s), or none ever came,
+    until the next valid sample. :class:`IntentTracker` applies it per sample; a caller
+    without samples (a tracker that went silent) asks :meth:`lost_at` with its clock."""
+
+    __slots__ = ("limit_s", "last_valid_t_s")
+
+    def __init__(self, limit_s: float = 0.75) -> None:
+        if not (math.isfinite(limit_s) and limit_s > 0.0):
+            raise ValueError(f"tracking_loss_s = {limit_s!r}: must be > 0")
+        self.limit_s = float(limit_s)
+        self.last_valid_t_s: float | None = None
+
+    def reset(self) -> None:
+        self.last_valid_t_s = None
+
+    def valid_at(self, t_s: float) -> None:
+        """A valid sample at ``t_s``: tracked again."""
+        self.last_valid_t_s = t_s
+
+    def lost_at(self, t_s: float) -> bool:
+        """True when untracked for more than ``limit_s`` at ``t_s`` (NaN counts as lost)."""
+        last = self.last_valid_t_s
+        return last is None or not (t_s - last <= self.limit_s)
+
+
+_NO_ESTIMATE = IntentEstimate(0.0, 0.0, None, False)  # tracked, window not yet full
+_LOST = IntentEstimate(0.0, 0.0, None, True)  # untracked for longer than the loss limit
+
+
 class IntentTracker:
     """Online intent confidence over the last ``round(window_s * rate_hz)`` valid samples.
 
-    Invalid samples are skipped (not counted), so a blink does not shorten the segment.
-    Fewer valid samples than the window since tracking began: confidence 0. Eyes not
-    tracked for more than ``tracking_loss_s``: confidence 0 until tracking returns; with
-    ``restart_after_loss`` the window also refills from scratch after such a loss (off by
-    default: SPEC 3 only zeroes ``ci`` while lost).
+    This is the one place the SPEC 3 tracking-loss rule lives (the gaze path and the
+    runtime read ``tracking_lost`` from here). Invalid samples are skipped (not
+    counted), so a blink does not shorten the segment, and while the loss lasts at most
+    ``tracking_loss_s`` the estimate stays where the last valid segment put it. Eyes not
+    tracked for more than ``tracking_loss_s`` (or never tracked): confidence 0 until
+    tracking returns. Fewer valid samples than the window since tracking began:
+    confidence 0. With ``restart_after_loss`` the window also refills from scratch
+    after such a loss (off by default: SPEC 3 only zeroes ``ci`` while lost).
     """
 
     __slots__ = (
@@ -254,9 +288,10 @@ class IntentTracker:
         "_count",
         "_nraw",
         "_head",
-        "_last_valid_t",
+        "loss",
         "_lost",
         "_k",
+        "_last",
     )
 
     def __init__(
@@ -273,8 +308,6 @@ class IntentTracker:
             raise ValueError(f"rate_hz = {rate_hz!r}: must be > 0")
         if not (math.isfinite(window_s) and window_s > 0.0):
             raise ValueError(f"window_s = {window_s!r}: must be > 0")
-        if not (math.isfinite(tracking_loss_s) and tracking_loss_s > 0.0):
-            raise ValueError(f"tracking_loss_s = {tracking_loss_s!r}: must be > 0")
         if not model.is_fitted:
             raise IntentModelError("IntentTracker needs a fitted IntentModel")
         model.ensure_compatible(rate_hz, unit if unit is not None else model.unit)
@@ -285,6 +318,7 @@ class IntentTracker:
         self.rate_hz = float(rate_hz)
         self.window_s = float(window_s)
         self.tracking_loss_s = float(tracking_loss_s)
+        self.loss = TrackingLoss(tracking_loss_s)  # raises on a bad limit
         self.restart_after_loss = bool(restart_after_loss)
         self.n = n
         self._k = n - 4  # smoothed points in a full window
@@ -301,8 +335,9 @@ class IntentTracker:
         self._count = 0  # valid samples since tracking began (capped at n)
         self._nraw = 0  # same, uncapped: indexes the 5-sample raw ring
         self._head = 0
-        self._last_valid_t: float | None = None
+        self.loss.reset()
         self._lost = False
+        self._last = _NO_ESTIMATE  # what the last valid sample gave (kept over a blink)
 
     @property
     def valid_count(self) -> int:
@@ -313,13 +348,14 @@ class IntentTracker:
         if valid and not (math.isfinite(x_px) and math.isfinite(y_px)):
             valid = False
         if not valid:
-            if self._last_valid_t is None or t_s - self._last_valid_t > self.tracking_loss_s:
-                if not self._lost and self.restart_after_loss and self._last_valid_t is not None:
+            if self.loss.lost_at(t_s):
+                if not self._lost and self.restart_after_loss and self._count:
                     self._count = 0
                     self._nraw = 0
                 self._lost = True
-            return IntentEstimate(0.0, 0.0, None, self._lost)
-        self._last_valid_t = t_s
+                return _LOST
+            return self._last  # a blink: skipped, ci stays where the last segment put it
+        self.loss.valid_at(t_s)
         self._lost = False
         c = self._nraw
         i5 = c % 5
@@ -351,7 +387,8 @@ class IntentTracker:
             c = self.n
         self._count = c
         if c < self.n:
-            return IntentEstimate(0.0, 0.0, None, False)
+            self._last = _NO_ESTIMATE
+            return _NO_ESTIMATE
         h = self._head
         k = self._k
         sx = self._sx[h : h + k]
@@ -360,4 +397,6 @@ class IntentTracker:
         g2 = float(dist.mean())
         feats = (float(dist.max()), g2, int(np.count_nonzero(dist < g2)))
         p = self.model.posterior(feats)
-        return IntentEstimate(p, 0.0 if p < 0.5 else 2.0 * (p - 0.5), feats, False)
+        est = IntentEstimate(p, 0.0 if p < 0.5 else 2.0 * (p - 0.5), feats, False)
+        self._last = est
+        return est
