@@ -10,8 +10,7 @@ import sys
 # (module, attribute): each module has ``register(subparsers)`` adding its subcommands,
 # each of which sets ``func`` (called with the parsed args; returns an exit code).
 SUBCOMMAND_MODULES = (
-    "app.server.cli",  # demo, serve
-    "app.sim.cli",  # trial
+    "app.system.cli",  # demo, serve, trial
     "app.gaze.cli",  # gaze detect
     "app.study.cli",  # study ...
 )

@@ -68,7 +68,6 @@ device:
   continuous_force_n: 0.9
   max_stiffness_n_per_m: 400.0
   max_damping_n_s_per_m: 4.0
-  servo_rate_hz: 1000.0
 
 # Force rendering, device frame (what the hand feels).
 rendering:
@@ -93,8 +92,9 @@ workspace:
   world_min_m: [0.31, -0.32, 0.0]
   world_max_m: [0.59, 0.32, 0.48]
 
-# Intent confidence (SPEC 3).
+# Intent confidence (SPEC 3): the intent tracker's segment and its tracking-loss rule
+# (a blink keeps ci; ci = 0 after more than tracking_loss_s without a valid sample).
 intent:
-  window_s: 2.0
+  window_s: 2.0                 # segment: the last round(window_s x rate) valid samples
   tracking_loss_s: 0.75
-  restart_after_loss: false
+  restart_after_loss: false     # true: the segment also refills after such a loss

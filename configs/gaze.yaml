@@ -1,4 +1,6 @@
-# Gaze pipeline (app/gaze, SPEC sections 2-4). Restates the embedded defaults.
+# Gaze pipeline (app/gaze, SPEC sections 2 and 4; the `gaze` section of the system
+# config). Restates the embedded defaults. The 0.75 s tracking-loss rule of SPEC 3 is the
+# intent tracker's: controller.yaml intent.tracking_loss_s.
 # Thresholds in deg apply when `screen` is set; those in px when it is null.
 fixation:
   step_k: 3.0              # step > step_k * step noise breaks the window (a saccade)
@@ -38,4 +40,3 @@ min_fixation_s: 0.1        # a fixation sets the target once it has lasted this 
 retarget_px: 2.0           # ... and again when its centroid moves this far (image px)
 history_window_s: null     # e.g. 2.0: target = candidate with most fixation time in this window (s)
 history_merge_radius_m: 0.03   # targets closer than this are one candidate (m)
-max_untracked_s: 0.75      # SPEC: confidence 0 after more than this long untracked

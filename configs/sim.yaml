@@ -1,14 +1,15 @@
 # Simulation (SIMULATION ONLY): simulated eye, simulated operator population, screen and
-# video pane, simulated arm controller, trial detectors. These restate the embedded
-# defaults of app/sim/config.py (SimConfig); edit a copy and pass --config, or override a
-# key with --set eye.rate_hz=120.
+# simulated arm controller, trial detectors. These restate the embedded defaults of
+# app/sim/config.py (SimConfig, the `sim` section of the system config); edit a copy of
+# configs/ and pass --config DIR, or override a key with --set sim.eye.rate_hz=120.
 #
 # Units are in the key names. Pairs under `operator` are (mean, sd) of the seeded
 # population each simulated participant is drawn from (participant: null = drawn from
 # the trial seed). Depth errors are along the camera's optical axis.
-# The screen and pane must match configs/gaze.yaml's video_pane (the gaze pipeline maps
-# screen px to image px with it).
+# Where the camera image is drawn on the simulated screen is configs/gaze.yaml's
+# video_pane (one placement for the simulated eye and the gaze pipeline).
 physics_timestep_s: 0.002
+seed: 0                       # scene layout of the first trial (demo, serve; demo --seed)
 participant: null
 eye:
   rate_hz: 60.0
@@ -32,10 +33,6 @@ screen:
   width_cm: 53.1
   height_cm: 29.9
   distance_cm: 60.0
-  pane_x_px: 320.0
-  pane_y_px: 60.0
-  pane_width_px: 1280.0
-  pane_height_px: 960.0
 operator:
   depth_error_sd_m: [0.025, 0.008]
   depth_bias_m: [0.0, 0.01]
@@ -63,11 +60,9 @@ detectors:
   ball_off_stand_m: 0.03
   cut_max_offset_m: 0.012
   scissors_closed_rad: 0.08
-trial_gaze_filters:
+trial_gaze_filters:           # while the gaze is simulated, for filters gaze.target leaves null
   ee_exclusion_radius_px: 25.0
   object_min_height_m: 0.02
-device_scale: 4.0
-device_world_center_m: [0.45, 0.0, 0.24]
 person:                       # a person at a browser as the operator (SetOperator person)
   gaze_timeout_s: 0.5         # no mouse position for longer -> lost gaze samples
   stylus_half_extent_m: [0.08, 0.06, 0.035]  # virtual stylus box (device frame, m)

@@ -364,7 +364,7 @@ def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
 
 def test_demo_trial_loop_restarts_after_an_outcome_but_not_after_a_stop():
     from app.runtime.api import MarkOutcome, StopTrial
-    from app.server.cli import TrialLoop
+    from app.system.demo_loop import TrialLoop
 
     rt = RecordingRuntime(seed=0)
     loop = TrialLoop(rt, pause_s=0.1)
@@ -395,7 +395,7 @@ def test_demo_trial_loop_lays_out_a_new_scene_for_each_next_trial():
     # without a new seed the finished scene (ball already in the hand) would count as
     # an instant success of the next trial
     from app.runtime.api import MarkOutcome
-    from app.server.cli import TrialLoop
+    from app.system.demo_loop import TrialLoop
 
     rt = RecordingRuntime(seed=0)
     loop = TrialLoop(rt, pause_s=0.05, first_seed=7)

@@ -33,7 +33,8 @@ class ConfigModel(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
 
 
-def _describe_error(err: dict[str, Any], source: str) -> str:
+def describe_validation_error(err: dict[str, Any], source: str) -> str:
+    """One pydantic error as 'source: key = value: message (allowed: ...)'."""
     key = ".".join(str(p) for p in err.get("loc", ())) or "<root>"
     value = err.get("input")
     ctx = err.get("ctx") or {}
@@ -61,7 +62,7 @@ def validate_config(model_cls: type[M], data: Any, *, source: str = "<config>") 
     try:
         return model_cls.model_validate(data)
     except ValidationError as exc:
-        lines = [_describe_error(e, source) for e in exc.errors()]
+        lines = [describe_validation_error(e, source) for e in exc.errors()]
         raise ConfigError("invalid configuration:\n  " + "\n  ".join(lines)) from None
 
 
@@ -107,12 +108,13 @@ def _existing_key(node: dict[str, Any], part: str) -> Any:
     return part
 
 
-def _deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+def deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``top`` merged in, mappings recursively (``top`` wins)."""
     out = dict(base)
     for key, value in top.items():
         key = _existing_key(out, key) if isinstance(key, str) else key
         if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _deep_merge(out[key], value)
+            out[key] = deep_merge(out[key], value)
         else:
             out[key] = value
     return out
@@ -159,6 +161,6 @@ def load_config(
         # Overrides apply on top of the full defaults, so a nested override such as
         # ``parameter_sets.2.height_m=0.1`` changes one field, not the whole entry.
         defaults = model_cls().model_dump(mode="python")
-        data = apply_overrides(_deep_merge(defaults, data), overrides)
+        data = apply_overrides(deep_merge(defaults, data), overrides)
         source += " + overrides"
     return validate_config(model_cls, data, source=source)

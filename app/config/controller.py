@@ -147,7 +147,6 @@ class DeviceLimits(ConfigModel):
     continuous_force_n: float = Field(0.9, gt=0.0, le=50.0)
     max_stiffness_n_per_m: float = Field(400.0, gt=0.0, le=10000.0)
     max_damping_n_s_per_m: float = Field(4.0, ge=0.0, le=100.0)
-    servo_rate_hz: float = Field(1000.0, gt=0.0)
 
 
 class Rendering(ConfigModel):
@@ -196,7 +195,9 @@ class Workspace(ConfigModel):
 
 
 class IntentSettings(ConfigModel):
-    """Intent confidence (SPEC 3)."""
+    """Intent confidence (SPEC 3): the intent tracker's segment (``window_s`` of valid
+    samples) and its tracking-loss rule (ci = 0 after more than ``tracking_loss_s``
+    without a valid sample; ``restart_after_loss``: the segment refills after one)."""
 
     window_s: float = Field(2.0, gt=0.0, le=30.0)
     tracking_loss_s: float = Field(0.75, gt=0.0, le=30.0)

@@ -3,75 +3,37 @@
 The console never touches controller or simulation state. It reads immutable
 :class:`Snapshot` objects (published on every new gaze sample and at least at
 ``publish_rate_hz``, 100 Hz by default) and sends :class:`Command` objects, which the
-core applies at a tick boundary. Parameter writes
-are validated here first (:class:`ParamsUpdate`), so an out-of-range value is refused
-whole, before anything is queued.
+core applies at a tick boundary. Parameter writes are checked against the runtime's
+:class:`~app.runtime.params.ParamSchema` (``param_schema()``, derived from its controller
+config) before anything is queued, so an out-of-range value is refused whole.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Annotated, Literal, Protocol
+from typing import Literal, Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
-AssistMode = Literal["none", "guidance", "boundary"]
-TaskName = Literal["grasping", "cutting"]
+from app.runtime.params import (
+    AssistMode,
+    ParamSchema,
+    ParamsOutOfRange,
+    ParamsUpdate,
+    TaskName,
+    TunableParams,
+)
+
+__all__ = [
+    "AssistMode",
+    "ParamSchema",
+    "ParamsOutOfRange",
+    "ParamsUpdate",
+    "TaskName",
+    "TunableParams",
+]
+
 TrialState = Literal["idle", "running", "succeeded", "failed", "stopped"]
-
-
-def _vec3(lo: float, hi: float):
-    return Annotated[list[Annotated[float, Field(ge=lo, le=hi)]], Field(min_length=3, max_length=3)]
-
-
-class TunableParams(BaseModel):
-    """Everything a supervisor may tune live. Units in the names; ranges are the
-    paper's (SPEC sections 5-7) or the device's limits."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    task: TaskName = "grasping"
-    mode: AssistMode = "boundary"
-    intent_adjusted: bool = True
-    # initial (task preset) boundary parameters, before adjustment by confidence
-    bottom_radius_m: float = Field(0.03, ge=0.01, le=0.07)
-    height_m: float = Field(0.05, ge=0.0, le=0.15)
-    wall_angle_deg: float = Field(60.0, ge=5.0, le=85.0)
-    threshold: float = Field(0.6, gt=0.0, lt=1.0)
-    max_adjust_bottom_radius_m: float = Field(-0.02, ge=-0.06, le=0.06)
-    max_adjust_height_m: float = Field(0.05, ge=-0.15, le=0.15)
-    max_adjust_wall_angle_deg: float = Field(25.0, ge=-80.0, le=80.0)
-    sigma: float = Field(0.4, ge=0.05, le=1.0)
-    d: _vec3(0.0, 1.0) = Field(default_factory=lambda: [0.3, 0.3, 1.0])
-    boundary_stiffness_n_per_m: float = Field(300.0, ge=0.0, le=400.0)
-    guidance_force_cap_n: float = Field(0.5, ge=0.0, le=3.3)
-
-
-class ParamsUpdate(BaseModel):
-    """A partial update of :class:`TunableParams` (PUT /api/params). Every field is
-    optional; the same ranges apply; unknown fields are refused."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    task: TaskName | None = None
-    mode: AssistMode | None = None
-    intent_adjusted: bool | None = None
-    bottom_radius_m: float | None = Field(None, ge=0.01, le=0.07)
-    height_m: float | None = Field(None, ge=0.0, le=0.15)
-    wall_angle_deg: float | None = Field(None, ge=5.0, le=85.0)
-    threshold: float | None = Field(None, gt=0.0, lt=1.0)
-    max_adjust_bottom_radius_m: float | None = Field(None, ge=-0.06, le=0.06)
-    max_adjust_height_m: float | None = Field(None, ge=-0.15, le=0.15)
-    max_adjust_wall_angle_deg: float | None = Field(None, ge=-80.0, le=80.0)
-    sigma: float | None = Field(None, ge=0.05, le=1.0)
-    d: _vec3(0.0, 1.0) | None = None
-    boundary_stiffness_n_per_m: float | None = Field(None, ge=0.0, le=400.0)
-    guidance_force_cap_n: float | None = Field(None, ge=0.0, le=3.3)
-
-    def apply_to(self, params: TunableParams) -> TunableParams:
-        changes = self.model_dump(exclude_none=True)
-        return TunableParams.model_validate({**params.model_dump(), **changes})
 
 
 # ---- commands (console -> core), applied at a tick boundary -------------------------
@@ -216,6 +178,7 @@ class RuntimeHandle(Protocol):
 
     def snapshot(self) -> Snapshot: ...
     def params(self) -> TunableParams: ...
+    def param_schema(self) -> ParamSchema: ...  # ranges and presets of the running config
     def submit(self, command: Command) -> None: ...
     def camera_frame(self) -> tuple[float, np.ndarray] | None: ...  # (t_s, HxWx3 uint8)
     def close(self) -> None: ...

@@ -55,6 +55,8 @@ DevicesConfig = Annotated[SimDevicesConfig | FakeDevicesConfig, Field(discrimina
 class RuntimeConfig(ConfigModel):
     """Rates (Hz), watchdog ages (s) and robot command limits (world frame, m, m/s)."""
 
+    # the task the runtime starts with (its preset boundary: controller.tasks.<task>)
+    task: Literal["grasping", "cutting"] = "grasping"
     haptic_rate_hz: float = Field(1000.0, ge=100.0, le=5000.0)
     robot_rate_hz: float = Field(20.0, ge=1.0, le=500.0)
     # snapshots into shared memory: at least this often, and on every new gaze sample

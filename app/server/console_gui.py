@@ -22,6 +22,8 @@ from pydantic import ValidationError
 
 from app.runtime.api import (
     CountAttempt,
+    ParamSchema,
+    ParamsOutOfRange,
     EStop,
     MarkOutcome,
     ParamsUpdate,
@@ -35,12 +37,12 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
-from app.server.presets import presets
 
 
 @dataclass(frozen=True)
 class SliderSpec:
-    """A GUI slider for one tunable parameter; ``to_si`` converts the shown unit to SI."""
+    """A GUI slider for one tunable parameter; ``to_si`` converts the shown unit to SI.
+    ``lo``/``hi`` (shown unit) come from the runtime's :class:`ParamSchema`."""
 
     key: str  # TunableParams field (``d.0`` .. ``d.2`` for the per-axis weights)
     label: str
@@ -51,28 +53,35 @@ class SliderSpec:
     folder: str = "Boundary (initial)"
 
 
-SLIDERS = (
-    SliderSpec("bottom_radius_m", "S bottom radius (cm)", 1.0, 7.0, 0.1, 0.01),
-    SliderSpec("height_m", "H height (cm)", 0.0, 15.0, 0.5, 0.01),
-    SliderSpec("wall_angle_deg", "theta wall angle (deg)", 5.0, 85.0, 1.0),
-    SliderSpec(
-        "boundary_stiffness_n_per_m",
-        "stiffness (N/m)",
-        0.0,
-        400.0,
-        10.0,
-        folder="Boundary (initial)",
-    ),
-    SliderSpec("threshold", "threshold t", 0.05, 0.95, 0.01, folder="Adjustment"),
-    SliderSpec("max_adjust_bottom_radius_m", "max adj. S (cm)", -6, 6, 0.5, 0.01, "Adjustment"),
-    SliderSpec("max_adjust_height_m", "max adj. H (cm)", -15, 15, 0.5, 0.01, "Adjustment"),
-    SliderSpec("max_adjust_wall_angle_deg", "max adj. theta (deg)", -80, 80, 1, 1.0, "Adjustment"),
-    SliderSpec("sigma", "sigma", 0.05, 1.0, 0.01, folder="Guidance"),
-    SliderSpec("d.0", "d x", 0.0, 1.0, 0.05, folder="Guidance"),
-    SliderSpec("d.1", "d y", 0.0, 1.0, 0.05, folder="Guidance"),
-    SliderSpec("d.2", "d z (depth)", 0.0, 1.0, 0.05, folder="Guidance"),
-    SliderSpec("guidance_force_cap_n", "force cap (N)", 0.0, 3.3, 0.05, folder="Guidance"),
+# (key, label, step in the shown unit, shown value * to_si = SI, folder); the range of
+# each is the schema's (the controller config's), never written here
+_SLIDER_LAYOUT = (
+    ("bottom_radius_m", "S bottom radius (cm)", 0.1, 0.01, "Boundary (initial)"),
+    ("height_m", "H height (cm)", 0.5, 0.01, "Boundary (initial)"),
+    ("wall_angle_deg", "theta wall angle (deg)", 1.0, 1.0, "Boundary (initial)"),
+    ("boundary_stiffness_n_per_m", "stiffness (N/m)", 10.0, 1.0, "Boundary (initial)"),
+    ("threshold", "threshold t", 0.01, 1.0, "Adjustment"),
+    ("max_adjust_bottom_radius_m", "max adj. S (cm)", 0.5, 0.01, "Adjustment"),
+    ("max_adjust_height_m", "max adj. H (cm)", 0.5, 0.01, "Adjustment"),
+    ("max_adjust_wall_angle_deg", "max adj. theta (deg)", 1.0, 1.0, "Adjustment"),
+    ("sigma", "sigma", 0.01, 1.0, "Guidance"),
+    ("d.0", "d x", 0.05, 1.0, "Guidance"),
+    ("d.1", "d y", 0.05, 1.0, "Guidance"),
+    ("d.2", "d z (depth)", 0.05, 1.0, "Guidance"),
+    ("guidance_force_cap_n", "force cap (N)", 0.05, 1.0, "Guidance"),
 )
+
+
+def sliders(schema: ParamSchema) -> tuple[SliderSpec, ...]:
+    """The panel's sliders with the ranges of ``schema`` (an open bound moves in by one
+    step, so the slider's end is an allowed value)."""
+    out = []
+    for key, label, step, to_si, folder in _SLIDER_LAYOUT:
+        r = schema.ranges[key.split(".")[0]]
+        lo = r.lo / to_si + (step if r.lo_open else 0.0)
+        hi = r.hi / to_si - (step if r.hi_open else 0.0)
+        out.append(SliderSpec(key, label, round(lo, 9), round(hi, 9), step, to_si, folder))
+    return tuple(out)
 
 
 def param_value(params: TunableParams, key: str) -> float:
@@ -194,6 +203,7 @@ class ClientPanel:
         self._inputs: list = []
         self._sliders: dict[str, tuple[SliderSpec, object]] = {}
         self._last_params = runtime.params()
+        self._schema = runtime.param_schema()
         self._build()
 
     # ---- build ----------------------------------------------------------------------
@@ -248,14 +258,14 @@ class ClientPanel:
             self.intent.on_update(
                 self._cb(lambda ev: self._set(ev, intent_adjusted=self.intent.value))
             )
-            self._presets = {pr.label: pr for pr in presets()}
+            self._presets = {pr.label: pr for pr in self._schema.presets()}
             self.preset = gui.add_dropdown(
                 "preset", ("(choose)", *self._presets), initial_value="(choose)", disabled=True
             )
             self.preset.on_update(self._cb(self._preset_chosen))
             self._inputs += [self.mode, self.task, self.intent, self.preset]
         folders: dict[str, object] = {}
-        for spec in SLIDERS:
+        for spec in sliders(self._schema):
             if spec.folder not in folders:
                 folders[spec.folder] = gui.add_folder(spec.folder)
             with folders[spec.folder]:
@@ -338,28 +348,24 @@ class ClientPanel:
     def _set(self, ev, **changes) -> None:
         if ev.client is None:  # our own programmatic sync, not a user action
             return
-        if not self.supervisor:
-            self._sync(self._rt.params(), force=True)
-            return
-        try:
-            update = ParamsUpdate(**changes)
-            self._last_params = update.apply_to(self._rt.params())
-        except ValidationError:
-            self._sync(self._rt.params(), force=True)
-            return
-        self._send(SetParams(update=update, who=self._who()))
+        self._send_update(lambda params: ParamsUpdate(**changes))
 
     def _slider_moved(self, ev, spec: SliderSpec, handle) -> None:
         if ev.client is None:
             return
+        self._send_update(lambda params: slider_update(params, spec, handle.value))
+
+    def _send_update(self, make: Callable[[TunableParams], ParamsUpdate]) -> None:
+        """Send the update ``make(params)`` as the supervisor, or undo the control's move
+        (an observer, or a value the schema refuses)."""
         params = self._rt.params()
         if not self.supervisor:
             self._sync(params, force=True)
             return
         try:
-            update = slider_update(params, spec, handle.value)
-            self._last_params = update.apply_to(params)
-        except ValidationError:
+            update = make(params)
+            self._last_params = self._schema.apply(params, update)
+        except (ValidationError, ParamsOutOfRange, ValueError):
             self._sync(params, force=True)
             return
         self._send(SetParams(update=update, who=self._who()))
@@ -367,8 +373,8 @@ class ClientPanel:
     def _preset_chosen(self, ev) -> None:
         if ev.client is None or self.preset.value not in self._presets:
             return
-        pr = self._presets[self.preset.value]
-        self._set(ev, **pr.update())
+        update = self._presets[self.preset.value].update()
+        self._send_update(lambda params: update)
 
     # ---- refresh --------------------------------------------------------------------
 

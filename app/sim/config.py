@@ -31,17 +31,15 @@ class EyeConfig(ConfigModel):
 
 
 class ScreenConfig(ConfigModel):
-    """The operator's screen and where the camera image is shown on it (screen px)."""
+    """The simulated operator's screen: resolution (px), size (cm) and viewing distance
+    (cm). Where the camera image is drawn on it is the gaze config's ``video_pane`` (the
+    one placement both the simulated eye and the gaze pipeline use)."""
 
     width_px: int = Field(1920, ge=320)
     height_px: int = Field(1080, ge=240)
     width_cm: float = Field(53.1, gt=0)
     height_cm: float = Field(29.9, gt=0)
     distance_cm: float = Field(60.0, gt=0)
-    pane_x_px: float = 320.0
-    pane_y_px: float = 60.0
-    pane_width_px: float = Field(1280.0, gt=0)
-    pane_height_px: float = Field(960.0, gt=0)
 
 
 class OperatorPopulation(ConfigModel):
@@ -90,9 +88,10 @@ class DetectorConfig(ConfigModel):
 
 
 class TrialGazeFilters(ConfigModel):
-    """Gaze-to-target filters (SPEC 4, beyond the paper) that headless simulated trials
-    switch on when no gaze config is given: the simulated camera sees the hand occlude
-    the target on the final approach, and glances land on the bare table. None = off."""
+    """Gaze-to-target filters (SPEC 4, beyond the paper) switched on while the gaze is
+    the simulated eye's, for each filter ``gaze.target`` leaves off (null): the simulated
+    camera sees the hand occlude the target on the final approach, and glances land on
+    the bare table. A value set in ``gaze.target`` wins. None = off."""
 
     ee_exclusion_radius_px: float | None = Field(25.0, ge=0.0)
     object_min_height_m: float | None = Field(0.02, ge=0.0)  # above the table (z = 0)
@@ -124,6 +123,7 @@ class SimConfig(ConfigModel):
     """Everything the simulated device set needs (``configs/sim.yaml``)."""
 
     physics_timestep_s: float = Field(0.002, ge=0.0005, le=0.004)
+    seed: int = Field(0, ge=0)  # scene layout of the first trial (demo, serve)
     participant: int | None = None  # None: drawn from the trial seed
     eye: EyeConfig = EyeConfig()
     screen: ScreenConfig = ScreenConfig()
@@ -132,10 +132,6 @@ class SimConfig(ConfigModel):
     detectors: DetectorConfig = DetectorConfig()
     trial_gaze_filters: TrialGazeFilters = TrialGazeFilters()
     person: PersonConfig = PersonConfig()
-    # device workspace -> world, used only when the controller's WorkspaceMapping is not
-    # available: p_world = R (scale p_device) + world_center (the controller's defaults)
-    device_scale: float = Field(4.0, gt=0.0, le=20.0)
-    device_world_center_m: tuple[float, float, float] = (0.45, 0.0, 0.24)
 
 
 DEFAULT_SIM_YAML = CONFIG_DIR / "sim.yaml"

@@ -42,6 +42,22 @@ class Attention:
     extras_world_m: tuple[tuple[float, float, float], ...] = ()
 
 
+@dataclass(frozen=True)
+class PanePlacement:
+    """Where the camera image is drawn on the operator's screen (screen px); the gaze
+    pipeline maps screen px back to image px with the same placement (the system builds
+    both from ``gaze.video_pane``)."""
+
+    x_px: float
+    y_px: float
+    width_px: float
+    height_px: float
+
+    @classmethod
+    def full_screen(cls, screen: ScreenConfig) -> PanePlacement:
+        return cls(0.0, 0.0, float(screen.width_px), float(screen.height_px))
+
+
 def px_per_deg(screen: ScreenConfig) -> float:
     """Screen px per degree of visual angle at the screen centre."""
     cm_per_px = 0.5 * (screen.width_cm / screen.width_px + screen.height_cm / screen.height_px)
@@ -52,7 +68,7 @@ class SimEye:
     """Generates :class:`GazeSample` on the operator's screen (px), seeded.
 
     ``image_px_of(p_world)`` projects a world point into the camera image (u, v) px;
-    the pane placement of ``screen`` maps that onto the screen.
+    ``pane`` maps that onto the screen.
     """
 
     def __init__(
@@ -62,11 +78,13 @@ class SimEye:
         image_size_px: tuple[int, int],
         image_px_of: Callable[[tuple[float, float, float]], tuple[float, float]],
         *,
+        pane: PanePlacement,
         rng: np.random.Generator,
         t0_s: float = 0.0,
     ) -> None:
         self.cfg = config
         self.screen = screen
+        self.pane = pane
         self.image_w, self.image_h = image_size_px
         self.image_px_of = image_px_of
         self.rng = rng
@@ -96,17 +114,17 @@ class SimEye:
 
     # ---- mapping -------------------------------------------------------------------
     def image_to_screen(self, u_px: float, v_px: float) -> tuple[float, float]:
-        s = self.screen
+        p = self.pane
         return (
-            s.pane_x_px + u_px / self.image_w * s.pane_width_px,
-            s.pane_y_px + v_px / self.image_h * s.pane_height_px,
+            p.x_px + u_px / self.image_w * p.width_px,
+            p.y_px + v_px / self.image_h * p.height_px,
         )
 
     def screen_to_image(self, x_px: float, y_px: float) -> tuple[float, float]:
-        s = self.screen
+        p = self.pane
         return (
-            (x_px - s.pane_x_px) / s.pane_width_px * self.image_w,
-            (y_px - s.pane_y_px) / s.pane_height_px * self.image_h,
+            (x_px - p.x_px) / p.width_px * self.image_w,
+            (y_px - p.y_px) / p.height_px * self.image_h,
         )
 
     def _aim_point_world(self, att: Attention) -> tuple[float, float, float]:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from app.sim.config import EyeConfig, ScreenConfig
-from app.sim.eye import Attention, SimEye
+from app.sim.eye import Attention, PanePlacement, SimEye
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 SHIPPED_MODEL = DATA_DIR / "intent_model_sim_60hz.json"
@@ -48,19 +48,12 @@ def simulate_session(
     scr = screen or ScreenConfig()
     rng = np.random.default_rng([int(seed), 101])
     # the collection screen is the whole screen: image px == screen px
-    full = scr.model_copy(
-        update={
-            "pane_x_px": 0.0,
-            "pane_y_px": 0.0,
-            "pane_width_px": float(scr.width_px),
-            "pane_height_px": float(scr.height_px),
-        }
-    )
     sim_eye = SimEye(
         eye_cfg,
-        full,
+        scr,
         (scr.width_px, scr.height_px),
         lambda p: (p[0], p[1]),
+        pane=PanePlacement.full_screen(scr),
         rng=np.random.default_rng([int(seed), 102]),
     )
     centre = (scr.width_px / 2.0, scr.height_px / 2.0, 0.0)

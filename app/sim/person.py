@@ -47,14 +47,14 @@ class PersonOperator:
         self.world = world
         self.cfg = config or PersonConfig()
         self.kind = "simulated"
-        s = world.cfg.screen
+        s = world.pane  # the camera image's place on the screen (gaze.video_pane)
         k = world.camera.intrinsics
         self.image_size_px = (int(k.width_px), int(k.height_px))
         self.pane = VideoPane(
-            x_px=s.pane_x_px,
-            y_px=s.pane_y_px,
-            width_px=s.pane_width_px,
-            height_px=s.pane_height_px,
+            x_px=s.x_px,
+            y_px=s.y_px,
+            width_px=s.width_px,
+            height_px=s.height_px,
             image_width_px=int(k.width_px),
             image_height_px=int(k.height_px),
         )

@@ -1,0 +1,1 @@
+"""The haptic device kind: its stand-ins (sim, fake) and adapters, chosen by ``type:``."""

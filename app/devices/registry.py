@@ -1,0 +1,191 @@
+"""The device registry: device kind -> ``type:`` name -> config model + factory.
+
+As in LeRobot, a device is chosen in config by ``type:`` and built from its own typed
+config. Adding one is one module (the adapter, with its config model) and one
+:func:`register` call in :mod:`app.devices.catalog`. The factory is registered by import
+path (``"module.path:function"``), so an optional vendor SDK is imported only when that
+type is actually built; a missing SDK raises :class:`DeviceUnavailable` naming the pip
+extra and the system library to install.
+
+A factory is called as ``factory(cfg, context)`` with the type's validated config and the
+:class:`DeviceContext` the composition root hands out (the clock, the simulated world when
+one runs). The devices config (``configs/devices.yaml``) names one type per kind::
+
+    gaze:   {type: sim}          # sim | fake | ... (see `entries("gaze")`)
+    haptic: {type: sim}
+    depth:  {type: sim}
+    robot:  {type: sim}
+
+each mapping also holding that type's settings (``gaze: {type: lsl, stream_name: X}``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from pydantic import ValidationError
+
+from app.config.base import ConfigModel, describe_validation_error
+
+KINDS = ("gaze", "haptic", "depth", "robot")
+
+
+class DeviceUnavailable(RuntimeError):
+    """A configured device type cannot be built here (its SDK or system library is
+    missing); the message says what to install."""
+
+
+@dataclass(frozen=True)
+class DeviceEntry:
+    """One registered device type."""
+
+    kind: str
+    type_name: str
+    config_model: type[ConfigModel]
+    factory: str  # "module.path:function", imported when built
+    extra: str | None = None  # pip extra with the SDK, e.g. "lsl" -> pip install gazeguide[lsl]
+    system_libs: tuple[str, ...] = ()
+    summary: str = ""
+
+
+@dataclass
+class DeviceContext:
+    """What a factory may use besides its own config.
+
+    ``clock``: the clock every device stamps its samples on. ``sim_world``: the running
+    simulated world (``app.sim.world.SimWorld``) when any device is simulated, else None.
+    ``fake_clock``: the settable clock of the fakes (tests) when any device is a fake.
+    """
+
+    clock: Callable[[], float]
+    sim_world: Any = None
+    fake_clock: Any = None
+    built: dict[str, Any] = field(default_factory=dict)  # kind -> device built so far
+
+
+_ENTRIES: dict[tuple[str, str], DeviceEntry] = {}
+_LOCK = threading.Lock()
+_CATALOG_LOADED = False
+
+
+def register(
+    kind: str,
+    type_name: str,
+    *,
+    config_model: type[ConfigModel],
+    factory: str,
+    extra: str | None = None,
+    system_libs: tuple[str, ...] | list[str] | None = None,
+    summary: str = "",
+) -> DeviceEntry:
+    """Register ``type_name`` for device ``kind``.
+
+    ``config_model`` must have a field ``type: Literal["<type_name>"]``; ``factory`` is
+    ``"module.path:function"``. Registering the same (kind, type) twice with a different
+    entry is refused (two modules claiming one name is a bug)."""
+    if kind not in KINDS:
+        raise ValueError(f"device kind {kind!r}: expected one of {', '.join(KINDS)}")
+    type_field = config_model.model_fields.get("type")
+    if type_field is None or getattr(type_field.annotation, "__args__", (None,)) != (type_name,):
+        raise ValueError(
+            f"{config_model.__name__} must have a field type: Literal[{type_name!r}]"
+        )
+    if ":" not in factory:
+        raise ValueError(f"factory {factory!r}: expected 'module.path:function'")
+    entry = DeviceEntry(
+        kind=kind,
+        type_name=type_name,
+        config_model=config_model,
+        factory=factory,
+        extra=extra,
+        system_libs=tuple(system_libs or ()),
+        summary=summary,
+    )
+    with _LOCK:
+        old = _ENTRIES.get((kind, type_name))
+        if old is not None and old != entry:
+            raise ValueError(f"device {kind}/{type_name} is already registered ({old.factory})")
+        _ENTRIES[(kind, type_name)] = entry
+    return entry
+
+
+def _ensure_catalog() -> None:
+    global _CATALOG_LOADED
+    if not _CATALOG_LOADED:
+        _CATALOG_LOADED = True
+        importlib.import_module("app.devices.catalog")
+
+
+def entries(kind: str | None = None) -> list[DeviceEntry]:
+    """Registered types (of ``kind``, or all), sorted by kind then type."""
+    _ensure_catalog()
+    if kind is not None and kind not in KINDS:
+        raise ValueError(f"device kind {kind!r}: expected one of {', '.join(KINDS)}")
+    return sorted(
+        (e for e in _ENTRIES.values() if kind is None or e.kind == kind),
+        key=lambda e: (KINDS.index(e.kind), e.type_name),
+    )
+
+
+def entry(kind: str, type_name: str) -> DeviceEntry:
+    _ensure_catalog()
+    found = _ENTRIES.get((kind, type_name))
+    if found is None:
+        known = ", ".join(e.type_name for e in entries(kind)) or "none"
+        raise ValueError(f"unknown {kind} device type {type_name!r} (known: {known})")
+    return found
+
+
+def config_for(kind: str, data: Mapping[str, Any] | ConfigModel) -> ConfigModel:
+    """Validate one kind's mapping (``{type: ..., settings...}``) into its type's model.
+
+    Raises ``ValueError`` naming the kind, key, value and what is allowed."""
+    if isinstance(data, ConfigModel):
+        entry(kind, str(getattr(data, "type", "")))  # a known type of this kind
+        return data
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{kind}: expected a mapping with a 'type' key, got {data!r}")
+    type_name = data.get("type")
+    if not isinstance(type_name, str):
+        known = ", ".join(e.type_name for e in entries(kind))
+        raise ValueError(f"{kind}.type missing or not a name (known: {known})")
+    model = entry(kind, type_name).config_model
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as exc:
+        lines = [describe_validation_error(e, kind) for e in exc.errors()]
+        raise ValueError("; ".join(lines)) from None
+
+
+def _load_factory(e: DeviceEntry) -> Callable[[ConfigModel, DeviceContext], Any]:
+    module_name, _, attr = e.factory.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        if (exc.name or "").split(".")[0] == "app":
+            raise  # our own module is broken: no hint would be true
+        # An SDK missing below our own adapter module: say what to install.
+        hint = []
+        if e.extra:
+            hint.append(f"pip install 'gazeguide[{e.extra}]'")
+        if e.system_libs:
+            hint.append("system library: " + ", ".join(e.system_libs))
+        how = "; ".join(hint) or "see the adapter's docstring"
+        raise DeviceUnavailable(
+            f"{e.kind} device type {e.type_name!r} is not available here "
+            f"({exc.name or exc}): {how}"
+        ) from exc
+    return getattr(module, attr)
+
+
+def build(kind: str, cfg: ConfigModel | Mapping[str, Any], context: DeviceContext) -> Any:
+    """Build the ``kind`` device ``cfg`` describes (not connected yet)."""
+    model = config_for(kind, cfg)
+    e = entry(kind, str(model.type))  # type: ignore[attr-defined]
+    device = _load_factory(e)(model, context)
+    context.built[kind] = device
+    return device

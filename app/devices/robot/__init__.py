@@ -1,0 +1,1 @@
+"""The robot device kind: its stand-ins (sim, fake) and adapters, chosen by ``type:``."""

@@ -1,0 +1,157 @@
+"""Build the devices and the core from one :class:`~app.system.config.SystemConfig`.
+
+These two functions are the only way the system's parts are put together: the real-time
+process runs them (``start_runtime`` hands them over as picklable partials), headless
+trials call them in-process, tests call them to look at what a config really builds.
+
+- :func:`build_devices`: one device per kind through the registry (``devices.<kind>.type``);
+  when any of them is ``sim`` the MuJoCo world is built first (task ``runtime.task``,
+  scene seed ``sim.seed``, the controller's workspace mapping taught to the simulated
+  operator) and handed to the simulated devices; what the simulation adds beyond the four
+  kinds is the set's typed :class:`~app.devices.sim_controls.SimControls`.
+- :func:`build_core`: the runtime core over those devices with the controller, gaze and
+  runtime sections, the live parameters of ``runtime.task`` (its preset boundary) and,
+  when the gaze source is the simulated eye, the simulation's synthetic intent model.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+from app.devices.base import DeviceSet
+from app.devices.registry import KINDS, DeviceContext, build
+from app.devices.sim_controls import SimControls
+from app.gaze.config import GazeConfig
+from app.runtime.api import TunableParams
+from app.runtime.core import Core
+from app.runtime.params import ParamSchema
+from app.system.config import SystemConfig
+
+
+def build_sim_world(cfg: SystemConfig, *, task: str | None = None, seed: int | None = None):
+    """The simulated world (SIMULATION) of ``task`` (default ``runtime.task``) and scene
+    ``seed`` (default ``sim.seed``), its operator taught the controller's mapping and its
+    eye drawing on the gaze config's video pane."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from app.sim.world import SimWorld
+
+    return SimWorld(
+        task or cfg.runtime.task,
+        seed=cfg.sim.seed if seed is None else seed,
+        config=cfg.sim,
+        device_to_world=cfg.controller.workspace.mapping().device_to_world,
+        pane=cfg.gaze.video_pane.to_pane(),
+    )
+
+
+def build_devices(
+    cfg: SystemConfig,
+    *,
+    task: str | None = None,
+    seed: int | None = None,
+    trial_monitor: bool = True,
+    connect: bool = True,
+) -> DeviceSet:
+    """The device set ``cfg.devices`` describes (connected unless ``connect=False``).
+
+    ``task``/``seed`` override ``runtime.task``/``sim.seed`` for the simulated world;
+    ``trial_monitor=False`` leaves simulated trials undecided (benchmarks keep one trial
+    open)."""
+    types = cfg.devices.types()
+    world = build_sim_world(cfg, task=task, seed=seed) if cfg.devices.any_sim else None
+    clock = (lambda: float(world.t_s)) if world is not None else time.monotonic
+    context = DeviceContext(clock=clock, sim_world=world)
+    built = {kind: build(kind, getattr(cfg.devices, kind), context) for kind in KINDS}
+    sim = None
+    if world is not None:
+        sim = SimControls(
+            world=world,
+            # the simulated trial is judged only when every device is the simulation's
+            trial_monitor=world.current_monitor() if cfg.devices.all_sim and trial_monitor else None,
+            operator_input=world.person,
+            clock=clock,
+        )
+    elif set(types.values()) == {"fake"}:
+        from app.devices.fake_set import fake_controls
+
+        sim = fake_controls(built["haptic"], built["gaze"], clock)
+    devices = DeviceSet(
+        haptic=built["haptic"],
+        gaze=built["gaze"],
+        camera=built["depth"],
+        robot=built["robot"],
+        simulated=sim is not None,
+        sim=sim,
+    )
+    if connect:
+        for d in devices.all():
+            if not d.is_connected:
+                d.connect()
+    return devices
+
+
+def trial_gaze_config(cfg: SystemConfig) -> GazeConfig:
+    """The gaze config the core uses: ``cfg.gaze``, and when the gaze source is the
+    simulated eye, ``sim.trial_gaze_filters`` filling the target filters ``gaze.target``
+    leaves off (null). A filter set in ``gaze.target`` always wins."""
+    gaze = cfg.gaze
+    if cfg.devices.types()["gaze"] != "sim":
+        return gaze
+    f, t = cfg.sim.trial_gaze_filters, gaze.target
+    target = t.model_dump()
+    if t.ee_exclusion_radius_px is None:
+        target["ee_exclusion_radius_px"] = f.ee_exclusion_radius_px
+    if t.support_z_m is None and f.object_min_height_m is not None:
+        target.update(support_z_m=0.0, min_height_m=f.object_min_height_m)
+    return gaze.model_copy(update={"target": type(t).model_validate(target)})
+
+
+def param_schema(cfg: SystemConfig) -> ParamSchema:
+    """Ranges, presets and defaults of the live parameters (from ``cfg.controller``)."""
+    return ParamSchema.from_controller_config(cfg.controller)
+
+
+def initial_params(cfg: SystemConfig, **changes: Any) -> TunableParams:
+    """The live parameters a runtime starts with: ``runtime.task``'s preset, then
+    ``changes`` (e.g. ``mode=``, ``intent_adjusted=``)."""
+    return param_schema(cfg).initial(changes.pop("task", cfg.runtime.task), **changes)
+
+
+def build_core(
+    devices: DeviceSet,
+    cfg: SystemConfig,
+    *,
+    params: TunableParams | None = None,
+    recorder: Any = None,
+    intent_model: Any = None,
+) -> Core:
+    """The runtime core over ``devices``: the real controller and gaze pipeline from
+    ``cfg``; the simulation's synthetic intent model when the gaze is the simulated eye
+    and no ``intent_model`` is given (flagged ``intent_model_synthetic``)."""
+    synthetic = False
+    if intent_model is None and cfg.devices.types()["gaze"] == "sim":
+        from app.sim.intent_fit import sim_intent_model_for
+
+        intent_model = sim_intent_model_for(cfg.sim.eye)
+        synthetic = True
+    return Core(
+        devices,
+        controller_config=cfg.controller,
+        gaze_config=trial_gaze_config(cfg),
+        runtime_config=cfg.runtime,
+        intent_model=intent_model,
+        params=params if params is not None else initial_params(cfg),
+        param_schema=param_schema(cfg),
+        recorder=recorder,
+        intent_model_synthetic=synthetic,
+    )
+
+
+def core_factory(
+    cfg: SystemConfig, devices: DeviceSet, *, runtime_config, params, recorder
+) -> Core:
+    """``start_runtime``'s core factory (``functools.partial(core_factory, cfg)``)."""
+    return build_core(devices, cfg.model_copy(update={"runtime": runtime_config}), params=params,
+                      recorder=recorder)  # fmt: skip

@@ -1,0 +1,208 @@
+"""``gazeguide demo``, ``gazeguide serve`` and ``gazeguide trial``: each parses its
+arguments, loads the one system config (``--config FILE_OR_DIR``, ``--set KEY=VALUE``)
+and calls a builder of :mod:`app.system`.
+
+- ``demo``: everything in simulation (labelled so everywhere), trials in a loop;
+- ``serve``: the console for the devices the config names (``devices.*.type``);
+- ``trial``: one headless simulated trial, its result printed (``--json``: one object).
+
+``demo`` and ``serve`` print the URLs and the supervisor token and shut down on Ctrl-C
+(SIGINT) or SIGTERM within about 2 s with the ports freed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+
+from app.config.base import ConfigError
+from app.system.cli_args import add_config_arguments, system_config_from_args
+from app.system.config import SystemConfig
+
+
+def register(subparsers) -> None:
+    demo = subparsers.add_parser(
+        "demo",
+        help="run the whole loop in simulation with the browser console",
+        description="Simulated eye and operator running trials in a loop, the runtime, "
+        "the viser console and the HTTP API (SIMULATION). Prints the URLs and the "
+        "supervisor token. --task and --seed are runtime.task and sim.seed.",
+    )
+    add_config_arguments(demo)
+    _console_arguments(demo)
+    demo.add_argument("--task", choices=("grasping", "cutting"), default=None)
+    demo.add_argument("--seed", type=int, default=None, help="scene seed of the first trial")
+    demo.add_argument(
+        "--no-loop",
+        action="store_true",
+        help="do not start trials automatically (by default a new trial starts a few "
+        "seconds after one succeeds or fails; one stopped by a person is left stopped)",
+    )
+    demo.set_defaults(func=run_demo)
+
+    serve = subparsers.add_parser(
+        "serve",
+        help="serve the console for a device configuration",
+        description="Start the runtime for the devices the config names (devices.*.type) "
+        "and serve the console.",
+    )
+    add_config_arguments(serve)
+    _console_arguments(serve)
+    serve.set_defaults(func=run_serve)
+
+    trial = subparsers.add_parser(
+        "trial",
+        help="run one simulated trial (MuJoCo scene, simulated eye and hand, real controller)",
+        description="Run one whole trial with the simulated devices and the real "
+        "controller and print its result. Everything reported is SIMULATION.",
+    )
+    add_config_arguments(trial)
+    trial.add_argument("--task", choices=("grasping", "cutting"), required=True)
+    trial.add_argument("--assist", choices=("none", "guidance", "boundary"), required=True)
+    trial.add_argument(
+        "--no-intent",
+        action="store_true",
+        help="assistance without intent adjustment (guidance gain 1, the task's boundary)",
+    )
+    trial.add_argument("--seed", type=int, default=0, help="trial seed (layout, noise)")
+    trial.add_argument("--participant", type=int, default=None, help="simulated participant")
+    trial.add_argument("--headless", action="store_true", help="no console (the only mode)")
+    trial.add_argument("--json", action="store_true", help="print one JSON object")
+    trial.set_defaults(func=run_trial_command)
+
+
+def _console_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8080, help="viser console port (default 8080)")
+    p.add_argument("--api-port", type=int, default=8000, help="HTTP API port (default 8000)")
+    p.add_argument("--token", default=None, help="supervisor token (default: random)")
+
+
+def _load(args, command: str, extra_overrides: list[str] = ()) -> SystemConfig | None:
+    try:
+        cfg = system_config_from_args(args)
+        return cfg.with_overrides(list(extra_overrides))
+    except ConfigError as exc:
+        print(f"gazeguide {command}: {exc}", file=sys.stderr)
+        return None
+
+
+def _console_config(args):
+    from app.server.console import ConsoleConfig
+
+    return ConsoleConfig(
+        host=args.host, viser_port=args.port, api_port=args.api_port, token=args.token
+    )
+
+
+def run_demo(args) -> int:
+    extra = []
+    if args.task is not None:
+        extra.append(f"runtime.task={args.task}")
+    if args.seed is not None:
+        extra.append(f"sim.seed={args.seed}")
+    cfg = _load(args, "demo", extra)
+    if cfg is None:
+        return 2
+    if not cfg.devices.all_sim:
+        print(
+            f"gazeguide demo: runs everything in simulation, but the config names devices "
+            f"{cfg.devices.types()}; use gazeguide serve for real devices",
+            file=sys.stderr,
+        )
+        return 2
+    return _serve(args, cfg, banner="gazeguide demo (SIMULATION)", trial_loop=not args.no_loop)
+
+
+def run_serve(args) -> int:
+    cfg = _load(args, "serve")
+    if cfg is None:
+        return 2
+    label = " (SIMULATION)" if cfg.devices.any_sim else ""
+    return _serve(args, cfg, banner=f"gazeguide serve ({args.config or 'defaults'}){label}")
+
+
+def _serve(args, cfg: SystemConfig, *, banner: str, trial_loop: bool = False) -> int:
+    from app.system.demo_loop import TrialLoop
+    from app.system.runtime import build_console, start_runtime
+
+    try:
+        console_cfg = _console_config(args)
+    except ValueError as exc:
+        print(f"{banner}: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+
+    def _on_signal(signum, frame):
+        stop.set()
+
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        print("starting the runtime ...", flush=True)
+        try:
+            runtime = start_runtime(cfg)
+        except (RuntimeError, OSError, TimeoutError) as exc:
+            print(f"{banner}: cannot start the runtime: {exc}", file=sys.stderr)
+            return 1
+        console = build_console(cfg, runtime, console_cfg)
+        try:
+            try:
+                console.start()
+            except (RuntimeError, OSError) as exc:
+                print(f"{banner}: cannot start: {exc}", file=sys.stderr)
+                return 1
+            urls = console.urls()
+            print(banner, flush=True)
+            print(f"  console (supervisor/observers): {urls['console']}", flush=True)
+            print(f"  operator screen:                {urls['operator']}", flush=True)
+            print(f"  API docs:                       {urls['api_docs']}", flush=True)
+            print(f"  supervisor token:               {console.token}", flush=True)
+            print("  Ctrl-C to stop", flush=True)
+            loop = TrialLoop(runtime, first_seed=cfg.sim.seed) if trial_loop else None
+            while not stop.wait(0.2):
+                if loop is not None:
+                    loop.poll()
+        finally:
+            console.close()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    print("stopped", flush=True)
+    return 0
+
+
+def run_trial_command(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    cfg = _load(args, "trial")
+    if cfg is None:
+        return 2
+    from app.system.trial import run_trial
+
+    try:
+        result = run_trial(
+            cfg,
+            task=args.task,
+            assist=args.assist,
+            intent_adjusted=not args.no_intent,
+            seed=args.seed,
+            participant=args.participant,
+        )
+    except ValueError as exc:
+        print(f"gazeguide trial: {exc}", file=sys.stderr)
+        return 2
+    d = result.to_json_dict()
+    if args.json:
+        print(json.dumps(d))
+    else:
+        outcome = "success" if d["success"] else f"failure ({d['failure_reason']})"
+        print(
+            f"SIMULATION trial {d['task']}/{d['assist']}"
+            f"{'' if d['intent_adjusted'] else ' (no intent)'} seed {d['seed']}: {outcome}, "
+            f"task time {d['time_s']:.2f} s, {d['attempts']} attempt(s), "
+            f"{d['sim_time_s']:.1f} s simulated in {d['wall_time_s']:.2f} s wall"
+        )
+    return 0

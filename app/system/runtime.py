@@ -1,0 +1,61 @@
+"""Start the real-time runtime (the core in its own process) and the console from one
+system config: what ``gazeguide demo`` and ``gazeguide serve`` run."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+from app.runtime.process import RuntimeProcessHandle
+from app.runtime.process import start_runtime as start_core_process
+from app.system.build import build_devices, core_factory, initial_params, param_schema
+from app.system.config import SystemConfig
+
+
+def start_runtime(
+    cfg: SystemConfig,
+    *,
+    record: bool | None = None,
+    recording_dir: str | None = None,
+    trial_monitor: bool = True,
+    **kw: Any,
+) -> RuntimeProcessHandle:
+    """The core process for ``cfg`` (devices, controller, gaze, runtime sections), its
+    recorder (``runtime.recording``, study ``runtime.study``) and, when the scene is
+    simulated, the camera image rendered console-side. ``kw`` goes to
+    :func:`app.runtime.process.start_runtime` (``keep_periods``, ``start_timeout_s``)."""
+    frames = None
+    if cfg.devices.any_sim:
+        from app.sim.frames import SimFrameRenderer
+
+        frames = functools.partial(SimFrameRenderer, cfg.runtime.task, cfg.sim.seed)
+    return start_core_process(
+        device_factory=functools.partial(build_devices, cfg, trial_monitor=trial_monitor),
+        core_factory=functools.partial(core_factory, cfg),
+        runtime_config=cfg.runtime,
+        params=initial_params(cfg),
+        param_schema=param_schema(cfg),
+        record=record,
+        recording_dir=recording_dir,
+        study=cfg.runtime.study,
+        frame_renderer_factory=frames,
+        **kw,
+    )
+
+
+def console_scene(cfg: SystemConfig) -> tuple[str, int] | None:
+    """(task, scene seed) of the simulated scene the console mirrors; None without one."""
+    return (cfg.runtime.task, cfg.sim.seed) if cfg.devices.any_sim else None
+
+
+def build_console(cfg: SystemConfig, runtime, console_config=None, *, owns_runtime: bool = True):
+    """The console (viser scene and panels, HTTP API) over ``runtime``, mirroring the
+    simulated scene ``cfg`` builds (if any). ``console_config``: where it listens."""
+    from app.server.console import Console, ConsoleConfig
+
+    return Console(
+        runtime,
+        config=console_config if console_config is not None else ConsoleConfig(),
+        owns_runtime=owns_runtime,
+        scene=console_scene(cfg),
+    )
