@@ -45,21 +45,26 @@ class GazeFromOperator:
     """Operator input -> the fake tracker: it fixates the given point from now on (at its
     rate), as a mouse held over the camera image would."""
 
+    kind = "person"  # the bench's browser is the operator
+
     def __init__(self, gaze) -> None:
         self._gaze = gaze
 
-    def apply_operator_input(self, cmd) -> None:
+    def set_kind(self, kind: str) -> None:
+        self.kind = kind
+
+    def apply(self, cmd) -> None:
         if cmd.gaze_x_px is not None and cmd.gaze_y_px is not None:
             self._gaze.fixate_px = (float(cmd.gaze_x_px), float(cmd.gaze_y_px))
 
 
 def bench_device_factory():
     """Runs in the core process: fake devices whose gaze the browser operator sets."""
-    from app.runtime.fakes import make_fake_devices
+    from app.devices.fake_set import make_fake_devices
 
     ds = make_fake_devices(time.monotonic)
     ds.gaze.fixate_px = (320.0, 240.0)
-    ds.extras["operator_input"] = GazeFromOperator(ds.gaze)
+    ds.sim.operator_input = GazeFromOperator(ds.gaze)
     return ds
 
 

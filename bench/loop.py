@@ -8,9 +8,8 @@ the console in this process publishing to plain WebSocket clients of ``/api/stre
 (wall clock, measured in the core process), the fraction of ticks later than 2 ms and
 whether SCHED_FIFO was granted. Targets: p99 <= 1.1 ms, late <= 0.1 %.
 
-Fallbacks, each named in the JSON: no ``app.sim`` -> fake devices (``devices: "fake"``);
-no console -> 3 reader processes of the shared-memory snapshot at 30 Hz
-(``publishing: "shm-readers"``).
+The runtime is built from the system config as ``gazeguide demo`` builds it (``--fake``:
+the real controller over the fake devices, ``devices: "fake"`` in the JSON).
 
     .venv/bin/python bench/loop.py --json --seconds 20
     .venv/bin/python bench/loop.py --json --seconds 20 --publish-hz 30 --no-publish-on-gaze
@@ -37,16 +36,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from app.runtime.api import StartTrial, StopTrial  # noqa: E402
-
-
-def _sim_devices_one_long_trial(task: str, seed: int):
-    """The simulation's devices without the trial monitor, so the one trial the bench
-    starts stays open (and recorded) for the whole window. Runs in the core process."""
-    from app.runtime.sim_setup import sim_device_factory
-
-    devices = sim_device_factory(task, seed)
-    devices.extras.pop("trial_monitor", None)
-    return devices
 
 
 def _free_port() -> int:
@@ -151,13 +140,23 @@ def main(argv=None) -> int:
     if args.seconds <= 0:
         ap.error("--seconds must be > 0")
 
-    from app.runtime import process as rp
-    from app.runtime.config import RuntimeConfig
+    from app.system.config import load_system_config
+    from app.system.runtime import start_runtime
 
-    pub: dict = {"publish_on_gaze": not args.no_publish_on_gaze}
+    overrides = [
+        f"runtime.task={args.task}",
+        f"sim.seed={args.seed}",
+        f"runtime.realtime.priority_enabled={str(not args.no_realtime).lower()}",
+        f"runtime.publish_on_gaze={str(not args.no_publish_on_gaze).lower()}",
+    ]
     if args.publish_hz is not None:
-        pub["publish_rate_hz"] = args.publish_hz
-    rt_cfg = RuntimeConfig(realtime={"priority_enabled": not args.no_realtime}, **pub)
+        overrides.append(f"runtime.publish_rate_hz={args.publish_hz}")
+    devices = "fake" if args.fake else "sim"
+    if args.fake:  # the real controller over the fakes, a steady fixation
+        overrides += [f"devices.{k}.type=fake" for k in ("gaze", "haptic", "depth", "robot")]
+        overrides.append("devices.gaze.fixate_px=[400, 300]")
+    system_cfg = load_system_config(None, overrides)
+    rt_cfg = system_cfg.runtime
     rec_dir = tempfile.mkdtemp(prefix="gazeguide-bench-")
     result: dict = {"simulation": True, "seconds": args.seconds, "task": args.task}
     ctx = mp.get_context("spawn")
@@ -168,49 +167,15 @@ def main(argv=None) -> int:
     ready = ctx.Queue()
     stop = ctx.Event()
     try:
-        devices = "sim"
-        if not args.fake:
-            try:
-                import functools
-
-                import app.sim.world  # noqa: F401
-                from app.runtime.sim_setup import SimFrameRenderer, sim_core_factory, task_params
-
-                handle = rp.start_runtime(
-                    device_factory=functools.partial(
-                        _sim_devices_one_long_trial, args.task, args.seed
-                    ),
-                    core_factory=sim_core_factory,
-                    runtime_config=rt_cfg,
-                    params=task_params(args.task),
-                    recording_dir=rec_dir,
-                    frame_renderer_factory=functools.partial(
-                        SimFrameRenderer, args.task, args.seed
-                    ),
-                )
-            except ImportError as exc:
-                result["fallback"] = f"app.sim not available ({exc}): fake devices"
-        if handle is None:
-            from app.runtime.fakes import fake_core_factory, fake_device_factory
-
-            devices = "fake"
-            handle = rp.start_runtime(
-                device_factory=fake_device_factory,
-                core_factory=fake_core_factory,
-                recording_dir=rec_dir,
-                runtime_config=rt_cfg,
-            )
+        # built as gazeguide demo / serve build it; without the trial monitor, so the one
+        # trial the bench starts stays open (and recorded) for the whole window
+        handle = start_runtime(system_cfg, recording_dir=rec_dir, trial_monitor=False)
         result["devices"] = devices
-        try:
-            from app.server.console import Console, ConsoleConfig
+        from app.server.console import Console, ConsoleConfig
 
-            cfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token="bench")
-            console = Console(handle, config=cfg, owns_runtime=False).start()
-            publishing = "console /api/stream"
-        except ImportError as exc:
-            publishing = "shm-readers"
-            result["fallback_publishing"] = f"console not available ({exc})"
-        result["publishing"] = publishing
+        cfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token="bench")
+        console = Console(handle, config=cfg, owns_runtime=False).start()
+        result["publishing"] = "console /api/stream"
         time.sleep(1.0)  # let the loop and the console settle before the clients join
         if console is not None:
             ws_url = f"ws://127.0.0.1:{console.api_port}/api/stream"

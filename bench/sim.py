@@ -29,13 +29,18 @@ def main(argv: list[str] | None = None) -> int:
 
     import mujoco
 
-    from app.sim.devices import make_sim_devices
-    from app.sim.trial import run_trial
+    from app.system.config import SystemConfig
+    from app.system.trial import run_trial as run_system_trial
+
+    def run_trial(**kw):
+        return run_system_trial(SystemConfig(), **kw)
+
+    from app.system.build import build_sim_devices
 
     out: dict = {"simulated": True, "seeds": args.seeds, "max_sim_s": args.max_sim_s}
     # physics step alone and the world's whole tick (hand, eye, arm controller, physics)
-    devices = make_sim_devices("grasping", 0)
-    world = devices.extras["world"]
+    devices = build_sim_devices("grasping", 0)
+    world = devices.sim.world
     m, d = world.model, world.data
     t0 = time.perf_counter()
     for _ in range(2000):

@@ -10,6 +10,7 @@ import pytest
 
 from app.config.base import ConfigError, validate_config
 from app.devices.base import DeviceDisconnected, GazeSample
+from app.devices.fake_set import FakeClock, make_fake_devices
 from app.runtime.api import (
     CountAttempt,
     EStop,
@@ -23,7 +24,7 @@ from app.runtime.api import (
 )
 from app.runtime.config import RuntimeConfig
 from app.runtime.core import Core
-from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
+from app.runtime.fakes import FakeAssist, FakeGazePipeline
 
 DT = 0.001
 NAN, INF = float("nan"), float("inf")
@@ -59,7 +60,7 @@ def test_composes_devices_and_rates():
     run(core, clock, 1.0)
     s = core.snapshot()
     assert assist.steps == 1000
-    assert dev.extras["world"].steps == 1000  # lockstep with the haptic tick
+    assert dev.sim.world.steps == 1000  # lockstep with the haptic tick
     assert 19 <= len(dev.robot.commands) <= 21  # 20 Hz robot task
     assert s.target_world_m is not None
     # fake camera: 1 m above a table at z=0, looking down; grasping offset 3.3 cm
@@ -345,7 +346,7 @@ def test_device_failures_go_to_safe_state(where):
     elif where == "gaze":
         dev.gaze.fail = exc
     else:
-        dev.extras["world"].fail = RuntimeError("mj_step diverged")
+        dev.sim.world.fail = RuntimeError("mj_step diverged")
     run(core, clock, 0.2)
     s = core.snapshot()
     assert any(f.startswith(where) for f in s.faults), s.faults
@@ -385,7 +386,7 @@ def test_trial_lifecycle_and_attempts():
     s = core.snapshot()
     assert s.trial_state == "running" and s.trial_number == 1
     assert s.trial_elapsed_s == pytest.approx(0.499, abs=2e-3)
-    assert dev.extras["world"].resets == [7]
+    assert dev.sim.world.resets == [7]
     dev.haptic.button_close = True  # rising edge = one attempt
     run(core, clock, 0.1)
     dev.haptic.button_close = False
@@ -417,8 +418,11 @@ def test_trial_monitor_closes_trial():
         def update(self, t_s):
             return self.verdict
 
+        def reset(self, t_s):  # a new trial is judged afresh
+            self.verdict = None
+
     mon = Monitor()
-    dev.extras["trial_monitor"] = mon
+    dev.sim.trial_monitor = mon
     core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline())
     core.submit(StartTrial())
     run(core, clock, 0.2)

@@ -7,9 +7,10 @@ import time
 
 import pytest
 
+from app.devices.fake_set import make_fake_devices
 from app.runtime.api import EStop, ParamsUpdate, Rearm, RuntimeHandle, SetParams
 from app.runtime.core import Core
-from app.runtime.fakes import FakeAssist, FakeGazePipeline, make_fake_devices
+from app.runtime.fakes import FakeAssist, FakeGazePipeline
 from app.runtime.local import InProcessRuntime
 
 

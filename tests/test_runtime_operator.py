@@ -10,10 +10,11 @@ import time
 
 import pytest
 
+from app.devices.fake_set import FakeClock, make_fake_devices
 from app.runtime.api import CountAttempt, OperatorInput, SetOperator, StartTrial
 from app.runtime.config import RuntimeConfig
 from app.runtime.core import Core
-from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
+from app.runtime.fakes import FakeAssist, FakeGazePipeline
 from app.runtime.shm import SnapshotReader, SnapshotWriter
 
 DT = 0.001
@@ -61,34 +62,15 @@ def test_set_operator_person_routes_mouse_stylus_and_close_to_the_fakes():
 
 def test_person_only_input_is_ignored_while_simulated():
     clock, dev, core = make()
-    op = dev.extras["operator_input"]
+    op = dev.sim.operator_input
     core.submit(OperatorInput(stylus_delta_device_m=(0.01, 0.0, 0.0)))
     run(core, clock, 0.01)
     assert op.ignored_inputs == 1 and dev.haptic.pos_device_m == (0.0, 0.0, 0.0)
 
 
-def test_a_sink_without_set_kind_still_takes_input_and_set_operator_warns():
-    clock, dev, core_unused = make()
-    got = []
-
-    class OldSink:  # the shape bench/console_latency.py uses
-        def apply_operator_input(self, cmd):
-            got.append(cmd)
-
-    dev.extras["operator_input"] = OldSink()
-    core = Core(dev, assist=FakeAssist(), gaze_pipeline=FakeGazePipeline())
-    core.submit(OperatorInput(gaze_x_px=1.0, gaze_y_px=2.0))
-    core.submit(SetOperator("person", who="t"))
-    run(core, clock, 0.01)
-    assert len(got) == 1
-    s = core.snapshot()
-    assert s.extra["operator"] == "simulated"
-    assert any("cannot switch the operator" in w for w in s.extra["warnings"])
-
-
 def test_no_sink_warns_and_the_loop_goes_on():
     clock, dev, _ = make()
-    dev.extras.pop("operator_input")
+    dev.sim.operator_input = None
     core = Core(dev, assist=FakeAssist(), gaze_pipeline=FakeGazePipeline())
     core.submit(OperatorInput(gaze_x_px=1.0, gaze_y_px=2.0))
     core.submit(CountAttempt(who="t"))
@@ -100,7 +82,7 @@ def test_no_sink_warns_and_the_loop_goes_on():
 
 def test_operator_scene_seed_and_gaze_count_cross_shared_memory():
     clock, dev, core = make()
-    dev.extras["world"].seed = 42
+    dev.sim.world.seed = 42
     core.submit(SetOperator("person", who="t"))
     core.submit(OperatorInput(gaze_x_px=400.0, gaze_y_px=300.0))
     run(core, clock, 0.2)

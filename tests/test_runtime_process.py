@@ -128,23 +128,30 @@ def test_start_failure_is_reported():
         )
 
 
-def test_runtime_from_config_fake_devices_and_bad_config(tmp_path):
+def test_runtime_from_system_config_fake_devices_and_bad_config(tmp_path):
+    """``gazeguide serve``'s path: the system config names fake devices, the composition
+    root starts the core process with the real controller over them."""
     from app.config.base import ConfigError
-    from app.runtime.process import start_runtime_from_config
+    from app.system.config import load_system_config
+    from app.system.runtime import start_runtime as start_system
 
-    with pytest.raises(ConfigError, match="devices"):
-        start_runtime_from_config(None, overrides=["devices.type=tobii"])
-    h = start_runtime_from_config(
+    with pytest.raises(ConfigError, match="unknown gaze device type 'tobii'"):
+        load_system_config(None, ["devices.gaze.type=tobii"])
+    cfg = load_system_config(
         None,
-        overrides=[
-            "devices.type=fake",
-            "realtime.priority_enabled=false",
-            f"recording.dir={tmp_path}",
+        [f"devices.{kind}.type=fake" for kind in ("gaze", "haptic", "depth", "robot")]
+        + [
+            "devices.gaze.fixate_px=[400, 300]",
+            "runtime.realtime.priority_enabled=false",
+            f"runtime.recording.dir={tmp_path}",
         ],
     )
+    h = start_system(cfg)
     try:
         wait_for(lambda: h.ticks() > 50)
-        assert h.snapshot().simulated
+        snap = h.snapshot()
+        assert snap.simulated and snap.qpos is not None  # the fakes' stand-in world
+        assert h.param_schema().ranges["height_m"].hi == cfg.controller.ranges.height_m[1]
     finally:
         h.close()
 

@@ -8,11 +8,17 @@ import pytest
 
 pytest.importorskip("app.controller.assist")
 
+from app.devices.fake_set import FakeClock, make_fake_devices  # noqa: E402
 from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams  # noqa: E402
 from app.runtime.assist_adapter import ControllerAssist  # noqa: E402
 from app.runtime.core import Core  # noqa: E402
-from app.runtime.fakes import FakeClock, FakeGazePipeline, make_fake_devices  # noqa: E402
-from app.runtime.sim_setup import task_params  # noqa: E402
+from app.runtime.fakes import FakeGazePipeline  # noqa: E402
+from app.runtime.params import default_schema  # noqa: E402
+
+
+def task_params(task, **changes):
+    """The task's preset boundary (embedded controller defaults), then ``changes``."""
+    return default_schema().initial(task, **changes)
 
 
 def _run(core, clock, s):

@@ -11,8 +11,9 @@ from app.devices.base import GazeSample
 intent = pytest.importorskip("app.controller.intent")
 pytest.importorskip("app.gaze.fixation")
 
+from app.devices.fake_set import FakeClock, make_fake_devices  # noqa: E402
 from app.runtime.core import Core  # noqa: E402
-from app.runtime.fakes import FakeAssist, FakeClock, make_fake_devices  # noqa: E402
+from app.runtime.fakes import FakeAssist  # noqa: E402
 from app.runtime.real_adapters import RealGazePipeline  # noqa: E402
 
 RATE = 60.0

@@ -13,10 +13,11 @@ import time
 import pyarrow.ipc as ipc
 import pytest
 
+from app.devices.fake_set import FakeClock, make_fake_devices
 from app.runtime.api import EStop, ParamsUpdate, SetParams, StartTrial, StopTrial
 from app.runtime.columns import HAPTIC_COLUMNS
 from app.runtime.core import Core
-from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
+from app.runtime.fakes import FakeAssist, FakeGazePipeline
 from app.runtime.recorder import BatchingSink, RecordingIndex, ThreadRecorder, read_trial
 
 
@@ -95,7 +96,8 @@ CHILD = textwrap.dedent(
     import sys, time
     from app.runtime.api import StartTrial
     from app.runtime.core import Core
-    from app.runtime.fakes import FakeAssist, FakeGazePipeline, make_fake_devices
+    from app.devices.fake_set import make_fake_devices
+    from app.runtime.fakes import FakeAssist, FakeGazePipeline
     from app.runtime.recorder import ThreadRecorder
     rec = ThreadRecorder(sys.argv[1], flush_interval_s=0.05)
     dev = make_fake_devices(time.monotonic)

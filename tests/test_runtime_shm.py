@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from app.devices.fake_set import FakeClock, make_fake_devices
 from app.runtime.api import LoopStats
 from app.runtime.core import Core
-from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
+from app.runtime.fakes import FakeAssist, FakeGazePipeline
 from app.runtime.shm import SnapshotReader, SnapshotWriter
 
 

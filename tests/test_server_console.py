@@ -21,7 +21,7 @@ import pytest
 
 from app.runtime.api import EStop, SetOperator, SetParams, StartTrial
 from app.server.console import Console, ConsoleConfig
-from app.server.console_gui import SLIDERS, ClientPanel, History, slider_update
+from app.server.console_gui import ClientPanel, History, slider_update, sliders
 from app.server.fake_runtime import FakeRuntime
 
 REPO = Path(__file__).resolve().parents[1]
@@ -195,13 +195,27 @@ def test_operator_toggle_shows_who_operates_and_is_supervisor_only(panel):
 
 
 def test_every_slider_maps_to_a_valid_update():
-    from app.runtime.api import TunableParams
+    from app.runtime.params import default_schema
 
-    p = TunableParams()
-    for spec in SLIDERS:
+    schema = default_schema()
+    p = schema.initial("grasping")
+    for spec in sliders(schema):
         for shown in (spec.lo, spec.hi):
             upd = slider_update(p, spec, shown)
-            upd.apply_to(p)  # within the API's ranges at both ends
+            schema.apply(p, upd)  # within the schema's ranges at both ends
+
+
+def test_slider_ranges_follow_the_controller_config():
+    from app.config.controller import ControllerConfig
+    from app.runtime.params import ParamSchema
+
+    cfg = ControllerConfig.model_validate(
+        {"ranges": {"height_m": [0.0, 0.1]}, "device": {"max_stiffness_n_per_m": 350.0}}
+    )
+    by_key = {s.key: s for s in sliders(ParamSchema.from_controller_config(cfg))}
+    assert (by_key["height_m"].lo, by_key["height_m"].hi) == (0.0, 10.0)  # shown in cm
+    assert by_key["boundary_stiffness_n_per_m"].hi == 350.0
+    assert by_key["max_adjust_height_m"].hi == 10.0  # an adjustment within the range
 
 
 # ---- the live console ---------------------------------------------------------------
@@ -326,7 +340,10 @@ def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
     vp, ap = free_port(), free_port()
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "app", "demo", "--fake", "--port", str(vp), "--api-port", str(ap)],
+        [
+            *(sys.executable, "-m", "app", "demo", "--port", str(vp), "--api-port", str(ap)),
+            *("--no-loop", "--set", "runtime.recording.enabled=false"),
+        ],
         cwd=REPO,
         env=env,
         stdout=subprocess.PIPE,

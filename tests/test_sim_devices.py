@@ -22,14 +22,14 @@ from app.devices.base import (  # noqa: E402
 )
 from app.sim import layout, scene  # noqa: E402
 from app.sim.config import DetectorConfig, OperatorPopulation, SimConfig  # noqa: E402
-from app.sim.devices import make_sim_devices  # noqa: E402
 from app.sim.eye import px_per_deg  # noqa: E402
 from app.sim.operator import AffineMap, OperatorFeedback, SimOperator, draw_participant  # noqa: E402
+from app.system.build import build_sim_devices  # noqa: E402
 
 
 @pytest.fixture
 def grasp_devices():
-    ds = make_sim_devices("grasping", 4)
+    ds = build_sim_devices("grasping", 4)
     yield ds
     for d in ds.all():
         d.close()
@@ -43,12 +43,12 @@ def test_device_set_implements_the_protocols(grasp_devices):
     assert isinstance(ds.camera, DepthCamera)
     assert isinstance(ds.robot, RobotArm)
     # the core's handle on the monitor follows the world's current one (across resets)
-    assert ds.extras["trial_monitor"].layout is ds.extras["world"].monitor.layout
+    assert ds.sim.trial_monitor.layout is ds.sim.world.monitor.layout
 
 
 def test_disconnected_devices_raise_and_bad_force_is_refused_and_zeroed(grasp_devices):
     ds = grasp_devices
-    w = ds.extras["world"]
+    w = ds.sim.world
     ds.haptic.write_force((0.2, 0.0, 0.0))
     with pytest.raises(ValueError, match="finite"):
         ds.haptic.write_force((math.nan, 0.0, 0.0))
@@ -64,7 +64,7 @@ def test_disconnected_devices_raise_and_bad_force_is_refused_and_zeroed(grasp_de
 
 def test_robot_tracks_commands_and_holds(grasp_devices):
     ds = grasp_devices
-    w = ds.extras["world"]
+    w = ds.sim.world
     goal = (0.5, 0.1, 0.25)
     for _ in range(1500):
         ds.robot.command(RobotCommand(goal, False))
@@ -83,8 +83,8 @@ def _tool_vs_20hz_commands(config: SimConfig | None = None) -> tuple[float, floa
     """Command the tool in 6 mm steps at 20 Hz (as the runtime does) along a slanted line,
     then hold the last command; the most the tool got ahead of (along the line) and
     beside (across it) the command it was going to (m)."""
-    ds = make_sim_devices("cutting", 0, config)
-    w = ds.extras["world"]
+    ds = build_sim_devices("cutting", 0, config)
+    w = ds.sim.world
     for _ in range(300):
         w.step(0.001)
     p0 = np.array(w.tool_world_m())
@@ -117,15 +117,15 @@ def test_arm_servo_gains_follow_the_inertia_and_refuse_bad_input():
     assert kp == pytest.approx(10000.0) and kv == pytest.approx(400.0)
     with pytest.raises(ValueError, match="must be > 0"):
         scene.arm_servo_gains(0.0)
-    w = make_sim_devices("grasping", 0).extras["world"]
+    w = build_sim_devices("grasping", 0).sim.world
     a = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_ACTUATOR, scene.ARM_JOINTS[0])
     assert w.model.actuator_gainprm[a, 0] == pytest.approx(4.0 * 50.0**2)
 
 
 def test_gaze_samples_at_the_tracker_rate_with_blinks_and_on_target_look_ahead():
     cfg = SimConfig.model_validate({"eye": {"rate_hz": 120.0, "blink_interval_s": 1.0}})
-    ds = make_sim_devices("grasping", 2, cfg)
-    w = ds.extras["world"]
+    ds = build_sim_devices("grasping", 2, cfg)
+    w = ds.sim.world
     samples = []
     for _ in range(4800):  # 4.8 s: scan (2 s) then look-ahead at the target
         w.step(0.001)
@@ -184,7 +184,7 @@ def test_participants_are_seeded_and_differ():
 
 def _world(task, seed=1, **det):
     cfg = SimConfig(detectors=DetectorConfig(**det))
-    return make_sim_devices(task, seed, cfg).extras["world"]
+    return build_sim_devices(task, seed, cfg).sim.world
 
 
 def _free_qadr(w, name):
@@ -216,8 +216,8 @@ def test_ball_dropped_fires_when_the_ball_leaves_the_stand_not_in_hand():
 
 
 def test_grasp_and_lift_is_success():
-    ds = make_sim_devices("grasping", 1)
-    w = ds.extras["world"]
+    ds = build_sim_devices("grasping", 1)
+    w = ds.sim.world
     b = np.array(w.layout.ball_center_world_m)
 
     def go(p, close, secs):
@@ -241,8 +241,8 @@ def _cut_at(w, ds, p):
 
 
 def test_cut_in_zone_succeeds_and_outside_fails():
-    ds = make_sim_devices("cutting", 2)
-    w = ds.extras["world"]
+    ds = build_sim_devices("cutting", 2)
+    w = ds.sim.world
     lay = w.layout
     above = (lay.strip_x_world_m, lay.zone_center_y_world_m, 0.25)
     for _ in range(1000):
@@ -250,8 +250,8 @@ def test_cut_in_zone_succeeds_and_outside_fails():
         w.step(0.001)
     assert _cut_at(w, ds, lay.target_world_m) == (True, None)
 
-    ds = make_sim_devices("cutting", 2)
-    w = ds.extras["world"]
+    ds = build_sim_devices("cutting", 2)
+    w = ds.sim.world
     y_out = lay.zone_center_y_world_m + (0.06 if lay.zone_center_y_world_m < 0 else -0.06)
     for _ in range(1000):
         ds.robot.command(RobotCommand((lay.strip_x_world_m, y_out, 0.25), False))
@@ -261,8 +261,8 @@ def test_cut_in_zone_succeeds_and_outside_fails():
 
 
 def test_cut_away_from_the_strip_is_a_miss_not_a_decision():
-    ds = make_sim_devices("cutting", 2)
-    w = ds.extras["world"]
+    ds = build_sim_devices("cutting", 2)
+    w = ds.sim.world
     lay = w.layout
     p = (lay.strip_x_world_m - 0.05, lay.zone_center_y_world_m, 0.2)
     assert _cut_at(w, ds, p) is None
@@ -270,8 +270,8 @@ def test_cut_away_from_the_strip_is_a_miss_not_a_decision():
 
 
 def test_surroundings_hit_fires_on_contact_with_the_table():
-    ds = make_sim_devices("cutting", 2)
-    w = ds.extras["world"]
+    ds = build_sim_devices("cutting", 2)
+    w = ds.sim.world
     lay = w.layout
     p = (lay.strip_x_world_m - 0.08, lay.zone_center_y_world_m - 0.05, -0.05)  # into the table
     for _ in range(3000):
@@ -290,8 +290,8 @@ def test_timeout_fires():
 
 
 def test_reset_starts_a_fresh_trial_world_on_a_running_clock():
-    ds = make_sim_devices("grasping", 3)
-    w = ds.extras["world"]
+    ds = build_sim_devices("grasping", 3)
+    w = ds.sim.world
     a = _free_qadr(w, w.layout.obstacles[0].name)
     w.data.qpos[a] += 0.05
     for _ in range(200):
@@ -311,26 +311,26 @@ def test_reset_starts_a_fresh_trial_world_on_a_running_clock():
 
 def test_sim_config_errors_name_the_key_and_range(tmp_path):
     from app.config.base import ConfigError
-    from app.sim.config import load_sim_config
+    from app.system.config import load_system_config
 
     with pytest.raises(ConfigError, match=r"eye\.rate_hz = 500.*<= 120"):
-        load_sim_config(None, ["eye.rate_hz=500"])
+        load_system_config(None, ["sim.eye.rate_hz=500"])
     bad = tmp_path / "sim.yaml"
     bad.write_text("detectors:\n  timeout_seconds: 3\n")
     with pytest.raises(ConfigError, match="unknown key 'detectors.timeout_seconds'"):
-        load_sim_config(bad)
-    assert load_sim_config() == SimConfig()  # configs/sim.yaml restates the defaults
+        load_system_config(bad)
 
 
 def test_eye_glances_during_the_reach_but_not_in_the_final_approach():
     from app.sim.config import EyeConfig, ScreenConfig
-    from app.sim.eye import Attention, SimEye
+    from app.sim.eye import Attention, PanePlacement, SimEye
 
     eye = SimEye(
         EyeConfig(glance_interval_s=0.5),
         ScreenConfig(),
         (640, 480),
         lambda p: (p[0], p[1]),  # "world" points are image px here
+        pane=PanePlacement(320.0, 60.0, 1280.0, 960.0),
         rng=np.random.default_rng(1),
     )
     att = Attention(

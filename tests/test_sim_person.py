@@ -14,18 +14,20 @@ import pytest  # noqa: E402
 
 from app.runtime.api import OperatorInput, ResetTrial, SetOperator, StartTrial  # noqa: E402
 from app.sim.config import SimConfig  # noqa: E402
-from app.sim.devices import make_sim_devices  # noqa: E402
+from app.system.build import build_sim_devices  # noqa: E402
 
 DT = 0.001
 BROWSER_PERIOD_S = 1.0 / 60.0  # a browser sends mouse/keyboard input at ~60 Hz
 
 
 def _core(task="grasping", seed=1, assist="boundary"):
-    from app.sim.trial import build_sim_core, task_params
+    from app.system.build import build_core, initial_params
+    from app.system.config import SystemConfig
 
-    devices = make_sim_devices(task, seed, SimConfig())
-    core = build_sim_core(devices, params=task_params(task, assist, True))
-    world = devices.extras["world"]
+    cfg = SystemConfig(sim=SimConfig())
+    devices = build_sim_devices(task, seed, cfg.sim)
+    core = build_core(devices, cfg, params=initial_params(cfg, task=task, mode=assist))
+    world = devices.sim.world
     return devices, world, core
 
 
@@ -69,7 +71,7 @@ def test_mouse_on_the_ball_in_person_mode_puts_the_target_near_the_ball():
 
 def test_mouse_gaze_is_lost_when_stale_or_off_the_image():
     devices, world, core = _core()
-    person = devices.extras["operator_input"]
+    person = devices.sim.operator_input
     person.set_kind("person")
     k = world.camera.intrinsics
     person.apply(OperatorInput(gaze_x_px=100.0, gaze_y_px=200.0))
@@ -133,13 +135,13 @@ def test_close_presses_are_attempts_and_drive_the_gripper():
         _run(core, world, 0.1)
     snap = core.snapshot()
     assert snap.attempts == 2
-    assert devices.extras["trial_monitor"].attempts == 2
+    assert devices.sim.trial_monitor.attempts == 2
     assert world.gripper_closed_cmd is True  # the robot task passed the button on
 
 
 def test_person_input_is_ignored_while_the_simulated_operator_operates():
     devices, world, core = _core(assist="none")
-    person = devices.extras["operator_input"]
+    person = devices.sim.operator_input
     before = devices.haptic.read().pos_device_m
     core.submit(OperatorInput(stylus_delta_device_m=(0.02, 0.0, 0.0), close=True))
     core.tick(world.t_s)
@@ -188,7 +190,7 @@ def test_start_trial_with_a_seed_rebuilds_the_scene_and_reports_its_seed():
     assert world.layout.target_world_m != layout1.target_world_m  # another layout
     assert snap.trial_state == "running" and snap.trial_number == 1
     # the core's monitor is the new world's: it judges the new layout
-    mon = devices.extras["trial_monitor"]
+    mon = devices.sim.trial_monitor
     assert mon.layout is world.layout and mon.success is None
 
 
@@ -203,7 +205,7 @@ def test_a_decided_monitor_is_reset_for_the_next_trial_in_the_same_world():
     _run(core, world, 0.5)
     snap = core.snapshot()
     assert snap.trial_state == "running" and snap.trial_number == 2
-    assert devices.extras["trial_monitor"].success is None
+    assert devices.sim.trial_monitor.success is None
     assert snap.extra["scene_seed"] == 1
 
 
@@ -219,17 +221,17 @@ def test_reset_trial_keeps_the_layout_and_gives_a_fresh_monitor():
     assert snap.trial_state == "idle" and snap.extra["scene_seed"] == 2
     assert world.layout.target_world_m == target
     assert world.monitor is not old_monitor
-    assert devices.extras["trial_monitor"].layout is world.layout
+    assert devices.sim.trial_monitor.layout is world.layout
 
 
 def test_console_side_renderer_follows_the_scene_seed():
-    from app.runtime.sim_setup import SimFrameRenderer
+    from app.sim.frames import SimFrameRenderer
 
     r = SimFrameRenderer("grasping", 1)
-    w1 = make_sim_devices("grasping", 1).extras["world"]
-    w7 = make_sim_devices("grasping", 7).extras["world"]
-    img1 = r.render(w1.data.qpos)
-    r.set_seed(7)  # what camera_frame() does when extra["scene_seed"] changes
+    w1 = build_sim_devices("grasping", 1).sim.world
+    w7 = build_sim_devices("grasping", 7).sim.world
+    img1 = r.render(w1.data.qpos, scene_seed=1)
+    # what camera_frame() passes when extra["scene_seed"] changes
+    img7 = r.render(w7.data.qpos, scene_seed=7)
     assert r.seed == 7 and r.model.nq == w7.model.nq
-    img7 = r.render(w7.data.qpos)
     assert img7.shape == img1.shape and not np.array_equal(img1, img7)

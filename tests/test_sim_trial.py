@@ -10,7 +10,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from app.sim.trial import JSON_KEYS, run_trial  # noqa: E402
+from app.sim.trial import JSON_KEYS  # noqa: E402
+from app.system.config import SystemConfig  # noqa: E402
+from app.system.trial import run_trial as run_system_trial  # noqa: E402
+
+
+def run_trial(**kw):
+    """A trial with the embedded defaults (the system config of no --config)."""
+    return run_system_trial(SystemConfig(), **kw)
 
 
 def test_trial_is_deterministic_per_seed():

@@ -15,10 +15,12 @@ runtime turns that into the safe state (zero force, robot holds).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from app.devices.sim_controls import SimControls
 
 
 class DeviceError(RuntimeError):
@@ -159,14 +161,16 @@ class RobotArm(Protocol):
 
 @dataclass
 class DeviceSet:
-    """The devices one runtime drives. A simulated set also advances physics."""
+    """The devices one runtime drives. ``sim`` is what a simulated (or fake) set adds
+    beyond the four kinds (its world, trial monitor, operator input, clock); None for
+    real devices. ``simulated`` labels every snapshot as simulation."""
 
     haptic: HapticDevice
     gaze: GazeSource
     camera: DepthCamera
     robot: RobotArm
     simulated: bool = False
-    extras: dict = field(default_factory=dict)
+    sim: SimControls | None = None
 
     def all(self) -> tuple:
         return (self.haptic, self.gaze, self.camera, self.robot)

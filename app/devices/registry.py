@@ -91,9 +91,7 @@ def register(
         raise ValueError(f"device kind {kind!r}: expected one of {', '.join(KINDS)}")
     type_field = config_model.model_fields.get("type")
     if type_field is None or getattr(type_field.annotation, "__args__", (None,)) != (type_name,):
-        raise ValueError(
-            f"{config_model.__name__} must have a field type: Literal[{type_name!r}]"
-        )
+        raise ValueError(f"{config_model.__name__} must have a field type: Literal[{type_name!r}]")
     if ":" not in factory:
         raise ValueError(f"factory {factory!r}: expected 'module.path:function'")
     entry = DeviceEntry(
@@ -176,8 +174,7 @@ def _load_factory(e: DeviceEntry) -> Callable[[ConfigModel, DeviceContext], Any]
             hint.append("system library: " + ", ".join(e.system_libs))
         how = "; ".join(hint) or "see the adapter's docstring"
         raise DeviceUnavailable(
-            f"{e.kind} device type {e.type_name!r} is not available here "
-            f"({exc.name or exc}): {how}"
+            f"{e.kind} device type {e.type_name!r} is not available here ({exc.name or exc}): {how}"
         ) from exc
     return getattr(module, attr)
 

@@ -8,9 +8,7 @@ with a simulated world (or the fakes' stand-in world) carries a :class:`SimContr
 - ``trial_monitor``: decides success/failure of a simulated trial (None: a person does);
 - ``operator_input``: who operates the simulation (the simulated eye and hand, or a
   person at a browser: mouse = gaze, steps = stylus);
-- ``clock``: the clock the simulated devices stamp their samples on;
-- ``teach_device_to_world``: tells the simulated operator the device-to-world mapping
-  the controller really uses (None: nothing to teach).
+- ``clock``: the clock the simulated devices stamp their samples on.
 """
 
 from __future__ import annotations
@@ -77,5 +75,4 @@ class SimControls:
     trial_monitor: TrialMonitor | None = None
     operator_input: OperatorInputSink | None = None
     clock: Callable[[], float] | None = None
-    teach_device_to_world: Callable[[Callable[[Vec3], Vec3]], None] | None = None
     fake: bool = False  # the fakes' stand-ins (no physics), not the MuJoCo simulation

@@ -106,7 +106,6 @@ class GazeConfig(ConfigModel):
     retarget_px: float = Field(2.0, ge=0, le=1000)
     history_window_s: float | None = Field(None, gt=0, le=60)
     history_merge_radius_m: float = Field(0.03, gt=0, le=1)
-    max_untracked_s: float = Field(0.75, gt=0, le=10)
 
     def geometry(self) -> ScreenGeometry | None:
         return None if self.screen is None else self.screen.to_geometry()
@@ -126,7 +125,6 @@ class GazeConfig(ConfigModel):
             config=PipelineConfig(
                 min_fixation_s=self.min_fixation_s,
                 retarget_px=self.retarget_px,
-                max_untracked_s=self.max_untracked_s,
                 history_window_s=self.history_window_s,
                 history_merge_radius_m=self.history_merge_radius_m,
             ),

@@ -5,12 +5,12 @@ Public API (imported lazily, so ``import app.runtime`` stays cheap):
 
 - :class:`~app.runtime.core.Core` -- one object, ``tick(now_s)``; drive it yourself
   (headless trials, simulated clock) or through a handle below;
-- :func:`~app.runtime.process.start_runtime`, :func:`~app.runtime.process.start_demo_runtime`,
-  :func:`~app.runtime.process.start_runtime_from_config` -> ``RuntimeProcessHandle``
-  (the core in its own real-time process);
+- :func:`~app.runtime.process.start_runtime` -> ``RuntimeProcessHandle`` (the core in its
+  own real-time process; :func:`app.system.runtime.start_runtime` builds it from the one
+  system config);
 - :class:`~app.runtime.local.InProcessRuntime` -- the same handle on a thread (tests, dev);
 - :class:`~app.runtime.recorder.ThreadRecorder`, :func:`~app.runtime.recorder.read_trial`;
-- :class:`~app.runtime.config.RuntimeConfig`, :func:`~app.runtime.config.load_runtime_config`.
+- :class:`~app.runtime.config.RuntimeConfig`; :class:`~app.runtime.params.ParamSchema`.
 """
 
 from __future__ import annotations
@@ -23,12 +23,10 @@ _EXPORTS = {
     "InProcessRuntime": "app.runtime.local",
     "RuntimeProcessHandle": "app.runtime.process",
     "start_runtime": "app.runtime.process",
-    "start_demo_runtime": "app.runtime.process",
-    "start_runtime_from_config": "app.runtime.process",
     "ThreadRecorder": "app.runtime.recorder",
     "read_trial": "app.runtime.recorder",
     "RuntimeConfig": "app.runtime.config",
-    "load_runtime_config": "app.runtime.config",
+    "ParamSchema": "app.runtime.params",
 }
 __all__ = sorted(_EXPORTS)
 

@@ -25,13 +25,21 @@ def make_assist(*, controller_config: Any, params: TunableParams) -> AssistPort:
     return ControllerAssist(controller_config=controller_config, params=params)
 
 
-def make_gaze_pipeline(*, gaze_config: Any, intent_model: Any, gaze: Any, camera: Any) -> GazePort:
-    """The real fixation filter + intent tracker + targeter wrapped as a GazePort."""
+def make_gaze_pipeline(
+    *, gaze_config: Any, intent_model: Any, gaze: Any, camera: Any, intent_settings: Any = None
+) -> GazePort:
+    """The real fixation filter + intent tracker + targeter wrapped as a GazePort;
+    ``intent_settings``: the controller config's ``intent`` section (default: its
+    defaults)."""
     from app.runtime.real_adapters import RealGazePipeline
 
     try:
         return RealGazePipeline(
-            gaze_config=gaze_config, intent_model=intent_model, gaze=gaze, camera=camera
+            gaze_config=gaze_config,
+            intent_model=intent_model,
+            intent_settings=intent_settings,
+            gaze=gaze,
+            camera=camera,
         )
     except ImportError as exc:
         raise ComponentMissing(

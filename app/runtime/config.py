@@ -1,16 +1,18 @@
-"""Runtime configuration: loop rates, watchdog limits, robot command limits, recording,
-real-time priority. Defaults are the embedded defaults; ``configs/runtime.yaml`` restates
-them. Load with ``load_runtime_config(path, overrides)``.
+"""Runtime configuration (the ``runtime`` section of the system config): the task it
+starts with, loop rates, watchdog limits, robot command limits, recording, real-time
+priority. Defaults are the embedded defaults; ``configs/runtime.yaml`` restates them.
+Load with :func:`app.system.config.load_system_config`. The SPEC 3 tracking-loss rule is
+the controller's (``controller.intent.tracking_loss_s``); which devices run is the
+``devices`` section's.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Annotated, Literal
+from typing import Literal
 
 from pydantic import Field, model_validator
 
-from app.config.base import CONFIG_DIR, ConfigModel, load_config
+from app.config.base import ConfigModel
 
 
 class RecordingConfig(ConfigModel):
@@ -31,27 +33,6 @@ class RealtimeConfig(ConfigModel):
     spin_s: float = Field(0.0003, ge=0.0, le=0.002)  # sleep until this before a tick
 
 
-class SimDevicesConfig(ConfigModel):
-    """The MuJoCo simulation stands in for every device (SIMULATION)."""
-
-    type: Literal["sim"] = "sim"
-    task: Literal["grasping", "cutting"] = "grasping"
-    seed: int = Field(0, ge=0)
-
-
-class FakeDevicesConfig(ConfigModel):
-    """Tiny fake devices (no physics): runtime development and benchmarks only."""
-
-    type: Literal["fake"] = "fake"
-    task: Literal["grasping", "cutting"] = "grasping"  # accepted for a switch from sim
-    seed: int = Field(0, ge=0)  # unused
-
-
-# Real adapters (Geomagic Touch, Tobii, Kinect, Kinova) are optional extras and register
-# another ``type`` here when they exist.
-DevicesConfig = Annotated[SimDevicesConfig | FakeDevicesConfig, Field(discriminator="type")]
-
-
 class RuntimeConfig(ConfigModel):
     """Rates (Hz), watchdog ages (s) and robot command limits (world frame, m, m/s)."""
 
@@ -65,17 +46,14 @@ class RuntimeConfig(ConfigModel):
     publish_on_gaze: bool = True
     gaze_rate_hz: float | None = Field(None, ge=1.0, le=2000.0)  # None: the tracker's rate
     stylus_max_age_s: float = Field(0.005, gt=0.0, le=0.1)
-    gaze_max_age_s: float = Field(0.75, gt=0.0, le=5.0)
     robot_max_step_m: float = Field(0.02, gt=0.0, le=0.2)  # per robot command
     robot_max_speed_m_s: float = Field(0.3, gt=0.0, le=2.0)
     # Between the regular robot commands, a boundary that moves onto the held command
     # (rising confidence tightens it) triggers an extra, allowed command at most this often.
     robot_boundary_update_min_s: float = Field(0.005, ge=0.001, le=0.05)
-    depth_patch_radius_px: int = Field(2, ge=0, le=20)
     stats_window: int = Field(2000, ge=10, le=100_000)  # periods kept per loop for p99
     recording: RecordingConfig = Field(default_factory=RecordingConfig)
     realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
-    devices: DevicesConfig = Field(default_factory=SimDevicesConfig)
     study: str = Field("default", min_length=1, max_length=100)
 
     @model_validator(mode="after")
@@ -86,15 +64,3 @@ class RuntimeConfig(ConfigModel):
                 f"{self.haptic_rate_hz}"
             )
         return self
-
-
-DEFAULT_RUNTIME_YAML = CONFIG_DIR / "runtime.yaml"
-
-
-def load_runtime_config(
-    path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()
-) -> RuntimeConfig:
-    """Load the runtime config (``configs/runtime.yaml`` by default if it exists)."""
-    if path is None and DEFAULT_RUNTIME_YAML.exists():
-        path = DEFAULT_RUNTIME_YAML
-    return load_config(RuntimeConfig, path, overrides)

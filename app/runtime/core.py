@@ -16,8 +16,8 @@ Per tick, in this order:
    by the task's offset along the approach axis;
 4. robot task at ``robot_rate_hz``: command the proxy position, step- and speed-limited;
    hold in the safe state;
-5. the simulated world (``devices.extras["world"]``) steps one haptic period in
-   lockstep; the trial monitor (``devices.extras["trial_monitor"]``) is updated;
+5. the simulated world (``devices.sim.world``) steps one haptic period in lockstep; the
+   trial monitor (``devices.sim.trial_monitor``) is updated;
 6. the recorder sink gets its rows and may flush (it never blocks).
 
 Safe state: e-stop (latched until :class:`~app.runtime.api.Rearm`), any exception in a
@@ -55,6 +55,7 @@ from app.runtime.clock import TaskClock
 from app.runtime.columns import haptic_row
 from app.runtime.config import RuntimeConfig
 from app.runtime.gaze_task import GazeTask
+from app.runtime.params import ParamSchema, default_schema
 from app.runtime.ports import ZERO3, AssistPort, AssistResult, GazePort, RecordSink
 from app.runtime.robot_task import RobotTask, finite3
 from app.runtime.safety import SafeState
@@ -68,14 +69,13 @@ MAX_QUEUED_COMMANDS = 1000
 
 
 def device_clock(devices: DeviceSet) -> Callable[[], float]:
-    """The clock the devices stamp their samples on: ``extras["clock"]`` if given, else
-    the simulated world's ``t_s`` (a simulation runs on its own time), else the host's
-    monotonic clock (real devices)."""
-    clock = devices.extras.get("clock")
-    if clock is not None:
-        return clock
-    world = devices.extras.get("world")
-    if world is not None and hasattr(world, "t_s"):
+    """The clock the devices stamp their samples on: the simulation's (``sim.clock``,
+    else its world's ``t_s``) for a simulated set, else the host's monotonic clock."""
+    sim = devices.sim
+    if sim is not None and sim.clock is not None:
+        return sim.clock
+    if sim is not None and sim.world is not None:
+        world = sim.world
         return lambda: float(world.t_s)
     return time.monotonic
 
@@ -86,6 +86,9 @@ class Core:
     ``assist`` and ``gaze_pipeline`` default to the team's real modules, built from
     ``controller_config``/``gaze_config``/``intent_model`` by :mod:`app.runtime.adapters`;
     tests pass small fakes. ``recorder`` is optional (a :class:`RecordSink`).
+    ``param_schema`` checks every parameter update (default: from ``controller_config``,
+    else the embedded controller defaults). The system builds all of these from one
+    config (:mod:`app.system.build`).
     """
 
     def __init__(
@@ -101,10 +104,18 @@ class Core:
         gaze_pipeline: GazePort | None = None,
         recorder: RecordSink | None = None,
         intent_model_synthetic: bool = False,
+        param_schema: ParamSchema | None = None,
     ) -> None:
         self._devices = devices
         self._cfg = runtime_config if runtime_config is not None else RuntimeConfig()
-        self._params = params if params is not None else TunableParams()
+        if param_schema is None:
+            param_schema = (
+                default_schema()
+                if controller_config is None
+                else ParamSchema.from_controller_config(controller_config)
+            )
+        self._schema = param_schema
+        self._params = params if params is not None else param_schema.initial(self._cfg.task)
         if assist is None or gaze_pipeline is None:
             from app.runtime import adapters
 
@@ -115,6 +126,7 @@ class Core:
             if gaze_pipeline is None:
                 gaze_pipeline = adapters.make_gaze_pipeline(
                     gaze_config=gaze_config,
+                    intent_settings=getattr(controller_config, "intent", None),
                     intent_model=intent_model,
                     gaze=devices.gaze,
                     camera=devices.camera,
@@ -122,9 +134,10 @@ class Core:
         self._assist = assist
         self._recorder = recorder
         self._intent_model_synthetic = intent_model_synthetic
-        self._world = devices.extras.get("world")
-        self._monitor = devices.extras.get("trial_monitor")
-        self._operator = devices.extras.get("operator_input")
+        sim = devices.sim
+        self._world = sim.world if sim is not None else None
+        self._monitor = sim.trial_monitor if sim is not None else None
+        self._operator = sim.operator_input if sim is not None else None
         self._assist.set_params(self._params)
 
         c = self._cfg
@@ -138,7 +151,6 @@ class Core:
 
         self._commands: deque = deque()  # append/popleft are atomic: safe from any thread
         self._now_s = 0.0
-        self._start_s: float | None = None
         self._warned: dict[str, str] = {}  # key -> message, shown in the snapshot
         self._safety = SafeState(
             devices,
@@ -155,7 +167,6 @@ class Core:
             gaze_pipeline,
             devices,
             assist,
-            gaze_max_age_s=c.gaze_max_age_s,
             recorder=recorder,
             event=self._event,
         )
@@ -176,6 +187,11 @@ class Core:
         return self._params
 
     @property
+    def param_schema(self) -> ParamSchema:
+        """Ranges and presets every parameter update is checked against."""
+        return self._schema
+
+    @property
     def holding(self) -> bool:
         """True in the safe state: zero force, robot holds."""
         return self._safety.holding
@@ -190,7 +206,7 @@ class Core:
         """``"simulated"`` or ``"person"``: the operator sink's kind; without one, a
         simulated set is operated by its simulation (or a test), real devices by a
         person."""
-        k = getattr(self._operator, "kind", None)
+        k = self._operator.kind if self._operator is not None else None
         if k in ("simulated", "person"):
             return k
         return "simulated" if self._devices.simulated else "person"
@@ -248,8 +264,6 @@ class Core:
     def tick(self, now_s: float) -> None:
         """One haptic tick at time ``now_s`` (seconds, the devices' clock)."""
         self._now_s = now_s
-        if self._start_s is None:
-            self._start_s = now_s
         self._drain_commands(now_s)
         self._run(self._haptic_clock, "haptic", self._haptic_step, now_s)
         if self._gaze_clock.due(now_s):
@@ -292,9 +306,7 @@ class Core:
 
         warnings = []
         if stale:
-            warnings.append(
-                f"no valid gaze for more than {self._cfg.gaze_max_age_s} s: confidence 0"
-            )
+            warnings.append(f"no valid gaze for more than {gaze.tracking_loss_s} s: confidence 0")
         warnings.extend(self._warned.values())
         extra = {
             "warnings": tuple(warnings),
@@ -311,7 +323,7 @@ class Core:
                 for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
             },
         }
-        seed = getattr(self._world, "seed", None)
+        seed = self._world.seed if self._world is not None else None
         if isinstance(seed, int | np.integer):
             extra["scene_seed"] = int(seed)  # the console rebuilds its scene on a change
         return Snapshot(
@@ -412,7 +424,7 @@ class Core:
     def _gaze_step(self, now_s: float) -> None:
         st = self._robot.state
         tool = st.tool_pos_world_m if st is not None else None
-        self._gaze.step(now_s, start_s=self._start_s, tool_world_m=tool)
+        self._gaze.step(now_s, tool_world_m=tool)
 
     def _robot_step(self, now_s: float) -> None:
         self._robot.step(
@@ -452,18 +464,19 @@ class Core:
             self._robot.restart_limiter()
             self._event(now_s, "rearm", cmd.who, "")
         elif isinstance(cmd, SetParams):
-            new = cmd.update.apply_to(self._params)
+            # the same rule and ranges as the handle and the API checked (task preset)
+            new = self._schema.apply(self._params, cmd.update)
             changes = cmd.update.model_dump(exclude_none=True)
             self._assist.set_params(new)
             self._params = new
             self._event(now_s, "params", cmd.who, repr(changes))
         elif isinstance(cmd, StartTrial):
             self._trial.close_if_running(now_s, "stopped", "restarted", who=cmd.who)
-            if cmd.seed is not None and hasattr(self._world, "reset"):
+            if cmd.seed is not None and self._world is not None:
                 # a new scene: the world rebuilds itself (and its trial monitor)
                 self._reset_pipeline()
                 self._world.reset(seed=cmd.seed)
-            elif self._monitor is not None and hasattr(self._monitor, "reset"):
+            elif self._monitor is not None:
                 # same world, new trial: judged afresh (a decided monitor would end it)
                 self._monitor.reset(now_s)
             info = {
@@ -481,7 +494,7 @@ class Core:
         elif isinstance(cmd, ResetTrial):
             self._trial.close_if_running(now_s, "stopped", "reset", who=cmd.who)
             self._reset_pipeline()
-            if hasattr(self._world, "reset"):
+            if self._world is not None:
                 self._world.reset(seed=None)
             self._trial.reset()
             self._event(now_s, "reset", cmd.who, "")
@@ -489,13 +502,11 @@ class Core:
             op = self._operator
             if op is None:
                 self._warn_once("operator", "these devices take no browser operator input")
-            elif hasattr(op, "apply"):
-                op.apply(cmd)
             else:
-                op.apply_operator_input(cmd)
+                op.apply(cmd)
         elif isinstance(cmd, SetOperator):
             op = self._operator
-            if op is None or not hasattr(op, "set_kind"):
+            if op is None:
                 self._warn_once(
                     "operator-kind", f"these devices cannot switch the operator to {cmd.kind!r}"
                 )
@@ -528,11 +539,5 @@ class Core:
 
     def _qpos(self) -> np.ndarray | None:
         w = self._world
-        if w is None:
-            return None
-        q = getattr(w, "qpos", None)
-        if callable(q):
-            q = q()
-        if q is None and getattr(w, "data", None) is not None:  # a MuJoCo world
-            q = getattr(w.data, "qpos", None)
+        q = w.qpos() if w is not None else None
         return None if q is None else np.array(q, dtype=float, copy=True)

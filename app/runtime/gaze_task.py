@@ -1,7 +1,9 @@
 """The core's gaze task (at the tracker's rate): each new sample through the gaze
 pipeline (fixation filter, intent tracker); on a new fixation, the target under it
 (depth patch under the fixation; none -> the previous target stays), moved by the
-task's offset along the approach axis. Tracks how old the last valid sample is.
+task's offset along the approach axis. Whether the eyes count as lost is the
+pipeline's (the intent tracker's SPEC 3 rule, asked with the core's clock so a tracker
+that goes silent counts too).
 """
 
 from __future__ import annotations
@@ -30,19 +32,16 @@ class GazeTask:
         devices: DeviceSet,
         assist: AssistPort,
         *,
-        gaze_max_age_s: float,
         recorder: RecordSink | None,
         event: EventFn,
     ) -> None:
         self._pipe = pipeline
         self._devices = devices
         self._assist = assist
-        self._max_age_s = gaze_max_age_s
         self._recorder = recorder
         self._event = event
         self._samples = 0  # processed so far (the publisher writes on a change)
         self._last_result: GazeResult | None = None
-        self._last_valid_t_s: float | None = None
         self._stale = True
         self._target: tuple[float, float, float] | None = None
         self._no_depth_count = 0
@@ -57,8 +56,12 @@ class GazeTask:
 
     @property
     def stale(self) -> bool:
-        """No valid gaze for more than ``gaze_max_age_s`` (or none yet)."""
+        """Eyes not tracked for more than the tracking-loss limit (or never yet)."""
         return self._stale
+
+    @property
+    def tracking_loss_s(self) -> float:
+        return self._pipe.tracking_loss_s
 
     @property
     def target_world_m(self) -> tuple[float, float, float] | None:
@@ -83,20 +86,16 @@ class GazeTask:
         self._target = None
         self._last_result = None
 
-    def step(self, now_s: float, *, start_s: float | None, tool_world_m: tuple | None) -> None:
+    def step(self, now_s: float, *, tool_world_m: tuple | None) -> None:
         samples = self._devices.gaze.read_new()
         for s in samples:
             self._push(s, tool_world_m)
-        last = self._last_valid_t_s
-        ref = last if last is not None else start_s
-        self._stale = (now_s - ref) > self._max_age_s or last is None
+        self._stale = self._pipe.tracking_lost(now_s)
 
     def _push(self, s: GazeSample, tool_world_m: tuple | None) -> None:
         r = self._pipe.push(s)
         self._samples += 1
         self._last_result = r
-        if s.valid:
-            self._last_valid_t_s = s.t_s
         if r.new_fixation and r.fixation_image_px is not None:
             u, v = r.fixation_image_px
             p = self._pipe.target_world_m(

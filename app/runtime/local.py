@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from app.runtime.api import Command, Snapshot, TunableParams
+from app.runtime.api import Command, ParamSchema, SetParams, Snapshot, TunableParams
 from app.runtime.core import Core, device_clock
 
 log = logging.getLogger("app.runtime.local")
@@ -108,9 +108,16 @@ class InProcessRuntime:
     def params(self) -> TunableParams:
         return self._core.params()
 
+    def param_schema(self) -> ParamSchema:
+        return self._core.param_schema
+
     def submit(self, command: Command) -> None:
+        """Queue ``command``; a parameter update out of range raises
+        :class:`~app.runtime.api.ParamsOutOfRange` and nothing is queued."""
         if self._closed:
             raise RuntimeError("runtime is closed")
+        if isinstance(command, SetParams):
+            self._core.param_schema.apply(self._core.params(), command.update)
         self._core.submit(command)
 
     def camera_frame(self) -> tuple[float, np.ndarray] | None:

@@ -112,7 +112,9 @@ class ParamRange:
         return lo_ok and hi_ok
 
     def allowed(self) -> str:
-        text = f"{'>' if self.lo_open else '>='} {self.lo:g} and {'<' if self.hi_open else '<='} {self.hi:g}"
+        lo = f"{'>' if self.lo_open else '>='} {self.lo:g}"
+        hi = f"{'<' if self.hi_open else '<='} {self.hi:g}"
+        text = f"{lo} and {hi}"
         return f"{self.per_item} values, each {text}" if self.per_item else text
 
     def to_json(self) -> dict[str, Any]:

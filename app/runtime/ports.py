@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from app.devices.base import DepthCamera, GazeSample, StylusSample
-from app.runtime.api import OperatorInput, TunableParams
+from app.runtime.api import TunableParams
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -94,9 +94,17 @@ class GazeResult:
 
 
 class GazePort(Protocol):
-    """Fixation filter + intent tracker + gaze targeter as the core sees them."""
+    """Fixation filter + intent tracker + gaze targeter as the core sees them.
+
+    ``tracking_lost(now_s)`` is SPEC 3's rule (the intent tracker's, one implementation:
+    :class:`app.controller.intent.TrackingLoss`) asked at the core's clock, so a tracker
+    that stops sending counts as lost too; ``tracking_loss_s`` is its limit."""
+
+    tracking_loss_s: float
 
     def push(self, sample: GazeSample) -> GazeResult: ...
+
+    def tracking_lost(self, now_s: float) -> bool: ...
 
     def target_world_m(
         self,
@@ -125,32 +133,3 @@ class RecordSink(Protocol):
     def trial_started(self, t_s: float, trial_number: int, info: dict) -> None: ...
     def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None: ...
     def poll(self, now_s: float) -> None: ...  # called once per tick: flush when due
-
-
-class World(Protocol):
-    """The simulation stepped in lockstep with the haptic tick (``extras["world"]``)."""
-
-    def step(self, dt_s: float) -> None: ...
-
-
-class TrialMonitor(Protocol):
-    """Failure/success detector of a trial (``extras["trial_monitor"]``).
-
-    ``update(t_s)`` returns None while undecided, else ``(success, reason)``.
-    """
-
-    def update(self, t_s: float) -> tuple[bool, str | None] | None: ...
-
-
-class OperatorInputSink(Protocol):
-    """Who operates a simulated device set (``extras["operator_input"]``): the simulated
-    eye and hand, or a person at a browser (mouse = gaze, steps = stylus).
-
-    ``kind`` is ``"simulated"`` or ``"person"``; ``set_kind`` switches (SetOperator);
-    ``apply`` takes one :class:`OperatorInput`. An older sink with only
-    ``apply_operator_input(cmd)`` is still accepted (it cannot switch)."""
-
-    kind: str
-
-    def set_kind(self, kind: str) -> None: ...
-    def apply(self, cmd: OperatorInput) -> None: ...

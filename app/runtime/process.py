@@ -60,6 +60,7 @@ from app.runtime.api import (
 )
 from app.runtime.config import RuntimeConfig
 from app.runtime.core import Core
+from app.runtime.params import ParamSchema, default_schema
 from app.runtime.shm import SnapshotReader, create_block
 
 log = logging.getLogger("app.runtime.process")
@@ -111,6 +112,7 @@ class RuntimeProcessHandle:
     _rec_q: Any
     _result_q: Any
     _params: TunableParams
+    _schema: ParamSchema
     _frame_renderer_factory: Callable[[], Any] | None
     _last: Snapshot | None = None
     _dead_snap: tuple[Snapshot, Snapshot] | None = None
@@ -159,15 +161,22 @@ class RuntimeProcessHandle:
     def params(self) -> TunableParams:
         return self._params
 
+    def param_schema(self) -> ParamSchema:
+        """Ranges and presets of the running controller config (the core checks every
+        update against the same schema)."""
+        return self._schema
+
     def submit(self, command: Command) -> None:
+        """Queue ``command`` for the core. A parameter update out of range raises
+        :class:`~app.runtime.api.ParamsOutOfRange` and nothing is queued."""
         if not isinstance(command, COMMAND_TYPES):
             raise TypeError(f"not a runtime command: {type(command).__name__}")
         with self._lock:
             if self._closed:
                 raise RuntimeError("runtime is closed")
             if isinstance(command, SetParams):
-                # the core applies the same validated update in the same order
-                self._params = command.update.apply_to(self._params)
+                # the core applies the same update with the same schema, in the same order
+                self._params = self._schema.apply(self._params, command.update)
             self._cmd_q.put(command)
             self._cmd_count.value += 1
 
@@ -183,11 +192,8 @@ class RuntimeProcessHandle:
                 return self._frame_cache
             if self._renderer is None:
                 self._renderer = self._frame_renderer_factory()
-            seed = (snap.extra or {}).get("scene_seed")
-            r = self._renderer
-            if seed is not None and hasattr(r, "set_seed") and getattr(r, "seed", seed) != seed:
-                r.set_seed(seed)  # StartTrial(seed) rebuilt the world with a new layout
-            img = r.render(snap.qpos)
+            # StartTrial(seed) rebuilds the world with a new layout: the renderer follows
+            img = self._renderer.render(snap.qpos, scene_seed=(snap.extra or {}).get("scene_seed"))
             self._frame_cache = (snap.t_s, img)
             return self._frame_cache
 
@@ -257,6 +263,7 @@ def start_runtime(
     core_factory: Callable[..., Core] = default_core_factory,
     runtime_config: RuntimeConfig | None = None,
     params: TunableParams | None = None,
+    param_schema: ParamSchema | None = None,
     record: bool | None = None,
     recording_dir: str | None = None,
     study: str = "default",
@@ -269,16 +276,22 @@ def start_runtime(
     its handle once the first snapshot is published.
 
     ``device_factory()`` and ``core_factory(devices, runtime_config=, params=,
-    recorder=)`` run in the core process. ``record`` defaults to
+    recorder=)`` run in the core process; ``param_schema`` is what the core's updates are
+    checked with (the same as the core's: default the embedded controller defaults'). The
+    system builds all of these from one config (:func:`app.system.runtime.start_runtime`).
+    ``frame_renderer_factory()`` gives an object with ``render(qpos, scene_seed=)``.
+    ``record`` defaults to
     ``runtime_config.recording.enabled``; traces go to ``recording_dir`` (default
     ``runtime_config.recording.dir``).
     """
     cfg = runtime_config if runtime_config is not None else RuntimeConfig()
-    params = params if params is not None else TunableParams()
+    schema = param_schema if param_schema is not None else default_schema()
+    params = params if params is not None else schema.initial(cfg.task)
     record = cfg.recording.enabled if record is None else record
     ctx = mp.get_context("spawn")
     h = RuntimeProcessHandle()
     h._params = params
+    h._schema = schema
     h._frame_renderer_factory = frame_renderer_factory
     h._block = create_block(max_nq=max_nq)
     h._cmd_q = ctx.Queue()
@@ -333,58 +346,3 @@ def start_runtime(
         time.sleep(0.01)
     h._last = h._reader.read()
     return h
-
-
-def start_demo_runtime(
-    *,
-    task: str = "grasping",
-    seed: int = 0,
-    runtime_config: RuntimeConfig | None = None,
-    record: bool | None = None,
-    recording_dir: str | None = None,
-    **kw: Any,
-) -> RuntimeProcessHandle:
-    """The whole simulated system (SIMULATION) in the real-time process: MuJoCo world of
-    ``task`` with seed ``seed``, simulated eye and operator, the task's preset boundary,
-    the camera image rendered console-side. Used by ``gazeguide demo``."""
-    import functools
-
-    from app.runtime.sim_setup import (
-        SimFrameRenderer,
-        sim_core_factory,
-        sim_device_factory,
-        task_params,
-    )
-
-    return start_runtime(
-        device_factory=functools.partial(sim_device_factory, task, seed),
-        core_factory=sim_core_factory,
-        runtime_config=runtime_config,
-        params=task_params(task),
-        record=record,
-        recording_dir=recording_dir,
-        frame_renderer_factory=functools.partial(SimFrameRenderer, task, seed),
-        **kw,
-    )
-
-
-def start_runtime_from_config(
-    path: str | None = None, *, overrides: list[str] | tuple[str, ...] = ()
-) -> RuntimeProcessHandle:
-    """Start the runtime a config file describes (``configs/runtime.yaml`` shape:
-    rates, watchdogs, recording, ``devices: {type: sim|fake, ...}``). A bad value raises
-    :class:`~app.config.base.ConfigError` naming the key. Used by ``gazeguide serve``."""
-    from app.runtime.config import load_runtime_config
-
-    cfg = load_runtime_config(path, overrides or ())
-    dev = cfg.devices
-    if dev.type == "sim":
-        return start_demo_runtime(task=dev.task, seed=dev.seed, runtime_config=cfg, study=cfg.study)
-    from app.runtime.fakes import fake_core_factory, fake_device_factory
-
-    return start_runtime(
-        device_factory=fake_device_factory,
-        core_factory=fake_core_factory,
-        runtime_config=cfg,
-        study=cfg.study,
-    )

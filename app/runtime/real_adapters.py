@@ -15,6 +15,7 @@ import logging
 import math
 from typing import Any
 
+from app.controller.intent import IntentTracker, TrackingLoss
 from app.devices.base import DepthCamera, GazeSample, GazeSource
 from app.runtime.ports import GazeResult, Vec3
 
@@ -35,6 +36,7 @@ class RealGazePipeline:
         intent_model: Any,
         gaze: GazeSource,
         camera: DepthCamera,
+        intent_settings: Any = None,
     ) -> None:
         from app.gaze.config import GazeConfig
         from app.gaze.fixation import FixationFilter
@@ -49,31 +51,48 @@ class RealGazePipeline:
             T_world_camera=camera.T_world_camera,
             config=cfg.target.to_config(),
         )
+        if intent_settings is None:
+            from app.config.controller import IntentSettings
+
+            intent_settings = IntentSettings()
         self._tracker = None
         self.has_model = intent_model is not None
+        self.tracking_loss_s = float(intent_settings.tracking_loss_s)
+        # SPEC 3's tracking-loss rule, one implementation: the intent tracker's (without a
+        # model, the same rule on its own)
+        self._loss = TrackingLoss(self.tracking_loss_s)
         if intent_model is not None:
-            from app.controller.intent import IntentTracker
-
             unit = "deg" if self._geometry is not None else "px"
             self._tracker = IntentTracker(
                 intent_model,
                 rate_hz=float(gaze.rate_hz),
-                tracking_loss_s=cfg.max_untracked_s,
+                window_s=intent_settings.window_s,
+                tracking_loss_s=intent_settings.tracking_loss_s,
+                restart_after_loss=intent_settings.restart_after_loss,
                 unit=unit,
             )
+            self._loss = self._tracker.loss
         self._was_fixating = False
 
     def reset(self) -> None:
         self._fix.reset()
         if self._tracker is not None:
             self._tracker.reset()
+        self._loss.reset()
         self._was_fixating = False
+
+    def tracking_lost(self, now_s: float) -> bool:
+        return self._loss.lost_at(now_s)
 
     def push(self, s: GazeSample) -> GazeResult:
         valid = s.valid
         fe = self._fix.push(s.t_s, s.x_px, s.y_px, valid)
-        p_intent, ci, feats, lost = 0.0, 0.0, None, not valid
-        if self._tracker is not None:
+        p_intent, ci, feats = 0.0, 0.0, None
+        if self._tracker is None:
+            if valid:
+                self._loss.valid_at(s.t_s)
+            lost = self._loss.lost_at(s.t_s)
+        else:
             if self._geometry is not None and valid:
                 x, y = self._geometry.px_to_deg(s.x_px, s.y_px)
             else:

@@ -22,10 +22,10 @@ from pydantic import ValidationError
 
 from app.runtime.api import (
     CountAttempt,
-    ParamSchema,
-    ParamsOutOfRange,
     EStop,
     MarkOutcome,
+    ParamSchema,
+    ParamsOutOfRange,
     ParamsUpdate,
     Rearm,
     ResetTrial,

@@ -1,37 +1,25 @@
-"""How the console's API answers bad input: a parameter out of range is a 422 naming the
-field, the value and the allowed range (taken from the model's constraints)."""
+"""How the console's API answers bad input: a malformed body is a 422 naming the field,
+the value and, for a tunable parameter, its allowed range (the running runtime's
+:class:`~app.runtime.api.ParamSchema`, from its controller config)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel
 
-from app.runtime.api import TunableParams
-
-
-def field_ranges(model: type[BaseModel] = TunableParams) -> dict[str, str]:
-    """'>= lo and <= hi' per constrained field (for 422 messages and the GUI)."""
-    out: dict[str, str] = {}
-    for name, info in model.model_fields.items():
-        parts = []
-        for meta in info.metadata:
-            for attr, sym in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<")):
-                val = getattr(meta, attr, None)
-                if val is not None:
-                    parts.append(f"{sym} {val}")
-        if parts:
-            out[name] = " and ".join(parts)
-    out.setdefault("d", "3 values, each >= 0.0 and <= 1.0")
-    return out
+from app.runtime.api import ParamSchema, TunableParams
 
 
-def describe_validation_errors(errors: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Pydantic errors -> [{field, value, allowed, msg}] with the field's full range."""
-    ranges = field_ranges()
+def describe_validation_errors(
+    errors: list[dict[str, Any]], ranges: Mapping[str, str] | None = None
+) -> list[dict[str, Any]]:
+    """Pydantic errors -> [{field, value, allowed, msg}]; ``allowed`` from ``ranges``
+    (field -> allowed text, e.g. the runtime's :class:`ParamSchema`) where it names one."""
+    ranges = ranges or {}
     out = []
     for e in errors:
         loc = [str(p) for p in e.get("loc", ()) if p not in ("body",)]
@@ -46,12 +34,19 @@ def describe_validation_errors(errors: list[dict[str, Any]]) -> list[dict[str, A
     return out
 
 
+def schema_ranges(schema: ParamSchema) -> dict[str, str]:
+    """Field -> allowed range text of the tunable parameters."""
+    return {name: r.allowed() for name, r in schema.ranges.items()}
+
+
 def install_error_handlers(app: FastAPI) -> None:
     """Every request validation error -> 422 with :func:`describe_validation_errors`."""
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):
+        state = getattr(request.app.state, "api", None)
+        ranges = schema_ranges(state.runtime.param_schema()) if state is not None else None
         return JSONResponse(
             status_code=422,
-            content={"detail": describe_validation_errors(list(exc.errors()))},
+            content={"detail": describe_validation_errors(list(exc.errors()), ranges)},
         )

@@ -29,6 +29,7 @@ from app.runtime.api import (
     LoopStats,
     MarkOutcome,
     OperatorInput,
+    ParamSchema,
     Rearm,
     ResetTrial,
     SetOperator,
@@ -38,6 +39,7 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
+from app.runtime.params import default_schema
 
 FAKE_SCENE_XML = """
 <mujoco model="gazeguide-fake">
@@ -145,7 +147,8 @@ class FakeRuntime:
         self._retarget = retarget  # False: the target stays on the ball (tests)
         self._rng = np.random.default_rng(seed)
         self._lock = threading.Lock()
-        self._params = TunableParams()
+        self._schema = default_schema()
+        self._params = self._schema.initial("grasping")
         self._commands: list[Command] = []
         self._stop = threading.Event()
         self._rate_hz = rate_hz
@@ -163,6 +166,9 @@ class FakeRuntime:
     def snapshot(self) -> Snapshot:
         with self._lock:
             return self._snapshot
+
+    def param_schema(self) -> ParamSchema:
+        return self._schema
 
     def params(self) -> TunableParams:
         with self._lock:
@@ -212,7 +218,7 @@ class FakeRuntime:
     def _apply(self, c: Command) -> None:
         s = self._state
         if isinstance(c, SetParams):
-            new = c.update.apply_to(self._params)
+            new = self._schema.apply(self._params, c.update)
             with self._lock:
                 self._params = new
         elif isinstance(c, StartTrial):

@@ -1,13 +1,12 @@
-"""Configuration of the simulation (``configs/sim.yaml``): simulated eye, operator
-population, screen and video pane, arm controller, trial detectors. All simulation."""
+"""Configuration of the simulation (``configs/sim.yaml``, the ``sim`` section of the
+system config): scene seed, simulated eye, operator population, screen, arm controller,
+trial detectors. All simulation."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from pydantic import Field, field_validator
 
-from app.config.base import CONFIG_DIR, ConfigModel, load_config
+from app.config.base import ConfigModel
 
 
 class EyeConfig(ConfigModel):
@@ -132,15 +131,3 @@ class SimConfig(ConfigModel):
     detectors: DetectorConfig = DetectorConfig()
     trial_gaze_filters: TrialGazeFilters = TrialGazeFilters()
     person: PersonConfig = PersonConfig()
-
-
-DEFAULT_SIM_YAML = CONFIG_DIR / "sim.yaml"
-
-
-def load_sim_config(
-    path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()
-) -> SimConfig:
-    """Load the simulation config (``configs/sim.yaml`` by default if it exists)."""
-    if path is None and DEFAULT_SIM_YAML.exists():
-        path = DEFAULT_SIM_YAML
-    return load_config(SimConfig, path, overrides)

@@ -1,6 +1,7 @@
 """The simulated world (simulation): ``SimWorld`` owns the MuJoCo model and data, the
-simulated eye and operator and the arm controller; :mod:`app.sim.devices` hands out
-the four devices of :mod:`app.devices.base` over it. ``step(dt_s)`` advances physics,
+simulated eye and operator and the arm controller; the simulated devices of
+:mod:`app.devices` (``type: sim`` per kind) read and drive it through the small methods
+under "device interface" below. ``step(dt_s)`` advances physics,
 the hand and the eye by one haptic tick, in lockstep with the runtime core.
 
 Frames: world (robot base, metres, z up); device (stylus workspace, metres: x right,
@@ -19,9 +20,7 @@ from collections.abc import Callable  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from app.devices.base import (  # noqa: E402
-    RobotCommand,
-)
+from app.devices.base import GazeSample, RobotCommand, RobotState  # noqa: E402
 from app.sim import (
     layout,  # noqa: E402
     scene,  # noqa: E402
@@ -29,7 +28,7 @@ from app.sim import (
 from app.sim.arm import ArmIK, IKConfig  # noqa: E402
 from app.sim.camera import SimDepthCamera  # noqa: E402
 from app.sim.config import SimConfig  # noqa: E402
-from app.sim.eye import Attention, SimEye  # noqa: E402
+from app.sim.eye import Attention, PanePlacement, SimEye  # noqa: E402
 from app.sim.monitor import TrialMonitor  # noqa: E402
 from app.sim.operator import (  # noqa: E402
     AffineMap,
@@ -45,31 +44,6 @@ DECISION_PERIOD_S = 0.01  # the simulated person decides and plans at 100 Hz
 # steps (10 ms at 2 ms): a touch of the arm lasts longer, and it keeps the loop cheap
 CONTACT_CHECK_EVERY = 5
 
-# device (x right, y up, z toward the operator) -> world (-y, +z, -x): the camera looks
-# along world +x over the arm, so "right on the screen" is world -y (the controller's
-# default, app.controller.workspace)
-R_WORLD_DEVICE = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-
-
-def default_device_to_world(config: SimConfig) -> Callable[[Vec3], Vec3]:
-    """The device->world mapping the simulated operator assumes when none is given: the
-    controller's default ``WorkspaceMapping`` when that module is there, else the same
-    numbers from ``config``."""
-    try:
-        from app.controller.workspace import WorkspaceMapping
-
-        return WorkspaceMapping().device_to_world
-    except ImportError:
-        pass
-    s = config.device_scale
-    off = np.asarray(config.device_world_center_m, float)
-
-    def f(p_device_m: Vec3) -> Vec3:
-        p = s * (R_WORLD_DEVICE @ np.asarray(p_device_m, float)) + off
-        return (float(p[0]), float(p[1]), float(p[2]))
-
-    return f
-
 
 class SimWorld:
     """One simulated trial world for ``(task, seed)``; see module docstring."""
@@ -79,18 +53,24 @@ class SimWorld:
         task: str,
         *,
         seed: int,
-        config: SimConfig | None = None,
-        device_to_world: Callable[[Vec3], Vec3] | None = None,
+        config: SimConfig,
+        device_to_world: Callable[[Vec3], Vec3],
+        pane: PanePlacement,
     ) -> None:
+        """``device_to_world``: the controller's stylus-to-world mapping (the simulated
+        operator learns it); ``pane``: where the camera image is drawn on the screen (the
+        gaze pipeline's video pane). The system builds both from its one config."""
         self.task = task
-        self.cfg = config or SimConfig()
-        self._device_to_world = device_to_world or default_device_to_world(self.cfg)
+        self.cfg = config
+        self._device_to_world = device_to_world
+        self.pane = PanePlacement(pane.x_px, pane.y_px, pane.width_px, pane.height_px)
         self.t_s = 0.0
         self.camera: SimDepthCamera | None = None
         self.trial_index = 0
         self.person: PersonOperator | None = None
         self._build(int(seed), t0_s=0.0)
         self.person = PersonOperator(self, self.cfg.person)
+        self._monitor_view = CurrentMonitor(self)
 
     def reset(self, *, seed: int | None = None) -> None:
         """Start a fresh trial world (the runtime core calls this on StartTrial with a
@@ -185,6 +165,7 @@ class SimWorld:
             cfg.screen,
             (k.width_px, k.height_px),
             lambda p: self.camera.project(p)[:2],
+            pane=self.pane,
             rng=np.random.default_rng([*rs, 13]),
             t0_s=t0_s,
         )
@@ -363,7 +344,51 @@ class SimWorld:
         d.qpos[a : a + 3] = d.xpos[hb] + R_h @ self._rel_pos
         d.qvel[self._ball_dadr : self._ball_dadr + 6] = 0.0
 
-    # ---- robot interface (used by SimRobot) -----------------------------------------
+    # ---- device interface (app.devices.<kind>.sim, app.devices.sim_controls) -------
+    def stylus_state(self) -> tuple[Vec3, Vec3, bool]:
+        """Stylus position (device m), velocity (device m/s) and close button: the
+        simulated hand's, or the browser operator's virtual stylus."""
+        p = self.person
+        if p is not None and p.active:
+            return tuple(p.stylus_device_m), tuple(p.vel_device_m_s), bool(p.button)
+        op = self.operator
+        return tuple(op.x), tuple(op.v), bool(op.button)
+
+    def set_hand_force(self, force_device_n: Vec3) -> None:
+        """The force the stylus renders on the simulated hand (device N)."""
+        self.set_stylus_force(force_device_n)
+
+    def gaze_rate_hz(self) -> float:
+        return float(self.cfg.eye.rate_hz)
+
+    def screen_size_px(self) -> tuple[int, int]:
+        return int(self.cfg.screen.width_px), int(self.cfg.screen.height_px)
+
+    def drain_gaze_samples(self) -> list[GazeSample]:
+        """The simulated eye's samples, or the person's mouse samples (both drained: at
+        a switch of operator the older ones come first)."""
+        out = self.eye.drain()
+        if self.person is not None and self.person.samples:
+            out.extend(self.person.drain())
+        return out
+
+    def robot_state(self) -> RobotState:
+        return RobotState(
+            t_s=self.t_s,
+            tool_pos_world_m=self.tool_world_m(),
+            gripper_closed=self.gripper_closed_cmd,
+            holding=self.holding,
+        )
+
+    def qpos(self) -> np.ndarray:
+        """The joint state (a copy), for the console's scene mirror."""
+        return self.data.qpos.copy()
+
+    def current_monitor(self) -> CurrentMonitor:
+        """The trial monitor of whatever world is current (the same object across
+        resets)."""
+        return self._monitor_view
+
     def command_robot(self, cmd: RobotCommand) -> None:
         p = cmd.tool_pos_world_m
         if len(p) != 3 or not all(math.isfinite(v) for v in p):
@@ -379,8 +404,21 @@ class SimWorld:
         self._tc = tuple(self._sp)
 
 
-__all__ = [
-    "SimWorld",
-    "default_device_to_world",
-    "R_WORLD_DEVICE",
-]
+class CurrentMonitor:
+    """The world's current :class:`TrialMonitor`: ``SimWorld.reset`` builds a new one
+    for the new model, and whoever holds this (the runtime core) follows it."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self._world = world
+
+    def update(self, t_s: float | None = None):
+        return self._world.monitor.update(t_s)
+
+    def reset(self, t_s: float) -> None:
+        self._world.monitor.reset(t_s)
+
+    def __getattr__(self, name: str):
+        return getattr(self._world.monitor, name)
+
+
+__all__ = ["CurrentMonitor", "SimWorld"]

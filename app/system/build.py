@@ -66,10 +66,11 @@ def build_devices(
     built = {kind: build(kind, getattr(cfg.devices, kind), context) for kind in KINDS}
     sim = None
     if world is not None:
+        # the simulated trial is judged only when every device is the simulation's
+        judged = cfg.devices.all_sim and trial_monitor
         sim = SimControls(
             world=world,
-            # the simulated trial is judged only when every device is the simulation's
-            trial_monitor=world.current_monitor() if cfg.devices.all_sim and trial_monitor else None,
+            trial_monitor=world.current_monitor() if judged else None,
             operator_input=world.person,
             clock=clock,
         )
@@ -90,6 +91,15 @@ def build_devices(
             if not d.is_connected:
                 d.connect()
     return devices
+
+
+def build_sim_devices(
+    task: str = "grasping", seed: int = 0, sim: Any = None, **kw: Any
+) -> DeviceSet:
+    """The all-simulated device set of ``task`` and scene ``seed`` with the defaults
+    elsewhere and ``sim`` (a :class:`~app.sim.config.SimConfig`) as the sim section."""
+    cfg = SystemConfig() if sim is None else SystemConfig(sim=sim)
+    return build_devices(cfg, task=task, seed=seed, **kw)
 
 
 def trial_gaze_config(cfg: SystemConfig) -> GazeConfig:
@@ -152,6 +162,6 @@ def build_core(
 def core_factory(
     cfg: SystemConfig, devices: DeviceSet, *, runtime_config, params, recorder
 ) -> Core:
-    """``start_runtime``'s core factory (``functools.partial(core_factory, cfg)``)."""
-    return build_core(devices, cfg.model_copy(update={"runtime": runtime_config}), params=params,
-                      recorder=recorder)  # fmt: skip
+    """``start_runtime``'s core factory (``functools.partial(core_factory, cfg)``);
+    ``runtime_config`` is ``cfg.runtime``, handed over by the core process."""
+    return build_core(devices, cfg, params=params, recorder=recorder)
