@@ -132,6 +132,7 @@ class Core:
                     camera=devices.camera,
                 )
         self._assist = assist
+        self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
         self._intent_model_synthetic = intent_model_synthetic
         sim = devices.sim
@@ -218,6 +219,21 @@ class Core:
     @property
     def devices(self) -> DeviceSet:
         return self._devices
+
+    @property
+    def gaze_pipeline(self) -> GazePort:
+        """The gaze port the gaze task pushes samples through."""
+        return self._gaze_pipe
+
+    @property
+    def task_clocks(self) -> tuple[TaskClock, ...]:
+        """The loops' clocks (haptic, gaze, robot, monitor): rates and stats windows."""
+        return (self._haptic_clock, self._gaze_clock, self._robot_clock, self._monitor_clock)
+
+    @property
+    def limits(self) -> dict[str, float]:
+        """The safety and robot-command limits the tasks apply (s, world m, m/s)."""
+        return {"stylus_max_age_s": self._safety.stylus_max_age_s, **self._robot.limits}
 
     @property
     def assist(self) -> AssistPort:

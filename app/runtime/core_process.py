@@ -71,7 +71,7 @@ def try_realtime(rt: RealtimeConfig) -> tuple[bool, str]:
             msgs.append(f"SCHED_FIFO {rt.priority} granted")
         except (PermissionError, OSError, AttributeError) as exc:
             msgs.append(
-                f"SCHED_FIFO refused ({exc}): the haptic loop runs at normal priority and may "
+                f"SCHED_FIFO {rt.priority} refused ({exc}): the haptic loop runs at normal priority and may "
                 "miss ticks under load (needs root or CAP_SYS_NICE)"
             )
     else:
@@ -266,6 +266,14 @@ def core_main(
         summary.update(_publish_summary(pub_build_s, pub_write_s, time.monotonic() - window_t0))
         summary["sched_fifo"] = bool(granted)
         summary["realtime_message"] = msg
+        # what this loop ran with (the system config's runtime section, as received)
+        summary["loop_settings"] = {
+            "haptic_rate_hz": cfg.haptic_rate_hz,
+            "spin_s": cfg.realtime.spin_s,
+            "publish_rate_hz": cfg.publish_rate_hz,
+            "publish_on_gaze": cfg.publish_on_gaze,
+            "recording_flush_interval_s": cfg.recording.flush_interval_s if rec_q else None,
+        }
         if keep_periods:
             summary["periods_s"] = periods.tobytes()
         with contextlib.suppress(Exception):

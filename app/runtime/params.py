@@ -102,6 +102,7 @@ class ParamRange:
     lo_open: bool = False
     hi_open: bool = False
     per_item: int = 0  # > 0: the field is a list of this many values, each in range
+    note: str = ""  # where the limit comes from, e.g. "Geomagic Touch limit"
 
     def contains(self, value: float) -> bool:
         v = float(value)
@@ -114,7 +115,7 @@ class ParamRange:
     def allowed(self) -> str:
         lo = f"{'>' if self.lo_open else '>='} {self.lo:g}"
         hi = f"{'<' if self.hi_open else '<='} {self.hi:g}"
-        text = f"{lo} and {hi}"
+        text = f"{lo} and {hi}" + (f" ({self.note})" if self.note else "")
         return f"{self.per_item} values, each {text}" if self.per_item else text
 
     def to_json(self) -> dict[str, Any]:
@@ -177,8 +178,13 @@ class ParamSchema:
             "max_adjust_wall_angle_deg": ParamRange(-(th[1] - th[0]), th[1] - th[0]),
             "sigma": ParamRange(0.05, 1.0),
             "d": ParamRange(0.0, 1.0, per_item=3),
-            "boundary_stiffness_n_per_m": ParamRange(0.0, dev.max_stiffness_n_per_m),
-            "guidance_force_cap_n": ParamRange(0.0, dev.continuous_force_n),
+            "boundary_stiffness_n_per_m": ParamRange(
+                0.0, dev.max_stiffness_n_per_m, note=f"{dev.name} limit"
+            ),
+            # the guidance force is held for seconds: the device's continuous rating
+            "guidance_force_cap_n": ParamRange(
+                0.0, dev.continuous_force_n, note=f"{dev.name} continuous limit"
+            ),
         }
         sets = {
             n: BoundaryPreset(

@@ -117,6 +117,13 @@ class RuntimeProcessHandle:
     _last: Snapshot | None = None
     _dead_snap: tuple[Snapshot, Snapshot] | None = None
 
+    recording_queue_max_batches: int | None = None  # None: not recording
+
+    @property
+    def recording(self) -> bool:
+        """True when a recorder process writes this runtime's traces."""
+        return self._rec_proc is not None
+
     @property
     def sched_fifo_granted(self) -> bool:
         return bool(self._status[core_process.FIFO])
@@ -299,7 +306,9 @@ def start_runtime(
     h._stop = ctx.RawValue("b", 0)
     h._status = ctx.RawArray("d", core_process.STATUS_SLOTS)
     h._result_q = ctx.Queue()
-    h._rec_q = ctx.Queue(maxsize=cfg.recording.queue_max_batches) if record else None
+    # the recorder's bounded queue: a batch that finds it full is dropped and counted
+    h.recording_queue_max_batches = cfg.recording.queue_max_batches if record else None
+    h._rec_q = ctx.Queue(maxsize=h.recording_queue_max_batches) if record else None
     h._rec_proc = None
     if record:
         root = recording_dir or cfg.recording.dir

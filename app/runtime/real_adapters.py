@@ -46,6 +46,7 @@ class RealGazePipeline:
         self._geometry = cfg.geometry()
         self._fix = FixationFilter(cfg.fixation.to_config(), geometry=self._geometry)
         self._pane = cfg.video_pane.to_pane()
+        self.pane = self._pane  # screen px -> image px (the gaze config's video pane)
         self._targeter = GazeTargeter(
             intrinsics=camera.intrinsics,
             T_world_camera=camera.T_world_camera,
@@ -80,6 +81,26 @@ class RealGazePipeline:
             self._tracker.reset()
         self._loss.reset()
         self._was_fixating = False
+
+    @property
+    def tracker(self) -> IntentTracker | None:
+        """The intent tracker (None without a model)."""
+        return self._tracker
+
+    @property
+    def fixation_config(self):
+        """The fixation filter's rule parameters (``gaze.fixation``)."""
+        return self._fix.config
+
+    @property
+    def geometry(self):
+        """The screen geometry thresholds in degrees use (``gaze.screen``; None: px)."""
+        return self._geometry
+
+    @property
+    def target_config(self):
+        """The gaze-to-3D targeter's filters (``gaze.target``, sim trial filters)."""
+        return self._targeter.config
 
     def tracking_lost(self, now_s: float) -> bool:
         return self._loss.lost_at(now_s)

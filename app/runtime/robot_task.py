@@ -49,6 +49,17 @@ class RobotTask:
         self.boundary_updates = 0  # extra commands sent because the region moved
 
     @property
+    def limits(self) -> dict[str, float]:
+        """The command limits this task applies (world m, m/s; s between extra commands)."""
+        c = self._cfg
+        return {
+            "robot_max_step_m": c.robot_max_step_m,
+            "robot_max_speed_m_s": c.robot_max_speed_m_s,
+            "robot_boundary_update_min_s": c.robot_boundary_update_min_s,
+            "robot_rate_hz": c.robot_rate_hz,
+        }
+
+    @property
     def state(self) -> RobotState | None:
         """The last measured robot state (None before the first robot period)."""
         return self._state

@@ -32,6 +32,7 @@ class SafeState:
     ) -> None:
         self._devices = devices
         self._stylus_max_age_s = stylus_max_age_s
+        self.stylus_max_age_s = stylus_max_age_s  # older stylus data -> the safe state
         self._note_rendered = note_rendered
         self._event = event
         self._warn_once = warn_once
