@@ -176,7 +176,9 @@ def fingerprint(cfg) -> dict:
         "target": repr(pipe.target_config),
         "clocks": [(c.name, c.rate_hz, c.window) for c in core.task_clocks],
         "limits": core.limits,
-        "devices": {k: type(d).__name__ for k, d in zip(("h", "g", "c", "r"), devices.all())},
+        "devices": {
+            k: type(d).__name__ for k, d in zip(("h", "g", "c", "r"), devices.all(), strict=False)
+        },
         "gaze_device": (devices.gaze.rate_hz, getattr(devices.gaze, "fixate_px", None)),
         "depth_device": getattr(devices.camera, "depth_m", None),
         "robot_device": devices.robot.read_state().tool_pos_world_m,
@@ -214,7 +216,7 @@ def reference():
 
 def test_the_walk_covers_every_key():
     keys = set(all_keys())
-    assert PROCESS_KEYS <= keys and set(KNOWN_WITHOUT_EFFECT) <= keys
+    assert keys >= PROCESS_KEYS and set(KNOWN_WITHOUT_EFFECT) <= keys
     assert set(REFUSED_AT_LOAD) <= keys and set(REFUSED_AT_BUILD) <= keys
     assert len(keys) > 150  # the shipped files, not an empty walk
 

@@ -71,8 +71,8 @@ def try_realtime(rt: RealtimeConfig) -> tuple[bool, str]:
             msgs.append(f"SCHED_FIFO {rt.priority} granted")
         except (PermissionError, OSError, AttributeError) as exc:
             msgs.append(
-                f"SCHED_FIFO {rt.priority} refused ({exc}): the haptic loop runs at normal priority and may "
-                "miss ticks under load (needs root or CAP_SYS_NICE)"
+                f"SCHED_FIFO {rt.priority} refused ({exc}): the haptic loop runs at normal "
+                "priority and may miss ticks under load (needs root or CAP_SYS_NICE)"
             )
     else:
         msgs.append("real-time priority disabled in the config")

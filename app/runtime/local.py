@@ -98,6 +98,11 @@ class InProcessRuntime:
             log.exception("core thread died")
             self._core.safe_stop()
 
+    @property
+    def core(self) -> Core:
+        """The core this handle drives (tests and dev look at what it runs with)."""
+        return self._core
+
     # ---- RuntimeHandle ---------------------------------------------------------------
 
     def snapshot(self) -> Snapshot:
