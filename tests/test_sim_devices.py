@@ -20,7 +20,7 @@ from app.devices.base import (  # noqa: E402
     RobotArm,
     RobotCommand,
 )
-from app.sim import layout, scene  # noqa: E402
+from app.sim import layout, mjcf_names, scene  # noqa: E402
 from app.sim.config import DetectorConfig, OperatorPopulation, SimConfig  # noqa: E402
 from app.sim.eye import px_per_deg  # noqa: E402
 from app.sim.operator import AffineMap, OperatorFeedback, SimOperator, draw_participant  # noqa: E402
@@ -118,7 +118,7 @@ def test_arm_servo_gains_follow_the_inertia_and_refuse_bad_input():
     with pytest.raises(ValueError, match="must be > 0"):
         scene.arm_servo_gains(0.0)
     w = build_sim_devices("grasping", 0).sim.world
-    a = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_ACTUATOR, scene.ARM_JOINTS[0])
+    a = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_ACTUATOR, mjcf_names.ARM_JOINTS[0])
     assert w.model.actuator_gainprm[a, 0] == pytest.approx(4.0 * 50.0**2)
 
 
@@ -209,7 +209,7 @@ def test_obstacle_disturbed_fires():
 
 def test_ball_dropped_fires_when_the_ball_leaves_the_stand_not_in_hand():
     w = _world("grasping")
-    a = _free_qadr(w, scene.BALL_BODY)
+    a = _free_qadr(w, mjcf_names.BALL_BODY)
     w.data.qpos[a : a + 3] = (w.layout.ball_center_world_m[0] + 0.08, 0.3, layout.BALL_RADIUS_M)
     mujoco.mj_forward(w.model, w.data)
     assert w.monitor.update() == (False, "ball_dropped")

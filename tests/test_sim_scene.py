@@ -10,7 +10,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from app.sim import arm, layout, scene  # noqa: E402
+from app.sim import arm, layout, mjcf_names, scene  # noqa: E402
 from app.sim.camera import SimDepthCamera  # noqa: E402
 
 
@@ -46,9 +46,9 @@ def test_unknown_task_is_refused():
 
 def test_names_and_home_pose(model_data):
     task, m, d = model_data
-    for j in scene.ARM_JOINTS:
+    for j in mjcf_names.ARM_JOINTS:
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, scene.TOOL_SITE)
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf_names.TOOL_SITE)
     assert sid >= 0
     np.testing.assert_allclose(d.site_xpos[sid], arm.HOME_TOOL_WORLD_M, atol=1e-3)
     R = d.site_xmat[sid].reshape(3, 3)
@@ -59,7 +59,7 @@ def test_ball_rests_on_its_stand():
     m = scene.build_model("grasping", seed=2)
     d = mujoco.MjData(m)
     scene.reset_data(m, d)
-    bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.BALL_BODY)
+    bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf_names.BALL_BODY)
     p0 = d.xpos[bid].copy()
     for _ in range(500):
         mujoco.mj_step(m, d)

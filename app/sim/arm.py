@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from app.sim import scene
+from app.sim.mjcf_names import ARM_JOINTS, TOOL_SITE
 
 # world-frame orientation of the tool site held during the task: site z = world up (the
 # fingers / blades point down), site x = world -x (the palm faces the robot base)
@@ -53,8 +53,8 @@ class ArmIK:
         self.model = model
         self.config = config or IKConfig()
         self._data = mujoco.MjData(model)
-        self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, scene.TOOL_SITE)
-        jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in scene.ARM_JOINTS]
+        self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE)
+        jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINTS]
         self.qadr = np.array([model.jnt_qposadr[j] for j in jids])
         self.dadr = np.array([model.jnt_dofadr[j] for j in jids])
         lim = np.array([model.jnt_limited[j] for j in jids], bool)

@@ -21,10 +21,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import CameraIntrinsics, DeviceDisconnected  # noqa: E402
-from app.sim import (
-    layout,  # noqa: E402
-    scene,  # noqa: E402
-)
+from app.sim import layout, mjcf_names  # noqa: E402
 
 # MuJoCo camera frame (x right, y up, looks along -z) -> OpenCV camera frame
 _R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
@@ -57,7 +54,7 @@ class SimDepthCamera:
         model: mujoco.MjModel,
         data: mujoco.MjData,
         *,
-        camera_name: str = scene.CAMERA_NAME,
+        camera_name: str = mjcf_names.CAMERA_NAME,
         width_px: int = layout.CAMERA_WIDTH_PX,
         height_px: int = layout.CAMERA_HEIGHT_PX,
     ) -> None:

@@ -23,7 +23,7 @@ import math
 import mujoco
 import numpy as np
 
-from app.sim import scene
+from app.sim import mjcf_names
 from app.sim.config import DetectorConfig
 
 
@@ -53,17 +53,17 @@ class TrialMonitor:
         robot_bodies = set()
         for b in range(m.nbody):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or ""
-            if name.startswith(scene.ARM_PREFIX):
+            if name.startswith(mjcf_names.ARM_PREFIX):
                 robot_bodies.add(b)
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_bodies for g in range(m.ngeom)])
         self._contact_hit = False
         if self.task == "grasping":
-            self.ball_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.BALL_BODY)
-            self.ball_gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, scene.BALL_BODY)
+            self.ball_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf_names.BALL_BODY)
+            self.ball_gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, mjcf_names.BALL_BODY)
             self.ball_rest = np.array(self.layout.ball_center_world_m)
         else:
             self._blade_qadr = m.jnt_qposadr[
-                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, scene.SCISSOR_JOINT)
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mjcf_names.SCISSOR_JOINT)
             ]
             self._was_open = True
 

@@ -27,21 +27,34 @@ simulated operator operates and counted in ``ignored_inputs``; mouse positions a
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from app.devices.base import GazeSample
-from app.sim.config import PersonConfig
-
-if TYPE_CHECKING:  # pragma: no cover
-    from app.sim.world import SimWorld
+from app.sim.config import PersonConfig, SimConfig
 
 KINDS = ("simulated", "person")
+
+
+class OperatedWorld(Protocol):
+    """What a :class:`PersonOperator` uses of the world it runs in (a
+    :class:`~app.sim.world.SimWorld`): its clock, config, the camera image's place on the
+    screen, the camera, the simulated hand, and two hooks."""
+
+    t_s: float
+    cfg: SimConfig
+    pane: Any  # x_px, y_px, width_px, height_px on the operator's screen
+    camera: Any  # .intrinsics (width_px, height_px)
+    operator: Any  # the simulated hand (.button)
+
+    def stylus_device_m(self) -> tuple[float, float, float]: ...
+
+    def resume_simulated_operator(self, x_device_m: tuple[float, float, float]) -> None: ...
 
 
 class PersonOperator:
     """The browser operator's state inside a :class:`~app.sim.world.SimWorld`."""
 
-    def __init__(self, world: SimWorld, config: PersonConfig | None = None) -> None:
+    def __init__(self, world: OperatedWorld, config: PersonConfig | None = None) -> None:
         from app.gaze.geometry import VideoPane
 
         self.world = world
@@ -157,4 +170,4 @@ class PersonOperator:
         return out
 
 
-__all__ = ["PersonOperator", "KINDS"]
+__all__ = ["PersonOperator", "OperatedWorld", "KINDS"]

@@ -48,13 +48,22 @@ from app.sim.layout import (  # noqa: E402
     object_layout,
 )
 
-# ---- names other modules (and the console mirror) rely on --------------------------
-ARM_PREFIX = "arm/"
-TOOL_PREFIX = "tool/"
-# tool reference point: between the fingertips / the scissors' cutting point
-TOOL_SITE = f"{ARM_PREFIX}{TOOL_PREFIX}tool_point"
-CAMERA_NAME = "depth_camera"
-ARM_JOINTS = tuple(f"{ARM_PREFIX}joint_{i}" for i in range(1, 7))
+# ---- names other modules (and the console mirror) rely on: app.sim.mjcf_names ------
+from app.sim.mjcf_names import (  # noqa: E402
+    ARM_JOINTS,
+    ARM_PREFIX,
+    BALL_BODY,
+    CAMERA_NAME,
+    FINGER_JOINTS,
+    GRIPPER_ACTUATOR,
+    HOME_KEY,
+    SCISSOR_JOINT,
+    STAND_BODY,
+    STRIP_GEOM,
+    TOOL_PREFIX,
+    ZONE_GEOM,
+)
+
 # the arm joints' position servos: ~8 Hz, critically damped. The servos' tracking error
 # is what the tool adds beyond its command (e.g. into a boundary's forbidden region):
 # ~2 mm here where the former ~2 Hz servos (kp 800, kv 110 on 4 kg m2) gave 7-12 mm
@@ -62,16 +71,6 @@ ARM_JOINTS = tuple(f"{ARM_PREFIX}joint_{i}" for i in range(1, 7))
 # 50 rad/s * 2 ms physics step = 0.1: far inside the integrator's stable range.
 ARM_SERVO_NATURAL_FREQ_RAD_S = 50.0
 ARM_SERVO_DAMPING_RATIO = 1.0
-FINGER_JOINTS = tuple(f"{ARM_PREFIX}{TOOL_PREFIX}finger_{i}" for i in range(1, 4))
-SCISSOR_JOINT = f"{ARM_PREFIX}{TOOL_PREFIX}blade_b"
-GRIPPER_ACTUATOR = "gripper"
-HAND_BODY = f"{ARM_PREFIX}{TOOL_PREFIX}hand"
-SCISSORS_BODY = f"{ARM_PREFIX}{TOOL_PREFIX}scissors"
-BALL_BODY = "ball"
-STAND_BODY = "stand"
-STRIP_GEOM = "strip"
-ZONE_GEOM = "strip_zone"
-HOME_KEY = "home"
 
 # Tool reference point in the hand body frame (between the open fingertips, on the axis)
 HAND_TOOL_OFFSET_M = (0.0, 0.0, -0.175)

@@ -21,10 +21,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import GazeSample, RobotCommand, RobotState  # noqa: E402
-from app.sim import (
-    layout,  # noqa: E402
-    scene,  # noqa: E402
-)
+from app.sim import layout, mjcf_names, scene  # noqa: E402
 from app.sim.arm import ArmIK, IKConfig  # noqa: E402
 from app.sim.camera import SimDepthCamera  # noqa: E402
 from app.sim.config import SimConfig  # noqa: E402
@@ -102,12 +99,12 @@ class SimWorld:
         self.q_des = d.qpos[self.ik.qadr].copy()
         self._dq_ramp = np.zeros(len(self.q_des))  # servo set point ramp, see _arm_control
         self.site_id = self.ik.site_id
-        self.n_arm = len(scene.ARM_JOINTS)
+        self.n_arm = len(mjcf_names.ARM_JOINTS)
         self.gripper_ids = [
             i
             for i in range(m.nu)
             if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or "").startswith(
-                scene.GRIPPER_ACTUATOR
+                mjcf_names.GRIPPER_ACTUATOR
             )
         ]
         self._grip_open = float(m.actuator_ctrlrange[self.gripper_ids[0], 0])
@@ -177,10 +174,10 @@ class SimWorld:
         if self.person is not None and self.person.active:
             self.person.rehome(self.operator.x)
         if task == "grasping":
-            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, scene.BALL_BODY)
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mjcf_names.BALL_BODY)
             self._ball_qadr = m.jnt_qposadr[jid]
             self._ball_dadr = m.jnt_dofadr[jid]
-            self._hand_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.HAND_BODY)
+            self._hand_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf_names.HAND_BODY)
 
     # ---- queries -------------------------------------------------------------------
     def tool_world_m(self) -> Vec3:
