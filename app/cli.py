@@ -1,5 +1,5 @@
-"""The ``gazeguide`` command. Each area registers its own subcommands lazily, so
-``gazeguide --help`` stays fast and a missing optional extra only breaks its command."""
+"""The ``gazeguide`` command. Each area registers its own subcommands from its own
+``cli`` module (listed in :data:`SUBCOMMAND_MODULES`; a new area adds one line)."""
 
 from __future__ import annotations
 
@@ -7,12 +7,11 @@ import argparse
 import importlib
 import sys
 
-# (module, attribute): each module has ``register(subparsers)`` adding its subcommands,
-# each of which sets ``func`` (called with the parsed args; returns an exit code).
+# Each module has ``register(subparsers)`` adding its subcommands, each of which sets
+# ``func`` (called with the parsed args; returns an exit code).
 SUBCOMMAND_MODULES = (
     "app.system.cli",  # demo, serve, trial
     "app.gaze.cli",  # gaze detect
-    "app.study.cli",  # study ...
 )
 
 
@@ -23,13 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name:  # that area is not built yet
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(name).register(sub)
     return parser
 
 

@@ -6,14 +6,12 @@ import math
 
 import pytest
 
-pytest.importorskip("app.controller.assist")
-
-from app.devices.fake_set import FakeClock, make_fake_devices  # noqa: E402
-from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams  # noqa: E402
-from app.runtime.assist_adapter import ControllerAssist  # noqa: E402
-from app.runtime.core import Core  # noqa: E402
-from app.runtime.fakes import FakeGazePipeline  # noqa: E402
-from app.runtime.params import default_schema  # noqa: E402
+from app.devices.fake_set import FakeClock, make_fake_devices
+from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams
+from app.runtime.assist_adapter import ControllerAssist
+from app.runtime.core import Core
+from app.runtime.fakes import FakeGazePipeline
+from app.runtime.params import default_schema
 
 
 def task_params(task, **changes):

@@ -6,15 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from app.controller import intent
 from app.devices.base import GazeSample
-
-intent = pytest.importorskip("app.controller.intent")
-pytest.importorskip("app.gaze.fixation")
-
-from app.devices.fake_set import FakeClock, make_fake_devices  # noqa: E402
-from app.runtime.core import Core  # noqa: E402
-from app.runtime.fakes import FakeAssist  # noqa: E402
-from app.runtime.real_adapters import RealGazePipeline  # noqa: E402
+from app.devices.fake_set import FakeClock, make_fake_devices
+from app.runtime.core import Core
+from app.runtime.fakes import FakeAssist
+from app.runtime.real_adapters import RealGazePipeline
 
 RATE = 60.0
 

@@ -2,8 +2,8 @@
 (:class:`~app.runtime.ports.AssistPort`, :class:`~app.runtime.ports.GazePort`).
 
 The real modules (``app.controller.assist``, ``app.controller.intent``, ``app.gaze``) are
-imported lazily, so the runtime imports and its tests run without them; a missing one
-gives an error that says what to pass instead.
+imported when a core is built without its ports given (tests pass fakes), so importing
+the runtime stays cheap.
 """
 
 from __future__ import annotations
@@ -12,10 +12,6 @@ from typing import Any
 
 from app.runtime.api import TunableParams
 from app.runtime.ports import AssistPort, GazePort
-
-
-class ComponentMissing(RuntimeError):
-    """A real component the core was asked to build is not available."""
 
 
 def make_assist(*, controller_config: Any, params: TunableParams) -> AssistPort:
@@ -33,16 +29,10 @@ def make_gaze_pipeline(
     defaults)."""
     from app.runtime.real_adapters import RealGazePipeline
 
-    try:
-        return RealGazePipeline(
-            gaze_config=gaze_config,
-            intent_model=intent_model,
-            intent_settings=intent_settings,
-            gaze=gaze,
-            camera=camera,
-        )
-    except ImportError as exc:
-        raise ComponentMissing(
-            f"the gaze pipeline is not available ({exc}); pass gaze_pipeline= to Core "
-            "(app.runtime.fakes.FakeGazePipeline for tests)"
-        ) from exc
+    return RealGazePipeline(
+        gaze_config=gaze_config,
+        intent_model=intent_model,
+        intent_settings=intent_settings,
+        gaze=gaze,
+        camera=camera,
+    )
