@@ -49,7 +49,7 @@ def test_close_is_bounded_idempotent_and_safe(rt):
     closer.start()
     closer.join(timeout=30.0)  # a hang guard only: fails if close() never returns
     assert not closer.is_alive(), "close() hung"
-    assert not handle._thread.is_alive()
+    assert not handle.running
     assert dev.haptic.last_force == (0.0, 0.0, 0.0) and dev.robot.holding
     with pytest.raises(RuntimeError, match="closed"):
         handle.submit(EStop())

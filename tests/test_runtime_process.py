@@ -90,7 +90,8 @@ def test_process_runtime_end_to_end(tmp_path):
         assert s.force_device_n == (0.0, 0.0, 0.0) and s.faults
         h.submit(Rearm(who="t"))
         wait_for(lambda: not h.snapshot().estop)
-        time.sleep(0.3)
+        n0 = h.ticks()  # record a while: counted in ticks, not wall time (load varies)
+        wait_for(lambda: h.ticks() > n0 + 200)
         h.submit(StopTrial(who="t"))
         wait_for(lambda: h.snapshot().trial_state == "stopped")
         t, img = h.camera_frame()
@@ -102,7 +103,7 @@ def test_process_runtime_end_to_end(tmp_path):
     assert h.close() is report  # idempotent
     assert report["ticks"] > 300 and report["period_p50_ms"] > 0.0
     assert report["sched_fifo"] is False
-    assert not h._proc.is_alive() and not h._rec_proc.is_alive()
+    assert not h.core_alive and not h.recorder_alive
     with pytest.raises(FileNotFoundError):
         shared_memory.SharedMemory(name=h.shm_name)
     with pytest.raises(RuntimeError, match="closed"):
@@ -176,8 +177,6 @@ def test_core_process_death_shows_fault_and_close_stays_bounded():
         closer.start()
         closer.join(timeout=60.0)  # a hang guard only: fails if close() never returns
     assert not closer.is_alive(), "close() hung"
-    assert not h._proc.is_alive()
-    if h._rec_proc is not None:
-        assert not h._rec_proc.is_alive()
+    assert not h.core_alive and not h.recorder_alive
     with pytest.raises(FileNotFoundError):  # the snapshot block is freed
         shared_memory.SharedMemory(name=h.shm_name)

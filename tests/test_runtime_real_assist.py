@@ -30,7 +30,7 @@ def test_guidance_pulls_toward_gazed_target_and_estop_zeroes():
     dev = make_fake_devices(clock)
     params = task_params("grasping", mode="guidance", intent_adjusted=False)
     assist = ControllerAssist(params=params)
-    ws = assist._settings.workspace
+    ws = assist.settings.workspace
     dev.haptic.pos_device_m = ws.device_center_m
     core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)
     # a target somewhere in front of the workspace centre, gazed through the fake camera
@@ -66,13 +66,13 @@ def test_set_params_rebuilds_controller_settings():
     dev = make_fake_devices(clock)
     params = task_params("cutting")
     assist = ControllerAssist(params=params)
-    dev.haptic.pos_device_m = assist._settings.workspace.device_center_m
+    dev.haptic.pos_device_m = assist.settings.workspace.device_center_m
     core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)
     _run(core, clock, 0.05)
     core.submit(SetParams(ParamsUpdate(boundary_stiffness_n_per_m=100.0, sigma=0.3), who="t"))
     _run(core, clock, 0.01)
-    assert assist._settings.boundary_stiffness_n_per_m == 100.0
-    assert assist._settings.sigma == (0.3, 0.3, 0.3)
+    assert assist.settings.boundary_stiffness_n_per_m == 100.0
+    assert assist.settings.sigma == (0.3, 0.3, 0.3)
     assert not core.snapshot().faults
 
 
@@ -88,8 +88,8 @@ def test_first_force_after_rearm_ramps_from_the_rendered_zero():
     dev = make_fake_devices(clock)
     params = task_params("grasping", mode="boundary", intent_adjusted=False)
     assist = ControllerAssist(params=params)
-    ws = assist._settings.workspace
-    dmax_n = assist._settings.force_rate_n_per_s * 1e-3
+    ws = assist.settings.workspace
+    dmax_n = assist.settings.force_rate_n_per_s * 1e-3
     c = ws.device_center_m
     dev.haptic.pos_device_m = c
     core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)
@@ -119,8 +119,8 @@ def test_first_force_after_stale_stylus_recovers_ramps_from_zero():
     dev = make_fake_devices(clock)
     params = task_params("grasping", mode="boundary", intent_adjusted=False)
     assist = ControllerAssist(params=params)
-    ws = assist._settings.workspace
-    dmax_n = assist._settings.force_rate_n_per_s * 1e-3
+    ws = assist.settings.workspace
+    dmax_n = assist.settings.force_rate_n_per_s * 1e-3
     c = ws.device_center_m
     dev.haptic.pos_device_m = c
     core = Core(dev, assist=assist, gaze_pipeline=FakeGazePipeline(), params=params)

@@ -198,7 +198,7 @@ def test_a_decided_monitor_is_reset_for_the_next_trial_in_the_same_world():
     devices, world, core = _core(seed=1)
     core.submit(StartTrial(who="t"))
     _run(core, world, 0.1)
-    world.monitor._decide(world.t_s, False, "timeout")  # noqa: SLF001 - force a verdict
+    world.monitor.decide(world.t_s, False, "timeout")  # force a verdict
     _run(core, world, 0.2)
     assert core.snapshot().trial_state == "failed"
     core.submit(StartTrial(who="t"))  # same world, no seed

@@ -132,7 +132,7 @@ def test_raycast_fallback_agrees_with_rendered_depth():
     scene.reset_data(m, d)
     cam = SimDepthCamera(m, d)
     cam.connect()
-    depth_rays, color_rays = cam._raycast_frame(step_px=1)
+    depth_rays, color_rays = cam.raycast_frame(step_px=1)
     assert depth_rays.shape == (480, 640) and color_rays.shape == (480, 640, 3)
     try:
         depth = cam.read_depth()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.controller.assist import AssistController, AssistInput, assist_target
+from app.controller.assist import AssistController, AssistInput, AssistSettings, assist_target
 from app.devices.base import StylusSample
 from app.runtime.api import TunableParams
 from app.runtime.ports import AssistResult, Vec3
@@ -48,6 +48,11 @@ class ControllerAssist:
 
     def reset(self) -> None:
         self._ctl.reset()
+
+    @property
+    def settings(self) -> AssistSettings:
+        """The controller settings in use (rebuilt on every SetParams)."""
+        return self._settings
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3:
         return self._settings.workspace.device_to_world(p_device_m)

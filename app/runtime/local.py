@@ -100,6 +100,11 @@ class InProcessRuntime:
 
     # ---- RuntimeHandle ---------------------------------------------------------------
 
+    @property
+    def running(self) -> bool:
+        """Whether the core's thread is running."""
+        return self._thread is not None and self._thread.is_alive()
+
     def snapshot(self) -> Snapshot:
         snap = self._snapshot
         assert snap is not None

@@ -126,6 +126,16 @@ class RuntimeProcessHandle:
         return int(self._status[core_process.PID])
 
     @property
+    def core_alive(self) -> bool:
+        """Whether the core process is running."""
+        return self._proc.is_alive()
+
+    @property
+    def recorder_alive(self) -> bool:
+        """Whether the recorder process is running (False when not recording)."""
+        return self._rec_proc is not None and self._rec_proc.is_alive()
+
+    @property
     def shm_name(self) -> str:
         """Name of the snapshot block: other processes attach a SnapshotReader to it."""
         return self._block.name

@@ -176,7 +176,7 @@ class SimDepthCamera:
         self._check()
         r = self._get_renderer()
         if r is None:
-            return self._raycast_frame()[1]
+            return self.raycast_frame()[1]
         r.disable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
         return r.render().copy()
@@ -186,7 +186,7 @@ class SimDepthCamera:
         self._check()
         r = self._get_renderer()
         if r is None:
-            return self._raycast_frame()[0]
+            return self.raycast_frame()[0]
         r.enable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
         z = r.render().astype(np.float32)  # MuJoCo gives depth along the optical axis
@@ -194,7 +194,7 @@ class SimDepthCamera:
         z[(z <= 0) | (z > MAX_DEPTH_M)] = 0.0
         return z
 
-    def _raycast_frame(self, *, step_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    def raycast_frame(self, *, step_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """Depth and flat-colour images by ``mj_multiRay`` (the no-GL fallback)."""
         k = self.intrinsics
         us = np.arange(k.width_px, step=step_px) + 0.5

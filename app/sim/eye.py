@@ -154,6 +154,11 @@ class SimEye:
         elif phase == "scan":
             self.aim_until_s = t_s  # choose a new point now
 
+    def aim_at(self, kind: str, index: int, t_s: float, until_s: float = math.inf) -> None:
+        """Look at ``kind`` number ``index`` (``"target"``, ``"tool"``, ...) from ``t_s``
+        until ``until_s`` (a saccade there at the next sample)."""
+        self._new_aim(kind, index, t_s, until_s)
+
     def _new_aim(self, kind: str, index: int, t_s: float, until_s: float) -> None:
         changed = (kind, index) != (self.aim_kind, self.aim_index)
         self.aim_kind, self.aim_index, self.aim_until_s = kind, index, until_s

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -93,7 +92,7 @@ def simulate_session(
         press_times.append(t)
         # the number moves to the centre; the eye follows it there
         sim_eye.set_phase("idle", t)
-        sim_eye._new_aim("target", 0, t, math.inf)
+        sim_eye.aim_at("target", 0, t)
         t_end = t + follow_s
         while t < t_end:
             t += dt * 10

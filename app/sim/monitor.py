@@ -86,7 +86,8 @@ class TrialMonitor:
     def reach_started_t_s(self) -> float:
         return self.world.operator.reach_start_s
 
-    def _decide(self, t_s: float, success: bool, reason: str | None) -> None:
+    def decide(self, t_s: float, success: bool, reason: str | None) -> None:
+        """Record the trial's verdict at ``t_s``; the first verdict stands."""
         if self.success is None:
             self.success, self.failure_reason, self.decided_t_s = success, reason, t_s
 
@@ -100,7 +101,7 @@ class TrialMonitor:
             g = d.contact.geom  # (ncon, 2) geom ids
             r = self._robot_geom[g]
             if np.any(r[:, 0] != r[:, 1]):  # robot against the world (the strip: no collision)
-                self._decide(self.world.t_s, False, "surroundings_hit")
+                self.decide(self.world.t_s, False, "surroundings_hit")
                 return
         angle = float(d.qpos[self._blade_qadr])
         closed = angle < self.cfg.scissors_closed_rad
@@ -122,9 +123,9 @@ class TrialMonitor:
             return  # a miss: the operator retries
         self.cuts.append(tuple(float(v) for v in p))
         if abs(p[1] - lay.zone_center_y_world_m) <= lay.zone_half_width_m:
-            self._decide(self.world.t_s, True, None)
+            self.decide(self.world.t_s, True, None)
         else:
-            self._decide(self.world.t_s, False, "cut_outside_zone")
+            self.decide(self.world.t_s, False, "cut_outside_zone")
 
     # ---- ~20 Hz ---------------------------------------------------------------------
     def ball_held(self) -> bool:
@@ -157,22 +158,22 @@ class TrialMonitor:
             if np.linalg.norm(p - p0) > cfg.obstacle_tolerance_m or (
                 tilt_deg > cfg.obstacle_tilt_tolerance_deg
             ):
-                self._decide(t_s, False, "obstacle_disturbed")
+                self.decide(t_s, False, "obstacle_disturbed")
                 return
         if self.task == "grasping":
             b = d.xpos[self.ball_bid]
             held = self.ball_held()
             if held and b[2] - self.ball_rest[2] >= cfg.lift_success_m:
-                self._decide(t_s, True, None)
+                self.decide(t_s, True, None)
                 return
             off = b - self.ball_rest
             if not held and (
                 off[2] < -cfg.ball_off_stand_m or math.hypot(off[0], off[1]) > cfg.ball_off_stand_m
             ):
-                self._decide(t_s, False, "ball_dropped")
+                self.decide(t_s, False, "ball_dropped")
                 return
         if t_s - self.t0_s >= cfg.timeout_s:
-            self._decide(t_s, False, "timeout")
+            self.decide(t_s, False, "timeout")
 
     def update(self, t_s: float | None = None) -> tuple[bool, str | None] | None:
         """Evaluate the detectors; None while undecided, else (success, failure_reason)."""

@@ -191,11 +191,7 @@ class SimWorld:
         self.mapping = AffineMap.from_function(device_to_world)
         op = self.operator
         op.mapping = self.mapping
-        x = self.mapping.to_device(self.tool_world_m())
-        op.x = [float(v) for v in x]
-        op.ff = np.array(x)
-        op.v = [0.0, 0.0, 0.0]
-        op._xeq = tuple(op.x)
+        op.place_at(self.mapping.to_device(self.tool_world_m()))
 
     def set_stylus_force(self, force_device_n: Vec3) -> None:
         """The force the stylus renders on the simulated hand (device N), from the next
