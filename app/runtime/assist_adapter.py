@@ -46,12 +46,6 @@ class ControllerAssist:
         self._adjusted = params.intent_adjusted
         self._axis = tuple(float(v) for v in settings.approach_axis_world)
 
-    @property
-    def settings(self):
-        """The :class:`~app.controller.assist.AssistSettings` the controller runs with
-        (the controller config and the live parameters, as of the last SetParams)."""
-        return self._settings
-
     def reset(self) -> None:
         self._ctl.reset()
 
