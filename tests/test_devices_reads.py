@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from app.devices.base import DeviceTimeout, GazeSample, StaleReading
+from app.devices.fake_set import FakeClock, make_fake_devices
 from app.devices.reads import LatestSlot
-from app.runtime.fakes import FakeClock, make_fake_devices
 
 
 def test_fake_devices_fresh_and_latest():
@@ -46,10 +46,11 @@ def test_fake_devices_fresh_and_latest():
 
 
 def test_sim_devices_read_modes_follow_the_world():
-    from app.sim.devices import make_sim_devices
+    from app.system.build import build_devices
+    from app.system.config import load_system_config
 
-    ds = make_sim_devices("grasping", 0)
-    world = ds.extras["world"]
+    ds = build_devices(load_system_config())
+    world = ds.sim.world
     h = ds.haptic
     s0 = h.read_fresh(0.01)
     with pytest.raises(DeviceTimeout):

@@ -90,7 +90,8 @@ def test_process_runtime_end_to_end(tmp_path):
         assert s.force_device_n == (0.0, 0.0, 0.0) and s.faults
         h.submit(Rearm(who="t"))
         wait_for(lambda: not h.snapshot().estop)
-        time.sleep(0.3)
+        n0 = h.ticks()  # record a while: counted in ticks, not wall time (load varies)
+        wait_for(lambda: h.ticks() > n0 + 200)
         h.submit(StopTrial(who="t"))
         wait_for(lambda: h.snapshot().trial_state == "stopped")
         t, img = h.camera_frame()
@@ -102,7 +103,7 @@ def test_process_runtime_end_to_end(tmp_path):
     assert h.close() is report  # idempotent
     assert report["ticks"] > 300 and report["period_p50_ms"] > 0.0
     assert report["sched_fifo"] is False
-    assert not h._proc.is_alive() and not h._rec_proc.is_alive()
+    assert not h.core_alive and not h.recorder_alive
     with pytest.raises(FileNotFoundError):
         shared_memory.SharedMemory(name=h.shm_name)
     with pytest.raises(RuntimeError, match="closed"):
@@ -128,23 +129,30 @@ def test_start_failure_is_reported():
         )
 
 
-def test_runtime_from_config_fake_devices_and_bad_config(tmp_path):
+def test_runtime_from_system_config_fake_devices_and_bad_config(tmp_path):
+    """``gazeguide serve``'s path: the system config names fake devices, the composition
+    root starts the core process with the real controller over them."""
     from app.config.base import ConfigError
-    from app.runtime.process import start_runtime_from_config
+    from app.system.config import load_system_config
+    from app.system.runtime import start_runtime as start_system
 
-    with pytest.raises(ConfigError, match="devices"):
-        start_runtime_from_config(None, overrides=["devices.type=tobii"])
-    h = start_runtime_from_config(
+    with pytest.raises(ConfigError, match="unknown gaze device type 'tobii'"):
+        load_system_config(None, ["devices.gaze.type=tobii"])
+    cfg = load_system_config(
         None,
-        overrides=[
-            "devices.type=fake",
-            "realtime.priority_enabled=false",
-            f"recording.dir={tmp_path}",
+        [f"devices.{kind}.type=fake" for kind in ("gaze", "haptic", "depth", "robot")]
+        + [
+            "devices.gaze.fixate_px=[400, 300]",
+            "runtime.realtime.priority_enabled=false",
+            f"runtime.recording.dir={tmp_path}",
         ],
     )
+    h = start_system(cfg)
     try:
         wait_for(lambda: h.ticks() > 50)
-        assert h.snapshot().simulated
+        snap = h.snapshot()
+        assert snap.simulated and snap.qpos is not None  # the fakes' stand-in world
+        assert h.param_schema().ranges["height_m"].hi == cfg.controller.ranges.height_m[1]
     finally:
         h.close()
 
@@ -169,8 +177,6 @@ def test_core_process_death_shows_fault_and_close_stays_bounded():
         closer.start()
         closer.join(timeout=60.0)  # a hang guard only: fails if close() never returns
     assert not closer.is_alive(), "close() hung"
-    assert not h._proc.is_alive()
-    if h._rec_proc is not None:
-        assert not h._rec_proc.is_alive()
+    assert not h.core_alive and not h.recorder_alive
     with pytest.raises(FileNotFoundError):  # the snapshot block is freed
         shared_memory.SharedMemory(name=h.shm_name)

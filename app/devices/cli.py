@@ -25,7 +25,6 @@ from app.config.base import ConfigError, ConfigModel, apply_overrides
 from app.devices.base import DeviceError, DeviceUnavailable
 from app.devices.diagnostics import discover, sdk_status, stream
 from app.devices.registry import KINDS, DeviceContext, build, config_for, entries
-from app.devices.registry import DeviceUnavailable as RegistryUnavailable
 
 # (kind, type) -> the setting ``TYPE:ARG`` sets
 ARG_KEYS = {
@@ -145,8 +144,9 @@ def cmd_check(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
-    context = DeviceContext(clock=time.monotonic)
-    context.controller, context.runtime = system.controller, system.runtime
+    context = DeviceContext(
+        clock=time.monotonic, controller=system.controller, runtime=system.runtime
+    )
     ok = True
     for kind, cfg in configs.items():
         ok &= _check_one(kind, cfg, context, args.seconds)
@@ -158,7 +158,7 @@ def _check_one(kind: str, cfg: ConfigModel, context: Any, seconds: float) -> boo
     try:
         device = build(kind, cfg, context)
         device.connect()
-    except (DeviceUnavailable, RegistryUnavailable) as exc:
+    except DeviceUnavailable as exc:
         print(f"{title}: MISSING: {exc}")
         return False
     except (DeviceError, OSError, RuntimeError) as exc:

@@ -27,34 +27,47 @@ simulated operator operates and counted in ``ignored_inputs``; mouse positions a
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from app.devices.base import GazeSample
-from app.sim.config import PersonConfig
-
-if TYPE_CHECKING:  # pragma: no cover
-    from app.sim.world import SimWorld
+from app.sim.config import PersonConfig, SimConfig
 
 KINDS = ("simulated", "person")
+
+
+class OperatedWorld(Protocol):
+    """What a :class:`PersonOperator` uses of the world it runs in (a
+    :class:`~app.sim.world.SimWorld`): its clock, config, the camera image's place on the
+    screen, the camera, the simulated hand, and two hooks."""
+
+    t_s: float
+    cfg: SimConfig
+    pane: Any  # x_px, y_px, width_px, height_px on the operator's screen
+    camera: Any  # .intrinsics (width_px, height_px)
+    operator: Any  # the simulated hand (.button)
+
+    def stylus_device_m(self) -> tuple[float, float, float]: ...
+
+    def resume_simulated_operator(self, x_device_m: tuple[float, float, float]) -> None: ...
 
 
 class PersonOperator:
     """The browser operator's state inside a :class:`~app.sim.world.SimWorld`."""
 
-    def __init__(self, world: SimWorld, config: PersonConfig | None = None) -> None:
+    def __init__(self, world: OperatedWorld, config: PersonConfig | None = None) -> None:
         from app.gaze.geometry import VideoPane
 
         self.world = world
         self.cfg = config or PersonConfig()
         self.kind = "simulated"
-        s = world.cfg.screen
+        s = world.pane  # the camera image's place on the screen (gaze.video_pane)
         k = world.camera.intrinsics
         self.image_size_px = (int(k.width_px), int(k.height_px))
         self.pane = VideoPane(
-            x_px=s.pane_x_px,
-            y_px=s.pane_y_px,
-            width_px=s.pane_width_px,
-            height_px=s.pane_height_px,
+            x_px=s.x_px,
+            y_px=s.y_px,
+            width_px=s.width_px,
+            height_px=s.height_px,
             image_width_px=int(k.width_px),
             image_height_px=int(k.height_px),
         )
@@ -157,4 +170,4 @@ class PersonOperator:
         return out
 
 
-__all__ = ["PersonOperator", "KINDS"]
+__all__ = ["PersonOperator", "OperatedWorld", "KINDS"]

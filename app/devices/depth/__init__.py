@@ -1,2 +1,1 @@
-"""Depth / colour camera adapters (:class:`app.devices.base.DepthCamera`): Intel
-RealSense (live or a recording) and any OpenCV camera (colour only)."""
+"""The depth device kind: its stand-ins (sim, fake) and adapters, chosen by ``type:``."""

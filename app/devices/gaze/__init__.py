@@ -1,2 +1,1 @@
-"""Eye-tracker adapters (:class:`app.devices.base.GazeSource`): LSL, Tobii Pro SDK,
-Pupil Labs Realtime API. Each imports its SDK only when connected."""
+"""The gaze device kind: its stand-ins (sim, fake) and adapters, chosen by ``type:``."""

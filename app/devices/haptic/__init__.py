@@ -1,2 +1,1 @@
-"""Haptic-device adapters (:class:`app.devices.base.HapticDevice`): the Geomagic / 3D
-Systems Touch through pyOpenHaptics, a 3D mouse through pyspacemouse."""
+"""The haptic device kind: its stand-ins (sim, fake) and adapters, chosen by ``type:``."""

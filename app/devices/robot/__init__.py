@@ -1,2 +1,1 @@
-"""Robot-arm adapters (:class:`app.devices.base.RobotArm`): Kinova arms through the
-Kortex API (installed by hand: Kinova ships it outside the package index)."""
+"""The robot device kind: its stand-ins (sim, fake) and adapters, chosen by ``type:``."""
