@@ -142,6 +142,12 @@ def test_results_written_into_the_config_and_read_back(tmp_path):
     depth = RealSenseDepthConfig.model_validate(dev["depth"])
     assert np.allclose(np.asarray(depth.T_world_camera), T_WORLD_CAMERA)
     assert read_yaml(cfg_dir / "gaze.yaml") == {"video_pane": {"x_px": 300.0}}
+    # and the system loads them: the camera's pose, the pane
+    from app.system.config import load_system_config
+
+    system = load_system_config(cfg_dir)
+    assert np.allclose(np.asarray(system.devices.depth.T_world_camera), T_WORLD_CAMERA)
+    assert system.gaze.video_pane.x_px == 300.0 and system.devices.gaze.stream_name == "X"
     one = tmp_path / "system.yaml"
     write_calibration(one, {"controller.workspace.scale": [4.0, 4.0, 4.0]})
     assert read_yaml(one) == {"controller": {"workspace": {"scale": [4.0, 4.0, 4.0]}}}
