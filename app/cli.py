@@ -12,7 +12,7 @@ import sys
 SUBCOMMAND_MODULES = (
     "app.system.cli",  # demo, serve, trial
     "app.gaze.cli",  # gaze detect
-    "app.devices.cli",  # devices list, devices check
+    "app.system.devices_cli",  # devices list, devices check
     "app.devices.calibration.cli",  # calibrate camera|pane|workspace
 )
 

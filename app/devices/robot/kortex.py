@@ -263,15 +263,19 @@ class KortexArm:
 def build(config: KortexRobotConfig, context: Any = None) -> KortexArm:
     return KortexArm(
         config,
-        max_speed_m_s=runtime_max_speed(context),
+        max_speed_m_s=runtime_max_speed(config, context),
         clock=getattr(context, "clock", time.monotonic),
     )
 
 
-def runtime_max_speed(context: Any) -> float:
+def runtime_max_speed(config: KortexRobotConfig, context: Any) -> float:
+    """The runtime's ``robot_max_speed_m_s`` (the context carries the runtime config);
+    without one, the adapter's own ``max_speed_m_s``, which must then be set."""
     runtime = getattr(context, "runtime", None)
-    if runtime is None:
-        from app.runtime.config import RuntimeConfig
-
-        runtime = RuntimeConfig()
-    return float(runtime.robot_max_speed_m_s)
+    if runtime is not None:
+        return float(runtime.robot_max_speed_m_s)
+    if config.max_speed_m_s is None:
+        raise ValueError(
+            "Kinova arm: no runtime config to take the speed limit from; set max_speed_m_s"
+        )
+    return float(config.max_speed_m_s)

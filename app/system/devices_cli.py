@@ -12,6 +12,9 @@ OpenCV source, the Touch / SpaceMouse device name. Other settings come from the
 devices section of ``--config`` when its type matches, and ``--set``. Exit 0 when every
 named stream ran; 1 (with what is missing and what to try) otherwise; 2 for bad
 arguments. Checks never output force or move the arm.
+
+It lives with the composition root because it loads the system config (``--config``,
+``--set``) and builds devices through the registry as the system does.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from app.config.base import ConfigError, ConfigModel, apply_overrides
 from app.devices.base import DeviceError, DeviceUnavailable
 from app.devices.diagnostics import discover, sdk_status, stream
 from app.devices.registry import KINDS, DeviceContext, build, config_for, entries
+from app.system.cli_args import add_config_arguments, system_config_from_args
 
 # (kind, type) -> the setting ``TYPE:ARG`` sets
 ARG_KEYS = {
@@ -39,8 +43,6 @@ ARG_KEYS = {
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from app.system.cli_args import add_config_arguments
-
     p = sub.add_parser("devices", help="list the device adapters, check real devices")
     dsub = p.add_subparsers(dest="devices_command", metavar="SUBCOMMAND")
     lp = dsub.add_parser("list", help="adapters, their SDKs, what is connected")
@@ -109,8 +111,6 @@ def device_config(
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from app.system.cli_args import system_config_from_args
-
     named = {k: getattr(args, k) for k in KINDS if getattr(args, k)}
     if not named:
         print(
