@@ -136,8 +136,8 @@ def test_runtime_from_system_config_fake_devices_and_bad_config(tmp_path):
     from app.system.config import load_system_config
     from app.system.runtime import start_runtime as start_system
 
-    with pytest.raises(ConfigError, match="unknown gaze device type 'tobii'"):
-        load_system_config(None, ["devices.gaze.type=tobii"])
+    with pytest.raises(ConfigError, match="unknown gaze device type 'eyelink'"):
+        load_system_config(None, ["devices.gaze.type=eyelink"])
     cfg = load_system_config(
         None,
         [f"devices.{kind}.type=fake" for kind in ("gaze", "haptic", "depth", "robot")]
