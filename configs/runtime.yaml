@@ -15,7 +15,7 @@ depth_patch_radius_px: 2      # depth neighbourhood under a fixation
 stats_window: 2000            # periods kept per loop for the p99 shown
 recording:
   enabled: true
-  dir: recordings
+  dir: runs                   # <dir>/<study>/study.sqlite and the traces beside it
   flush_interval_s: 0.05      # a kill -9 loses at most this much (<= 0.1)
   queue_max_batches: 256
 realtime:

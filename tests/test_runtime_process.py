@@ -14,7 +14,8 @@ from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams, StartTrial, S
 from app.runtime.config import RuntimeConfig
 from app.runtime.fakes import FakeFrameRenderer, fake_core_factory, fake_device_factory
 from app.runtime.process import drain_commands, start_runtime
-from app.runtime.recorder import RecordingIndex, read_trial
+from app.runtime.recorder import read_trial
+from app.runtime.study_index import StudyIndex
 from app.runtime.shm import SnapshotReader
 
 
@@ -106,9 +107,9 @@ def test_process_runtime_end_to_end(tmp_path):
         shared_memory.SharedMemory(name=h.shm_name)
     with pytest.raises(RuntimeError, match="closed"):
         h.submit(EStop())
-    (trial,) = RecordingIndex(tmp_path / "index.sqlite").trials()
-    assert trial["complete"] == 1 and trial["outcome"] == "stopped"
-    h_rows = read_trial(tmp_path / trial["dir"])["haptic"]
+    (trial,) = StudyIndex(tmp_path / "default").trials()
+    assert trial["complete"] == 1 and trial["outcome"] == "aborted"
+    h_rows = read_trial(tmp_path / "default" / trial["trace_dir"])["haptic"]
     assert len(h_rows) > 100 and (h_rows["mode"] == "guidance").all()
     assert h_rows["hold"].any() and not h_rows["hold"].all()  # the e-stop is in the trace
 

@@ -16,7 +16,8 @@ import pytest
 from app.runtime.api import EStop, ParamsUpdate, SetParams, StartTrial, StopTrial
 from app.runtime.core import HAPTIC_COLUMNS, Core
 from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
-from app.runtime.recorder import BatchingSink, RecordingIndex, ThreadRecorder, read_trial
+from app.runtime.recorder import BatchingSink, ThreadRecorder, read_trial
+from app.runtime.study_index import StudyIndex
 
 
 def _core(clock, sink):
@@ -42,18 +43,25 @@ def test_trial_recorded_and_indexed(tmp_path):
     clock.t_s += 1e-3
     core.tick(clock.t_s)
     rec.close()
-    idx = RecordingIndex(tmp_path / "index.sqlite")
+    idx = StudyIndex(tmp_path / "s1")
+    assert idx.path == tmp_path / "s1" / "study.sqlite"
     trials = idx.trials()
     assert len(trials) == 1
     t = trials[0]
-    assert t["complete"] == 1 and t["outcome"] == "stopped" and t["simulated"] == 1
+    # a stopped trial is aborted (SPEC 8), not a failure of the participant
+    assert t["complete"] == 1 and t["outcome"] == "aborted" and t["simulated"] == 1
+    assert t["failure_reason"] == "stopped" and t["success"] == 0
+    assert t["study"] == "s1" and t["participant"] == "live" and t["seed"] == 3
+    assert t["assistance"] == "boundary" and t["intent_adjusted"] in (0, 1)
+    assert t["time_s"] == pytest.approx(1.001, abs=2e-3) and t["attempts"] == 0
     ev = idx.events()
     assert any(
         e["kind"] == "params" and e["who"] == "alice" and "height_m" in e["detail"] for e in ev
     )
     assert any(e["kind"] == "estop" and e["who"] == "bob" for e in ev)
-    data = read_trial(tmp_path / t["dir"])
-    assert (tmp_path / t["dir"] / "haptic.parquet").exists()
+    assert t["trace_dir"] == f"trials/{t['id']:06d}"
+    data = read_trial(tmp_path / "s1" / t["trace_dir"])
+    assert (tmp_path / "s1" / t["trace_dir"] / "haptic.parquet").exists()
     h = data["haptic"]
     assert list(h.columns) == list(HAPTIC_COLUMNS)
     assert len(h) == 1000  # every haptic tick of the trial, nothing before it
@@ -128,15 +136,15 @@ def test_kill_9_mid_trial_keeps_all_but_last_100_ms(tmp_path):
     finally:
         if p.poll() is None:
             p.kill()
-    idx = RecordingIndex(tmp_path / "index.sqlite")
+    idx = StudyIndex(tmp_path / "default")
     (trial,) = idx.trials()
     assert trial["complete"] == 0 and trial["outcome"] is None
-    data = read_trial(tmp_path / trial["dir"])
+    data = read_trial(tmp_path / "default" / trial["trace_dir"])
     h = data["haptic"]
     assert len(h) > 500
     assert h["t_s"].max() >= t_kill - 0.1
     # the plain pandas path of the issue reads it too (a torn tail may need read_trial)
-    with open(tmp_path / trial["dir"] / "robot.arrows", "rb") as f:
+    with open(tmp_path / "default" / trial["trace_dir"] / "robot.arrows", "rb") as f:
         try:
             df = ipc.open_stream(f).read_pandas()
             assert len(df) > 0

@@ -17,7 +17,7 @@ class RecordingConfig(ConfigModel):
     """Per-trial traces (Arrow IPC streams) and the SQLite index of studies and trials."""
 
     enabled: bool = True
-    dir: str = "recordings"  # relative paths are relative to the working directory
+    dir: str = "runs"  # runs folder: <dir>/<study>/study.sqlite + traces; relative to the cwd
     flush_interval_s: float = Field(0.05, gt=0.0, le=0.1)  # crash window is <= this
     queue_max_batches: int = Field(256, ge=4, le=100_000)
 

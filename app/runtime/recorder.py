@@ -15,8 +15,10 @@ Two halves:
   also tolerates a torn last batch). A trial's row in SQLite has ``complete = 0`` until
   it is closed cleanly.
 
-Layout under ``root``: ``index.sqlite`` and ``trials/<study>/<trial_id>/{haptic,gaze,
-robot,events}.arrows`` (plus ``.parquet`` after :func:`to_parquet`).
+Layout under the runs folder ``root`` (:mod:`app.runtime.study_index`): one folder per
+study, ``<study>/study.sqlite`` (the study's index: trials, events) and
+``<study>/trials/<trial_id>/{haptic,gaze,robot,events}.arrows`` (plus ``.parquet``
+after :func:`to_parquet`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from __future__ import annotations
 import json
 import logging
 import queue
-import sqlite3
 import threading
 import time
 from collections import deque
@@ -36,6 +37,7 @@ import pyarrow as pa
 import pyarrow.ipc as ipc
 
 from app.runtime.core import GAZE_COLUMNS, HAPTIC_COLUMNS, ROBOT_COLUMNS
+from app.runtime.study_index import StudyIndex, study_dir, trace_dir_name, utc_now_iso
 
 log = logging.getLogger("app.runtime.recorder")
 
@@ -85,6 +87,7 @@ class BatchingSink:
         self._backlog: deque = deque()
         self.dropped_batches = 0
         self.dropped_rows = 0
+        self.dropped_rows_by_stream: dict[str, int] = {k: 0 for k in self._buf}
         self.sent_batches = 0
 
     def haptic(self, row: tuple) -> None:
@@ -128,6 +131,7 @@ class BatchingSink:
                 else:
                     self.dropped_batches += 1
                     self.dropped_rows += len(rows)
+                    self.dropped_rows_by_stream[name] += len(rows)
 
     def drain(self, timeout_s: float = 2.0) -> bool:
         """Flush and wait (up to ``timeout_s``) until the backlog is taken; for shutdown,
@@ -173,54 +177,20 @@ def queue_sender(q: Any) -> Callable[[tuple], bool]:
     return send
 
 
+def _blocking_sender(q: Any, timeout_s: float = 30.0) -> Callable[[tuple], bool]:
+    """A ``send`` that waits up to ``timeout_s`` for room (headless, simulated time)."""
+
+    def send(msg: tuple) -> bool:
+        try:
+            q.put(msg, timeout=timeout_s)
+            return True
+        except queue.Full:
+            return False
+
+    return send
+
+
 # ---- writer side ----------------------------------------------------------------------
-
-
-class RecordingIndex:
-    """The SQLite index: studies, trials (``complete`` 0 until closed cleanly), events."""
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(str(self.path), timeout=5.0, check_same_thread=False)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.executescript(
-            """
-            CREATE TABLE IF NOT EXISTS studies (
-                name TEXT PRIMARY KEY, created_unix_s REAL NOT NULL);
-            CREATE TABLE IF NOT EXISTS trials (
-                id INTEGER PRIMARY KEY AUTOINCREMENT,
-                study TEXT NOT NULL REFERENCES studies(name),
-                trial_number INTEGER NOT NULL,
-                started_t_s REAL, started_unix_s REAL,
-                closed_t_s REAL, outcome TEXT,
-                complete INTEGER NOT NULL DEFAULT 0,
-                simulated INTEGER, dir TEXT NOT NULL, info TEXT);
-            CREATE TABLE IF NOT EXISTS events (
-                id INTEGER PRIMARY KEY AUTOINCREMENT, trial_id INTEGER,
-                t_s REAL, unix_s REAL, kind TEXT, who TEXT, detail TEXT);
-            """
-        )
-        self.db.commit()
-
-    def ensure_study(self, name: str) -> None:
-        self.db.execute(
-            "INSERT OR IGNORE INTO studies(name, created_unix_s) VALUES (?, ?)", (name, time.time())
-        )
-        self.db.commit()
-
-    def trials(self) -> list[dict]:
-        cur = self.db.execute("SELECT * FROM trials ORDER BY id")
-        names = [d[0] for d in cur.description]
-        return [dict(zip(names, r, strict=True)) for r in cur.fetchall()]
-
-    def events(self) -> list[dict]:
-        cur = self.db.execute("SELECT * FROM events ORDER BY id")
-        names = [d[0] for d in cur.description]
-        return [dict(zip(names, r, strict=True)) for r in cur.fetchall()]
-
-    def close(self) -> None:
-        self.db.close()
 
 
 class _Stream:
@@ -241,15 +211,37 @@ class _Stream:
 
 
 class RecordingWriter:
-    """Applies BatchingSink messages to files and the index. Not thread-safe: one owner."""
+    """Applies BatchingSink messages to trace files and the study's index. Not
+    thread-safe: one owner.
 
-    def __init__(self, root: str | Path, *, study: str = "default", parquet: bool = True):
+    ``root`` is the runs folder; the study's folder is ``root/<study>`` with its
+    ``study.sqlite`` (:mod:`app.runtime.study_index`). A trial whose start info carries
+    ``trial_id`` (or any trial, given ``planned_trial_id``) is a row the study runner
+    planned: the recorder fills it in (with ``index=False`` it writes only the traces
+    and leaves the row to the runner). Any
+    other trial (the demo, a live session) gets a new row from its start info:
+    ``participant`` (default ``"live"``), the task, assistance and intent adjustment of
+    its parameters, ``seed``, ``simulated``.
+    """
+
+    def __init__(
+        self,
+        root: str | Path,
+        *,
+        study: str = "default",
+        parquet: bool = True,
+        index: bool = True,
+        planned_trial_id: int | None = None,
+    ):
         self.root = Path(root)
+        self.planned_trial_id = planned_trial_id
         self.study = study
+        self.folder = study_dir(self.root, study)
         self.parquet = parquet
-        self.index = RecordingIndex(self.root / "index.sqlite")
-        self.index.ensure_study(study)
+        self.index = StudyIndex(self.folder, study=study) if index else None
         self._trial_id: int | None = None
+        self._started_t_s: float | None = None
+        self._attempts = 0
         self._streams: dict[str, _Stream] = {}
         self.trial_dir: Path | None = None
         self.rows_written = 0
@@ -263,15 +255,14 @@ class RecordingWriter:
                 self.rows_written += len(rows)
         elif kind == "event":
             _, t_s, ek, who, detail = msg
-            self.index.db.execute(
-                "INSERT INTO events(trial_id, t_s, unix_s, kind, who, detail) VALUES (?,?,?,?,?,?)",
-                (self._trial_id, t_s, time.time(), ek, who, detail),
-            )
-            self.index.db.commit()
+            if ek == "attempt" and self._trial_id is not None:
+                self._attempts += 1
+            if self.index is not None:
+                self.index.add_event(self._trial_id, t_s, ek, who, detail)
         elif kind == "trial_start":
             _, t_s, number, info = msg
             if self._trial_id is not None:
-                self._close_trial(None, "aborted", complete=False)
+                self._close_trial(None, None, complete=False)
             self._open_trial(t_s, number, info)
         elif kind == "trial_close":
             _, t_s, number, outcome = msg
@@ -281,30 +272,64 @@ class RecordingWriter:
             raise ValueError(f"unknown recorder message {kind!r}")
 
     def _open_trial(self, t_s: float, number: int, info: str) -> None:
-        simulated = json.loads(info).get("simulated")
-        cur = self.index.db.execute(
-            "INSERT INTO trials(study, trial_number, started_t_s, started_unix_s, complete, "
-            "simulated, dir, info) VALUES (?,?,?,?,0,?,?,?)",
-            (self.study, number, t_s, time.time(), simulated, "", info),
-        )
-        self._trial_id = int(cur.lastrowid)
-        d = self.root / "trials" / self.study / f"{self._trial_id:06d}"
+        data = json.loads(info)
+        trial_id = data.get("trial_id", self.planned_trial_id)
+        if trial_id is None:
+            if self.index is None:
+                raise ValueError("a trial without a planned trial_id needs the index")
+            params = data.get("params") or {}
+            assistance = params.get("mode", "none")
+            seed = data.get("seed")
+            trial_id = self.index.insert_trial(
+                participant=str(data.get("participant") or "live"),
+                task=params.get("task", "grasping"),
+                assistance=assistance,
+                intent_adjusted=int(bool(params.get("intent_adjusted")) and assistance != "none"),
+                trial_index=int(number),
+                seed=int(seed) if seed is not None and 0 <= int(seed) < 2**31 else None,
+                bottom_radius_m=params.get("bottom_radius_m"),
+                height_m=params.get("height_m"),
+                wall_angle_deg=params.get("wall_angle_deg"),
+                simulated=int(bool(data.get("simulated"))),
+                started_at=utc_now_iso(),
+                trial_number=int(number),
+            )
+        self._trial_id = int(trial_id)
+        self._started_t_s = t_s
+        self._attempts = 0
+        rel = trace_dir_name(self._trial_id)
+        d = self.folder / rel
         d.mkdir(parents=True, exist_ok=True)
-        self.index.db.execute(
-            "UPDATE trials SET dir=? WHERE id=?", (str(d.relative_to(self.root)), self._trial_id)
-        )
-        self.index.db.commit()
+        if self.index is not None:
+            self.index.update_trial(
+                self._trial_id,
+                trace_dir=rel,
+                trial_number=int(number),
+                started_t_s=t_s,
+                info=info,
+                complete=0,
+            )
         self.trial_dir = d
         self._streams = {k: _Stream(d / f"{k}.arrows", SCHEMAS[k]) for k in STREAMS}
 
-    def _close_trial(self, t_s: float | None, outcome: str, *, complete: bool) -> None:
+    def _close_trial(self, t_s: float | None, state: str | None, *, complete: bool) -> None:
         for s in self._streams.values():
             s.close()
-        self.index.db.execute(
-            "UPDATE trials SET closed_t_s=?, outcome=?, complete=? WHERE id=?",
-            (t_s, outcome, int(complete), self._trial_id),
-        )
-        self.index.db.commit()
+        if self.index is not None:
+            row = self.index.trial(self._trial_id) or {}
+            cols: dict[str, Any] = {"closed_t_s": t_s, "complete": int(complete)}
+            if complete and row.get("position") is None:
+                # a live trial: its result is the runtime's (a planned one's is the runner's)
+                outcome = {"succeeded": "success", "failed": "failure"}.get(state, "aborted")
+                cols.update(
+                    outcome=outcome,
+                    success=int(outcome == "success"),
+                    failure_reason=None if outcome == "success" else state,
+                    time_s=None if self._started_t_s is None else t_s - self._started_t_s,
+                    attempts=self._attempts,
+                    finished_at=utc_now_iso(),
+                )
+            self.index.update_trial(self._trial_id, **cols)
         if complete and self.parquet and self.trial_dir is not None:
             try:
                 to_parquet(self.trial_dir)
@@ -315,13 +340,25 @@ class RecordingWriter:
     def close(self) -> None:
         """Close files; an open trial stays ``complete = 0`` (not closed cleanly)."""
         if self._trial_id is not None:
-            self._close_trial(None, "aborted", complete=False)
-        self.index.close()
+            self._close_trial(None, None, complete=False)
+        if self.index is not None:
+            self.index.close()
 
 
-def writer_loop(q: Any, root: str, study: str, stop: Callable[[], bool] | None = None) -> None:
+def writer_loop(
+    q: Any,
+    root: str,
+    study: str,
+    stop: Callable[[], bool] | None = None,
+    *,
+    index: bool = True,
+    parquet: bool = True,
+    planned_trial_id: int | None = None,
+) -> None:
     """Drain ``q`` into a RecordingWriter until a ``("close",)`` message."""
-    w = RecordingWriter(root, study=study)
+    w = RecordingWriter(
+        root, study=study, index=index, parquet=parquet, planned_trial_id=planned_trial_id
+    )
     try:
         while True:
             try:
@@ -343,7 +380,10 @@ def writer_loop(q: Any, root: str, study: str, stop: Callable[[], bool] | None =
 class ThreadRecorder:
     """A BatchingSink plus a writer thread: for headless runs (trial runner, tests).
 
-    Use ``recorder.sink`` as the Core's ``recorder=``; ``close()`` flushes and joins."""
+    Use ``recorder.sink`` as the Core's ``recorder=``; ``close()`` flushes and joins.
+    ``lossless``: the sink waits for the writer instead of dropping a batch (for a
+    simulated clock, where waiting costs no real time); ``index``/``parquet``: see
+    :class:`RecordingWriter`."""
 
     def __init__(
         self,
@@ -352,12 +392,21 @@ class ThreadRecorder:
         study: str = "default",
         flush_interval_s: float = 0.05,
         max_batches: int = 256,
+        lossless: bool = False,
+        index: bool = True,
+        parquet: bool = True,
+        planned_trial_id: int | None = None,
     ) -> None:
         self.root = Path(root)
         self._q: queue.Queue = queue.Queue(maxsize=max_batches)
-        self.sink = BatchingSink(queue_sender(self._q), flush_interval_s=flush_interval_s)
+        send = _blocking_sender(self._q) if lossless else queue_sender(self._q)
+        self.sink = BatchingSink(send, flush_interval_s=flush_interval_s)
         self._thread = threading.Thread(
-            target=writer_loop, args=(self._q, str(root), study), name="recorder", daemon=True
+            target=writer_loop,
+            args=(self._q, str(root), study),
+            kwargs={"index": index, "parquet": parquet, "planned_trial_id": planned_trial_id},
+            name="recorder",
+            daemon=True,
         )
         self._thread.start()
         self._closed = False

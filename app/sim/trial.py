@@ -158,8 +158,10 @@ def run_trial(
     intent_model: Any = None,
     max_sim_s: float | None = None,
     stop_after_attempts: int | None = None,
+    recorder: Any = None,
 ) -> TrialResult:
-    """Run one whole simulated trial and return its result (see module docstring)."""
+    """Run one whole simulated trial and return its result (see module docstring).
+    ``recorder``: the core's RecordSink (e.g. a ThreadRecorder's ``sink``), or None."""
     sim_config = sim_config or SimConfig()
     params = task_params(task, assist, intent_adjusted, controller_config)
     wall0 = time.perf_counter()
@@ -174,6 +176,7 @@ def run_trial(
         controller_config=controller_config,
         gaze_config=gaze_config,
         runtime_config=runtime_config,
+        recorder=recorder,
     )
     limit = max_sim_s if max_sim_s is not None else sim_config.detectors.timeout_s + 1.0
     core.submit(StartTrial(who="sim", seed=None))

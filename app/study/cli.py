@@ -1,0 +1,169 @@
+"""``gazeguide study ...``: plan, run, report and sweep user studies."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "study",
+        help="user studies: plan, run (people or simulated operators), report, sweep",
+        description="The paper's study protocol from a config (configs/study.yaml), its "
+        "storage in runs/<study>/study.sqlite, its analysis and figures, and the "
+        "boundary-parameter sweep.",
+    )
+    sub = p.add_subparsers(dest="study_command", metavar="STUDY_COMMAND", required=True)
+
+    plan = sub.add_parser("plan", help="print the study's schedule (participant order, seeds)")
+    _config_args(plan)
+    plan.add_argument("--json", action="store_true", help="one JSON object per line")
+    plan.set_defaults(func=_plan)
+
+    run = sub.add_parser(
+        "run",
+        help="run or resume a study (headless, simulated operators)",
+        description="Run every planned trial not yet complete; a rerun resumes. Trials "
+        "with people are run from the console (gazeguide demo --record STUDY).",
+    )
+    _config_args(run)
+    run.add_argument(
+        "--simulated", action="store_true", help="simulated operators (SIMULATION), headless"
+    )
+    run.add_argument("--workers", type=int, default=1, help="local worker processes")
+    run.add_argument("--ray", default=None, metavar="ADDRESS", help="run on a Ray cluster")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.set_defaults(func=_run)
+
+    report = sub.add_parser("report", help="statistics and figures of a study folder")
+    report.add_argument("dir", metavar="DIR", help="the study's folder (runs/<study>)")
+    report.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    report.add_argument(
+        "--html",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="FILE",
+        help="write the HTML report (default DIR/report/report.html) with its PNG figures",
+    )
+    report.set_defaults(func=_report)
+
+    from app.study.sweep_cli import register_sweep
+
+    register_sweep(sub)
+
+
+def _config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", metavar="CONFIG", help="study YAML (e.g. configs/study.yaml)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a study key"
+    )
+    p.add_argument(
+        "--runs-dir", default="runs", help="folder holding the study folders (default runs)"
+    )
+
+
+def _load(args):
+    from app.study.config import load_study_config
+
+    return load_study_config(args.config, args.set)
+
+
+def _plan(args) -> int:
+    from app.config.base import ConfigError
+    from app.study.protocol import schedule
+
+    try:
+        cfg = _load(args)
+    except ConfigError as exc:
+        print(f"gazeguide study plan: {exc}", file=sys.stderr)
+        return 2
+    for t in schedule(cfg):
+        c = t.condition
+        if args.json:
+            row = {
+                "participant": t.participant,
+                "position": t.position,
+                "task": c.task,
+                "assistance": c.assistance,
+                "intent_adjusted": c.intent_adjusted,
+                "trial_index": t.trial_index,
+                "seed": t.seed,
+            }
+            print(json.dumps(row))
+        else:
+            print(
+                f"{t.participant} #{t.position + 1:>3}: {c.task:<8} {c.label:<40} "
+                f"trial {t.trial_index + 1}  seed {t.seed}"
+            )
+    return 0
+
+
+def _run(args) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from app.config.base import ConfigError
+    from app.study.study import run_simulated_study
+
+    try:
+        cfg = _load(args)
+    except ConfigError as exc:
+        print(f"gazeguide study run: {exc}", file=sys.stderr)
+        return 2
+    if not args.simulated:
+        print(
+            "gazeguide study run: trials with people are run by the supervisor in the "
+            "console (gazeguide demo --record STUDY, or serve with recording on); "
+            "add --simulated to run the study headless with simulated operators",
+            file=sys.stderr,
+        )
+        return 2
+    if args.workers < 1:
+        print("gazeguide study run: --workers must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        summary = run_simulated_study(
+            cfg,
+            runs_dir=args.runs_dir,
+            workers=args.workers,
+            ray_address=args.ray,
+            progress=not args.no_progress,
+        )
+    except ConfigError as exc:
+        print(f"gazeguide study run: {exc}", file=sys.stderr)
+        return 2
+    left = summary.planned - summary.done_before - summary.ran
+    state = "interrupted" if summary.interrupted else "done"
+    print(
+        f"SIMULATION study {cfg.name}: {state}; {summary.ran} trial(s) run now, "
+        f"{summary.done_before} were already complete, {left} left; "
+        f"index {summary.folder / 'study.sqlite'}",
+        flush=True,
+    )
+    if summary.interrupted:
+        print("rerun the same command to resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _report(args) -> int:
+    from pathlib import Path
+
+    from app.study.report import build_report, report_text, write_html_report
+
+    folder = Path(args.dir)
+    if not (folder / "study.sqlite").exists():
+        print(f"gazeguide study report: {folder / 'study.sqlite'} does not exist", file=sys.stderr)
+        return 2
+    report = build_report(folder)
+    if args.json:
+        print(json.dumps(report, indent=1, allow_nan=False, default=str))
+    else:
+        print(report_text(report))
+    if args.html is not None:
+        out = Path(args.html) if args.html else folder / "report" / "report.html"
+        write_html_report(report, out, folder=folder)
+        print(f"HTML report: {out}", file=sys.stderr)
+    return 0
