@@ -94,19 +94,20 @@ def williams_square(n: int) -> list[list[int]]:
     return rows
 
 
-def _seed_from(*parts: int) -> int:
+def derived_seed(*parts: int) -> int:
+    """A seed in [0, 2**31) from integers (numpy SeedSequence), stable across runs."""
     state = np.random.SeedSequence([int(p) for p in parts]).generate_state(1, np.uint32)
     return int(state[0]) >> 1  # 0 <= seed < 2**31
 
 
 def population_member(population_seed: int, participant_index: int) -> int:
     """The simulated operator population member of participant ``participant_index``."""
-    return _seed_from(population_seed, participant_index, 0x0E0E)
+    return derived_seed(population_seed, participant_index, 0x0E0E)
 
 
 def trial_seed(study_seed: int, participant_index: int, condition: Condition, trial_index: int):
     """The scene seed of one trial (target placement, noise), in [0, 2**31)."""
-    return _seed_from(
+    return derived_seed(
         study_seed,
         participant_index,
         TASKS.index(condition.task),
