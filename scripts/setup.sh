@@ -22,4 +22,5 @@ if [ ! -x .venv/bin/python ]; then
   "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-.venv/bin/python -m pip install -q -e ".[test]"
+# the test set-up includes the optional extra "ray" so the distributed study test runs
+.venv/bin/python -m pip install -q -e ".[test,ray]"
