@@ -72,6 +72,7 @@ log = logging.getLogger("app.runtime.core")
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
 MAX_QUEUED_COMMANDS = 1000
+SCENE_RECORD_PERIOD_S = 1.0 / 30.0  # simulation joint state in the recording (for replay)
 
 # Column order of the rows handed to the RecordSink (the recorder names them).
 HAPTIC_COLUMNS = (
@@ -318,6 +319,7 @@ class Core:
         self._note_rendered = _rendered_hook(assist)
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
+        self._next_scene_record_s = -math.inf
         self._intent_model_synthetic = intent_model_synthetic
         self._world = devices.extras.get("world")
         self._monitor = devices.extras.get("trial_monitor")
@@ -462,6 +464,12 @@ class Core:
         self._update_safe_state(now_s)
         if self._recorder is not None:
             try:
+                if self._world is not None and now_s >= self._next_scene_record_s:
+                    # the scene state a replay needs (arm, ball, strip), at the console's rate
+                    self._next_scene_record_s = now_s + SCENE_RECORD_PERIOD_S
+                    q = self._qpos()
+                    if q is not None:
+                        self._recorder.scene((now_s, q.tolist()))
                 self._recorder.poll(now_s)
             except Exception as exc:  # noqa: BLE001
                 self._warn_once("recorder", f"recorder failed: {exc!r}")

@@ -17,7 +17,7 @@ Two halves:
 
 Layout under the runs folder ``root`` (:mod:`app.runtime.study_index`): one folder per
 study, ``<study>/study.sqlite`` (the study's index: trials, events) and
-``<study>/trials/<trial_id>/{haptic,gaze,robot,events}.arrows`` (plus ``.parquet``
+``<study>/trials/<trial_id>/{haptic,gaze,robot,scene,events}.arrows`` (plus ``.parquet``
 after :func:`to_parquet`).
 """
 
@@ -44,11 +44,14 @@ log = logging.getLogger("app.runtime.recorder")
 _BOOL = {"hold", "button_close", "valid", "fixating", "gripper_cmd_closed", "gripper_closed"}
 _BOOL |= {"holding"}
 _STR = {"mode", "kind", "who", "detail"}
+_LIST = {"qpos"}
 EVENT_COLUMNS = ("t_s", "kind", "who", "detail")
+SCENE_COLUMNS = ("t_s", "qpos")  # the simulation's joint state (arm, ball, strip), ~30 Hz
 STREAMS: dict[str, tuple[str, ...]] = {
     "haptic": HAPTIC_COLUMNS,
     "gaze": GAZE_COLUMNS,
     "robot": ROBOT_COLUMNS,
+    "scene": SCENE_COLUMNS,
     "events": EVENT_COLUMNS,
 }
 
@@ -59,6 +62,8 @@ def _schema(columns: tuple[str, ...]) -> pa.Schema:
             return pa.bool_()
         if c in _STR:
             return pa.string()
+        if c in _LIST:
+            return pa.list_(pa.float64())
         return pa.float64()
 
     return pa.schema([(c, typ(c)) for c in columns])
@@ -82,7 +87,7 @@ class BatchingSink:
     def __init__(self, send: Callable[[tuple], bool], *, flush_interval_s: float = 0.05):
         self._send = send
         self._interval = flush_interval_s
-        self._buf: dict[str, list] = {"haptic": [], "gaze": [], "robot": [], "events": []}
+        self._buf: dict[str, list] = {k: [] for k in STREAMS}
         self._last_flush_s: float | None = None
         self._backlog: deque = deque()
         self.dropped_batches = 0
@@ -98,6 +103,9 @@ class BatchingSink:
 
     def robot(self, row: tuple) -> None:
         self._buf["robot"].append(row)
+
+    def scene(self, row: tuple) -> None:
+        self._buf["scene"].append(row)
 
     def event(self, t_s: float, kind: str, who: str, detail: str) -> None:
         self._buf["events"].append((t_s, kind, who, detail))
