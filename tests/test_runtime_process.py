@@ -15,8 +15,8 @@ from app.runtime.config import RuntimeConfig
 from app.runtime.fakes import FakeFrameRenderer, fake_core_factory, fake_device_factory
 from app.runtime.process import drain_commands, start_runtime
 from app.runtime.recorder import read_trial
-from app.runtime.study_index import StudyIndex
 from app.runtime.shm import SnapshotReader
+from app.runtime.study_index import StudyIndex
 
 
 def wait_for(pred, timeout_s=10.0):
