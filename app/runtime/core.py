@@ -925,7 +925,8 @@ class Core:
                     self._trial_number,
                     {
                         "who": cmd.who,
-                        "seed": cmd.seed,
+                        # the trial's scene seed: the new one, or the world's own
+                        "seed": cmd.seed if cmd.seed is not None else self._scene_seed(),
                         "simulated": bool(self._devices.simulated),
                         "params": self._params.model_dump(),
                     },
@@ -1002,6 +1003,10 @@ class Core:
         if self._warned.get(key) != msg:
             log.warning(msg)
             self._warned[key] = msg
+
+    def _scene_seed(self) -> int | None:
+        seed = getattr(self._world, "seed", None)
+        return int(seed) if isinstance(seed, int | np.integer) else None
 
     def _qpos(self) -> np.ndarray | None:
         w = self._world

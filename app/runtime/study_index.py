@@ -26,6 +26,7 @@ whole; a trial that was running when its process died stays 0):
 from __future__ import annotations
 
 import json
+import re
 import sqlite3
 import time
 from datetime import UTC, datetime
@@ -86,6 +87,20 @@ KEY_COLUMNS = (
     "trial_index",
     "parameter_set",
 )
+
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+def check_study_name(name: str) -> str:
+    """``name`` if it can name a study folder (letters, digits, '_', '-', '.'; at most
+    64; not starting with '.' or '-'), else ValueError."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(
+            f"study name {name!r}: letters, digits, '_', '-', '.' only, at most 64 "
+            "characters, starting with a letter or digit (it names a folder)"
+        )
+    return name
 
 
 def utc_now_iso() -> str:

@@ -31,6 +31,13 @@ def register(subparsers) -> None:
         "seconds after one succeeds or fails; one stopped by a person is left stopped)",
     )
     demo.add_argument(
+        "--record",
+        default=None,
+        metavar="STUDY",
+        help="record every trial into the study folder runs/STUDY (its study.sqlite and "
+        "traces; default: runs/default, as runtime.yaml's recording says)",
+    )
+    demo.add_argument(
         "--fake",
         action="store_true",
         help="use the console's stand-in runtime (plausible data, no physics) instead of "
@@ -64,15 +71,18 @@ def _console_config(args):
     )
 
 
-def make_demo_runtime(*, task: str, seed: int, fake: bool = False):
-    """The simulated runtime for the demo, or the console's stand-in when ``fake``."""
+def make_demo_runtime(*, task: str, seed: int, fake: bool = False, study: str | None = None):
+    """The simulated runtime for the demo, or the console's stand-in when ``fake``;
+    ``study``: record into ``runs/<study>/`` (see app.runtime.study_index)."""
     from app.server.fake_runtime import FakeRuntime
 
     if fake:
         return FakeRuntime(seed=seed)
     from app.runtime.process import start_demo_runtime
 
-    return start_demo_runtime(task=task, seed=seed)
+    if study is None:
+        return start_demo_runtime(task=task, seed=seed)
+    return start_demo_runtime(task=task, seed=seed, record=True, study=study)
 
 
 def run_demo(args) -> int:
@@ -82,7 +92,18 @@ def run_demo(args) -> int:
         print(f"gazeguide demo: {exc}", file=sys.stderr)
         return 2
     print("starting the simulation runtime ...", flush=True)
-    runtime = make_demo_runtime(task=args.task, seed=args.seed, fake=args.fake)
+    if args.record is not None and args.fake:
+        print("gazeguide demo: --record needs the simulation (not --fake)", file=sys.stderr)
+        return 2
+    if args.record is not None:
+        from app.runtime.study_index import check_study_name
+
+        try:
+            check_study_name(args.record)
+        except ValueError as exc:
+            print(f"gazeguide demo: --record {args.record!r}: {exc}", file=sys.stderr)
+            return 2
+    runtime = make_demo_runtime(task=args.task, seed=args.seed, fake=args.fake, study=args.record)
     return _serve(
         runtime,
         cfg,

@@ -114,9 +114,12 @@ class Console:
         owns_runtime: bool = True,
         scene: tuple[str, int] | None = None,
         model_factory: ModelFactory = default_scene_model,
+        extra_panel: Callable[[object], object] | None = None,
     ) -> None:
         """``scene`` = (task, seed) of the simulation the runtime runs, for the mirror when
-        the snapshots do not say (``extra["scene_seed"]``)."""
+        the snapshots do not say (``extra["scene_seed"]``). ``extra_panel(client)`` adds
+        a panel of its own above each browser's console panel (e.g. replay controls),
+        built on viser's loop thread; its ``refresh(snap)``, if any, runs with the others."""
         self.runtime = runtime
         self.config = config
         self.token = config.token or secrets.token_urlsafe(12)
@@ -128,6 +131,8 @@ class Console:
         self._close_lock = threading.Lock()
         self._threads: list[threading.Thread] = []
         self._panels: dict[int, object] = {}
+        self._extra_panel = extra_panel
+        self._extra_panels: dict[int, object] = {}
         self._panels_lock = threading.Lock()
         self._camera_lock = threading.Lock()
         self._camera_frame: tuple[float, np.ndarray] | None = None
@@ -269,6 +274,10 @@ class Console:
     def _add_panel(self, client) -> None:
         from app.server.console_gui import ClientPanel
 
+        if self._extra_panel is not None:
+            extra = self._extra_panel(client)
+            with self._panels_lock:
+                self._extra_panels[client.client_id] = extra
         panel = ClientPanel(
             client,
             runtime=self.runtime,
@@ -304,11 +313,14 @@ class Console:
         def drop() -> None:
             with self._panels_lock:
                 self._panels.pop(client.client_id, None)
+                self._extra_panels.pop(client.client_id, None)
 
         self.dispatch.post(drop)
 
     def _refresh_panels(self, snap: Snapshot) -> None:
-        for panel in self.panels().values():
+        with self._panels_lock:
+            extras = [p for p in self._extra_panels.values() if hasattr(p, "refresh")]
+        for panel in [*extras, *self.panels().values()]:
             try:
                 panel.refresh(snap)
             except Exception:  # one browser's panel must not stop the others

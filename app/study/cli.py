@@ -51,6 +51,21 @@ def register(subparsers) -> None:
     )
     report.set_defaults(func=_report)
 
+    replay = sub.add_parser(
+        "replay",
+        help="play recorded trials back in a console of their own",
+        description="Serve a console (own ports; a live console is not disturbed) that "
+        "replays the recorded trials of a study folder: trial list, timeline, play/pause, "
+        "0.25-4x.",
+    )
+    replay.add_argument("dir", metavar="DIR", help="the study's folder (runs/<study>)")
+    replay.add_argument("--trial", type=int, default=None, help="trial id to start with")
+    replay.add_argument("--host", default="127.0.0.1")
+    replay.add_argument("--port", type=int, default=8090, help="viser port (default 8090)")
+    replay.add_argument("--api-port", type=int, default=8010, help="API port (default 8010)")
+    replay.add_argument("--token", default=None)
+    replay.set_defaults(func=_replay)
+
     from app.study.sweep_cli import register_sweep
 
     register_sweep(sub)
@@ -166,4 +181,39 @@ def _report(args) -> int:
         out = Path(args.html) if args.html else folder / "report" / "report.html"
         write_html_report(report, out, folder=folder)
         print(f"HTML report: {out}", file=sys.stderr)
+    return 0
+
+
+def _replay(args) -> int:
+    import signal
+    import threading
+    from pathlib import Path
+
+    from app.server.console import ConsoleConfig
+    from app.study.replay_console import start_replay_console
+
+    folder = Path(args.dir)
+    if not (folder / "study.sqlite").exists():
+        print(f"gazeguide study replay: {folder / 'study.sqlite'} does not exist", file=sys.stderr)
+        return 2
+    try:
+        cfg = ConsoleConfig(
+            host=args.host, viser_port=args.port, api_port=args.api_port, token=args.token
+        )
+        console, replay = start_replay_console(folder, trial_id=args.trial, config=cfg)
+    except (ValueError, OSError, RuntimeError) as exc:
+        print(f"gazeguide study replay: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *a: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        label = "SIMULATION " if replay.trial.row["simulated"] else ""
+        print(f"gazeguide study replay ({label}recorded trials of {folder})", flush=True)
+        print(f"  console: {console.urls()['console']}", flush=True)
+        print("  Ctrl-C to stop", flush=True)
+        stop.wait()
+    finally:
+        console.close()
+        for s, h in old.items():
+            signal.signal(s, h)
     return 0

@@ -16,6 +16,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from app.config.base import ConfigModel, load_config
+from app.runtime.study_index import check_study_name
 
 TASKS = ("cutting", "grasping")
 ASSISTANCE = ("none", "guidance", "boundary")
@@ -73,11 +74,7 @@ class StudyConfig(ConfigModel):
     @field_validator("name")
     @classmethod
     def _name(cls, v: str) -> str:
-        if not _NAME.match(v):
-            raise ValueError(
-                f"study name {v!r}: letters, digits, '_', '-', '.' only (it names a folder)"
-            )
-        return v
+        return check_study_name(v)
 
     @field_validator("participants")
     @classmethod

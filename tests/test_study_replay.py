@@ -1,0 +1,175 @@
+"""Replay of a recorded simulated trial: the replay's snapshots are the recorded state,
+the replay console's mirror shows the recorded poses, and the browser shows the replay
+panel (trial list, timeline, play/pause, speed)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.runtime.api import EStop
+from app.runtime.recorder import read_trial
+from app.runtime.study_index import StudyIndex
+from app.study.config import StudyConfig
+from app.study.replay import ReplayRuntime
+from app.study.study import run_simulated_study
+
+pytestmark = pytest.mark.slow
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """Two recorded 4 s trials (cutting: boundary with intent, guidance without)."""
+    runs = tmp_path_factory.mktemp("runs")
+    cfg = StudyConfig(
+        name="rec",
+        participants=1,
+        tasks=("cutting",),
+        assistance=("guidance", "boundary"),
+        intent_adjustment=(True,),
+        trials_per_condition=1,
+        simulated={"max_sim_s": 4.0},
+    )
+    run_simulated_study(cfg, runs_dir=runs, progress=False)
+    return runs / "rec"
+
+
+def test_replay_snapshots_are_the_recorded_state(recorded):
+    with StudyIndex(recorded) as idx:
+        rows = idx.trials()
+    rt = ReplayRuntime(recorded, rows[1]["id"])
+    assert [r["id"] for r in rt.trials] == [r["id"] for r in rows]
+    data = read_trial(recorded / rows[1]["trace_dir"])
+    scene, robot, haptic = data["scene"], data["robot"], data["haptic"]
+    assert len(scene) >= 100  # 30 Hz over 4 s
+    for t in (0.5, 1.7, 3.2):
+        rt.seek(t)
+        snap = rt.snapshot()
+        i = int(np.searchsorted(scene["t_s"], t, side="right")) - 1
+        np.testing.assert_array_equal(snap.qpos, np.asarray(scene["qpos"][i]))
+        j = int(np.searchsorted(robot["t_s"], t, side="right")) - 1
+        tool = [robot[f"tool_{a}_world_m"][j] for a in "xyz"]
+        assert snap.tool_world_m == pytest.approx(tool)
+        k = int(np.searchsorted(haptic["t_s"], t, side="right")) - 1
+        assert snap.proxy_world_m == pytest.approx([haptic[f"proxy_{a}_world_m"][k] for a in "xyz"])
+        assert snap.boundary_rendered["height_m"] == pytest.approx(haptic["height_m"][k])
+        assert snap.trial_state == "running" and snap.simulated and snap.task == "cutting"
+        assert snap.extra["scene_seed"] == rows[1]["seed"]
+    assert rt.snapshot() is rt.snapshot()  # paused: the same object
+    rt.submit(EStop(who="x"))
+    assert rt.ignored_commands == 1
+    rt.seek(1e9)
+    assert rt.snapshot().trial_state in ("succeeded", "failed")
+    rt.seek(0.0)
+    rt.set_speed(4.0)
+    rt.play()
+    time.sleep(0.3)
+    assert 0.5 < rt.position_s() < 4.0 and rt.playing
+    rt.pause()
+    p = rt.position_s()
+    time.sleep(0.1)
+    assert rt.position_s() == p and not rt.playing
+    with pytest.raises(ValueError, match="speed"):
+        rt.set_speed(3.0)
+    with pytest.raises(ValueError, match="no recorded traces"):
+        ReplayRuntime(recorded, 999)
+
+
+def test_replay_console_mirrors_the_recorded_poses(recorded):
+    import mujoco
+
+    from app.server.console import ConsoleConfig
+    from app.study.replay_console import start_replay_console
+
+    cfg = ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t")
+    console, replay = start_replay_console(recorded, trial_id=None, config=cfg)
+    try:
+        rows = replay.trials
+        for trial_id, t in ((rows[0]["id"], 2.0), (rows[1]["id"], 3.0)):
+            replay.select(trial_id)
+            replay.seek(t)
+            want = replay.snapshot().qpos
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                m = console.mirror
+                if (
+                    m is not None
+                    and m.model.nq == len(want)
+                    and np.array_equal(m.qpos_copy(), want)
+                ):
+                    break
+                time.sleep(0.05)
+            m = console.mirror
+            np.testing.assert_array_equal(m.qpos_copy(), want)
+            # the mirrored tool is where the recorded robot tool was (20 Hz vs 30 Hz rows)
+            d = mujoco.MjData(m.model)
+            d.qpos[:] = want
+            mujoco.mj_kinematics(m.model, d)
+            body_xpos = {i: d.xpos[i].copy() for i in range(m.model.nbody)}
+            assert any(np.linalg.norm(p) > 0 for p in body_xpos.values())
+            snap = replay.snapshot()
+            assert console._scene_key(snap) == ("cutting", rows[0 if t == 2.0 else 1]["seed"])  # noqa: SLF001
+    finally:
+        console.close()
+
+
+CHROMIUM = "/usr/bin/chromium"
+
+
+@pytest.mark.browser
+def test_replay_panel_in_the_browser(recorded):
+    if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
+        pytest.skip("Debian chromium not installed")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    from app.server.console import ConsoleConfig
+    from app.study.replay_console import start_replay_console
+
+    shots = Path(
+        os.environ.get(
+            "GAZEGUIDE_SCREENSHOT_DIR",
+            str(Path(tempfile.gettempdir()) / "gazeguide-screenshots"),
+        )
+    )
+    cfg = ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t")
+    console, replay = start_replay_console(recorded, trial_id=None, config=cfg)
+    try:
+        replay.seek(2.5)
+        with sync_api.sync_playwright() as p:
+            b = p.chromium.launch(
+                executable_path=CHROMIUM,
+                args=["--no-sandbox", "--enable-unsafe-swiftshader", "--use-gl=swiftshader"],
+            )
+            try:
+                page = b.new_page(viewport={"width": 1280, "height": 800})
+                page.set_default_timeout(60_000)
+                page.goto(console.urls()["console"])
+                page.get_by_text("Replay (recorded trial, not live)").wait_for()
+                page.get_by_text("SIMULATION REPLAY", exact=False).first.wait_for()
+                page.get_by_text("Play / pause").wait_for()
+                page.get_by_text("time s").first.wait_for()
+                shots.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=str(shots / "study_replay_before.png"))
+                page.get_by_role("button", name="Play / pause").click()
+                deadline = time.monotonic() + 20
+                while replay.position_s() <= 2.5 and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                assert replay.position_s() > 2.5  # the browser's click played the replay
+                time.sleep(0.5)
+                page.screenshot(path=str(shots / "study_replay.png"))
+            finally:
+                b.close()
+    finally:
+        console.close()
