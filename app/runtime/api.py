@@ -85,8 +85,12 @@ class SetParams:
 
 @dataclass(frozen=True)
 class StartTrial:
+    """Start a trial; ``seed``: lay the scene out anew; ``study_trial_id``: the planned
+    trial of the study being recorded that this one runs (its row in study.sqlite)."""
+
     who: str = "unknown"
     seed: int | None = None
+    study_trial_id: int | None = None
 
 
 @dataclass(frozen=True)

@@ -929,6 +929,11 @@ class Core:
                         "seed": cmd.seed if cmd.seed is not None else self._scene_seed(),
                         "simulated": bool(self._devices.simulated),
                         "params": self._params.model_dump(),
+                        **(
+                            {"trial_id": cmd.study_trial_id}
+                            if cmd.study_trial_id is not None
+                            else {}
+                        ),
                     },
                 )
             self._event(now_s, "trial_start", cmd.who, f"trial {self._trial_number}")

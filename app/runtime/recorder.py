@@ -311,6 +311,11 @@ class RecordingWriter:
         if self.index is not None:
             self.index.update_trial(
                 self._trial_id,
+                simulated=int(bool(data.get("simulated"))),
+                started_at=utc_now_iso(),
+                # a planned trial run again: its earlier result goes with the new start
+                **dict.fromkeys(("outcome", "success", "time_s", "attempts"), None),
+                **dict.fromkeys(("failure_reason", "finished_at"), None),
                 trace_dir=rel,
                 trial_number=int(number),
                 started_t_s=t_s,
@@ -324,10 +329,10 @@ class RecordingWriter:
         for s in self._streams.values():
             s.close()
         if self.index is not None:
-            row = self.index.trial(self._trial_id) or {}
             cols: dict[str, Any] = {"closed_t_s": t_s, "complete": int(complete)}
-            if complete and row.get("position") is None:
-                # a live trial: its result is the runtime's (a planned one's is the runner's)
+            if complete:
+                # a trial the runtime ran: its result is the runtime's (the supervisor's
+                # marks, the attempts counted); a headless runner writes its own (index off)
                 outcome = {"succeeded": "success", "failed": "failure"}.get(state, "aborted")
                 cols.update(
                     outcome=outcome,

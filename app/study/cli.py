@@ -66,6 +66,25 @@ def register(subparsers) -> None:
     replay.add_argument("--token", default=None)
     replay.set_defaults(func=_replay)
 
+    sup = sub.add_parser(
+        "supervise",
+        help="run a study with people from the console: the supervisor steps through it",
+        description="Start the runtime (the simulation, or the devices of --runtime-config) "
+        "and the console with a study panel: the next participant, condition and trial, the "
+        "study's progress; start, mark the outcome, count attempts, abort, write the report. "
+        "Every trial is recorded into runs/<study>/.",
+    )
+    _config_args(sup)
+    sup.add_argument("--task", choices=("grasping", "cutting"), default=None,
+                     help="the task this console runs (default: the next trial's)")  # fmt: skip
+    sup.add_argument("--runtime-config", default=None, metavar="FILE",
+                     help="runtime YAML with real devices (default: the simulation)")  # fmt: skip
+    sup.add_argument("--host", default="127.0.0.1")
+    sup.add_argument("--port", type=int, default=8080)
+    sup.add_argument("--api-port", type=int, default=8000)
+    sup.add_argument("--token", default=None)
+    sup.set_defaults(func=_supervise)
+
     from app.study.sweep_cli import register_sweep
 
     register_sweep(sub)
@@ -217,3 +236,26 @@ def _replay(args) -> int:
         for s, h in old.items():
             signal.signal(s, h)
     return 0
+
+
+def _supervise(args) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from app.config.base import ConfigError
+    from app.server.console import ConsoleConfig
+    from app.study.supervisor_console import serve_study
+
+    try:
+        cfg = _load(args)
+        console_cfg = ConsoleConfig(
+            host=args.host, viser_port=args.port, api_port=args.api_port, token=args.token
+        )
+    except (ConfigError, ValueError) as exc:
+        print(f"gazeguide study supervise: {exc}", file=sys.stderr)
+        return 2
+    return serve_study(
+        cfg,
+        runs_dir=args.runs_dir,
+        task=args.task,
+        runtime_config=args.runtime_config,
+        console_config=console_cfg,
+    )
