@@ -13,9 +13,11 @@ import time
 import pyarrow.ipc as ipc
 import pytest
 
+from app.devices.fake_set import FakeClock, make_fake_devices
 from app.runtime.api import EStop, ParamsUpdate, SetParams, StartTrial, StopTrial
-from app.runtime.core import HAPTIC_COLUMNS, Core
-from app.runtime.fakes import FakeAssist, FakeClock, FakeGazePipeline, make_fake_devices
+from app.runtime.columns import HAPTIC_COLUMNS
+from app.runtime.core import Core
+from app.runtime.fakes import FakeAssist, FakeGazePipeline
 from app.runtime.recorder import BatchingSink, ThreadRecorder, read_trial
 from app.runtime.study_index import StudyIndex
 
@@ -102,7 +104,8 @@ CHILD = textwrap.dedent(
     import sys, time
     from app.runtime.api import StartTrial
     from app.runtime.core import Core
-    from app.runtime.fakes import FakeAssist, FakeGazePipeline, make_fake_devices
+    from app.devices.fake_set import make_fake_devices
+    from app.runtime.fakes import FakeAssist, FakeGazePipeline
     from app.runtime.recorder import ThreadRecorder
     rec = ThreadRecorder(sys.argv[1], flush_interval_s=0.05)
     dev = make_fake_devices(time.monotonic)

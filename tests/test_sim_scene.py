@@ -10,7 +10,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from app.sim import arm, scene  # noqa: E402
+from app.sim import arm, layout, mjcf_names, scene  # noqa: E402
 from app.sim.camera import SimDepthCamera  # noqa: E402
 
 
@@ -23,10 +23,10 @@ def model_data(request):
 
 
 def test_layout_is_deterministic_per_seed_and_varies_between_seeds():
-    for task in scene.TASKS:
-        a = scene.object_layout(task, seed=5)
-        b = scene.object_layout(task, seed=5)
-        c = scene.object_layout(task, seed=6)
+    for task in layout.TASKS:
+        a = layout.object_layout(task, seed=5)
+        b = layout.object_layout(task, seed=5)
+        c = layout.object_layout(task, seed=6)
         assert a == b
         assert a.target_world_m != c.target_world_m
 
@@ -46,9 +46,9 @@ def test_unknown_task_is_refused():
 
 def test_names_and_home_pose(model_data):
     task, m, d = model_data
-    for j in scene.ARM_JOINTS:
+    for j in mjcf_names.ARM_JOINTS:
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, scene.TOOL_SITE)
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, mjcf_names.TOOL_SITE)
     assert sid >= 0
     np.testing.assert_allclose(d.site_xpos[sid], arm.HOME_TOOL_WORLD_M, atol=1e-3)
     R = d.site_xmat[sid].reshape(3, 3)
@@ -59,7 +59,7 @@ def test_ball_rests_on_its_stand():
     m = scene.build_model("grasping", seed=2)
     d = mujoco.MjData(m)
     scene.reset_data(m, d)
-    bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.BALL_BODY)
+    bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf_names.BALL_BODY)
     p0 = d.xpos[bid].copy()
     for _ in range(500):
         mujoco.mj_step(m, d)
@@ -98,7 +98,7 @@ def test_camera_intrinsics_are_kinect_like_and_depth_matches_geometry(model_data
     k = cam.intrinsics
     assert (k.width_px, k.height_px) == (640, 480)
     assert 520 <= k.fx_px <= 580 and k.fx_px == k.fy_px
-    lay = scene.object_layout(task, seed=3)
+    lay = layout.object_layout(task, seed=3)
     u, v, z = cam.project(lay.target_surface_world_m)
     assert 0 <= u < 640 and 0 <= v < 480
     patch = cam.depth_patch(u, v, 2)
@@ -132,7 +132,7 @@ def test_raycast_fallback_agrees_with_rendered_depth():
     scene.reset_data(m, d)
     cam = SimDepthCamera(m, d)
     cam.connect()
-    depth_rays, color_rays = cam._raycast_frame(step_px=1)
+    depth_rays, color_rays = cam.raycast_frame(step_px=1)
     assert depth_rays.shape == (480, 640) and color_rays.shape == (480, 640, 3)
     try:
         depth = cam.read_depth()

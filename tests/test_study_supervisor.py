@@ -12,10 +12,10 @@ import pytest
 from app.runtime.local import InProcessRuntime
 from app.runtime.recorder import ThreadRecorder, read_trial
 from app.runtime.study_index import StudyIndex
-from app.sim.trial import build_sim_core, task_params
-from app.sim.world import make_sim_devices
 from app.study.config import StudyConfig
 from app.study.supervisor import StudySession
+from app.system.build import build_core, build_devices, initial_params
+from app.system.config import SystemConfig
 
 pytestmark = pytest.mark.slow
 
@@ -29,6 +29,14 @@ def wait_for(cond, timeout_s=30.0):
     raise AssertionError("condition not reached")
 
 
+def _core(task: str, seed: int, recorder=None):
+    """The real core over the simulated devices, built as the system builds it."""
+    cfg = SystemConfig()
+    devices = build_devices(cfg, task=task, seed=seed)
+    params = initial_params(cfg, task=task, mode="none", intent_adjusted=False)
+    return build_core(devices, cfg, params=params, recorder=recorder)
+
+
 @pytest.fixture()
 def setup(tmp_path):
     cfg = StudyConfig(
@@ -40,8 +48,7 @@ def setup(tmp_path):
         trials_per_condition=1,
     )
     rec = ThreadRecorder(tmp_path, study=cfg.name)
-    devices = make_sim_devices("cutting", 5)
-    core = build_sim_core(devices, params=task_params("cutting", "none", False), recorder=rec.sink)
+    core = _core("cutting", 5, recorder=rec.sink)
     rt = InProcessRuntime(core, realtime=False)
     session = StudySession(cfg, rt, runs_dir=tmp_path, simulated=True)
     yield session, rt, tmp_path / "people"
@@ -91,8 +98,7 @@ def test_supervisor_runs_the_planned_trials_into_their_rows(setup):
 
 def test_next_trial_of_another_task_is_refused_with_a_hint(tmp_path):
     cfg = StudyConfig(name="other", participants=1, tasks=("grasping",), trials_per_condition=1)
-    devices = make_sim_devices("cutting", 1)
-    core = build_sim_core(devices, params=task_params("cutting", "none", False))
+    core = _core("cutting", 1)
     rt = InProcessRuntime(core, realtime=False)
     try:
         session = StudySession(cfg, rt, runs_dir=tmp_path, simulated=True)

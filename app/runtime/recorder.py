@@ -36,7 +36,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.ipc as ipc
 
-from app.runtime.core import GAZE_COLUMNS, HAPTIC_COLUMNS, ROBOT_COLUMNS
+from app.runtime.columns import GAZE_COLUMNS, HAPTIC_COLUMNS, ROBOT_COLUMNS
 from app.runtime.study_index import StudyIndex, study_dir, trace_dir_name, utc_now_iso
 
 log = logging.getLogger("app.runtime.recorder")

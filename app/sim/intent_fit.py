@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from app.sim.config import EyeConfig, ScreenConfig
-from app.sim.eye import Attention, SimEye
+from app.sim.eye import Attention, PanePlacement, SimEye
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 SHIPPED_MODEL = DATA_DIR / "intent_model_sim_60hz.json"
@@ -48,19 +47,12 @@ def simulate_session(
     scr = screen or ScreenConfig()
     rng = np.random.default_rng([int(seed), 101])
     # the collection screen is the whole screen: image px == screen px
-    full = scr.model_copy(
-        update={
-            "pane_x_px": 0.0,
-            "pane_y_px": 0.0,
-            "pane_width_px": float(scr.width_px),
-            "pane_height_px": float(scr.height_px),
-        }
-    )
     sim_eye = SimEye(
         eye_cfg,
-        full,
+        scr,
         (scr.width_px, scr.height_px),
         lambda p: (p[0], p[1]),
+        pane=PanePlacement.full_screen(scr),
         rng=np.random.default_rng([int(seed), 102]),
     )
     centre = (scr.width_px / 2.0, scr.height_px / 2.0, 0.0)
@@ -100,7 +92,7 @@ def simulate_session(
         press_times.append(t)
         # the number moves to the centre; the eye follows it there
         sim_eye.set_phase("idle", t)
-        sim_eye._new_aim("target", 0, t, math.inf)
+        sim_eye.aim_at("target", 0, t)
         t_end = t + follow_s
         while t < t_end:
             t += dt * 10

@@ -69,16 +69,14 @@ def register(subparsers) -> None:
     sup = sub.add_parser(
         "supervise",
         help="run a study with people from the console: the supervisor steps through it",
-        description="Start the runtime (the simulation, or the devices of --runtime-config) "
-        "and the console with a study panel: the next participant, condition and trial, the "
-        "study's progress; start, mark the outcome, count attempts, abort, write the report. "
-        "Every trial is recorded into runs/<study>/.",
+        description="Start the runtime (the devices of the study's system config; the "
+        "simulation by default) and the console with a study panel: the next participant, "
+        "condition and trial, the study's progress; start, mark the outcome, count "
+        "attempts, abort, write the report. Every trial is recorded into runs/<study>/.",
     )
     _config_args(sup)
     sup.add_argument("--task", choices=("grasping", "cutting"), default=None,
                      help="the task this console runs (default: the next trial's)")  # fmt: skip
-    sup.add_argument("--runtime-config", default=None, metavar="FILE",
-                     help="runtime YAML with real devices (default: the simulation)")  # fmt: skip
     sup.add_argument("--host", default="127.0.0.1")
     sup.add_argument("--port", type=int, default=8080)
     sup.add_argument("--api-port", type=int, default=8000)
@@ -256,6 +254,5 @@ def _supervise(args) -> int:
         cfg,
         runs_dir=args.runs_dir,
         task=args.task,
-        runtime_config=args.runtime_config,
         console_config=console_cfg,
     )

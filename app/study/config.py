@@ -49,8 +49,9 @@ class SimulatedConfig(ConfigModel):
 
 
 class SystemRef(ConfigModel):
-    """The system config the trials run with: a YAML file or a folder of the component
-    files (None: the shipped defaults) and ``section.key=value`` overrides."""
+    """The system config the trials run with (app.system.config): a folder like
+    ``configs/`` or one YAML file with sections (None: the embedded defaults) and
+    ``section.key=value`` overrides (``controller.threshold=0.5``)."""
 
     config: str | None = None
     set: tuple[str, ...] = ()

@@ -12,12 +12,8 @@ import shutil
 import time
 import traceback
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 from app.study.config import SystemRef
-
-SECTIONS = ("controller", "gaze", "runtime", "sim")
 
 
 @dataclass(frozen=True)
@@ -56,49 +52,13 @@ class TrialOutcome:
 
 
 @functools.lru_cache(maxsize=8)
-def trial_configs(system: SystemRef) -> dict[str, Any]:
-    """The component configs the trials of a study run with, as keyword arguments of
-    the headless trial runner. ``system.config``: a YAML file with top-level sections
-    (controller, gaze, runtime, sim) or a folder with ``<section>.yaml`` files;
-    ``system.set``: ``section.key=value`` overrides. A component neither file nor
-    override names keeps the trial runner's own default."""
-    from app.config.base import ConfigError, load_config, read_yaml
-    from app.config.controller import ControllerConfig
-    from app.gaze.config import GazeConfig
-    from app.runtime.config import RuntimeConfig
-    from app.sim.config import SimConfig, load_sim_config
+def system_config(system: SystemRef):
+    """The system config the trials of a study run with: ``system.config`` (a folder
+    like ``configs/``, or one YAML file with sections; None: the embedded defaults) and
+    the ``section.key=value`` overrides ``system.set`` (see app.system.config)."""
+    from app.system.config import load_system_config
 
-    models = {
-        "controller": ControllerConfig,
-        "gaze": GazeConfig,
-        "runtime": RuntimeConfig,
-        "sim": SimConfig,
-    }
-    overrides: dict[str, list[str]] = {s: [] for s in SECTIONS}
-    for text in system.set:
-        section, _, rest = text.partition(".")
-        if section not in SECTIONS or not rest:
-            raise ConfigError(
-                f"override {text!r}: expected section.key=value with section one of "
-                f"{', '.join(SECTIONS)}"
-            )
-        overrides[section].append(rest)
-    base = Path(system.config) if system.config else None
-    if base is not None and not base.exists():
-        raise ConfigError(f"{base}: no such system config file or folder")
-    out: dict[str, Any] = {}
-    file_sections = read_yaml(base) if base is not None and base.is_file() else {}
-    for s in SECTIONS:
-        path, section = None, None
-        if base is not None and base.is_dir() and (base / f"{s}.yaml").exists():
-            path = base / f"{s}.yaml"
-        elif s in file_sections:
-            path, section = base, s
-        if s == "sim" and path is None:
-            out["sim_config"] = load_sim_config(None, overrides[s])
-        elif path is not None or overrides[s]:
-            out[f"{s}_config"] = load_config(models[s], path, overrides[s], section=section)
-    return out
+    return load_system_config(system.config, system.set)
 
 
 def _controller_with_boundary(controller_config, task: str, boundary_m_deg):
@@ -106,8 +66,7 @@ def _controller_with_boundary(controller_config, task: str, boundary_m_deg):
     (the numbered set the task names is replaced, in this trial's copy only)."""
     from app.config.controller import ControllerConfig
 
-    cfg = controller_config if controller_config is not None else ControllerConfig()
-    data = cfg.model_dump(mode="python")
+    data = controller_config.model_dump(mode="python")
     s_m, h_m, theta_deg = boundary_m_deg
     key = data["tasks"][task]["parameter_set"]
     data["parameter_sets"][key] = {
@@ -122,29 +81,27 @@ def execute_trial(job: TrialJob) -> TrialOutcome:
     """Run ``job`` and return its outcome; an exception inside the trial is an aborted
     trial with the error as its reason (never a failure of the participant)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from app.sim.trial import run_trial
+    from app.system.trial import run_trial
 
     wall0 = time.perf_counter()
     recorder = None
     trace_rel = None
     try:
-        kwargs = dict(trial_configs(job.system))
-        sim_cfg = kwargs["sim_config"]
-        kwargs["sim_config"] = sim_cfg.model_copy(update={"participant": job.population_member})
+        cfg = system_config(job.system)
         if job.boundary_m_deg is not None:
-            kwargs["controller_config"] = _controller_with_boundary(
-                kwargs.get("controller_config"), job.task, job.boundary_m_deg
-            )
+            controller = _controller_with_boundary(cfg.controller, job.task, job.boundary_m_deg)
+            cfg = cfg.model_copy(update={"controller": controller})
         if job.traces is not None:
             recorder, trace_rel = _trace_recorder(job)
-            kwargs["recorder"] = recorder.sink
         result = run_trial(
+            cfg,
             task=job.task,
             assist=job.assistance,
             intent_adjusted=job.intent_adjusted,
             seed=job.seed,
+            participant=job.population_member,
             max_sim_s=job.max_sim_s,
-            **kwargs,
+            recorder=None if recorder is None else recorder.sink,
         )
     except Exception as exc:  # noqa: BLE001 - recorded as an aborted trial, with its reason
         if recorder is not None:

@@ -85,10 +85,12 @@ def start_replay_console(folder: str | Path, *, trial_id: int | None, config):
     from app.server.console import Console
 
     replay = ReplayRuntime(folder, trial_id)
+    r = replay.trial.row
     console = Console(
         replay,
         config=config,
         owns_runtime=True,
+        scene=(r["task"], int(r["seed"] or 0)),
         extra_panel=lambda client: ReplayPanel(client, replay),
     )
     return console.start(), replay

@@ -7,18 +7,14 @@ from typing import Any
 
 from app.runtime.study_index import StudyIndex
 from app.study.config import StudyConfig
-from app.study.execute import TrialJob, trial_configs
+from app.study.execute import TrialJob, system_config
 from app.study.protocol import schedule
 from app.study.runner import RunSummary, ensure_planned, open_study, run_planned
 
 
 def planned_rows(cfg: StudyConfig, *, simulated: bool) -> list[dict[str, Any]]:
     """The index rows of every planned trial, in schedule order (not yet run)."""
-    controller = trial_configs(cfg.system).get("controller_config")
-    if controller is None:
-        from app.config.controller import ControllerConfig
-
-        controller = ControllerConfig()
+    controller = system_config(cfg.system).controller
     rows = []
     for p in schedule(cfg):
         c = p.condition

@@ -12,8 +12,11 @@ from pathlib import Path
 from app.study.config import StudyConfig
 
 
-def build_study_console(cfg: StudyConfig, runtime, *, runs_dir, simulated: bool, console_config):
-    """A (not yet started) console over ``runtime`` with a study panel per browser."""
+def build_study_console(
+    cfg: StudyConfig, runtime, *, runs_dir, simulated: bool, console_config, scene=None
+):
+    """A (not yet started) console over ``runtime`` with a study panel per browser;
+    ``scene``: (task, seed) of the simulated scene the console mirrors, if any."""
     from app.server.console import Console
     from app.study.supervisor import StudyPanel, StudySession
 
@@ -28,6 +31,7 @@ def build_study_console(cfg: StudyConfig, runtime, *, runs_dir, simulated: bool,
         runtime,
         config=console_config,
         owns_runtime=True,
+        scene=scene,
         extra_panel=lambda client: StudyPanel(
             client, session, lambda: is_supervisor(client.client_id)
         ),
@@ -41,7 +45,6 @@ def serve_study(
     *,
     runs_dir: str | Path,
     task: str | None,
-    runtime_config: str | None,
     console_config,
 ) -> int:
     from app.runtime.study_index import INDEX_FILE, StudyIndex, study_dir
@@ -61,28 +64,28 @@ def serve_study(
     task = task or todo[0][0]
     seed = next((sd for t, sd in todo if t == task), todo[0][1])
     print(f"starting the runtime ({task}) ...", flush=True)
-    if runtime_config is not None:
-        from app.runtime.process import start_runtime_from_config
+    from app.study.execute import system_config
+    from app.system.runtime import console_scene, start_runtime
 
-        runtime = start_runtime_from_config(
-            runtime_config,
-            overrides=[
-                f"study={cfg.name}",
-                f"recording.dir={runs_dir}",
-                "recording.enabled=true",
-                f"devices.task={task}",
-            ],
-        )
-    else:
-        from app.runtime.process import start_demo_runtime
-
-        runtime = start_demo_runtime(
-            task=task, seed=seed, record=True, recording_dir=str(runs_dir), study=cfg.name
-        )
+    sys_cfg = system_config(cfg.system).with_overrides(
+        [
+            f"runtime.task={task}",
+            f"sim.seed={seed}",
+            f"runtime.study={cfg.name}",
+            "runtime.recording.enabled=true",
+            f"runtime.recording.dir={runs_dir}",
+        ]
+    )
+    runtime = start_runtime(sys_cfg)
     simulated = bool(runtime.snapshot().simulated)
     try:
         console, _ = build_study_console(
-            cfg, runtime, runs_dir=runs_dir, simulated=simulated, console_config=console_config
+            cfg,
+            runtime,
+            runs_dir=runs_dir,
+            simulated=simulated,
+            console_config=console_config,
+            scene=console_scene(sys_cfg),
         )
     except Exception:
         runtime.close()
