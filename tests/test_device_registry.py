@@ -31,7 +31,10 @@ def test_devices_config_validates_each_kind_into_its_type_model():
     }
     assert cfg.any_sim and not cfg.all_sim and DevicesConfig().all_sim
     assert DevicesConfig.model_validate(cfg.model_dump()) == cfg  # round trip
-    with pytest.raises(ValueError, match=r"unknown gaze device type 'nope' \(known: fake, sim"):
+    with pytest.raises(
+        ValueError,
+        match=r"unknown gaze device type 'nope' \(known: fake, lsl, pupil, sim, tobii\)",
+    ):
         DevicesConfig.model_validate({"gaze": {"type": "nope"}})
     with pytest.raises(ValueError, match="rate_hz = 0"):
         DevicesConfig.model_validate({"gaze": {"type": "fake", "rate_hz": 0}})

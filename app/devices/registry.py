@@ -31,12 +31,10 @@ from pydantic import ValidationError
 
 from app.config.base import ConfigModel, describe_validation_error
 
+# raised when a type's SDK or system library is missing (the adapters raise it too)
+from app.devices.base import DeviceUnavailable
+
 KINDS = ("gaze", "haptic", "depth", "robot")
-
-
-class DeviceUnavailable(RuntimeError):
-    """A configured device type cannot be built here (its SDK or system library is
-    missing); the message says what to install."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +62,8 @@ class DeviceContext:
     clock: Callable[[], float]
     sim_world: Any = None
     fake_clock: Any = None
+    controller: Any = None  # ControllerConfig: the haptic device's force limits
+    runtime: Any = None  # RuntimeConfig: the arm's speed limit, the robot timeout
     built: dict[str, Any] = field(default_factory=dict)  # kind -> device built so far
 
 

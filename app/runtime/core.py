@@ -327,6 +327,11 @@ class Core:
         warnings = []
         if gaze.stale:
             warnings.append(f"no valid gaze for more than {gaze.tracking_loss_s} s: confidence 0")
+        if not getattr(self._devices.haptic, "force_feedback", True):
+            warnings.append(
+                "the haptic device has no force feedback (position only): "
+                "guidance and the boundary are shown, not felt"
+            )
         warnings.extend(self._warned.values())
         extra = {
             "warnings": tuple(warnings),

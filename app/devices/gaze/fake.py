@@ -12,6 +12,7 @@ from pydantic import Field
 from app.config.base import ConfigModel
 from app.devices.base import GazeSample
 from app.devices.connection import Connection
+from app.devices.reads import SyncGazeReads
 
 
 class FakeGazeConfig(ConfigModel):
@@ -22,7 +23,7 @@ class FakeGazeConfig(ConfigModel):
     fixate_px: tuple[float, float] | None = None
 
 
-class FakeGaze(Connection):
+class FakeGaze(SyncGazeReads, Connection):
     """A tracker whose samples are queued by the test (``feed``) or produced by
     ``fixate_px`` (a steady gaze on a screen point at ``rate_hz``)."""
 
@@ -43,6 +44,9 @@ class FakeGaze(Connection):
     def feed(self, *samples: GazeSample) -> None:
         self._queue.extend(samples)
 
+    def reads_now(self) -> float:
+        return self.clock()
+
     def read_new(self) -> list[GazeSample]:
         if self.fail is not None:
             raise self.fail
@@ -61,7 +65,7 @@ class FakeGaze(Connection):
         else:
             self._next_auto_t_s = None
         out, self._queue = self._queue, []
-        return out
+        return self.remember(out)
 
 
 def build(cfg: FakeGazeConfig, context) -> FakeGaze:

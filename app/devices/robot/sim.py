@@ -8,6 +8,7 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import RobotCommand, RobotState
 from app.devices.connection import Connection
+from app.devices.reads import SyncRobotReads
 
 
 class SimRobotConfig(ConfigModel):
@@ -24,7 +25,7 @@ class ArmWorld(Protocol):
     def robot_state(self) -> RobotState: ...
 
 
-class SimRobot(Connection):
+class SimRobot(SyncRobotReads, Connection):
     device_name = "simulated robot arm"
 
     def __init__(self, world: ArmWorld) -> None:
@@ -37,6 +38,9 @@ class SimRobot(Connection):
 
     def hold(self) -> None:
         self.world.hold_robot()  # always allowed, even disconnected: it is the safe state
+
+    def reads_now(self) -> float:
+        return self.world.t_s  # lockstep: stamped on the world's time
 
     def read_state(self) -> RobotState:
         self.check()
