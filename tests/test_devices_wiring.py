@@ -79,7 +79,6 @@ def test_system_with_a_touch_builds_it_in_the_device_process_and_names_the_extra
 
 def test_console_is_told_when_the_stylus_has_no_force_feedback():
     from app.devices.fake_set import FakeClock, make_fake_devices
-
     from app.runtime.core import Core
     from app.runtime.fakes import FakeAssist, FakeGazePipeline
 
