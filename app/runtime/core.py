@@ -126,7 +126,7 @@ class Core:
             if gaze_pipeline is None:
                 gaze_pipeline = adapters.make_gaze_pipeline(
                     gaze_config=gaze_config,
-                    intent_settings=getattr(controller_config, "intent", None),
+                    intent_settings=None if controller_config is None else controller_config.intent,
                     intent_model=intent_model,
                     gaze=devices.gaze,
                     camera=devices.camera,

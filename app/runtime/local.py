@@ -30,7 +30,7 @@ class InProcessRuntime:
     """Drive ``core`` at its haptic rate from a daemon thread on ``clock``.
 
     ``clock`` must be the clock the devices stamp their samples on (default
-    ``devices.extras["clock"]`` if the set has one, else ``time.monotonic``).
+    ``devices.sim.clock`` for a simulated set, else ``time.monotonic``).
     ``realtime=False`` ticks as fast as possible instead of pacing by the wall clock
     (still on ``clock``), for headless tests.
     """

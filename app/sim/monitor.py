@@ -28,7 +28,7 @@ from app.sim.config import DetectorConfig
 
 
 class TrialMonitor:
-    """Watches the :class:`~app.sim.world.SimWorld` (``extras["trial_monitor"]``).
+    """Watches the :class:`~app.sim.world.SimWorld` (the device set's ``sim.trial_monitor``).
 
     ``update(t_s)`` (the runtime core's call, ~20 Hz) returns None while undecided, else
     ``(success, failure_reason)``; once decided it stays decided. ``check_contacts()``

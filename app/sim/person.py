@@ -1,6 +1,6 @@
 """A person at a browser as the operator of the simulation (simulation).
 
-``PersonOperator`` is the simulated device set's ``extras["operator_input"]``: the
+``PersonOperator`` is the simulated device set's ``sim.operator_input``: the
 runtime core calls ``set_kind(kind)`` on :class:`~app.runtime.api.SetOperator` and
 ``apply(cmd)`` on :class:`~app.runtime.api.OperatorInput`.
 
