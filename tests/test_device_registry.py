@@ -76,3 +76,8 @@ def test_fakes_build_through_the_registry():
     robot = registry.build("robot", {"type": "fake", "start_tool_world_m": [0.1, 0, 0.2]}, ctx)
     assert robot.read_state().tool_pos_world_m == (0.1, 0.0, 0.2)
     assert ctx.built["gaze"] is gaze and ctx.built["robot"] is robot
+
+
+def test_a_sim_device_without_the_world_says_how_to_build_it():
+    with pytest.raises(DeviceUnavailable, match="needs the simulated world.*build_devices"):
+        registry.build("haptic", {"type": "sim"}, DeviceContext(clock=lambda: 0.0))

@@ -1,5 +1,5 @@
 """The fakes as one device set (no physics), for tests and runtime development.
-Everything here is labelled fake: the set has ``simulated=True`` and ``sim.fake``.
+A fake set is labelled simulated (``simulated=True``): nothing in it is a real device.
 
 The fakes are scriptable: tests set ``haptic.pos_device_m``, ``haptic.stale_by_s``,
 ``haptic.fail``, queue gaze samples with ``gaze.feed(...)``, and read what the core wrote
@@ -123,7 +123,6 @@ def fake_controls(
         world=FakeWorld() if world else None,
         operator_input=FakeOperatorInput(haptic, gaze),
         clock=clock,
-        fake=True,
     )
 
 

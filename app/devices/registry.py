@@ -58,12 +58,10 @@ class DeviceContext:
 
     ``clock``: the clock every device stamps its samples on. ``sim_world``: the running
     simulated world (``app.sim.world.SimWorld``) when any device is simulated, else None.
-    ``fake_clock``: the settable clock of the fakes (tests) when any device is a fake.
     """
 
     clock: Callable[[], float]
     sim_world: Any = None
-    fake_clock: Any = None
     built: dict[str, Any] = field(default_factory=dict)  # kind -> device built so far
 
 
@@ -177,6 +175,16 @@ def _load_factory(e: DeviceEntry) -> Callable[[ConfigModel, DeviceContext], Any]
             f"{e.kind} device type {e.type_name!r} is not available here ({exc.name or exc}): {how}"
         ) from exc
     return getattr(module, attr)
+
+
+def require_sim_world(kind: str, context: DeviceContext) -> Any:
+    """The simulated world a ``sim`` device runs on; a clear error without one."""
+    if context.sim_world is None:
+        raise DeviceUnavailable(
+            f"the simulated {kind} device needs the simulated world: build the devices "
+            "with app.system.build.build_devices (it starts the world for any sim device)"
+        )
+    return context.sim_world
 
 
 def build(kind: str, cfg: ConfigModel | Mapping[str, Any], context: DeviceContext) -> Any:

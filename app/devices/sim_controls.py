@@ -15,12 +15,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Protocol
 
 import numpy as np
 
 Vec3 = tuple[float, float, float]
-OperatorKindName = Literal["simulated", "person"]
 
 
 class SteppedWorld(Protocol):
@@ -75,4 +74,3 @@ class SimControls:
     trial_monitor: TrialMonitor | None = None
     operator_input: OperatorInputSink | None = None
     clock: Callable[[], float] | None = None
-    fake: bool = False  # the fakes' stand-ins (no physics), not the MuJoCo simulation

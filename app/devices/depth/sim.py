@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Literal
 
 from app.config.base import ConfigModel
+from app.devices.registry import require_sim_world
 
 
 class SimDepthConfig(ConfigModel):
@@ -17,4 +18,4 @@ class SimDepthConfig(ConfigModel):
 def build(cfg: SimDepthConfig, context):
     # The world owns its camera: a new scene seed re-points the same object at the new
     # model, so the device the core holds stays valid across resets.
-    return context.sim_world.camera
+    return require_sim_world("depth", context).camera

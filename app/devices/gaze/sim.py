@@ -8,6 +8,7 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import GazeSample
 from app.devices.connection import Connection
+from app.devices.registry import require_sim_world
 
 
 class SimGazeConfig(ConfigModel):
@@ -41,4 +42,4 @@ class SimGaze(Connection):
 
 
 def build(cfg: SimGazeConfig, context) -> SimGaze:
-    return SimGaze(context.sim_world)
+    return SimGaze(require_sim_world("gaze", context))

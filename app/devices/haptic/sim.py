@@ -9,6 +9,7 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import StylusSample
 from app.devices.connection import Connection
+from app.devices.registry import require_sim_world
 
 Vec3 = tuple[float, float, float]
 
@@ -57,4 +58,4 @@ class SimHaptic(Connection):
 
 
 def build(cfg: SimHapticConfig, context) -> SimHaptic:
-    return SimHaptic(context.sim_world)
+    return SimHaptic(require_sim_world("haptic", context))

@@ -8,6 +8,7 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import RobotCommand, RobotState
 from app.devices.connection import Connection
+from app.devices.registry import require_sim_world
 
 
 class SimRobotConfig(ConfigModel):
@@ -44,4 +45,4 @@ class SimRobot(Connection):
 
 
 def build(cfg: SimRobotConfig, context) -> SimRobot:
-    return SimRobot(context.sim_world)
+    return SimRobot(require_sim_world("robot", context))
