@@ -12,6 +12,9 @@ import sys
 SUBCOMMAND_MODULES = (
     "app.system.cli",  # demo, serve, trial
     "app.gaze.cli",  # gaze detect
+    "app.study.cli",  # study run, report, sweep, supervise, replay
+    "app.system.devices_cli",  # devices list, devices check
+    "app.devices.calibration.cli",  # calibrate camera|pane|workspace
 )
 
 
