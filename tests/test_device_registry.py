@@ -56,8 +56,11 @@ def test_missing_sdk_names_the_extra_and_the_system_library():
         system_libs=["liblsl"],
         summary="test entry",
     )
-    with pytest.raises(DeviceUnavailable, match=r"gazeguide\[lsl\].*liblsl"):
-        registry.build("gaze", {"type": "test-missing-sdk"}, DeviceContext(clock=lambda: 0.0))
+    try:
+        with pytest.raises(DeviceUnavailable, match=r"gazeguide\[lsl\].*liblsl"):
+            registry.build("gaze", {"type": "test-missing-sdk"}, DeviceContext(clock=lambda: 0.0))
+    finally:
+        registry.unregister("gaze", "test-missing-sdk")  # gazeguide devices list must not show it
 
 
 def test_register_checks_its_arguments():

@@ -109,6 +109,12 @@ def register(
     return entry
 
 
+def unregister(kind: str, type_name: str) -> None:
+    """Forget a registered type (a test's own entry); unknown names are ignored."""
+    with _LOCK:
+        _ENTRIES.pop((kind, type_name), None)
+
+
 def _ensure_catalog() -> None:
     global _CATALOG_LOADED
     if not _CATALOG_LOADED:
