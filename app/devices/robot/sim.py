@@ -9,6 +9,7 @@ from app.config.base import ConfigModel
 from app.devices.base import RobotCommand, RobotState
 from app.devices.connection import Connection
 from app.devices.reads import SyncRobotReads
+from app.devices.registry import require_sim_world
 
 
 class SimRobotConfig(ConfigModel):
@@ -48,4 +49,4 @@ class SimRobot(SyncRobotReads, Connection):
 
 
 def build(cfg: SimRobotConfig, context) -> SimRobot:
-    return SimRobot(context.sim_world)
+    return SimRobot(require_sim_world("robot", context))
