@@ -32,10 +32,14 @@ target:
   ee_exclusion_radius_px: null   # drop fixations this close to the end effector's pixel
   support_z_m: null              # require an object: world z >= support_z_m + min_height_m
   min_height_m: null
-# The next four are used by app.gaze.GazePipeline (GazeConfig.build_pipeline). The
-# runtime's gaze loop does not use them yet: it sets the target at each fixation onset.
-min_fixation_s: 0.1        # a fixation sets the target once it has lasted this long (s)
-retarget_px: 2.0           # ... and again when its centroid moves this far (image px)
+# Target acquisition (app.gaze.pipeline, the runtime's one gaze path): the gaze must
+# stay on a place (points within retarget_distance_m, gaps <= dwell_max_gap_s) for
+# dwell_s before it sets or moves the target (longer than glances at obstacles or the
+# hand, and scanning fixations); while it stays there the target follows its running
+# mean; another place moves it only when farther than retarget_distance_m from it.
+dwell_s: 0.8               # s
+retarget_distance_m: 0.03  # world m
+dwell_max_gap_s: 0.3       # s (blinks, saccades the fixation filter sees in noise)
 history_window_s: null     # e.g. 2.0: target = candidate with most fixation time in this window (s)
 history_merge_radius_m: 0.03   # targets closer than this are one candidate (m)
 max_untracked_s: 0.75      # SPEC: confidence 0 after more than this long untracked

@@ -18,12 +18,14 @@ PANE = VideoPane(
 )
 
 
-def make_pipeline(history_window_s=None, **target_kw):
+def make_pipeline(history_window_s=None, *, dwell_s=0.1, retarget_distance_m=0.03, **target_kw):
     T = np.eye(4)
     T[:3, :3] = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])  # looking down from 1 m
     T[:3, 3] = [0.0, 0.0, 1.0]
     tg = GazeTargeter(intrinsics=K, T_world_camera=T, config=TargetConfig(**target_kw))
-    cfg = PipelineConfig(min_fixation_s=0.1, history_window_s=history_window_s)
+    cfg = PipelineConfig(
+        dwell_s=dwell_s, retarget_distance_m=retarget_distance_m, history_window_s=history_window_s
+    )
     return GazePipeline(targeter=tg, pane=PANE, config=cfg)
 
 
@@ -34,25 +36,72 @@ def look(p, t0, x, y, patch, *, dur=0.3, rate=60.0, valid=True):
     return outs
 
 
-def test_fixation_sets_target_after_min_duration_and_holds_it():
+def test_fixation_sets_target_after_the_dwell_and_holds_it():
     depth = np.full((480, 640), 0.8)
     depth[:, 400:] = 0.0  # the right part of the image has no valid depth
     patch = depth_patch_from_image(depth)
     p = make_pipeline()
     outs = look(p, 0.0, 960.0, 540.0, patch)  # screen centre = image (319.5, 239.5)
     first = next(i for i, o in enumerate(outs) if o.target_world_m is not None)
-    assert outs[first].target_updated and outs[first].estimate.duration_s >= 0.1
+    assert outs[first].new_target and outs[first].estimate.duration_s >= 0.1
     assert all(o.target_world_m is None for o in outs[:first])
     np.testing.assert_allclose(outs[-1].target_world_m, [0.0, 0.0, 0.2], atol=1e-9)
-    assert sum(o.target_updated for o in outs) == 1  # a still fixation is targeted once
-    # a new fixation where there is no depth: no new target, the previous one stays
+    assert sum(o.new_target for o in outs) == 1 and p.new_targets == 1
+    # a new fixation where there is no depth: no new target, the previous one stays,
+    # and the fixation is reported missed once
     outs = look(p, 1.0, 1500.0, 540.0, patch)
     assert all(o.target_world_m is not None for o in outs)
     np.testing.assert_allclose(outs[-1].target_world_m, [0.0, 0.0, 0.2], atol=1e-9)
-    assert any(o.reason == "no_depth" for o in outs)
+    assert any(o.reason == "no_depth" for o in outs) and sum(o.missed for o in outs) == 1
     # a fixation off the video pane never targets
     outs = look(p, 2.0, 100.0, 100.0, patch)
     assert all(o.image_px is None for o in outs) and not any(o.target_updated for o in outs)
+
+
+def test_a_glance_shorter_than_the_dwell_does_not_move_the_target():
+    patch = depth_patch_from_image(np.full((480, 640), 0.8))
+    p = make_pipeline(dwell_s=0.8)
+    look(p, 0.0, 960.0, 540.0, patch, dur=1.5)  # object A, 1.5 s
+    a = p.target_world_m.copy()
+    outs = look(p, 1.5, 1300.0, 540.0, patch, dur=0.5)  # a 0.5 s glance at B, 10 cm away
+    assert not any(o.target_updated for o in outs)
+    np.testing.assert_allclose(outs[-1].target_world_m, a)
+    outs = look(p, 2.0, 960.0, 540.0, patch, dur=1.0)  # back on A: same object, no change
+    assert not any(o.new_target for o in outs) and p.new_targets == 1
+    outs = look(p, 3.0, 1300.0, 540.0, patch, dur=1.2)  # B for longer than the dwell
+    assert sum(o.new_target for o in outs) == 1 and p.new_targets == 2
+    assert outs[-1].target_world_m[0] > 0.05
+
+
+def test_target_follows_the_fixation_as_it_goes_on():
+    # the depth under the gaze changes while one fixation lasts (a surface the first
+    # samples read wrongly): the target follows the running estimate, as a refinement
+    depth = np.full((480, 640), 0.8)
+    p = make_pipeline(dwell_s=0.1)
+    outs = []
+    for i in range(60):
+        depth[:, :] = 0.8 - 0.0002 * i  # 12 mm over the fixation, well under 3 cm
+        outs.append(p.push(i / 60.0, 960.0, 540.0, True, depth_patch_from_image(depth)))
+    ups = [o for o in outs if o.target_updated]
+    assert len(ups) > 20 and sum(o.new_target for o in outs) == 1
+    # the target is the running mean of the points under the fixation: it moved from
+    # the first estimate toward the latest point
+    z_first, z_last = ups[0].target_world_m[2], outs[-1].target_world_m[2]
+    assert z_first + 0.003 < z_last < 1.0 - (0.8 - 0.0002 * 59)
+
+
+def test_another_fixation_within_the_retarget_distance_does_not_move_the_target():
+    patch = depth_patch_from_image(np.full((480, 640), 0.8))
+    p = make_pipeline(dwell_s=0.1, retarget_distance_m=0.03)
+    look(p, 0.0, 960.0, 540.0, patch, dur=0.5)
+    a = p.target_world_m.copy()
+    # after a look elsewhere (a gap longer than dwell_max_gap_s), a fixation 10 image px
+    # = 20 screen px away: 1.5 cm at 0.8 m, within 3 cm
+    outs = look(p, 1.0, 980.0, 540.0, patch, dur=0.5)
+    assert not any(o.target_updated for o in outs)
+    np.testing.assert_allclose(p.target_world_m, a)
+    outs = look(p, 2.0, 1060.0, 540.0, patch, dur=0.5)  # 50 image px: 7.6 cm
+    assert sum(o.new_target for o in outs) == 1
 
 
 def test_end_effector_fixation_is_ignored():
@@ -66,21 +115,11 @@ def test_end_effector_fixation_is_ignored():
     assert any(o.reason == "end_effector" for o in outs)
 
 
-def test_tracking_loss_after_075_s():
-    patch = depth_patch_from_image(np.full((480, 640), 0.8))
-    p = make_pipeline()
-    look(p, 0.0, 960.0, 540.0, patch)
-    t_last = 0.3 - 1 / 60.0
-    outs = look(p, 0.3, 960.0, 540.0, patch, dur=1.0, valid=False)
-    lost = [o.tracking_lost for o in outs]
-    times = [0.3 + i / 60.0 for i in range(len(outs))]
-    assert lost == [t - t_last > 0.75 for t in times]
-    assert p.push(1.4, 960.0, 540.0, True, patch).tracking_lost is False
-
-
 def test_pipeline_config_validation():
-    with pytest.raises(ValueError, match="max_untracked_s"):
-        PipelineConfig(max_untracked_s=0.0)
+    with pytest.raises(ValueError, match="dwell_s"):
+        PipelineConfig(dwell_s=-1.0)
+    with pytest.raises(ValueError, match="retarget_distance_m"):
+        PipelineConfig(retarget_distance_m=float("nan"))
 
 
 def test_gaze_config_yaml_restates_defaults_and_builds_a_pipeline():
@@ -90,7 +129,11 @@ def test_gaze_config_yaml_restates_defaults_and_builds_a_pipeline():
     cfg = load_gaze_config(CONFIG_DIR / "gaze.yaml")
     assert cfg == GazeConfig()
     p = cfg.build_pipeline(intrinsics=K, T_world_camera=np.eye(4))
-    assert p.pane == PANE and p.config.min_fixation_s == 0.1
+    assert p.pane == PANE and p.config == PipelineConfig()
+    p = load_gaze_config(None, ["dwell_s=1.5", "retarget_distance_m=0.05"]).build_pipeline(
+        intrinsics=K, T_world_camera=np.eye(4)
+    )
+    assert (p.config.dwell_s, p.config.retarget_distance_m) == (1.5, 0.05)
     geo = load_gaze_config(
         None,
         ["screen={width_px: 1920, height_px: 1080, width_cm: 53, height_cm: 30, distance_cm: 60}"],
@@ -100,6 +143,18 @@ def test_gaze_config_yaml_restates_defaults_and_builds_a_pipeline():
         load_gaze_config(None, ["fixation.step_k=-1"])
     with pytest.raises(ConfigError, match="set together"):
         load_gaze_config(None, ["target.support_z_m=0.0"])
+    with pytest.raises(ConfigError, match="dwell_s"):
+        load_gaze_config(None, ["dwell_s=-0.1"])
+
+
+def test_default_dwell_is_longer_than_the_simulated_eyes_glances_and_scanning_fixations():
+    from app.sim.config import EyeConfig
+    from app.sim.eye import longest_glance_s
+
+    eye = EyeConfig()
+    dwell = PipelineConfig().dwell_s
+    assert dwell > eye.fixation_duration_s[1]
+    assert dwell > longest_glance_s(eye)
 
 
 @pytest.mark.parametrize("history", [None, 2.0])
@@ -108,7 +163,7 @@ def test_gaze_history_keeps_the_most_looked_at_candidate(history):
     patch = depth_patch_from_image(depth)
     p = make_pipeline(history_window_s=history)
     look(p, 0.0, 960.0, 540.0, patch, dur=1.0)  # object A at the image centre, 1 s
-    outs = look(p, 1.0, 1200.0, 540.0, patch, dur=0.3)  # a 0.3 s glance at B
+    outs = look(p, 1.0, 1200.0, 540.0, patch, dur=0.3)  # a 0.3 s fixation on B
     a = np.array([0.0, 0.0, 0.2])
     if history is None:  # latest fixation wins
         assert outs[-1].target_world_m[0] > 0.05

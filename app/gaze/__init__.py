@@ -1,5 +1,6 @@
 """The gaze pipeline (SPEC sections 2-4): screen geometry, the online adaptive-window
-fixation filter and its batch twin, the tracking-loss rule, and gaze-to-3D targeting."""
+fixation filter and its batch twin, the tracking-loss rule, gaze-to-3D targeting and
+the one target-acquisition path (:class:`GazePipeline`)."""
 
 from app.gaze.fixation import (
     FIXATION,

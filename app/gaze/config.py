@@ -21,6 +21,7 @@ from app.gaze.pipeline import GazePipeline, PipelineConfig
 from app.gaze.target import GazeTargeter, TargetConfig
 
 _FIX = FixationConfig()
+_PIPE = PipelineConfig()
 
 
 class FixationParams(ConfigModel):
@@ -102,8 +103,10 @@ class GazeConfig(ConfigModel):
     screen: ScreenParams | None = None
     video_pane: VideoPaneParams = VideoPaneParams()
     target: TargetParams = TargetParams()
-    min_fixation_s: float = Field(0.1, ge=0, le=5)
-    retarget_px: float = Field(2.0, ge=0, le=1000)
+    # target acquisition (rules in app.gaze.pipeline); defaults: PipelineConfig's
+    dwell_s: float = Field(_PIPE.dwell_s, ge=0, le=10)
+    retarget_distance_m: float = Field(_PIPE.retarget_distance_m, ge=0, le=1)
+    dwell_max_gap_s: float = Field(_PIPE.dwell_max_gap_s, ge=0, le=5)
     history_window_s: float | None = Field(None, gt=0, le=60)
     history_merge_radius_m: float = Field(0.03, gt=0, le=1)
     max_untracked_s: float = Field(0.75, gt=0, le=10)
@@ -124,9 +127,9 @@ class GazeConfig(ConfigModel):
             fixation=self.fixation.to_config(),
             geometry=self.geometry(),
             config=PipelineConfig(
-                min_fixation_s=self.min_fixation_s,
-                retarget_px=self.retarget_px,
-                max_untracked_s=self.max_untracked_s,
+                dwell_s=self.dwell_s,
+                retarget_distance_m=self.retarget_distance_m,
+                dwell_max_gap_s=self.dwell_max_gap_s,
                 history_window_s=self.history_window_s,
                 history_merge_radius_m=self.history_merge_radius_m,
             ),

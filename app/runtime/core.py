@@ -11,9 +11,9 @@ Per tick, in this order:
 1. drain queued commands (the console only ever enqueues; state changes here, at a tick
    edge);
 2. haptic task: read stylus -> assist step -> write force (zero in the safe state);
-3. gaze task at the tracker's rate: fixation filter, intent tracker, target on a new
-   fixation (depth patch under the fixation; none -> the previous target stays), moved
-   by the task's offset along the approach axis;
+3. gaze task at the tracker's rate: the gaze path (fixation filter, target acquisition
+   with its dwell / follow / retarget-distance rules, intent tracker); its target is
+   moved by the task's offset along the approach axis or the view ray;
 4. robot task at ``robot_rate_hz``: command the proxy position, step- and speed-limited;
    hold in the safe state;
 5. the simulated world (``devices.extras["world"]``) steps one haptic period in
@@ -651,21 +651,20 @@ class Core:
         self._gaze_stale = (now_s - ref) > self._cfg.gaze_max_age_s or last is None
 
     def _push_gaze(self, s: GazeSample) -> None:
-        r = self._gaze_pipe.push(s)
+        r = self._gaze_pipe.push(
+            s, camera=self._devices.camera, end_effector_px=self._end_effector_px()
+        )
         self._gaze_samples += 1
         self._gaze_last_result = r
         if s.valid:
             self._gaze_last_valid_t_s = s.t_s
-        if r.new_fixation and r.fixation_image_px is not None:
-            u, v = r.fixation_image_px
-            p = self._gaze_pipe.target_world_m(
-                u, v, camera=self._devices.camera, end_effector_px=self._end_effector_px()
-            )
-            if p is not None and _finite3(p):
-                self._set_target(tuple(float(x) for x in p), s.t_s)
-            else:
-                # SPEC 4: no valid depth under a new fixation -> no new target.
-                self._no_depth_count += 1
+        # The gaze path owns the target rules (dwell, follow, retarget distance); the
+        # core moves the assist target when that path's target changes.
+        if r.target_changed and r.target_world_m is not None and _finite3(r.target_world_m):
+            self._set_target(tuple(float(x) for x in r.target_world_m), s.t_s)
+        if r.target_missed:
+            # SPEC 4: no valid depth under a fixation -> no new target (counted).
+            self._no_depth_count += 1
         if self._recorder is not None:
             ip = r.image_px or (NAN, NAN)
             fp = r.fixation_image_px or (NAN, NAN)

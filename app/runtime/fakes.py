@@ -353,10 +353,11 @@ class FakeAssist:
 
 
 class FakeGazePipeline:
-    """A stand-in gaze pipeline: screen px = image px; a fixation is declared after
-    ``min_samples`` valid samples within ``radius_px``; confidence ramps to
-    ``confidence`` over ``ramp_samples`` fixation samples; target by deprojecting the
-    depth patch's median with the camera's intrinsics/extrinsics. Not the SPEC's filter."""
+    """A stand-in gaze path: screen px = image px; a fixation is declared after
+    ``min_samples`` valid samples within ``radius_px`` and sets the target once (by
+    deprojecting the depth patch's median with the camera's intrinsics/extrinsics);
+    confidence ramps to ``confidence`` over ``ramp_samples`` fixation samples. Not the
+    SPEC's filter nor its target rules."""
 
     def __init__(
         self,
@@ -376,19 +377,25 @@ class FakeGazePipeline:
         self._anchor: tuple[float, float] | None = None
         self._n = 0
         self._fixating = False
+        self._target: Vec3 | None = None
 
-    def push(self, s: GazeSample) -> GazeResult:
+    def push(self, s: GazeSample, *, camera, end_effector_px=None) -> GazeResult:
         if not s.valid:
-            return GazeResult(None, False, None, False, 0.0, 0.0, None, True)
+            return GazeResult(None, False, None, 0.0, 0.0, None, True, self._target)
         xy = (s.x_px, s.y_px)
         a = self._anchor
         if a is None or math.hypot(xy[0] - a[0], xy[1] - a[1]) > self.radius_px:
             self._anchor, self._n, self._fixating = xy, 1, False
         else:
             self._n += 1
-        new = False
+        changed = missed = False
         if not self._fixating and self._n >= self.min_samples:
-            self._fixating, new = True, True
+            self._fixating = True
+            p = self._deproject(self._anchor, camera)
+            if p is None:
+                missed = True
+            else:
+                self._target, changed = p, True
         c = 0.0
         if self._fixating:
             c = self.confidence * min(1.0, (self._n - self.min_samples + 1) / self.ramp_samples)
@@ -396,14 +403,18 @@ class FakeGazePipeline:
             image_px=xy,
             fixating=self._fixating,
             fixation_image_px=self._anchor if self._fixating else None,
-            new_fixation=new,
             p_intent=0.5 + c / 2.0,
             confidence=c,
             features=(0.0, 0.0, float(self._n)),
             tracking_lost=False,
+            target_world_m=self._target,
+            target_changed=changed,
+            target_missed=missed,
         )
 
-    def target_world_m(self, u_px, v_px, *, camera, end_effector_px) -> Vec3 | None:
+    @staticmethod
+    def _deproject(uv: tuple[float, float], camera) -> Vec3 | None:
+        u_px, v_px = uv
         patch = np.asarray(camera.depth_patch(u_px, v_px, 2), dtype=float)
         good = patch[patch > 0]
         if good.size == 0:

@@ -71,39 +71,38 @@ class AssistPort(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class GazeResult:
-    """One gaze sample after the fixation filter and the intent tracker.
+    """One gaze sample after the target-acquisition path and the intent tracker.
 
     ``image_px``: the gaze on the camera image (None if lost / off the video pane).
-    ``new_fixation``: a fixation started (or moved to a new place) with this sample, so
-    the core should look up a new target under ``fixation_image_px``.
+    ``target_world_m``: the current target, the gazed surface point (world m), None
+    before the first; ``target_changed``: it changed with this sample (the core moves
+    its assist target); ``target_missed``: a fixation long enough to target found no
+    valid depth (reported once per fixation).
     """
 
     image_px: tuple[float, float] | None
     fixating: bool
     fixation_image_px: tuple[float, float] | None
-    new_fixation: bool
     p_intent: float
     confidence: float
     features: tuple[float, float, float] | None
     tracking_lost: bool
+    target_world_m: Vec3 | None = None
+    target_changed: bool = False
+    target_missed: bool = False
 
 
 class GazePort(Protocol):
-    """Fixation filter + intent tracker + gaze targeter as the core sees them."""
+    """The gaze path as the core sees it: fixation filter, target acquisition (depth
+    under the fixation from ``camera``) and the intent tracker."""
 
-    def push(self, sample: GazeSample) -> GazeResult: ...
-
-    def target_world_m(
+    def push(
         self,
-        u_px: float,
-        v_px: float,
+        sample: GazeSample,
         *,
         camera: DepthCamera,
-        end_effector_px: tuple[float, float] | None,
-    ) -> Vec3 | None:
-        """The surface point under image pixel (u, v), world frame, or None when there
-        is no valid depth there."""
-        ...
+        end_effector_px: tuple[float, float] | None = None,
+    ) -> GazeResult: ...
 
     def reset(self) -> None: ...
 

@@ -1,12 +1,12 @@
 """The team's real components behind the core's ports.
 
-- :class:`RealGazePipeline`: ``app.gaze`` (adaptive-window :class:`FixationFilter`,
-  :class:`VideoPane` screen px -> image px, :class:`GazeTargeter`) and
+- :class:`RealGazePipeline`: the one target-acquisition path, ``app.gaze.GazePipeline``
+  (adaptive-window fixation filter, video pane screen px -> image px, depth under the
+  fixation, the dwell / follow / retarget-distance rules), and beside it
   ``app.controller.intent.IntentTracker`` (features G1-G3, naive Bayes, ci, the 0.75 s
   rule). Screen px go to the tracker as px, or as degrees of visual angle when the gaze
   config has a screen geometry (the model's unit must match; the tracker refuses
   otherwise).
-- :class:`RealAssist`: ``app.controller.assist.AssistController`` (imported when built).
 """
 
 from __future__ import annotations
@@ -15,14 +15,16 @@ import logging
 import math
 from typing import Any
 
+from app.controller.intent import IntentTracker
 from app.devices.base import DepthCamera, GazeSample, GazeSource
-from app.runtime.ports import GazeResult, Vec3
+from app.gaze.config import GazeConfig
+from app.runtime.ports import GazeResult
 
 log = logging.getLogger("app.runtime.real_adapters")
 
 
 class RealGazePipeline:
-    """FixationFilter + IntentTracker + GazeTargeter as a GazePort.
+    """``GazePipeline`` + ``IntentTracker`` as a GazePort.
 
     With ``intent_model=None`` there is no confidence (ci = 0, so assistance stays at its
     low-confidence setting) and :attr:`has_model` is False.
@@ -36,24 +38,15 @@ class RealGazePipeline:
         gaze: GazeSource,
         camera: DepthCamera,
     ) -> None:
-        from app.gaze.config import GazeConfig
-        from app.gaze.fixation import FixationFilter
-        from app.gaze.target import GazeTargeter
-
         cfg = gaze_config if gaze_config is not None else GazeConfig()
         self._geometry = cfg.geometry()
-        self._fix = FixationFilter(cfg.fixation.to_config(), geometry=self._geometry)
-        self._pane = cfg.video_pane.to_pane()
-        self._targeter = GazeTargeter(
-            intrinsics=camera.intrinsics,
-            T_world_camera=camera.T_world_camera,
-            config=cfg.target.to_config(),
+        self._pipe = cfg.build_pipeline(
+            intrinsics=camera.intrinsics, T_world_camera=camera.T_world_camera
         )
+        self._pane = self._pipe.pane
         self._tracker = None
         self.has_model = intent_model is not None
         if intent_model is not None:
-            from app.controller.intent import IntentTracker
-
             unit = "deg" if self._geometry is not None else "px"
             self._tracker = IntentTracker(
                 intent_model,
@@ -61,17 +54,29 @@ class RealGazePipeline:
                 tracking_loss_s=cfg.max_untracked_s,
                 unit=unit,
             )
-        self._was_fixating = False
+
+    @property
+    def new_targets(self) -> int:
+        """Targets acquired since the last reset (the first and every retarget)."""
+        return self._pipe.new_targets
 
     def reset(self) -> None:
-        self._fix.reset()
+        self._pipe.reset()
         if self._tracker is not None:
             self._tracker.reset()
-        self._was_fixating = False
 
-    def push(self, s: GazeSample) -> GazeResult:
+    def push(
+        self,
+        s: GazeSample,
+        *,
+        camera: DepthCamera,
+        end_effector_px: tuple[float, float] | None = None,
+    ) -> GazeResult:
         valid = s.valid
-        fe = self._fix.push(s.t_s, s.x_px, s.y_px, valid)
+        out = self._pipe.push(
+            s.t_s, s.x_px, s.y_px, valid, camera.depth_patch, end_effector_px=end_effector_px
+        )
+        fe = out.estimate
         p_intent, ci, feats, lost = 0.0, 0.0, None, not valid
         if self._tracker is not None:
             if self._geometry is not None and valid:
@@ -85,31 +90,17 @@ class RealGazePipeline:
         image_px = self._pane.screen_to_image(s.x_px, s.y_px) if valid else None
         fix_px = None
         if fe.fixating and math.isfinite(fe.x_px) and math.isfinite(fe.y_px):
-            fix_px = self._pane.screen_to_image(fe.x_px, fe.y_px)
-        new = bool(fe.fixating and not self._was_fixating and fix_px is not None)
-        self._was_fixating = bool(fe.fixating)
+            fix_px = out.image_px
+        t = out.target_world_m
         return GazeResult(
             image_px=image_px,
             fixating=bool(fe.fixating),
             fixation_image_px=fix_px,
-            new_fixation=new,
             p_intent=float(p_intent),
             confidence=float(ci),
             features=feats,
             tracking_lost=bool(lost),
+            target_world_m=None if t is None else (float(t[0]), float(t[1]), float(t[2])),
+            target_changed=out.target_updated,
+            target_missed=out.missed,
         )
-
-    def target_world_m(
-        self,
-        u_px: float,
-        v_px: float,
-        *,
-        camera: DepthCamera,
-        end_effector_px: tuple[float, float] | None,
-    ) -> Vec3 | None:
-        p = self._targeter.target_from_image_px(
-            u_px, v_px, camera.depth_patch, end_effector_px=end_effector_px
-        )
-        if p is None:
-            return None
-        return (float(p[0]), float(p[1]), float(p[2]))

@@ -42,6 +42,15 @@ class Attention:
     extras_world_m: tuple[tuple[float, float, float], ...] = ()
 
 
+# a glance lasts glance_duration_s times a uniform factor in this range
+GLANCE_DURATION_SPREAD = (0.7, 1.3)
+
+
+def longest_glance_s(config: EyeConfig) -> float:
+    """The longest glance (at the hand or an obstacle) the simulated eye makes (s)."""
+    return config.glance_duration_s * GLANCE_DURATION_SPREAD[1]
+
+
 def px_per_deg(screen: ScreenConfig) -> float:
     """Screen px per degree of visual angle at the screen centre."""
     cm_per_px = 0.5 * (screen.width_cm / screen.width_px + screen.height_cm / screen.height_px)
@@ -166,7 +175,8 @@ class SimEye:
                     kind, index = "obstacle", int(self.rng.integers(n_obs))
                 else:
                     kind, index = "tool", 0
-                dur = cfg.glance_duration_s * float(self.rng.uniform(0.7, 1.3))
+                lo, hi = GLANCE_DURATION_SPREAD
+                dur = cfg.glance_duration_s * float(self.rng.uniform(lo, hi))
                 self._new_aim(kind, index, t_s, t_s + dur)
                 self.next_glance_s = math.inf
 

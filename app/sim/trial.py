@@ -6,6 +6,7 @@ no threads). Same seed, same result (wall time aside).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,6 +25,7 @@ JSON_KEYS = (
     "failure_reason",
     "time_s",
     "attempts",
+    "retargets",
     "sim_time_s",
     "wall_time_s",
 )
@@ -47,6 +49,9 @@ class TrialResult:
     attempts: int
     sim_time_s: float
     wall_time_s: float
+    # target changes larger than the controller's new_target_distance_m after the first
+    # acquisition (each restarts the boundary's H at 0), in every condition
+    retargets: int = 0
     # not in the CLI's JSON: mechanism observables for tests and studies.
     # depth_errors_*: tool minus target along the camera's optical axis at each close
     # (m), against the true target and against the assist target the core had then.
@@ -177,7 +182,15 @@ def run_trial(
     )
     limit = max_sim_s if max_sim_s is not None else sim_config.detectors.timeout_s + 1.0
     core.submit(StartTrial(who="sim", seed=None))
-    obs = _Observer(world, core, boundary=(assist == "boundary"))
+    from app.config.controller import ControllerConfig
+
+    cc = controller_config if controller_config is not None else ControllerConfig()
+    obs = _Observer(
+        world,
+        core,
+        boundary=(assist == "boundary"),
+        new_target_distance_m=cc.rate_limits.new_target_distance_m,
+    )
     op = world.operator
     try:
         while world.t_s < limit:
@@ -206,6 +219,7 @@ def run_trial(
         attempts=int(monitor.attempts),
         sim_time_s=round(world.t_s, 6),
         wall_time_s=round(wall, 3),
+        retargets=obs.retargets,
         depth_errors_at_close_m=tuple(op.depth_errors_at_close_m),
         assist_depth_errors_at_close_m=tuple(obs.assist_depth_errors),
         max_tool_penetration_m=obs.max_tool_pen,
@@ -221,10 +235,12 @@ class _Observer:
     """Mechanism observables of a running trial, read from the core's latest state
     (every 10th tick; at every close of the operator)."""
 
-    def __init__(self, world, core, *, boundary: bool) -> None:
+    def __init__(self, world, core, *, boundary: bool, new_target_distance_m: float) -> None:
         import numpy as np
 
         self.world, self.core, self.boundary = world, core, boundary
+        self.new_target_distance_m = new_target_distance_m
+        self.retargets = 0
         self.cam_axis = np.asarray(world.camera.T_world_camera[:3, 2], float)
         self.assist_depth_errors: list[float] = []
         self.max_tool_pen = 0.0
@@ -242,6 +258,13 @@ class _Observer:
         core, world = self.core, self.world
         tgt = getattr(core, "_target", None)
         if tgt != self._target:
+            prev = self._target
+            if (
+                prev is not None
+                and tgt is not None
+                and math.dist(prev, tgt) > self.new_target_distance_m
+            ):
+                self.retargets += 1
             self._target, self._target_t = tgt, t_s
         op = world.operator
         if op.attempts != self._attempts:
