@@ -29,7 +29,7 @@ JSON_KEYS = (
     "sim_time_s",
     "wall_time_s",
 )
-SETTLE_S = 2.0  # the boundary's H ramps up at 5 cm/s after a new target
+SETTLE_S = 2.0  # the boundary's H ramps up at 5 cm/s after a new target (a jump)
 
 
 @dataclass(frozen=True)
@@ -258,14 +258,15 @@ class _Observer:
         core, world = self.core, self.world
         tgt = getattr(core, "_target", None)
         if tgt != self._target:
+            # small moves (the target following the fixation) keep the boundary up; a
+            # jump beyond new_target_distance_m restarts its H at 0 and its settling
             prev = self._target
-            if (
-                prev is not None
-                and tgt is not None
-                and math.dist(prev, tgt) > self.new_target_distance_m
-            ):
-                self.retargets += 1
-            self._target, self._target_t = tgt, t_s
+            jump = prev is None or tgt is None or math.dist(prev, tgt) > self.new_target_distance_m
+            if jump:
+                self._target_t = t_s
+                if prev is not None and tgt is not None:
+                    self.retargets += 1
+            self._target = tgt
         op = world.operator
         if op.attempts != self._attempts:
             self._attempts = op.attempts
