@@ -66,6 +66,7 @@ device:
   name: Geomagic Touch
   peak_force_n: 3.3
   continuous_force_n: 0.9
+  continuous_window_s: 1.0     # the continuous rating holds for the moving average over this
   max_stiffness_n_per_m: 400.0
   max_damping_n_s_per_m: 4.0
   servo_rate_hz: 1000.0
@@ -75,7 +76,9 @@ rendering:
   boundary_stiffness_n_per_m: 300.0
   boundary_damping_n_s_per_m: 1.0
   force_cap_n: 3.3
-  guidance_force_cap_n: 0.5
+  guidance_force_cap_n: 0.5       # <= device.continuous_force_n (at load, in overrides, in the API)
+  stylus_friction_n: 0.1          # the paper's small constant friction on the stylus (N)
+  friction_velocity_m_s: 0.01     # ... tapered to 0 below this stylus speed (device m/s)
 
 # p_world = R_world_device (scale * (p_device - device_center_m)) + world_center_m.
 # Columns of R are the world images of device x, y, z: x -> -y, y -> +z, z -> -x.

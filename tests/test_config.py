@@ -105,3 +105,21 @@ def test_parameter_sets_must_be_complete(tmp_path):
     bad.write_text(text)
     with pytest.raises(ConfigError, match="exactly 1..8"):
         load_config(ControllerConfig, bad)
+
+
+def test_guidance_cap_limit_is_the_continuous_rating_at_load_in_overrides_and_in_the_api():
+    import pydantic
+
+    from app.runtime.api import ParamsUpdate, TunableParams
+
+    cfg = ControllerConfig()
+    limit = cfg.device.continuous_force_n
+    with pytest.raises(ConfigError, match="guidance_force_cap_n"):
+        load_config(ControllerConfig, None, [f"rendering.guidance_force_cap_n={limit + 0.1}"])
+    with pytest.raises(ValueError, match="guidance_force_cap_n"):
+        cfg.assist_settings("grasping", guidance_force_cap_n=limit + 0.1)
+    assert cfg.assist_settings("grasping", guidance_force_cap_n=limit).guidance_force_cap_n == limit
+    for model in (TunableParams, ParamsUpdate):
+        with pytest.raises(pydantic.ValidationError):
+            model(guidance_force_cap_n=limit + 0.1)
+        assert model(guidance_force_cap_n=limit).guidance_force_cap_n == limit

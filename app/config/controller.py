@@ -145,18 +145,27 @@ class DeviceLimits(ConfigModel):
     name: str = "Geomagic Touch"
     peak_force_n: float = Field(3.3, gt=0.0, le=50.0)
     continuous_force_n: float = Field(0.9, gt=0.0, le=50.0)
+    # the continuous rating holds for the force's moving average over this window (s)
+    continuous_window_s: float = Field(1.0, gt=0.0, le=60.0)
     max_stiffness_n_per_m: float = Field(400.0, gt=0.0, le=10000.0)
     max_damping_n_s_per_m: float = Field(4.0, ge=0.0, le=100.0)
     servo_rate_hz: float = Field(1000.0, gt=0.0)
 
 
 class Rendering(ConfigModel):
-    """Force rendering, device frame. Checked against ``device`` at load."""
+    """Force rendering, device frame. Checked against ``device`` at load.
+
+    ``stylus_friction_n``: the paper's "small amount of constant friction" on the stylus
+    (a constant force against its motion, tapered to zero below
+    ``friction_velocity_m_s``, so a stylus at rest feels none); 0.1 N, about a ninth of
+    the Touch's continuous rating, is small against the hand and the aids."""
 
     boundary_stiffness_n_per_m: float = Field(300.0, ge=0.0)
     boundary_damping_n_s_per_m: float = Field(1.0, ge=0.0)
     force_cap_n: float = Field(3.3, gt=0.0)
     guidance_force_cap_n: float = Field(0.5, ge=0.0)
+    stylus_friction_n: float = Field(0.1, ge=0.0)
+    friction_velocity_m_s: float = Field(0.01, gt=0.0, le=1.0)
 
 
 class Workspace(ConfigModel):
@@ -254,6 +263,7 @@ class ControllerConfig(ConfigModel):
             ("boundary_damping_n_s_per_m", v.boundary_damping_n_s_per_m, dev.max_damping_n_s_per_m),
             ("force_cap_n", v.force_cap_n, dev.peak_force_n),
             ("guidance_force_cap_n", v.guidance_force_cap_n, dev.continuous_force_n),
+            ("stylus_friction_n", v.stylus_friction_n, dev.continuous_force_n),
         )
         for key, value, limit in checks:
             if value > limit:
@@ -313,7 +323,8 @@ class ControllerConfig(ConfigModel):
 
         The keyword names match :class:`app.runtime.api.TunableParams`, so the runtime can
         pass ``**params.model_dump(exclude={"task", "mode", "intent_adjusted"})``.
-        Unknown keywords are refused. Overrides above the device limits are refused.
+        Unknown keywords are refused. Overrides above the device limits are refused: the
+        same limits as at load (the guidance cap at most the continuous rating).
         """
         if ignored:
             raise TypeError(f"assist_settings: unknown overrides {sorted(ignored)}")
@@ -338,7 +349,7 @@ class ControllerConfig(ConfigModel):
         for key, value, limit in (
             ("boundary_stiffness_n_per_m", k, dev.max_stiffness_n_per_m),
             ("boundary_damping_n_s_per_m", b, dev.max_damping_n_s_per_m),
-            ("guidance_force_cap_n", gcap, dev.peak_force_n),
+            ("guidance_force_cap_n", gcap, dev.continuous_force_n),
         ):
             if value > limit:
                 raise ValueError(f"{key} = {value!r} exceeds the {dev.name} limit (<= {limit})")

@@ -45,7 +45,8 @@ class TunableParams(BaseModel):
     sigma: float = Field(0.4, ge=0.05, le=1.0)
     d: _vec3(0.0, 1.0) = Field(default_factory=lambda: [0.3, 0.3, 1.0])
     boundary_stiffness_n_per_m: float = Field(300.0, ge=0.0, le=400.0)
-    guidance_force_cap_n: float = Field(0.5, ge=0.0, le=3.3)
+    # at most the device's continuous rating (the Touch's 0.9 N), as at config load
+    guidance_force_cap_n: float = Field(0.5, ge=0.0, le=0.9)
 
 
 class ParamsUpdate(BaseModel):
@@ -67,7 +68,7 @@ class ParamsUpdate(BaseModel):
     sigma: float | None = Field(None, ge=0.05, le=1.0)
     d: _vec3(0.0, 1.0) | None = None
     boundary_stiffness_n_per_m: float | None = Field(None, ge=0.0, le=400.0)
-    guidance_force_cap_n: float | None = Field(None, ge=0.0, le=3.3)
+    guidance_force_cap_n: float | None = Field(None, ge=0.0, le=0.9)
 
     def apply_to(self, params: TunableParams) -> TunableParams:
         changes = self.model_dump(exclude_none=True)

@@ -71,7 +71,7 @@ SLIDERS = (
     SliderSpec("d.0", "d x", 0.0, 1.0, 0.05, folder="Guidance"),
     SliderSpec("d.1", "d y", 0.0, 1.0, 0.05, folder="Guidance"),
     SliderSpec("d.2", "d z (depth)", 0.0, 1.0, 0.05, folder="Guidance"),
-    SliderSpec("guidance_force_cap_n", "force cap (N)", 0.0, 3.3, 0.05, folder="Guidance"),
+    SliderSpec("guidance_force_cap_n", "force cap (N)", 0.0, 0.9, 0.05, folder="Guidance"),
 )
 
 

@@ -59,7 +59,7 @@ class TrialResult:
     assist_depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
     # deepest the tool / the controller's proxy / the robot command the arm was going to
     # went into the rendered forbidden region once the boundary had settled on its target
-    # (target unchanged for SETTLE_S), the most the tool was deeper than the proxy and
+    # (SETTLE_S after its last jump), the most the tool was deeper than the proxy and
     # than its command (the arm's own tracking), in metres. The command is sent at the
     # runtime's robot rate (20 Hz) and held in between, so a region moving onto it can
     # take it in before the next one.
