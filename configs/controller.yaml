@@ -80,11 +80,17 @@ rendering:
   stylus_friction_n: 0.1          # the paper's small constant friction on the stylus (N)
   friction_velocity_m_s: 0.01     # ... tapered to 0 below this stylus speed (device m/s)
 
-# p_world = R_world_device (scale * (p_device - device_center_m)) + world_center_m.
-# Columns of R are the world images of device x, y, z: x -> -y, y -> +z, z -> -x.
-# Touch usable box ~160 x 120 x 70 mm; scale 4 maps it onto world
-# x [0.31, 0.59], y [-0.32, 0.32], z [0.0, 0.48] in front of the arm.
+# p_world = R_world_device (scale (p_device - device_center_m)) + world_center_m.
+# orientation camera_aligned (default): R follows the depth camera the operator watches
+# (its configured extrinsics T_world_camera; the simulation's scene camera, or a real
+# camera's calibration): device x -> the image's right, y -> the image's up, z -> toward
+# the camera, so d = 1.0 on device z is the depth along the view. orientation fixed: R is
+# R_world_device below (columns = world images of device x, y, z: x -> -y, y -> +z,
+# z -> -x), also used where no camera pose is given (unit tests, benchmarks).
+# Touch usable box ~160 x 120 x 70 mm, scale 4; robot commands are clamped to
+# world_min_m..world_max_m in front of the arm.
 workspace:
+  orientation: camera_aligned
   R_world_device:
     - [0.0, 0.0, -1.0]
     - [-1.0, 0.0, 0.0]

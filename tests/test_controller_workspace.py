@@ -69,3 +69,34 @@ def test_mapping_facing_a_camera():
     assert np.linalg.det(np.asarray(m.R_world_device)) == pytest.approx(1.0)
     with pytest.raises(ValueError, match="horizontal"):
         WorkspaceMapping.facing_camera((0.0, 0.0, -1.0))
+
+
+def test_camera_aligned_mapping_follows_the_camera_axes():
+    # a camera 40 deg to the side, 44 deg down (OpenCV axes: x right, y down, z forward)
+    fwd = np.array([0.55, 0.46, -0.70])
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(fwd, right)
+    R_cam = np.column_stack([right, down, fwd])
+    m = WorkspaceMapping.camera_aligned(R_cam)
+    r = np.asarray(m.R_world_device)
+    np.testing.assert_allclose(r[:, 0], right, atol=1e-9)  # device x: image right
+    np.testing.assert_allclose(r[:, 1], -down, atol=1e-9)  # device y: image up
+    np.testing.assert_allclose(r[:, 2], -fwd, atol=1e-9)  # device z: toward the camera
+    assert np.linalg.det(r) == pytest.approx(1.0)
+    assert m.depth_axis_device(fwd) == 2
+    with pytest.raises(ValueError, match="rotation"):
+        WorkspaceMapping.camera_aligned(np.diag([1.0, 1.0, -1.0]))
+
+
+def test_workspace_config_orientation_camera_aligned_or_fixed():
+    from app.config.controller import Workspace
+
+    T = np.eye(4)
+    T[:3, :3] = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # along +x
+    aligned = Workspace().mapping(T)
+    np.testing.assert_allclose(np.asarray(aligned.R_world_device)[:, 2], [-1.0, 0.0, 0.0])
+    fixed = Workspace(orientation="fixed", R_world_device=((1, 0, 0), (0, 1, 0), (0, 0, 1)))
+    assert fixed.mapping(T).R_world_device == ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+    assert Workspace().mapping(None).R_world_device == WS.R_world_device  # no camera given

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from app.config.base import ConfigModel
@@ -171,10 +172,19 @@ class Rendering(ConfigModel):
 class Workspace(ConfigModel):
     """Device frame (OpenHaptics: x right, y up, z toward the operator, m) -> world
     (robot base, z up, m): ``p_world = R (scale * (p_device - device_center)) +
-    world_center``. Columns of ``R_world_device`` are the world images of device x, y, z;
-    the default maps device x -> -y, y -> +z, z -> -x (device z is the camera's depth
-    axis). Robot commands are clamped to [world_min_m, world_max_m] (a table at z = 0)."""
+    world_center``.
 
+    ``orientation``: ``camera_aligned`` (default) takes ``R`` from the depth camera the
+    operator watches (its configured extrinsics ``T_world_camera``): device x -> the
+    image's right, y -> the image's up, z -> toward the camera, so ``d = 1.0`` on device
+    z is the depth along the view. The runtime passes the camera's pose when it builds
+    the controller, in the simulation and in ``serve`` alike. ``fixed`` uses
+    ``R_world_device`` (columns: the world images of device x, y, z; the default maps x
+    -> -y, y -> +z, z -> -x), which is also what a caller that gives no camera pose gets
+    (controller unit tests, benchmarks). Robot commands are clamped to
+    [world_min_m, world_max_m] (a table at z = 0)."""
+
+    orientation: Literal["camera_aligned", "fixed"] = "camera_aligned"
     R_world_device: tuple[Float3, Float3, Float3] = (
         (0.0, 0.0, -1.0),
         (-1.0, 0.0, 0.0),
@@ -192,9 +202,10 @@ class Workspace(ConfigModel):
         self.mapping()  # raises ValueError with the reason
         return self
 
-    def mapping(self) -> WorkspaceMapping:
-        return WorkspaceMapping(
-            R_world_device=self.R_world_device,
+    def mapping(self, T_world_camera: Any = None) -> WorkspaceMapping:
+        """The mapping; with ``orientation: camera_aligned`` and a camera pose
+        (4x4 ``T_world_camera``, OpenCV camera axes) its rotation follows the camera."""
+        kw = dict(
             scale=self.scale,
             device_center_m=self.device_center_m,
             world_center_m=self.world_center_m,
@@ -202,6 +213,12 @@ class Workspace(ConfigModel):
             world_min_m=self.world_min_m,
             world_max_m=self.world_max_m,
         )
+        if self.orientation == "camera_aligned" and T_world_camera is not None:
+            T = np.asarray(T_world_camera, dtype=float)
+            if T.shape != (4, 4):
+                raise ValueError(f"T_world_camera must be 4x4, got shape {T.shape}")
+            return WorkspaceMapping.camera_aligned(T[:3, :3], **kw)
+        return WorkspaceMapping(R_world_device=self.R_world_device, **kw)
 
 
 class IntentSettings(ConfigModel):
@@ -317,6 +334,7 @@ class ControllerConfig(ConfigModel):
         boundary_damping_n_s_per_m: float | None = None,
         guidance_force_cap_n: float | None = None,
         approach_axis_world: tuple[float, float, float] | None = None,
+        T_world_camera: Any = None,
         **ignored: Any,
     ) -> AssistSettings:
         """:class:`AssistSettings` for ``task`` with optional live overrides.
@@ -325,6 +343,8 @@ class ControllerConfig(ConfigModel):
         pass ``**params.model_dump(exclude={"task", "mode", "intent_adjusted"})``.
         Unknown keywords are refused. Overrides above the device limits are refused: the
         same limits as at load (the guidance cap at most the continuous rating).
+        ``T_world_camera``: the pose of the camera the operator watches (4x4), for the
+        camera-aligned workspace mapping (see :class:`Workspace`).
         """
         if ignored:
             raise TypeError(f"assist_settings: unknown overrides {sorted(ignored)}")
@@ -394,7 +414,7 @@ class ControllerConfig(ConfigModel):
             ),
             target_offset_m=preset.target_offset_m,
             target_offset_direction=preset.target_offset_direction,
-            workspace=self.workspace.mapping(),
+            workspace=self.workspace.mapping(T_world_camera),
         )
 
 

@@ -6,9 +6,13 @@ the operator, the camera's viewing direction), y to the operator's left.
 
     p_world = R_world_device @ (scale * (p_device - device_center)) + world_center
 
-Default rotation (right-handed, det +1): device x (right) -> world -y, device y (up) ->
-world +z, device z (toward the operator) -> world -x. So the device z axis is the
-camera's optical (depth) axis, and the guidance weight ``d`` is 1.0 on it.
+Camera-aligned rotation (:meth:`WorkspaceMapping.camera_aligned`, the configured
+default): the stylus moves the tool the way the operator sees it in the camera image,
+device x (right) -> the image's right, device y (up) -> the image's up, device z (toward
+the operator) -> toward the camera, against its optical axis. So the device z axis is
+the depth the operator cannot see, and the guidance weight ``d`` is 1.0 on it. The fixed
+rotation (``DEFAULT_R_WORLD_DEVICE``, for a camera looking along world +x, level): device
+x -> world -y, y -> +z, z -> -x.
 
 Forces: a spring of stiffness ``k`` (N/m) acting on the *device* displacement is what
 the hand feels. A world penetration vector ``e_world`` is ``e_device = M^-1 e_world``
@@ -90,6 +94,27 @@ class WorkspaceMapping:
         m = rot * sc[None, :]
         object.__setattr__(self, "_m", tuple(m.ravel().tolist()))
         object.__setattr__(self, "_minv", tuple(np.linalg.inv(m).ravel().tolist()))
+
+    @classmethod
+    def camera_aligned(
+        cls, R_world_camera: Sequence[Sequence[float]], **kwargs: object
+    ) -> WorkspaceMapping:
+        """A mapping whose device axes are the camera's: device x -> the camera's x (the
+        image's right), y -> against the camera's y (the image's up), z -> against its
+        optical axis (toward the camera). ``R_world_camera`` is the rotation of
+        ``T_world_camera`` in the OpenCV convention (x right, y down, z forward). Other
+        fields as keywords."""
+        rc = np.asarray(R_world_camera, dtype=float)
+        if rc.shape != (3, 3) or not np.all(np.isfinite(rc)):
+            raise ValueError("R_world_camera must be a finite 3x3 matrix")
+        if not np.allclose(rc @ rc.T, np.eye(3), atol=1e-6) or np.linalg.det(rc) < 0.0:
+            raise ValueError("R_world_camera must be a rotation (orthonormal, det +1)")
+        rot = np.column_stack([rc[:, 0], -rc[:, 1], -rc[:, 2]])
+        # re-orthonormalize exactly (the camera pose comes through float math)
+        u, _, vt = np.linalg.svd(rot)
+        rot = u @ vt
+        r = tuple(tuple(float(v) for v in row) for row in rot)
+        return cls(R_world_device=r, **kwargs)  # type: ignore[arg-type]
 
     @classmethod
     def facing_camera(

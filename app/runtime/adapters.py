@@ -18,11 +18,17 @@ class ComponentMissing(RuntimeError):
     """A real component the core was asked to build is not available."""
 
 
-def make_assist(*, controller_config: Any, params: TunableParams) -> AssistPort:
-    """The real assist controller (``app.controller.assist``) wrapped as an AssistPort."""
+def make_assist(
+    *, controller_config: Any, params: TunableParams, T_world_camera: Any = None
+) -> AssistPort:
+    """The real assist controller (``app.controller.assist``) wrapped as an AssistPort;
+    ``T_world_camera``: the pose of the camera the operator watches (the camera-aligned
+    workspace mapping follows it)."""
     from app.runtime.assist_adapter import ControllerAssist
 
-    return ControllerAssist(controller_config=controller_config, params=params)
+    return ControllerAssist(
+        controller_config=controller_config, params=params, T_world_camera=T_world_camera
+    )
 
 
 def make_gaze_pipeline(*, gaze_config: Any, intent_model: Any, gaze: Any, camera: Any) -> GazePort:

@@ -25,18 +25,22 @@ def _b3(bp) -> tuple[float, float, float]:
 class ControllerAssist:
     """The paper's controller as an AssistPort (plain floats on the haptic path)."""
 
-    def __init__(self, *, controller_config: Any = None, params: TunableParams) -> None:
+    def __init__(
+        self, *, controller_config: Any = None, params: TunableParams, T_world_camera: Any = None
+    ) -> None:
         if controller_config is None:
             from app.config.controller import default_controller_config
 
             controller_config = default_controller_config()
         self._cc = controller_config
+        # the camera the operator watches: the camera-aligned workspace mapping follows it
+        self._T_world_camera = T_world_camera
         self._ctl: AssistController | None = None
         self.set_params(params)
 
     def set_params(self, params: TunableParams) -> None:
         kw = params.model_dump(exclude=_NOT_SETTINGS)
-        settings = self._cc.assist_settings(params.task, **kw)
+        settings = self._cc.assist_settings(params.task, T_world_camera=self._T_world_camera, **kw)
         if self._ctl is None:
             self._ctl = AssistController(settings)
         else:

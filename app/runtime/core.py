@@ -301,7 +301,9 @@ class Core:
 
             if assist is None:
                 assist = adapters.make_assist(
-                    controller_config=controller_config, params=self._params
+                    controller_config=controller_config,
+                    params=self._params,
+                    T_world_camera=devices.camera.T_world_camera,
                 )
             if gaze_pipeline is None:
                 gaze_pipeline = adapters.make_gaze_pipeline(
