@@ -1,7 +1,9 @@
 """Trial success/failure detectors of the simulated tasks (simulation).
 
-Grasping: success when the ball is in the hand and raised ``lift_success_m`` above its
-rest; ``ball_dropped`` when the ball leaves its stand other than in the hand (its
+Grasping: the hand holds the ball only once its grasp passes a grasp-quality test of the
+finger contacts (:meth:`TrialMonitor.grasp_is_secure`), so a grasp off the ball's centre
+pushes it instead and can knock it off. Success when the ball is in the hand and raised
+``lift_success_m`` above its rest; ``ball_dropped`` when the ball leaves its stand other than in the hand (its
 centre falls ``ball_off_stand_m`` below its rest, or it moves that far sideways, while
 not held); ``obstacle_disturbed`` when an obstacle moves more than
 ``obstacle_tolerance_m`` or tilts more than ``obstacle_tilt_tolerance_deg``.
@@ -133,17 +135,49 @@ class TrialMonitor:
 
     def ball_held_by_contacts(self) -> bool:
         """The ball touches at least two of the hand's three fingers."""
+        return len(self._finger_contacts()[0]) >= 2
+
+    def grasp_is_secure(self) -> bool:
+        """The grasp-quality test the world's grasp hold waits for: at least two fingers
+        touch the ball and their contacts surround its centre so that, with the contacts'
+        friction, they can hold it (a friction-cone test for a sphere: the mean of the
+        unit vectors from the centre to the contacts is at most ``sin(atan(mu))`` long;
+        two antipodal contacts give 0, contacts all on one side of the ball nearly 1).
+        A grasp off the ball's centre fails it: the fingers push the ball instead."""
+        fingers, points, mu = self._finger_contacts()
+        if len(fingers) < 2 or not points:
+            return False
+        c = self.world.data.xpos[self.ball_bid]
+        sx = sy = sz = 0.0
+        for p in points:
+            dx, dy, dz = p[0] - c[0], p[1] - c[1], p[2] - c[2]
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if n > 0.0:
+                sx, sy, sz = sx + dx / n, sy + dy / n, sz + dz / n
+        k = len(points)
+        mean = math.sqrt(sx * sx + sy * sy + sz * sz) / k
+        return mean <= math.sin(math.atan(mu))
+
+    def _finger_contacts(self) -> tuple[set[int], list[np.ndarray], float]:
+        """Fingers touching the ball, the contact points (world m), the least sliding
+        friction coefficient among those contacts."""
         w = self.world
         d = w.data
         fingers = w.finger_geoms
-        touching = set()
+        touching: set[int] = set()
+        points: list[np.ndarray] = []
+        mu = math.inf
         for i in range(d.ncon):
             c = d.contact[i]
             if c.geom1 == self.ball_gid and c.geom2 in fingers:
                 touching.add(fingers[c.geom2])
             elif c.geom2 == self.ball_gid and c.geom1 in fingers:
                 touching.add(fingers[c.geom1])
-        return len(touching) >= 2
+            else:
+                continue
+            points.append(np.array(c.pos))
+            mu = min(mu, float(c.friction[0]))
+        return touching, points, (mu if math.isfinite(mu) else 0.0)
 
     def evaluate(self, t_s: float) -> None:
         if self.success is not None:

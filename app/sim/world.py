@@ -346,7 +346,7 @@ class SimWorld:
             return
         hb = self._hand_bid
         if not self.grasp_active:
-            if self._step_count % 10 or not self.monitor.ball_held_by_contacts():
+            if self._step_count % 10 or not self.monitor.grasp_is_secure():
                 return
             R_h = d.xmat[hb].reshape(3, 3)
             self._rel_pos = R_h.T @ (d.xpos[self.monitor.ball_bid] - d.xpos[hb])
