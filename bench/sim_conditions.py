@@ -114,10 +114,11 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"{result['label']}: {args.seeds} seeds per condition")
         for k, v in result["conditions"].items():
+            t = v["time_s_geomean_of_successes"]
             print(
-                f"  {k:28s} success {v['success_rate']:.2f}  time {v['time_s_geomean_of_successes']}"
-                f" s  attempts {v['attempts_mean']:.2f}  retargets median {v['retargets_median']}"
-                f"  failures {v['failure_reasons']}"
+                f"  {k:28s} success {v['success_rate']:.2f}  time {t} s  "
+                f"attempts {v['attempts_mean']:.2f}  "
+                f"retargets median {v['retargets_median']}  failures {v['failure_reasons']}"
             )
     return 0
 

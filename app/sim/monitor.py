@@ -3,9 +3,9 @@
 Grasping: the hand holds the ball only once its grasp passes a grasp-quality test of the
 finger contacts (:meth:`TrialMonitor.grasp_is_secure`), so a grasp off the ball's centre
 pushes it instead and can knock it off. Success when the ball is in the hand and raised
-``lift_success_m`` above its rest; ``ball_dropped`` when the ball leaves its stand other than in the hand (its
-centre falls ``ball_off_stand_m`` below its rest, or it moves that far sideways, while
-not held); ``obstacle_disturbed`` when an obstacle moves more than
+``lift_success_m`` above its rest; ``ball_dropped`` when the ball leaves its stand other
+than in the hand (its centre falls ``ball_off_stand_m`` below its rest, or it moves
+that far sideways, while not held); ``obstacle_disturbed`` when an obstacle moves more than
 ``obstacle_tolerance_m`` or tilts more than ``obstacle_tilt_tolerance_deg``.
 
 Cutting: each time the scissors close (the blade crosses ``scissors_closed_rad`` from
