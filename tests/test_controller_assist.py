@@ -25,6 +25,7 @@ from app.controller.boundary import (
     is_allowed,
     unit_axis,
 )
+from app.controller.force_limits import ForceLimitSettings
 from app.controller.guidance import guidance_strength
 
 CFG = ControllerConfig()
@@ -38,6 +39,8 @@ FAST = dict(
     force_rate_n_per_s=1e12,
     target_rate_m_per_s=1e9,
     release_time_s=1e-9,  # releases complete at once: the bare proxy's output
+    # the aids' own math: no stylus friction (its own tests below)
+    force_limits=ForceLimitSettings(friction_n=0.0),
 )
 
 
@@ -373,3 +376,38 @@ def test_note_rendered_restarts_the_force_change_limit_from_what_was_rendered(re
     ctl.note_rendered(rendered)  # the caller rendered zero (non-finite counts as zero)
     first = ctl.step(_inp(c, target=target, mode="guidance", adj=False)).force_device_n
     assert math.sqrt(sum(x * x for x in first)) <= 0.02 + 1e-9
+
+
+# ---- the device's limits and the stylus friction in the step -----------------------------
+
+
+def test_step_renders_the_stylus_friction_in_every_mode():
+    ctl = AssistController(BASE)
+    mu = BASE.force_limits.friction_n
+    assert mu > 0.0
+    pos = (0.0, 0.0, 0.0)
+    still = ctl.step(_inp(pos, mode="none"))
+    assert still.force_device_n == (0.0, 0.0, 0.0)
+    for _ in range(20):  # the force-change limit lets it build within a tick or two
+        moving = ctl.step(_inp(pos, vel=(0.0, 0.0, 0.1), mode="none"))
+    np.testing.assert_allclose(moving.force_device_n, (0.0, 0.0, -mu), atol=1e-12)
+
+
+def test_a_held_wall_force_is_limited_to_the_continuous_rating_and_zero_restarts_it():
+    s = _settings(BASE, force_limits=ForceLimitSettings(friction_n=0.0))
+    ctl = AssistController(s)
+    target = (0.45, 0.0, 0.12)
+    above = np.asarray(s.workspace.world_to_device((0.45, 0.0, 0.2)))
+    for _ in range(3000):  # boundary up over the target
+        ctl.step(_inp(tuple(above), target=target, adj=False))
+    deep = tuple(np.asarray(s.workspace.world_to_device((0.45 + 0.09, 0.0, 0.13))))
+    avgs, mags = [], []
+    for _ in range(6000):  # 6 s pushed into the wall: asks for the peak
+        out = ctl.step(_inp(deep, target=target, adj=False))
+        avgs.append(out.average_force_n)
+        mags.append(float(np.linalg.norm(out.force_device_n)))
+    cont = s.force_limits.continuous_force_n
+    assert max(mags[:200]) > 2.0  # a short push gets up to the peak
+    assert max(avgs) <= cont + 1e-9 and mags[-1] == pytest.approx(cont, abs=0.02)
+    ctl.note_rendered((0.0, 0.0, 0.0))  # the safe state rendered zero
+    assert ctl.average_force_n == 0.0

@@ -52,9 +52,20 @@ def test_guidance_pulls_toward_gazed_target_and_estop_zeroes():
     to_t = [s.target_world_m[i] - s.stylus_world_m[i] for i in range(3)]
     assert sum(a * b for a, b in zip(fw, to_t, strict=True)) > 0
     assert s.boundary_rendered["height_m"] >= 0.0
+    assert s.force_average_n > 0.005  # the continuous rating's moving average
     core.submit(EStop(who="t"))
     _run(core, clock, 0.01)
     assert dev.haptic.last_force == (0.0, 0.0, 0.0) and dev.robot.holding
+    # after the e-stop every force in the status reads 0, the averaged force included
+    from app.server.telemetry import snapshot_to_json
+
+    st = snapshot_to_json(core.snapshot())
+    assert st["force_device_n"] == [0.0, 0.0, 0.0] and st["force_norm_n"] == 0.0
+    assert st["guidance_force_world_n"] == [0.0, 0.0, 0.0]
+    assert st["force_average_n"] == 0.0
+    core.submit(Rearm(who="t"))
+    _run(core, clock, 0.01)
+    assert core.snapshot().force_average_n < 0.005  # restarted from zero at the re-arm
 
 
 def test_set_params_rebuilds_controller_settings():

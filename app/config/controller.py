@@ -24,6 +24,7 @@ from app.config.base import ConfigModel
 from app.controller.adjust import BoundaryAdjust, BoundaryRanges, BoundaryRates
 from app.controller.assist import AssistSettings
 from app.controller.boundary import BoundaryParams
+from app.controller.force_limits import ForceLimitSettings
 from app.controller.workspace import WorkspaceMapping
 
 Float3 = Annotated[tuple[float, float, float], Field()]
@@ -148,6 +149,16 @@ class DeviceLimits(ConfigModel):
     continuous_force_n: float = Field(0.9, gt=0.0, le=50.0)
     # the continuous rating holds for the force's moving average over this window (s)
     continuous_window_s: float = Field(1.0, gt=0.0, le=60.0)
+
+    @model_validator(mode="after")
+    def _continuous_within_peak(self) -> DeviceLimits:
+        if self.continuous_force_n > self.peak_force_n:
+            raise ValueError(
+                f"device.continuous_force_n = {self.continuous_force_n!r} exceeds "
+                f"device.peak_force_n = {self.peak_force_n!r}"
+            )
+        return self
+
     max_stiffness_n_per_m: float = Field(400.0, gt=0.0, le=10000.0)
     max_damping_n_s_per_m: float = Field(4.0, ge=0.0, le=100.0)
     servo_rate_hz: float = Field(1000.0, gt=0.0)
@@ -398,6 +409,14 @@ class ControllerConfig(ConfigModel):
             boundary_stiffness_n_per_m=k,
             boundary_damping_n_s_per_m=b,
             force_cap_n=min(ren.force_cap_n, dev.peak_force_n),
+            force_limits=ForceLimitSettings(
+                peak_force_n=dev.peak_force_n,
+                continuous_force_n=dev.continuous_force_n,
+                continuous_window_s=dev.continuous_window_s,
+                friction_n=ren.stylus_friction_n,
+                friction_velocity_m_s=ren.friction_velocity_m_s,
+                rate_hz=dev.servo_rate_hz,
+            ),
             rates=BoundaryRates(
                 bottom_radius_m_per_s=rl.bottom_radius_m_per_s,
                 height_m_per_s=rl.height_m_per_s,

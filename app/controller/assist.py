@@ -14,9 +14,12 @@ It composes the paper's pieces (SPEC 5-7) on plain floats:
    (decays over ``release_time_s``), as is a contact that vanishes faster than a hand
    moves (the region sweeping past the tool) -- the *force's* offset is held and
    released, the proxy itself never leaves the allowed region;
-6. the sum is capped at ``force_cap_n`` and its change per tick is bounded by
-   ``force_rate_n_per_s * dt`` (a last resort; the steps above keep the change per tick
-   far smaller), so neither a target nor a confidence jump kicks the hand.
+6. the device's own limits (:mod:`app.controller.force_limits`): the stylus friction
+   is added, the sum capped at the peak (``force_cap_n`` or the device's, the smaller)
+   and held to the device's continuous rating on its moving average; its change per
+   tick is bounded by ``force_rate_n_per_s * dt`` (a last resort; the steps above keep
+   the change per tick far smaller), so neither a target nor a confidence jump kicks
+   the hand.
 
 Boundary mode keeps the proxy, and the robot command, in the region allowed by the
 *rendered* parameters on every tick (SPEC 6: "always allowed and moves continuously"):
@@ -50,6 +53,7 @@ robot follows the stylus. Bad inputs raise ``ValueError``; the caller then rende
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from app.controller.adjust import BoundaryRateLimiter
 from app.controller.assist_types import (
@@ -63,6 +67,7 @@ from app.controller.assist_types import (
     assist_target,
 )
 from app.controller.boundary import BoundaryParams, ProxyRenderer, unit_axis
+from app.controller.force_limits import ForceLimiter
 from app.controller.guidance import gf_max
 from app.controller.region import allowed_rh, cot_deg, to_local
 
@@ -105,6 +110,7 @@ class AssistController:
     def __init__(self, settings: AssistSettings | None = None) -> None:
         self._limiter = BoundaryRateLimiter()
         self._proxy = ProxyRenderer()
+        self._forces = ForceLimiter()
         self.update_settings(settings if settings is not None else AssistSettings())
         self.reset(self.settings.workspace.device_center_m)
 
@@ -132,6 +138,11 @@ class AssistController:
         self._axis = unit_axis(settings.approach_axis_world)
         self._limiter.rates = settings.rates
         self._proxy.max_speed_m_per_s = settings.proxy_max_speed_m_per_s
+        fl = settings.force_limits
+        peak = min(settings.force_cap_n, fl.peak_force_n)
+        self._forces.update_settings(
+            replace(fl, peak_force_n=peak, continuous_force_n=min(fl.continuous_force_n, peak))
+        )
         ib = settings.initial_boundary
         self._initial_bp = ib
         self._set_cache: tuple[float, bool, BoundaryParams] | None = None
@@ -149,6 +160,7 @@ class AssistController:
         self._guidance_active = False
         self._gain_r = 0.0
         self._f_prev = ZERO3
+        self._forces.reset()
         self._offset = ZERO3  # proxy - tool (world m), released when the boundary is off
         self._releasing = False
         self._jump_release = False
@@ -162,9 +174,17 @@ class AssistController:
 
         The per-tick force-change limit starts from the previous force; when the caller
         renders something else (zero in its safe state) the next step must ramp from
-        that, not from the force this controller last computed. Non-finite -> zero."""
+        that, not from the force this controller last computed. Non-finite -> zero. A
+        zero force (the safe state) also restarts the force's moving average at zero."""
         f = tuple(float(v) for v in force_device_n)
         self._f_prev = f if len(f) == 3 and all(math.isfinite(v) for v in f) else ZERO3
+        if self._f_prev == ZERO3:
+            self._forces.note_zero()
+
+    @property
+    def average_force_n(self) -> float:
+        """Moving average of the rendered force's magnitude (N, device's window)."""
+        return self._forces.average_force_n
 
     @property
     def proxy_world_m(self) -> Vec3:
@@ -418,13 +438,9 @@ class AssistController:
             if mag > 0.0:  # a fixture pushes, never pulls the tool into the wall
                 fbx, fby, fbz = mag * ux, mag * uy, mag * uz
 
-        # ---- total: cap, then bounded change per tick ------------------------------
-        fx, fy, fz = fgx + fbx, fgy + fby, fgz + fbz
-        cap = st.force_cap_n
-        n2 = fx * fx + fy * fy + fz * fz
-        if n2 > cap * cap:
-            k = cap / math.sqrt(n2)
-            fx, fy, fz = fx * k, fy * k, fz * k
+        # ---- total: friction, device caps, then bounded change per tick --------------
+        flim = self._forces
+        fx, fy, fz = flim.limit(fgx + fbx, fgy + fby, fgz + fbz, vx, vy, vz)
         p0 = self._f_prev
         ex, ey, ez = fx - p0[0], fy - p0[1], fz - p0[2]
         dmax = st.force_rate_n_per_s * dt
@@ -432,7 +448,7 @@ class AssistController:
         if dn2 > dmax * dmax:
             k = dmax / math.sqrt(dn2)
             fx, fy, fz = p0[0] + k * ex, p0[1] + k * ey, p0[2] + k * ez
-        force = (fx, fy, fz)
+        force = flim.render(fx, fy, fz)
         self._f_prev = force
         self._tool_prev = (wx, wy, wz)
 
@@ -466,6 +482,7 @@ class AssistController:
             g,
             pen,
             tr,
+            flim.average_force_n,
         )
 
 

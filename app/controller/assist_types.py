@@ -19,6 +19,7 @@ from app.controller.adjust import (
     BoundaryRates,
 )
 from app.controller.boundary import BoundaryParams, unit_axis
+from app.controller.force_limits import ForceLimitSettings
 from app.controller.workspace import WorkspaceMapping
 
 Vec3 = tuple[float, float, float]
@@ -59,6 +60,9 @@ class AssistSettings:
     boundary_stiffness_n_per_m: float = 300.0
     boundary_damping_n_s_per_m: float = 1.0
     force_cap_n: float = 3.3
+    # the device's peak and continuous limits and the stylus friction (applied to the
+    # total force; the effective peak is the smaller of force_cap_n and its peak)
+    force_limits: ForceLimitSettings = field(default_factory=ForceLimitSettings)
     rates: BoundaryRates = PAPER_RATES
     guidance_gain_rate_per_s: float = 2.0
     target_rate_m_per_s: float = 0.1
@@ -149,7 +153,9 @@ class AssistOutput:
     ``robot_target_world_m`` where the arm goes (world, m); the component forces are in
     world axes (N) before the total cap and rate limit; ``boundary_set`` is what the
     confidence asks for, ``boundary_rendered`` what is rendered (rate-limited; H = 0 when
-    the boundary is off); ``penetration_m`` the tool's distance to the proxy (world m)."""
+    the boundary is off); ``penetration_m`` the tool's distance to the proxy (world m);
+    ``average_force_n`` the moving average of the rendered force's magnitude (N), the
+    one the device's continuous rating limits."""
 
     force_device_n: Vec3
     robot_target_world_m: Vec3
@@ -163,3 +169,4 @@ class AssistOutput:
     guidance_gain: float
     penetration_m: float
     target_rendered_world_m: Vec3 | None = None
+    average_force_n: float = 0.0

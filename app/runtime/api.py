@@ -210,6 +210,9 @@ class Snapshot:
     qpos: np.ndarray | None = None  # simulation joint state, for the scene mirror
     intent_model_synthetic: bool = False
     extra: dict = field(default_factory=dict)
+    # moving average of the rendered force's magnitude (N), what the haptic device's
+    # continuous rating limits; 0 in the safe state, as every force
+    force_average_n: float = 0.0
 
 
 class RuntimeHandle(Protocol):

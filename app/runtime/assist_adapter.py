@@ -91,6 +91,7 @@ class ControllerAssist:
             boundary_rendered=_b3(o.boundary_rendered),
             approach_axis_world=self._axis,
             target_rendered_world_m=o.target_rendered_world_m,
+            average_force_n=o.average_force_n,
         )
 
     def note_rendered(self, force_device_n: Vec3) -> None:

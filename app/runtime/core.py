@@ -339,6 +339,7 @@ class Core:
             stylus_world_m=r.stylus_world_m if r is not None else NAN3,
             proxy_world_m=r.proxy_world_m if r is not None else NAN3,
             force_device_n=self._safety.force_device_n,
+            force_average_n=(r.average_force_n if r is not None and not self.holding else 0.0),
             guidance_force_world_n=(
                 r.guidance_force_world_n if r is not None and not self.holding else ZERO3
             ),

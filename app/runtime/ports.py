@@ -41,6 +41,8 @@ class AssistResult:
     # the target the rendered boundary is centred on (it follows small target moves at a
     # bounded speed); None when no boundary is rendered
     target_rendered_world_m: Vec3 | None = None
+    # moving average of the rendered force's magnitude (N; the device's continuous rating)
+    average_force_n: float = 0.0
 
 
 class AssistPort(Protocol):
