@@ -62,6 +62,8 @@ detectors:
   lift_success_m: 0.05
   ball_off_stand_m: 0.03
   cut_max_offset_m: 0.012
+  strip_push_tolerance_m: 0.02   # strip shoved along its normal farther: pushed off its place
+  strip_press_tolerance_m: 0.005 # strip pressed down on its edge farther (a blade on it): bent
   scissors_closed_rad: 0.08
 trial_gaze_filters:
   ee_exclusion_radius_px: 25.0

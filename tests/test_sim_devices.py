@@ -269,6 +269,45 @@ def test_cut_away_from_the_strip_is_a_miss_not_a_decision():
     assert w.monitor.cuts == []
 
 
+def test_scissors_on_the_strips_edge_push_it_off_its_place_a_failure():
+    # the cutting point 2.8 cm behind the strip (away from the camera: the depth error
+    # the operator cannot see): the open blade comes down on the strip's top edge in the
+    # outer part of the scissors' V and presses it down
+    ds = make_sim_devices("cutting", 2)
+    w = ds.extras["world"]
+    lay = w.layout
+    x = lay.strip_x_world_m - 0.028
+    for _ in range(1000):
+        ds.robot.command(RobotCommand((x, lay.zone_center_y_world_m, 0.25), False))
+        w.step(0.001)
+    assert w.monitor.strip_displacement_m() == pytest.approx((0.0, 0.0), abs=1e-3)
+    p = (x, lay.zone_center_y_world_m, lay.target_world_m[2])
+    verdict = None
+    for _ in range(3000):
+        ds.robot.command(RobotCommand(p, False))
+        w.step(0.001)
+        verdict = w.monitor.update()
+        if verdict is not None:
+            break
+    assert verdict == (False, "strip_pushed")
+    assert w.monitor.cuts == []
+
+
+def test_the_strip_collides_with_the_tool_only():
+    m = scene.build_model("cutting", seed=1)
+    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, scene.STRIP_GEOM)
+    post = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "post_0")
+    blade = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "arm/tool/blade_a")
+
+    def collide(a, b):
+        return bool(
+            (m.geom_contype[a] & m.geom_conaffinity[b])
+            or (m.geom_contype[b] & m.geom_conaffinity[a])
+        )
+
+    assert collide(g, blade) and not collide(g, post)
+
+
 def test_surroundings_hit_fires_on_contact_with_the_table():
     ds = make_sim_devices("cutting", 2)
     w = ds.extras["world"]

@@ -145,3 +145,25 @@ def test_raycast_fallback_agrees_with_rendered_depth():
     both = (depth > 0) & (depth_rays > 0)
     assert both.mean() > 0.5
     assert float(np.median(np.abs(depth[both] - depth_rays[both]))) < 2e-3
+
+
+def test_the_stylus_depth_axis_is_within_5_deg_of_the_view_ray_at_every_target():
+    """Camera-aligned teleoperation: the guidance's d = 1 axis (device z, as the
+    controller maps it for the scene's camera) lies within 5 deg of the camera's view
+    ray through the target, for both shipped scenes over many seeds."""
+    from app.config.controller import ControllerConfig
+
+    cfg = ControllerConfig()
+    worst = 0.0
+    for task in ("grasping", "cutting"):
+        m = scene.build_model(task, seed=0)
+        cam = SimDepthCamera(m, mujoco.MjData(m))
+        ws = cfg.assist_settings(task, T_world_camera=cam.T_world_camera).workspace
+        d_axis = int(np.argmax(cfg.d))
+        axis_world = np.asarray(ws.R_world_device)[:, d_axis]
+        for seed in range(200):
+            t = np.asarray(layout.object_layout(task, seed=seed).target_world_m)
+            ray = t - cam.T_world_camera[:3, 3]
+            c = abs(float(axis_world @ ray)) / float(np.linalg.norm(ray))
+            worst = max(worst, float(np.degrees(np.arccos(min(1.0, c)))))
+    assert worst < 5.0

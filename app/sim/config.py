@@ -86,6 +86,11 @@ class DetectorConfig(ConfigModel):
     lift_success_m: float = Field(0.05, gt=0.0)  # ball raised this far above rest, in hand
     ball_off_stand_m: float = Field(0.03, gt=0.0)  # ball centre this far below/off its rest
     cut_max_offset_m: float = Field(0.012, gt=0.0)  # cutting point to the strip's plane
+    # the strip shoved along its normal farther than this, or pressed down on its edge
+    # (a blade came down on it: the paper bends) farther than that, with the scissors
+    # open, is a failure (the strip pushed off its place)
+    strip_push_tolerance_m: float = Field(0.02, gt=0.0, le=0.05)
+    strip_press_tolerance_m: float = Field(0.005, gt=0.0, le=0.03)
     scissors_closed_rad: float = Field(0.08, ge=0.0)
 
 

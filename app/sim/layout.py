@@ -35,10 +35,19 @@ CAMERA_WIDTH_PX = 640
 CAMERA_HEIGHT_PX = 480
 CAMERA_FY_PX = 525.0
 CAMERA_FOVY_DEG = float(np.degrees(2.0 * np.arctan(CAMERA_HEIGHT_PX / 2.0 / CAMERA_FY_PX)))
-# behind, beside and above the arm's base, looking mostly along +x at the workspace past
-# the arm (the controller's default mapping takes the device's depth axis to world -x)
-CAMERA_POS_WORLD_M = (0.0, -0.42, 0.72)
-CAMERA_LOOKAT_WORLD_M = (0.50, 0.0, 0.08)
+# Across the table from the arm, looking straight on at the workspace (along -x, 22 deg
+# down), as the paper's Kinect looked straight on at the scene: the strip faces it, so
+# the depth the operator cannot see is in front of or behind the strip. 1.13 m from the
+# middle of the targets' area, which the targets' ranges below keep within 5 deg of the
+# optical axis (the camera-aligned stylus's depth axis; checked in the tests).
+CAMERA_POS_WORLD_M = (1.55, 0.0, 0.55)
+CAMERA_LOOKAT_WORLD_M = (0.50, 0.0, 0.12)
+# Where the targets are placed at random (world m): the ball's stand, the strip's plane
+# and its marked zone's centre
+BALL_X_RANGE_M = (0.44, 0.56)
+BALL_Y_RANGE_M = (-0.07, 0.07)
+STRIP_X_RANGE_M = (0.44, 0.56)
+ZONE_Y_RANGE_M = (-0.06, 0.06)
 
 
 @dataclass(frozen=True)
@@ -88,6 +97,11 @@ def ball_rest_center_z_m() -> float:
     return STAND_TOP_Z_M + CRADLE_SPHERE_R_M + float(np.sqrt(r * r - CRADLE_RING_R_M**2))
 
 
+def camera_side_of_strip(strip_x_world_m: float) -> float:
+    """+1 if the camera sees the strip's +x face, else -1 (the zone is marked there)."""
+    return 1.0 if CAMERA_POS_WORLD_M[0] >= strip_x_world_m else -1.0
+
+
 def _towards_camera(p: np.ndarray, dist_m: float) -> np.ndarray:
     d = np.asarray(CAMERA_POS_WORLD_M) - p
     return p + dist_m * d / np.linalg.norm(d)
@@ -99,8 +113,8 @@ def object_layout(task: TaskName, *, seed: int) -> ObjectLayout:
     check_task(task)
     rng = np.random.default_rng([int(seed), 0 if task == "grasping" else 1])
     if task == "grasping":
-        x = float(rng.uniform(0.42, 0.58))
-        y = float(rng.uniform(-0.16, 0.16))
+        x = float(rng.uniform(*BALL_X_RANGE_M))
+        y = float(rng.uniform(*BALL_Y_RANGE_M))
         ball = np.array([x, y, ball_rest_center_z_m()])
         obstacles = []
         # two or three obstacles around the stand, at 9-13 cm, never all on one side
@@ -129,8 +143,8 @@ def object_layout(task: TaskName, *, seed: int) -> ObjectLayout:
             stand_xy_world_m=(x, y),
             ball_center_world_m=tuple(float(v) for v in ball),
         )
-    x = float(rng.uniform(0.44, 0.56))
-    zone_y = float(rng.uniform(-0.09, 0.09))
+    x = float(rng.uniform(*STRIP_X_RANGE_M))
+    zone_y = float(rng.uniform(*ZONE_Y_RANGE_M))
     zc = 0.5 * (STRIP_BOTTOM_Z_M + STRIP_TOP_Z_M)
     obstacles = []
     # surroundings on the table near the strip: a block in front and one behind it
@@ -146,7 +160,8 @@ def object_layout(task: TaskName, *, seed: int) -> ObjectLayout:
             )
         )
     target = np.array([x, zone_y, zc])
-    surface = np.array([x - 3 * STRIP_HALF_THICKNESS_M, zone_y, zc])  # camera side
+    side = camera_side_of_strip(x)
+    surface = np.array([x + side * 3 * STRIP_HALF_THICKNESS_M, zone_y, zc])
     return ObjectLayout(
         task=task,
         seed=int(seed),

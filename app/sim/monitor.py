@@ -8,12 +8,19 @@ than in the hand (its centre falls ``ball_off_stand_m`` below its rest, or it mo
 that far sideways, while not held); ``obstacle_disturbed`` when an obstacle moves more than
 ``obstacle_tolerance_m`` or tilts more than ``obstacle_tilt_tolerance_deg``.
 
-Cutting: each time the scissors close (the blade crosses ``scissors_closed_rad`` from
-open), the cut is judged where the cutting point is: within ``cut_max_offset_m`` of the
-strip's plane and within the strip's height, the strip is cut there: inside the marked
-zone is success, elsewhere ``cut_outside_zone``; not at the strip it is a miss (the
-operator retries). ``surroundings_hit`` when the tool or arm touches anything but the
-strip (the table, the posts, the objects).
+Cutting: the paper strip is a body the scissors can hit and push (it gives on springs
+between its posts). Each time the scissors close (the blade crosses
+``scissors_closed_rad`` from open) it is an attempt, judged where the cutting point is:
+within ``cut_max_offset_m`` of the strip's plane (where the strip is now) and within its
+height, the strip is cut there: inside the marked zone is success, elsewhere
+``cut_outside_zone``. A close beside the strip (in front of it or behind it: the depth
+the operator cannot see) cuts nothing; the operator tries again, unless the strip was
+pushed off its place (``strip_pushed``, with the scissors open: shoved along its normal
+more than ``strip_push_tolerance_m``, or pressed down on its edge, where a blade came
+down on it, more than ``strip_press_tolerance_m``: bent), a failure as the paper's
+would have been.
+``surroundings_hit`` when the tool or arm touches anything but the strip (the table, the
+posts, the objects).
 
 Both: ``timeout`` after ``timeout_s`` of simulated time from the start of the trial.
 """
@@ -68,6 +75,15 @@ class TrialMonitor:
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, scene.SCISSOR_JOINT)
             ]
             self._was_open = True
+            self._strip_x_qadr, self._strip_z_qadr = (
+                m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jn)]
+                for jn in (scene.STRIP_JOINT_X, scene.STRIP_JOINT_Z)
+            )
+            # the strip is what the scissors are for: touching it is no surroundings hit
+            self._robot_geom_or_strip = self._robot_geom.copy()
+            self._robot_geom_or_strip[
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, scene.STRIP_GEOM)
+            ] = True
 
     @property
     def attempts(self) -> int:
@@ -100,28 +116,47 @@ class TrialMonitor:
         d = self.world.data
         if d.ncon:
             g = d.contact.geom  # (ncon, 2) geom ids
-            r = self._robot_geom[g]
-            if np.any(r[:, 0] != r[:, 1]):  # robot against the world (the strip: no collision)
+            r = self._robot_geom_or_strip[g]
+            if np.any(r[:, 0] != r[:, 1]):  # robot against the world, the strip aside
                 self._decide(self.world.t_s, False, "surroundings_hit")
                 return
         angle = float(d.qpos[self._blade_qadr])
         closed = angle < self.cfg.scissors_closed_rad
+        # closing blades push the strip toward the fixed one before they cut it: that is
+        # the cut, judged below; a push with the scissors open is the strip shoved
+        dx, dz = self.strip_displacement_m()
+        if (
+            self._was_open
+            and not self.world.gripper_closed_cmd
+            and (
+                abs(dx) > self.cfg.strip_push_tolerance_m or -dz > self.cfg.strip_press_tolerance_m
+            )
+        ):
+            self._decide(self.world.t_s, False, "strip_pushed")
+            return
         if closed and self._was_open:
             self._judge_cut()
         self._was_open = not closed
 
+    def strip_displacement_m(self) -> tuple[float, float]:
+        """How far the strip has been pushed from its place: along its normal (x) and
+        down/up (z), world m."""
+        q = self.world.data.qpos
+        return float(q[self._strip_x_qadr]), float(q[self._strip_z_qadr])
+
     def _judge_cut(self) -> None:
         lay = self.layout
         p = np.array(self.world.tool_world_m())
+        dx, dz = self.strip_displacement_m()
         zb, zt = lay.strip_z_range_world_m
         y0, y1 = lay.strip_y_range_world_m
         at_strip = (
-            abs(p[0] - lay.strip_x_world_m) <= self.cfg.cut_max_offset_m
-            and zb - 0.005 <= p[2] <= zt + 0.01
+            abs(p[0] - (lay.strip_x_world_m + dx)) <= self.cfg.cut_max_offset_m
+            and zb + dz - 0.005 <= p[2] <= zt + dz + 0.01
             and y0 <= p[1] <= y1
         )
         if not at_strip:
-            return  # a miss: the operator retries
+            return  # beside the strip: an attempt that cut nothing; the operator retries
         self.cuts.append(tuple(float(v) for v in p))
         if abs(p[1] - lay.zone_center_y_world_m) <= lay.zone_half_width_m:
             self._decide(self.world.t_s, True, None)

@@ -44,6 +44,7 @@ from app.sim.layout import (  # noqa: E402
     STRIP_HALF_THICKNESS_M,
     ZONE_HALF_WIDTH_M,
     TaskName,
+    camera_side_of_strip,
     check_task,
     object_layout,
 )
@@ -70,8 +71,18 @@ SCISSORS_BODY = f"{ARM_PREFIX}{TOOL_PREFIX}scissors"
 BALL_BODY = "ball"
 STAND_BODY = "stand"
 STRIP_GEOM = "strip"
+STRIP_BODY = "strip"
+STRIP_JOINT_X = "strip_x"  # the strip giving along its normal (m)
+STRIP_JOINT_Z = "strip_z"  # ... and pressed down on its edge (m)
 ZONE_GEOM = "strip_zone"
 HOME_KEY = "home"
+
+# The paper strip (a few grams): a taut strip gives ~1 cm to 0.05 N pushed on its face,
+# ~1 cm to 0.3 N pressed on its edge; damped well below critical
+STRIP_MASS_KG = 0.004
+STRIP_STIFFNESS_X_N_PER_M = 5.0
+STRIP_STIFFNESS_Z_N_PER_M = 30.0
+STRIP_DAMPING_N_S_PER_M = 0.1
 
 # Tool reference point in the hand body frame (between the open fingertips, on the axis)
 HAND_TOOL_OFFSET_M = (0.0, 0.0, -0.175)
@@ -115,6 +126,8 @@ def _camera_quat(pos, lookat) -> list[float]:
 # but not with each other (the links' capsules overlap at the joints).
 _ROBOT = dict(contype=1, conaffinity=2)
 _WORLD = dict(contype=2, conaffinity=3)
+# the paper strip (bit 4) meets the robot only: not the posts it is held between
+_STRIP = dict(contype=4, conaffinity=1)
 
 
 def _visual_only(spec: mujoco.MjSpec) -> None:
@@ -323,22 +336,44 @@ def build_spec(task: TaskName, *, seed: int) -> mujoco.MjSpec:
             p.size = [0.01, 0.01, (zt + 0.01) / 2]
             p.rgba = [0.4, 0.3, 0.25, 1]
             p.contype, p.conaffinity = _WORLD["contype"], _WORLD["conaffinity"]
-        # the paper does not collide (the scissors pass through it; the cut is judged
-        # geometrically when the scissors close), so it never blocks the tool.
-        s = wb.add_geom()
+        # The paper strip is a body the scissors can hit and push: held between the
+        # posts, it gives along its normal (x) and, pressed on its edge, down (z), on
+        # springs (a taut strip; a strip pressed on its edge buckles); its limits stop
+        # it. It collides with the robot only (not with the posts it is held by).
+        sb = wb.add_body()
+        sb.name = STRIP_BODY
+        sb.pos = [x, 0.0, 0.5 * (zb + zt)]
+        sb.gravcomp = 1.0  # held by the posts
+        for jn, axis, k, rng in (
+            (STRIP_JOINT_X, [1.0, 0.0, 0.0], STRIP_STIFFNESS_X_N_PER_M, (-0.04, 0.04)),
+            (STRIP_JOINT_Z, [0.0, 0.0, 1.0], STRIP_STIFFNESS_Z_N_PER_M, (-0.03, 0.01)),
+        ):
+            j = sb.add_joint()
+            j.name = jn
+            j.type = mujoco.mjtJoint.mjJNT_SLIDE
+            j.axis = axis
+            j.stiffness = [k, 0.0, 0.0]
+            j.damping = [STRIP_DAMPING_N_S_PER_M, 0.0, 0.0]
+            j.range = list(rng)
+            j.limited = True
+            j.armature = 0.002
+        s = sb.add_geom()
         s.name = STRIP_GEOM
         s.type = mujoco.mjtGeom.mjGEOM_BOX
-        s.pos = [x, 0.0, 0.5 * (zb + zt)]
         s.size = [STRIP_HALF_THICKNESS_M, STRIP_HALF_LENGTH_M, 0.5 * (zt - zb)]
+        s.mass = STRIP_MASS_KG
         s.rgba = [0.97, 0.97, 0.95, 1]
-        s.contype, s.conaffinity = 0, 0
-        z = wb.add_geom()
+        s.friction = [0.4, 0.005, 0.0001]
+        s.contype, s.conaffinity = _STRIP["contype"], _STRIP["conaffinity"]
+        z = sb.add_geom()
         z.name = ZONE_GEOM
         z.type = mujoco.mjtGeom.mjGEOM_BOX
-        z.pos = [x - 2 * STRIP_HALF_THICKNESS_M, layout.zone_center_y_world_m, 0.5 * (zb + zt)]
+        side = camera_side_of_strip(x)
+        z.pos = [side * 2 * STRIP_HALF_THICKNESS_M, layout.zone_center_y_world_m, 0.0]
         z.size = [STRIP_HALF_THICKNESS_M, ZONE_HALF_WIDTH_M, 0.5 * (zt - zb)]
         z.rgba = [0.9, 0.15, 0.15, 1]
         z.contype, z.conaffinity = 0, 0
+        z.mass = 0.0
 
     # the arm, on the table at the world origin, with the tool at its wrist site
     arm = _arm_spec()
