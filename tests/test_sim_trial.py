@@ -122,3 +122,24 @@ def test_guidance_reduces_the_depth_error_at_closing():
         assert len(e) >= 6
         errs[assist] = float(np.mean(e))
     assert errs["guidance"] < errs["none"]
+
+
+@pytest.mark.slow
+def test_unassisted_cutting_fails_in_at_least_2_of_any_10_consecutive_seeds():
+    """SIMULATION: with the shipped defaults the cutting task can fail without help (the
+    depth the operator cannot see puts the scissors beside or onto the strip)."""
+    failed = [not run_trial(task="cutting", assist="none", seed=s).success for s in range(20)]
+    for start in range(0, 11):
+        assert sum(failed[start : start + 10]) >= 2, (start, failed)
+
+
+@pytest.mark.slow
+def test_targets_are_stable_median_at_most_one_retarget_per_trial():
+    """Glances at obstacles and the hand do not move the target: with the shipped
+    defaults the median number of target jumps after the first is at most 1."""
+    counts = [
+        run_trial(task=task, assist="none", seed=s).retargets
+        for task in ("grasping", "cutting")
+        for s in range(8)
+    ]
+    assert float(np.median(counts)) <= 1.0, counts

@@ -45,9 +45,10 @@ DECISION_PERIOD_S = 0.01  # the simulated person decides and plans at 100 Hz
 # steps (10 ms at 2 ms): a touch of the arm lasts longer, and it keeps the loop cheap
 CONTACT_CHECK_EVERY = 5
 
-# device (x right, y up, z toward the operator) -> world (-y, +z, -x): the camera looks
-# along world +x over the arm, so "right on the screen" is world -y (the controller's
-# default, app.controller.workspace)
+# device (x right, y up, z toward the operator) -> world (-y, +z, -x): the controller's
+# fixed rotation (workspace.orientation: fixed). The runtime teaches the simulated
+# operator the mapping the controller really uses (by default camera-aligned:
+# app.sim.trial.build_sim_core calls set_device_to_world).
 R_WORLD_DEVICE = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
 
