@@ -35,10 +35,13 @@ CONDITIONS = (
 
 
 def _one(job: tuple[str, str, bool, int]) -> dict:
-    from app.sim.trial import run_trial
+    from app.system.config import SystemConfig
+    from app.system.trial import run_trial
 
     task, assist, intent, seed = job
-    return run_trial(task=task, assist=assist, intent_adjusted=intent, seed=seed).to_json_dict()
+    return run_trial(
+        SystemConfig(), task=task, assist=assist, intent_adjusted=intent, seed=seed
+    ).to_json_dict()
 
 
 def summarize(rows: list[dict]) -> dict[str, dict]:

@@ -109,7 +109,6 @@ class GazeConfig(ConfigModel):
     dwell_max_gap_s: float = Field(_PIPE.dwell_max_gap_s, ge=0, le=5)
     history_window_s: float | None = Field(None, gt=0, le=60)
     history_merge_radius_m: float = Field(0.03, gt=0, le=1)
-    max_untracked_s: float = Field(0.75, gt=0, le=10)
 
     def geometry(self) -> ScreenGeometry | None:
         return None if self.screen is None else self.screen.to_geometry()

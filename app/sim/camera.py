@@ -21,10 +21,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import CameraIntrinsics, DeviceDisconnected  # noqa: E402
-from app.sim import (
-    layout,  # noqa: E402
-    scene,  # noqa: E402
-)
+from app.devices.reads import SyncDepthReads  # noqa: E402
+from app.sim import layout, mjcf_names  # noqa: E402
 
 # MuJoCo camera frame (x right, y up, looks along -z) -> OpenCV camera frame
 _R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
@@ -45,7 +43,7 @@ def intrinsics_from_model(model: mujoco.MjModel, cam_id: int, width_px: int, hei
     )
 
 
-class SimDepthCamera:
+class SimDepthCamera(SyncDepthReads):
     """The scene's depth camera as an :class:`app.devices.base.DepthCamera`.
 
     ``data`` is the live simulation state (shared with the world); reads see it as it
@@ -57,7 +55,7 @@ class SimDepthCamera:
         model: mujoco.MjModel,
         data: mujoco.MjData,
         *,
-        camera_name: str = scene.CAMERA_NAME,
+        camera_name: str = mjcf_names.CAMERA_NAME,
         width_px: int = layout.CAMERA_WIDTH_PX,
         height_px: int = layout.CAMERA_HEIGHT_PX,
     ) -> None:
@@ -143,6 +141,9 @@ class SimDepthCamera:
             return 0.0
         return float(dist)  # vec has unit depth, so the ray parameter is the depth
 
+    def reads_now(self) -> float:
+        return float(self.data.time)  # the simulation's time
+
     def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray:
         """Depths (m, 0 = invalid) of the pixels within ``radius_px`` of (u, v)."""
         self._check()
@@ -179,7 +180,7 @@ class SimDepthCamera:
         self._check()
         r = self._get_renderer()
         if r is None:
-            return self._raycast_frame()[1]
+            return self.raycast_frame()[1]
         r.disable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
         return r.render().copy()
@@ -189,7 +190,7 @@ class SimDepthCamera:
         self._check()
         r = self._get_renderer()
         if r is None:
-            return self._raycast_frame()[0]
+            return self.raycast_frame()[0]
         r.enable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
         z = r.render().astype(np.float32)  # MuJoCo gives depth along the optical axis
@@ -197,7 +198,7 @@ class SimDepthCamera:
         z[(z <= 0) | (z > MAX_DEPTH_M)] = 0.0
         return z
 
-    def _raycast_frame(self, *, step_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    def raycast_frame(self, *, step_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """Depth and flat-colour images by ``mj_multiRay`` (the no-GL fallback)."""
         k = self.intrinsics
         us = np.arange(k.width_px, step=step_px) + 0.5

@@ -32,7 +32,7 @@ import math
 import mujoco
 import numpy as np
 
-from app.sim import scene
+from app.sim import mjcf_names
 from app.sim.config import DetectorConfig
 
 
@@ -62,27 +62,27 @@ class TrialMonitor:
         robot_bodies = set()
         for b in range(m.nbody):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or ""
-            if name.startswith(scene.ARM_PREFIX):
+            if name.startswith(mjcf_names.ARM_PREFIX):
                 robot_bodies.add(b)
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_bodies for g in range(m.ngeom)])
         self._contact_hit = False
         if self.task == "grasping":
-            self.ball_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.BALL_BODY)
-            self.ball_gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, scene.BALL_BODY)
+            self.ball_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf_names.BALL_BODY)
+            self.ball_gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, mjcf_names.BALL_BODY)
             self.ball_rest = np.array(self.layout.ball_center_world_m)
         else:
             self._blade_qadr = m.jnt_qposadr[
-                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, scene.SCISSOR_JOINT)
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mjcf_names.SCISSOR_JOINT)
             ]
             self._was_open = True
             self._strip_x_qadr, self._strip_z_qadr = (
                 m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jn)]
-                for jn in (scene.STRIP_JOINT_X, scene.STRIP_JOINT_Z)
+                for jn in (mjcf_names.STRIP_JOINT_X, mjcf_names.STRIP_JOINT_Z)
             )
             # the strip is what the scissors are for: touching it is no surroundings hit
             self._robot_geom_or_strip = self._robot_geom.copy()
             self._robot_geom_or_strip[
-                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, scene.STRIP_GEOM)
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, mjcf_names.STRIP_GEOM)
             ] = True
 
     @property
@@ -104,7 +104,8 @@ class TrialMonitor:
     def reach_started_t_s(self) -> float:
         return self.world.operator.reach_start_s
 
-    def _decide(self, t_s: float, success: bool, reason: str | None) -> None:
+    def decide(self, t_s: float, success: bool, reason: str | None) -> None:
+        """Record the trial's verdict at ``t_s``; the first verdict stands."""
         if self.success is None:
             self.success, self.failure_reason, self.decided_t_s = success, reason, t_s
 
@@ -118,7 +119,7 @@ class TrialMonitor:
             g = d.contact.geom  # (ncon, 2) geom ids
             r = self._robot_geom_or_strip[g]
             if np.any(r[:, 0] != r[:, 1]):  # robot against the world, the strip aside
-                self._decide(self.world.t_s, False, "surroundings_hit")
+                self.decide(self.world.t_s, False, "surroundings_hit")
                 return
         angle = float(d.qpos[self._blade_qadr])
         closed = angle < self.cfg.scissors_closed_rad
@@ -132,7 +133,7 @@ class TrialMonitor:
                 abs(dx) > self.cfg.strip_push_tolerance_m or -dz > self.cfg.strip_press_tolerance_m
             )
         ):
-            self._decide(self.world.t_s, False, "strip_pushed")
+            self.decide(self.world.t_s, False, "strip_pushed")
             return
         if closed and self._was_open:
             self._judge_cut()
@@ -159,9 +160,9 @@ class TrialMonitor:
             return  # beside the strip: an attempt that cut nothing; the operator retries
         self.cuts.append(tuple(float(v) for v in p))
         if abs(p[1] - lay.zone_center_y_world_m) <= lay.zone_half_width_m:
-            self._decide(self.world.t_s, True, None)
+            self.decide(self.world.t_s, True, None)
         else:
-            self._decide(self.world.t_s, False, "cut_outside_zone")
+            self.decide(self.world.t_s, False, "cut_outside_zone")
 
     # ---- ~20 Hz ---------------------------------------------------------------------
     def ball_held(self) -> bool:
@@ -226,22 +227,22 @@ class TrialMonitor:
             if np.linalg.norm(p - p0) > cfg.obstacle_tolerance_m or (
                 tilt_deg > cfg.obstacle_tilt_tolerance_deg
             ):
-                self._decide(t_s, False, "obstacle_disturbed")
+                self.decide(t_s, False, "obstacle_disturbed")
                 return
         if self.task == "grasping":
             b = d.xpos[self.ball_bid]
             held = self.ball_held()
             if held and b[2] - self.ball_rest[2] >= cfg.lift_success_m:
-                self._decide(t_s, True, None)
+                self.decide(t_s, True, None)
                 return
             off = b - self.ball_rest
             if not held and (
                 off[2] < -cfg.ball_off_stand_m or math.hypot(off[0], off[1]) > cfg.ball_off_stand_m
             ):
-                self._decide(t_s, False, "ball_dropped")
+                self.decide(t_s, False, "ball_dropped")
                 return
         if t_s - self.t0_s >= cfg.timeout_s:
-            self._decide(t_s, False, "timeout")
+            self.decide(t_s, False, "timeout")
 
     def update(self, t_s: float | None = None) -> tuple[bool, str | None] | None:
         """Evaluate the detectors; None while undecided, else (success, failure_reason)."""
