@@ -108,8 +108,6 @@ def test_parameter_sets_must_be_complete(tmp_path):
 
 
 def test_guidance_cap_limit_is_the_continuous_rating_at_load_in_overrides_and_in_the_api():
-    import pydantic
-
     from app.runtime.api import ParamsUpdate, TunableParams
 
     cfg = ControllerConfig()
@@ -119,7 +117,13 @@ def test_guidance_cap_limit_is_the_continuous_rating_at_load_in_overrides_and_in
     with pytest.raises(ValueError, match="guidance_force_cap_n"):
         cfg.assist_settings("grasping", guidance_force_cap_n=limit + 0.1)
     assert cfg.assist_settings("grasping", guidance_force_cap_n=limit).guidance_force_cap_n == limit
-    for model in (TunableParams, ParamsUpdate):
-        with pytest.raises(pydantic.ValidationError):
-            model(guidance_force_cap_n=limit + 0.1)
-        assert model(guidance_force_cap_n=limit).guidance_force_cap_n == limit
+    from app.runtime.params import ParamSchema, ParamsOutOfRange
+
+    schema = ParamSchema.from_controller_config(cfg)  # what the API refuses with a 422
+    base = schema.initial("grasping")
+    with pytest.raises(ParamsOutOfRange):
+        schema.apply(base, ParamsUpdate(guidance_force_cap_n=limit + 0.1))
+    assert (
+        schema.apply(base, ParamsUpdate(guidance_force_cap_n=limit)).guidance_force_cap_n == limit
+    )
+    assert isinstance(base, TunableParams)

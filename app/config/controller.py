@@ -416,7 +416,6 @@ class ControllerConfig(ConfigModel):
                 continuous_window_s=dev.continuous_window_s,
                 friction_n=ren.stylus_friction_n,
                 friction_velocity_m_s=ren.friction_velocity_m_s,
-                rate_hz=dev.servo_rate_hz,
             ),
             rates=BoundaryRates(
                 bottom_radius_m_per_s=rl.bottom_radius_m_per_s,
