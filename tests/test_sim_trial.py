@@ -77,8 +77,8 @@ def _boundary(task: str, seed: int, *, intent: bool):
 def test_boundary_keeps_the_tool_within_3mm_of_the_allowed_region_without_intent():
     # intent adjustment off: the settled region stands still, so each command stays
     # allowed while the arm goes to it; the tool is then at most the arm's tracking deep
-    # (these seeds: 2.2-2.5 mm; 3.4-6.5 mm with the former ~2 Hz arm servos)
-    for task, seed in (("grasping", 7), ("grasping", 6), ("cutting", 1), ("cutting", 8)):
+    # (these seeds: 1.3-2.6 mm in the straight-on camera's scenes)
+    for task, seed in (("grasping", 7), ("grasping", 2), ("cutting", 1), ("cutting", 9)):
         r = _boundary(task, seed, intent=False)
         assert r.max_command_penetration_m < 1e-4
         assert r.max_tool_penetration_m < TOOL_BEYOND_COMMAND_BOUND_M, (task, seed)
@@ -94,7 +94,7 @@ INTENT_TOOL_BOUND_M = 0.005
 
 
 def test_boundary_keeps_the_tool_within_5mm_of_the_allowed_region_with_intent():
-    for task, seed in (("cutting", 5), ("grasping", 3)):
+    for task, seed in (("cutting", 5), ("grasping", 2)):
         r = _boundary(task, seed, intent=True)
         assert r.max_command_penetration_m < INTENT_COMMAND_BOUND_M, (task, seed)
         assert r.max_tool_penetration_m < INTENT_TOOL_BOUND_M, (task, seed)
@@ -129,3 +129,24 @@ def test_guidance_reduces_the_depth_error_at_closing():
         assert len(e) >= 6
         errs[assist] = float(np.mean(e))
     assert errs["guidance"] < errs["none"]
+
+
+@pytest.mark.slow
+def test_unassisted_cutting_fails_in_at_least_2_of_any_10_consecutive_seeds():
+    """SIMULATION: with the shipped defaults the cutting task can fail without help (the
+    depth the operator cannot see puts the scissors beside or onto the strip)."""
+    failed = [not run_trial(task="cutting", assist="none", seed=s).success for s in range(20)]
+    for start in range(0, 11):
+        assert sum(failed[start : start + 10]) >= 2, (start, failed)
+
+
+@pytest.mark.slow
+def test_targets_are_stable_median_at_most_one_retarget_per_trial():
+    """Glances at obstacles and the hand do not move the target: with the shipped
+    defaults the median number of target jumps after the first is at most 1."""
+    counts = [
+        run_trial(task=task, assist="none", seed=s).retargets
+        for task in ("grasping", "cutting")
+        for s in range(8)
+    ]
+    assert float(np.median(counts)) <= 1.0, counts

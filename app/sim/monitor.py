@@ -1,17 +1,26 @@
 """Trial success/failure detectors of the simulated tasks (simulation).
 
-Grasping: success when the ball is in the hand and raised ``lift_success_m`` above its
-rest; ``ball_dropped`` when the ball leaves its stand other than in the hand (its
-centre falls ``ball_off_stand_m`` below its rest, or it moves that far sideways, while
-not held); ``obstacle_disturbed`` when an obstacle moves more than
+Grasping: the hand holds the ball only once its grasp passes a grasp-quality test of the
+finger contacts (:meth:`TrialMonitor.grasp_is_secure`), so a grasp off the ball's centre
+pushes it instead and can knock it off. Success when the ball is in the hand and raised
+``lift_success_m`` above its rest; ``ball_dropped`` when the ball leaves its stand other
+than in the hand (its centre falls ``ball_off_stand_m`` below its rest, or it moves
+that far sideways, while not held); ``obstacle_disturbed`` when an obstacle moves more than
 ``obstacle_tolerance_m`` or tilts more than ``obstacle_tilt_tolerance_deg``.
 
-Cutting: each time the scissors close (the blade crosses ``scissors_closed_rad`` from
-open), the cut is judged where the cutting point is: within ``cut_max_offset_m`` of the
-strip's plane and within the strip's height, the strip is cut there: inside the marked
-zone is success, elsewhere ``cut_outside_zone``; not at the strip it is a miss (the
-operator retries). ``surroundings_hit`` when the tool or arm touches anything but the
-strip (the table, the posts, the objects).
+Cutting: the paper strip is a body the scissors can hit and push (it gives on springs
+between its posts). Each time the scissors close (the blade crosses
+``scissors_closed_rad`` from open) it is an attempt, judged where the cutting point is:
+within ``cut_max_offset_m`` of the strip's plane (where the strip is now) and within its
+height, the strip is cut there: inside the marked zone is success, elsewhere
+``cut_outside_zone``. A close beside the strip (in front of it or behind it: the depth
+the operator cannot see) cuts nothing; the operator tries again, unless the strip was
+pushed off its place (``strip_pushed``, with the scissors open: shoved along its normal
+more than ``strip_push_tolerance_m``, or pressed down on its edge, where a blade came
+down on it, more than ``strip_press_tolerance_m``: bent), a failure as the paper's
+would have been.
+``surroundings_hit`` when the tool or arm touches anything but the strip (the table, the
+posts, the objects).
 
 Both: ``timeout`` after ``timeout_s`` of simulated time from the start of the trial.
 """
@@ -66,6 +75,15 @@ class TrialMonitor:
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mjcf_names.SCISSOR_JOINT)
             ]
             self._was_open = True
+            self._strip_x_qadr, self._strip_z_qadr = (
+                m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jn)]
+                for jn in (mjcf_names.STRIP_JOINT_X, mjcf_names.STRIP_JOINT_Z)
+            )
+            # the strip is what the scissors are for: touching it is no surroundings hit
+            self._robot_geom_or_strip = self._robot_geom.copy()
+            self._robot_geom_or_strip[
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, mjcf_names.STRIP_GEOM)
+            ] = True
 
     @property
     def attempts(self) -> int:
@@ -99,28 +117,47 @@ class TrialMonitor:
         d = self.world.data
         if d.ncon:
             g = d.contact.geom  # (ncon, 2) geom ids
-            r = self._robot_geom[g]
-            if np.any(r[:, 0] != r[:, 1]):  # robot against the world (the strip: no collision)
+            r = self._robot_geom_or_strip[g]
+            if np.any(r[:, 0] != r[:, 1]):  # robot against the world, the strip aside
                 self.decide(self.world.t_s, False, "surroundings_hit")
                 return
         angle = float(d.qpos[self._blade_qadr])
         closed = angle < self.cfg.scissors_closed_rad
+        # closing blades push the strip toward the fixed one before they cut it: that is
+        # the cut, judged below; a push with the scissors open is the strip shoved
+        dx, dz = self.strip_displacement_m()
+        if (
+            self._was_open
+            and not self.world.gripper_closed_cmd
+            and (
+                abs(dx) > self.cfg.strip_push_tolerance_m or -dz > self.cfg.strip_press_tolerance_m
+            )
+        ):
+            self.decide(self.world.t_s, False, "strip_pushed")
+            return
         if closed and self._was_open:
             self._judge_cut()
         self._was_open = not closed
 
+    def strip_displacement_m(self) -> tuple[float, float]:
+        """How far the strip has been pushed from its place: along its normal (x) and
+        down/up (z), world m."""
+        q = self.world.data.qpos
+        return float(q[self._strip_x_qadr]), float(q[self._strip_z_qadr])
+
     def _judge_cut(self) -> None:
         lay = self.layout
         p = np.array(self.world.tool_world_m())
+        dx, dz = self.strip_displacement_m()
         zb, zt = lay.strip_z_range_world_m
         y0, y1 = lay.strip_y_range_world_m
         at_strip = (
-            abs(p[0] - lay.strip_x_world_m) <= self.cfg.cut_max_offset_m
-            and zb - 0.005 <= p[2] <= zt + 0.01
+            abs(p[0] - (lay.strip_x_world_m + dx)) <= self.cfg.cut_max_offset_m
+            and zb + dz - 0.005 <= p[2] <= zt + dz + 0.01
             and y0 <= p[1] <= y1
         )
         if not at_strip:
-            return  # a miss: the operator retries
+            return  # beside the strip: an attempt that cut nothing; the operator retries
         self.cuts.append(tuple(float(v) for v in p))
         if abs(p[1] - lay.zone_center_y_world_m) <= lay.zone_half_width_m:
             self.decide(self.world.t_s, True, None)
@@ -134,17 +171,49 @@ class TrialMonitor:
 
     def ball_held_by_contacts(self) -> bool:
         """The ball touches at least two of the hand's three fingers."""
+        return len(self._finger_contacts()[0]) >= 2
+
+    def grasp_is_secure(self) -> bool:
+        """The grasp-quality test the world's grasp hold waits for: at least two fingers
+        touch the ball and their contacts surround its centre so that, with the contacts'
+        friction, they can hold it (a friction-cone test for a sphere: the mean of the
+        unit vectors from the centre to the contacts is at most ``sin(atan(mu))`` long;
+        two antipodal contacts give 0, contacts all on one side of the ball nearly 1).
+        A grasp off the ball's centre fails it: the fingers push the ball instead."""
+        fingers, points, mu = self._finger_contacts()
+        if len(fingers) < 2 or not points:
+            return False
+        c = self.world.data.xpos[self.ball_bid]
+        sx = sy = sz = 0.0
+        for p in points:
+            dx, dy, dz = p[0] - c[0], p[1] - c[1], p[2] - c[2]
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if n > 0.0:
+                sx, sy, sz = sx + dx / n, sy + dy / n, sz + dz / n
+        k = len(points)
+        mean = math.sqrt(sx * sx + sy * sy + sz * sz) / k
+        return mean <= math.sin(math.atan(mu))
+
+    def _finger_contacts(self) -> tuple[set[int], list[np.ndarray], float]:
+        """Fingers touching the ball, the contact points (world m), the least sliding
+        friction coefficient among those contacts."""
         w = self.world
         d = w.data
         fingers = w.finger_geoms
-        touching = set()
+        touching: set[int] = set()
+        points: list[np.ndarray] = []
+        mu = math.inf
         for i in range(d.ncon):
             c = d.contact[i]
             if c.geom1 == self.ball_gid and c.geom2 in fingers:
                 touching.add(fingers[c.geom2])
             elif c.geom2 == self.ball_gid and c.geom1 in fingers:
                 touching.add(fingers[c.geom1])
-        return len(touching) >= 2
+            else:
+                continue
+            points.append(np.array(c.pos))
+            mu = min(mu, float(c.friction[0]))
+        return touching, points, (mu if math.isfinite(mu) else 0.0)
 
     def evaluate(self, t_s: float) -> None:
         if self.success is not None:
