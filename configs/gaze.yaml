@@ -1,24 +1,24 @@
 # Gaze pipeline (app/gaze, SPEC sections 2-4). Restates the embedded defaults.
-# Thresholds in deg apply when `screen` is set; those in px when it is null.
-fixation:
-  step_k: 3.0              # step > step_k * step noise breaks the window (a saccade)
-  dispersion_k: 3.5        # distance to window centroid > dispersion_k * scatter breaks it
-  settle_k: 2.0            # a window is settled after a step <= settle_k * step noise ...
-  settle_time_s: 0.01      # ... or after this long (s); only settled windows are fixations
-  step_floor_deg: 0.04     # smallest step threshold (deg / px)
-  step_floor_px: 1.5
-  dispersion_floor_deg: 0.1   # smallest dispersion threshold (deg / px)
-  dispersion_floor_px: 4.0
-  noise_init_deg: 0.1      # noise estimate before the first step (deg / px)
-  noise_init_px: 4.0
-  noise_window: 64         # values in each running-median noise estimate
-  noise_update_every: 16   # recompute the median every this many steps
+# Thresholds in deg (deg/s) apply when `screen` is set; those in px (px/s) when it is null.
+fixation:                  # app.gaze.fixation; one set for every tracker and rate
+  speed_span_s: 0.008      # speed over >= this long (s; the previous sample below 125 Hz)
+  saccade_speed_k: 3.5     # a saccade: speed > saccade_speed_k x speed noise ...
+  saccade_speed_floor_deg_s: 20.0   # ... and > this (deg/s; px/s without a screen)
+  saccade_speed_floor_px_s: 750.0
+  settle_speed_k: 4.0      # at rest: speed <= settle_speed_k x speed noise ...
+  settle_calm_s: 0.002     # ... for this long (s) after a saccade: then a fixation ...
+  settle_time_s: 0.03      # ... or anyway this long (s) after the saccade
+  onset_k: -0.5            # decision delay: the sample before a saccade is its onset unless
+                           # that far (x scatter) behind the fixation centroid
+  noise_init_speed_deg_s: 10.0   # noise estimates before the first samples (deg/s, px/s)
+  noise_init_speed_px_s: 380.0
+  noise_init_scatter_deg: 0.1    # (deg, px)
+  noise_init_scatter_px: 4.0
+  noise_window: 512        # values in each running-median noise estimate
+  noise_update_every: 32   # recompute the medians every this many samples
   scatter_baseline: 8      # scatter = distance to the mean of this many previous samples
-  min_samples: 2           # a window of at least this many samples is a fixation
-  min_duration_s: 0.0      # ... lasting at least this long (s)
   max_gap_s: 0.1           # longer data loss (blink) ends the fixation (s)
   decision_delay_samples: 1   # final label waits 1 valid sample (saccade onsets); 0: off
-  onset_k: -0.5            # ... onset unless that far (x scatter) behind the centroid
 screen: null               # e.g. {width_px: 1920, height_px: 1080, width_cm: 53.0, height_cm: 30.0, distance_cm: 60.0}
 video_pane:                # where the camera image is drawn on the operator's screen
   x_px: 320.0

@@ -96,8 +96,8 @@ def test_gaze_config_yaml_restates_defaults_and_builds_a_pipeline():
         ["screen={width_px: 1920, height_px: 1080, width_cm: 53, height_cm: 30, distance_cm: 60}"],
     )
     assert geo.geometry().distance_cm == 60
-    with pytest.raises(ConfigError, match="fixation.step_k"):
-        load_gaze_config(None, ["fixation.step_k=-1"])
+    with pytest.raises(ConfigError, match="fixation.saccade_speed_k"):
+        load_gaze_config(None, ["fixation.saccade_speed_k=-1"])
     with pytest.raises(ConfigError, match="set together"):
         load_gaze_config(None, ["target.support_z_m=0.0"])
 

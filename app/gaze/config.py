@@ -24,25 +24,24 @@ _FIX = FixationConfig()
 
 
 class FixationParams(ConfigModel):
-    """The adaptive-window fixation filter (rule in :mod:`app.gaze.fixation`)."""
+    """The fixation filter (rule in :mod:`app.gaze.fixation`)."""
 
-    step_k: float = Field(_FIX.step_k, gt=0, le=50)
-    dispersion_k: float = Field(_FIX.dispersion_k, gt=0, le=50)
-    settle_k: float = Field(_FIX.settle_k, gt=0, le=50)
+    speed_span_s: float = Field(_FIX.speed_span_s, gt=0, le=0.1)
+    saccade_speed_k: float = Field(_FIX.saccade_speed_k, gt=0, le=50)
+    saccade_speed_floor_deg_s: float = Field(_FIX.saccade_speed_floor_deg_s, gt=0, le=1000)
+    saccade_speed_floor_px_s: float = Field(_FIX.saccade_speed_floor_px_s, gt=0, le=100000)
+    settle_speed_k: float = Field(_FIX.settle_speed_k, gt=0, le=50)
+    settle_calm_s: float = Field(_FIX.settle_calm_s, ge=0, le=1)
     settle_time_s: float = Field(_FIX.settle_time_s, ge=0, le=2)
-    step_floor_deg: float = Field(_FIX.step_floor_deg, gt=0, le=10)
-    step_floor_px: float = Field(_FIX.step_floor_px, gt=0, le=500)
-    dispersion_floor_deg: float = Field(_FIX.dispersion_floor_deg, gt=0, le=10)
-    dispersion_floor_px: float = Field(_FIX.dispersion_floor_px, gt=0, le=500)
-    noise_init_deg: float = Field(_FIX.noise_init_deg, gt=0, le=10)
-    noise_init_px: float = Field(_FIX.noise_init_px, gt=0, le=500)
+    onset_k: float = Field(_FIX.onset_k, ge=-50, le=50)
+    noise_init_speed_deg_s: float = Field(_FIX.noise_init_speed_deg_s, gt=0, le=1000)
+    noise_init_speed_px_s: float = Field(_FIX.noise_init_speed_px_s, gt=0, le=100000)
+    noise_init_scatter_deg: float = Field(_FIX.noise_init_scatter_deg, gt=0, le=10)
+    noise_init_scatter_px: float = Field(_FIX.noise_init_scatter_px, gt=0, le=500)
     noise_window: int = Field(_FIX.noise_window, ge=1, le=10000)
     noise_update_every: int = Field(_FIX.noise_update_every, ge=1, le=10000)
     scatter_baseline: int = Field(_FIX.scatter_baseline, ge=1, le=1000)
-    min_samples: int = Field(_FIX.min_samples, ge=1, le=1000)
-    min_duration_s: float = Field(_FIX.min_duration_s, ge=0, le=2)
     max_gap_s: float = Field(_FIX.max_gap_s, gt=0, le=5)
-    onset_k: float = Field(_FIX.onset_k, ge=-50, le=50)
     decision_delay_samples: int = Field(_FIX.decision_delay_samples, ge=0, le=1)
 
     def to_config(self) -> FixationConfig:

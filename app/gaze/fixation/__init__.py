@@ -1,0 +1,105 @@
+"""Online fixation filter (SPEC section 2): speed over a fixed time span against a
+noise-adaptive threshold, a settling rule for the eye's post-saccadic wobble, and a
+one-sample decision delay for saccade onsets.
+
+The rule, for each *valid* sample ``i`` (both eyes tracked, finite x/y) at time ``t_i``.
+Positions are screen px; with a :class:`~app.gaze.geometry.ScreenGeometry` every distance
+is converted to degrees of visual angle with the local scale at sample ``i``
+(:meth:`ScreenGeometry.deg_per_px_at`) and the ``*_deg``/``*_deg_s`` parameters apply;
+without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
+
+1. **Segments.** A valid sample more than ``max_gap_s`` after the previous valid sample
+   (or the first one) starts a new segment: data loss longer than that (a blink) ends the
+   fixation; shorter dropouts are bridged.
+2. **Speed** ``v_i``: the distance from the reference sample ``r`` divided by
+   ``t_i - t_r``, where ``r`` is the latest earlier valid sample of the segment with
+   ``t_r <= t_i - speed_span_s`` (8 ms), or the oldest one kept (the segment's first,
+   at most :data:`SPEED_HISTORY` samples back) when none is that old. At rates below
+   ``1 / speed_span_s`` (125 Hz) that is the previous sample; above it the speed is
+   measured over about 8 ms whatever the rate, so sample noise does not grow with the
+   rate. A sample with ``t_r == t_i`` (a repeated timestamp) has no speed.
+3. **Noise estimates**, robust and online, so one parameter set fits every tracker:
+   ``s``, the lower median of the last ``noise_window`` squared speeds, and the *scatter*
+   ``q``, the lower median of the squared distances of each sample from the mean of the
+   ``scatter_baseline`` valid samples before it. Each is recomputed after each of its
+   first ``noise_update_every`` records and then after every ``noise_update_every``-th
+   (a saccade's few large values do not move it; it follows a change of noise within
+   about ``noise_window`` samples); before any record it is ``noise_init_*``. The value
+   used for sample ``i`` is the one in force before ``i``'s own record.
+4. **Events.** Sample ``i`` is an *event* (the eye moves: a saccade, or the start of a
+   segment) when it starts a segment or ``v_i > max(saccade_speed_k * s,
+   saccade_speed_floor)`` (3 x the noise, at least 20 deg/s). An event is labelled
+   ``saccade``. The *window* is the run of non-event samples after the latest event; its
+   centroid is the fixation estimate.
+5. **Settling.** After an event the eye wobbles (post-saccadic oscillation, PSO) before it
+   rests; those samples are slow enough to join the window but are not yet a fixation.
+   The window is *settled* once one of its samples had ``v <= settle_speed_k * s`` (the
+   eye is as still as the tracker's noise allows), or once ``settle_time_s`` (20 ms)
+   passed since the latest event. A window sample is ``fixation`` if its window is settled,
+   ``saccade`` otherwise. This is the *online* label, final the moment the sample
+   arrives; a lost sample is ``lost`` (estimate NaN) and leaves the state untouched.
+6. **Decision delay** (``decision_delay_samples`` = 1, the default; 0 turns it off). A
+   saccade's first sample is often still close when it arrives (the eye has only begun
+   to move) and joins the window; only the next sample is fast. So the *final* label of
+   valid sample ``j`` waits for the next valid sample ``k``: if ``j`` was labelled
+   fixation, had window samples before it, and ``k`` is an event by its speed (rule 4),
+   and ``j``'s offset from the centroid of the window before it, projected on the
+   saccade's direction ``p_k - p_j``, exceeds ``onset_k * q`` (``q`` as used for ``k``;
+   ``onset_k`` = -0.5: every such sample is a saccade onset unless it lies clearly
+   *behind* the centroid), ``j``'s final label is ``saccade``; otherwise it is its online
+   label. Lost samples' labels are final at once. Latency added: one valid sample period
+   (17 ms at 60 Hz, 1 ms at 1000 Hz), up to ``max_gap_s`` while samples are lost.
+   ``push()`` still returns the undelayed estimate for the new sample (the runtime's
+   fixation point does not wait) and carries the final label of the previous valid
+   sample in ``prev_label`` / ``prev_t_s``.
+
+Why these parameters: every threshold is a physical quantity (deg/s, s) or a multiple of
+a noise level the filter measures itself; the sample counts (``noise_window``,
+``scatter_baseline``) only set how fast the noise estimates follow a change. Times in
+seconds; any rate (30-2000 Hz), irregular or fractional timestamps and dropped samples
+are fine. Timestamps must be finite and non-decreasing.
+
+The batch twin (:func:`label_recording`, :func:`filter_recording`) vectorizes the same
+rule and gives bit-identical results: everything is computed with +, -, *, / and
+comparisons of squared quantities (no ``sqrt``/``atan``, whose last bit differs between
+libm and numpy), the window centroid is a difference of global running sums accumulated in
+the same order, and the medians are order statistics.
+"""
+
+from app.gaze.fixation.batch import (
+    BatchResult,
+    filter_recording,
+    final_labels_of,
+    label_recording,
+    lower_median_schedule,
+)
+from app.gaze.fixation.online import FixationFilter
+from app.gaze.fixation.params import (
+    FIXATION,
+    LABEL_NAMES,
+    LOST,
+    SACCADE,
+    SPEED_HISTORY,
+    FixationConfig,
+    FixationEstimate,
+    Label,
+)
+from app.gaze.fixation.tracking import TrackingLossMonitor
+
+__all__ = [
+    "FIXATION",
+    "LABEL_NAMES",
+    "LOST",
+    "SACCADE",
+    "SPEED_HISTORY",
+    "BatchResult",
+    "FixationConfig",
+    "FixationEstimate",
+    "FixationFilter",
+    "Label",
+    "TrackingLossMonitor",
+    "filter_recording",
+    "final_labels_of",
+    "label_recording",
+    "lower_median_schedule",
+]

@@ -1,0 +1,72 @@
+"""Tuning of our filter's defaults for ``bench/gaze_detectors.py --tune``.
+
+One grid over the filter's main physical parameters; every setting is scored on every
+scored real recording at every rate (sample-level kappa, fixation vs not) and on the
+simulated tuning seeds (0-9, both profiles). A fold's choice is the setting with the
+largest *worst margin* over its tuning recordings' five rates (mean kappa - 0.80, the
+goal) and the two simulated profiles (mean kappa - the previous filter's figure on the
+tuning seeds, 0.787 remote-60Hz and 0.854 lab-500Hz: nothing may be lost there). The
+report recordings of a fold play no part in its choice. The remote-noise condition is
+report-only.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from app.gaze.fixation import FIXATION, FixationConfig, label_recording
+
+GRID = {
+    "saccade_speed_floor_deg_s": (15.0, 20.0),
+    "settle_speed_k": (4.0, 6.0),
+    "settle_calm_s": (0.001, 0.002, 0.003),
+    "settle_time_s": (0.02, 0.03),
+}
+GOAL_REAL = 0.80
+PREVIOUS_SIMULATED = {"remote-60Hz": 0.787, "lab-500Hz": 0.854}
+
+
+def grid_configs():
+    keys = list(GRID)
+    for values in itertools.product(*(GRID[k] for k in keys)):
+        yield dict(zip(keys, values, strict=True))
+
+
+def score_grid(real_by_rate, sim_by_profile, kappa_real, kappa_sim):
+    """[(params, {rate: {recording: kappa}}, {profile: mean kappa})] for the grid."""
+    rows = []
+    for params in grid_configs():
+        cfg = FixationConfig(**params)
+        real = {
+            rate: {
+                name: kappa_real(
+                    tr,
+                    label_recording(
+                        tr.t_s, tr.x_px, tr.y_px, tr.valid, config=cfg, geometry=tr.geometry
+                    )
+                    == FIXATION,
+                )  # fmt: skip
+                for name, tr in traces.items()
+            }
+            for rate, traces in real_by_rate.items()
+        }
+        sim = {
+            prof: float(np.mean([kappa_sim(r, cfg) for r in recs]))
+            for prof, recs in sim_by_profile.items()
+        }
+        rows.append((params, real, sim))
+    return rows
+
+
+def choose(rows, tune_names) -> tuple[dict, float]:
+    """The setting with the largest worst margin on ``tune_names`` (module docstring)."""
+    best, best_margin = None, -np.inf
+    for params, real, sim in rows:
+        margins = [np.mean([real[r][n] for n in tune_names]) - GOAL_REAL for r in real]
+        margins += [sim[p] - PREVIOUS_SIMULATED[p] for p in sim]
+        m = float(min(margins))
+        if m > best_margin:
+            best, best_margin = params, m
+    return best, best_margin

@@ -1,0 +1,323 @@
+"""The fixation filter: its rules, online == batch bit for bit, any rate, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.gaze.fixation import (
+    FIXATION,
+    LABEL_NAMES,
+    LOST,
+    SACCADE,
+    FixationConfig,
+    FixationFilter,
+    TrackingLossMonitor,
+    filter_recording,
+    final_labels_of,
+    label_recording,
+)
+from app.gaze.geometry import ScreenGeometry
+
+GEO = ScreenGeometry(width_px=1920, height_px=1080, width_cm=53.0, height_cm=30.0, distance_cm=60.0)
+
+
+def push_all(t, x, y, v, *, config=None, geometry=None):
+    f = FixationFilter(config or FixationConfig(), geometry=geometry)
+    return [
+        f.push(a, b, c, d)
+        for a, b, c, d in zip(t.tolist(), x.tolist(), y.tolist(), v.tolist(), strict=True)
+    ]
+
+
+def fixation_recording(rng, *, n=3000, rate_hz=500.0, noise_px=3.0, dwell=100):
+    """Fixations of ``dwell`` samples joined by instantaneous jumps (the onsets)."""
+    t = np.arange(n) / rate_hz
+    centres = rng.uniform(100, 1800, size=(n // dwell + 1, 2))
+    pos = np.repeat(centres, dwell, axis=0)[:n]
+    x = pos[:, 0] + rng.normal(0, noise_px, n)
+    y = pos[:, 1] + rng.normal(0, noise_px, n)
+    return t, x, y, np.ones(n, dtype=bool), np.arange(n) % dwell == 0
+
+
+def settled_after(onsets, t, delay_s):
+    """Samples at least ``delay_s`` after the latest onset (and not onsets)."""
+    idx = np.maximum.accumulate(np.where(onsets, np.arange(t.size), 0))
+    return (t - t[idx] >= delay_s) & ~onsets
+
+
+# ---- the rules ------------------------------------------------------------------------
+
+
+def test_stable_fixations_are_fixations_and_jumps_are_saccades():
+    rng = np.random.default_rng(1)
+    t, x, y, v, onsets = fixation_recording(rng)
+    lab = label_recording(t, x, y, v, geometry=GEO)
+    assert np.all(lab[onsets] == SACCADE)
+    # the speed is measured over speed_span_s, so a jump is fast until that long after it;
+    # then the window settles at the first calm samples
+    cfg = FixationConfig()
+    late = settled_after(onsets, t, cfg.speed_span_s + cfg.settle_time_s)
+    pre = np.roll(onsets, -1)  # the decision delay may make these onsets (rule 6)
+    assert np.mean(lab[late & ~pre] == FIXATION) > 0.98  # rare noise events only
+    early = settled_after(onsets, t, 0.0) & ~settled_after(onsets, t, cfg.speed_span_s)
+    early[:100] = False  # the recording's start is no jump
+    assert np.all(lab[early] == SACCADE)
+
+
+def test_settling_keeps_a_slow_drift_after_the_jump_out_of_the_fixation():
+    # after a jump the eye still moves (a saccade's slow tail, a post-saccadic wobble): too
+    # slow to be a saccade, too fast to be at rest; not a fixation until the speed is as low
+    # as the noise allows for settle_calm_s (settle_time_s is set long here)
+    rate = 1000.0
+    rng = np.random.default_rng(0)
+    n_fix, n_glide, n_rest = 500, 30, 50
+    t = np.arange(n_fix + n_glide + n_rest) / rate
+    x = 100 + rng.normal(0, 0.5, t.size)
+    y = 100 + rng.normal(0, 0.5, t.size)
+    glide = 550.0 * np.arange(1, n_glide + 1) / rate  # 550 px/s: between ~400 and 750
+    x[n_fix:] += 300
+    x[n_fix : n_fix + n_glide] += glide
+    x[n_fix + n_glide :] += glide[-1]
+    cfg = FixationConfig(settle_time_s=1.0)
+    lab = label_recording(t, x, y, config=cfg)
+    assert np.all(lab[n_fix : n_fix + n_glide] == SACCADE)
+    first_fix = n_fix + int(np.flatnonzero(lab[n_fix:] == FIXATION)[0])
+    assert first_fix <= n_fix + n_glide + 20  # at rest: settled once the span is past
+    assert np.all(lab[first_fix:] == FIXATION)
+    # with no settling rule (every non-event sample calm) the glide counts as fixation
+    loose = FixationConfig(settle_time_s=1.0, settle_speed_k=50.0, settle_calm_s=0.0)
+    lab = label_recording(t, x, y, config=loose)
+    assert np.mean(lab[n_fix + 10 : n_fix + n_glide] == FIXATION) >= 0.8  # noise: some events
+
+
+def test_estimate_is_the_window_centroid_and_duration_grows():
+    f = FixationFilter(FixationConfig(settle_time_s=0.0))
+    est = f.push(0.0, 100.0, 100.0, True)  # the first sample starts a segment: an event
+    assert est.label == "saccade" and est.duration_s == 0.0
+    for t, x, y in [(0.01, 100.0, 100.0), (0.02, 101.0, 99.0), (0.03, 99.0, 101.0)]:
+        est = f.push(t, x, y, True)
+    assert est.fixating and est.label == "fixation"
+    assert est.x_px == pytest.approx(100.0) and est.y_px == pytest.approx(100.0)
+    assert est.duration_s == pytest.approx(0.02)
+    est = f.push(0.04, 600.0, 600.0, True)  # a saccade: the window restarts after it
+    assert est.label == "saccade" and not est.fixating and est.duration_s == 0.0
+    assert (est.x_px, est.y_px) == (600.0, 600.0)
+
+
+def test_noise_estimate_adapts_to_noise_level():
+    rng = np.random.default_rng(3)
+    span = FixationConfig().speed_span_s
+    for noise_px in (1.0, 20.0):
+        t, x, y, v, onsets = fixation_recording(rng, noise_px=noise_px, dwell=400)
+        f = FixationFilter()
+        for a, b, c in zip(t, x, y, strict=True):
+            f.push(a, b, c, True)
+        # the distance between two independent 2-D Gaussian samples has median
+        # sqrt(2 ln 2) * sqrt(2) * sigma ~ 1.665 sigma; over the span of 4 samples at 500 Hz
+        assert f.speed_noise == pytest.approx(1.665 * noise_px / span, rel=0.35)
+        lab = label_recording(t, x, y, v)
+        assert np.mean(lab[settled_after(onsets, t, 0.05)] == FIXATION) > 0.97
+
+
+def test_lost_samples_and_blinks():
+    f = FixationFilter()
+    for i in range(10):
+        f.push(i * 0.01, 100.0, 100.0, True)
+    assert f.push(0.10, math.nan, 100.0, True).label == "lost"
+    lost = f.push(0.11, 100.0, 100.0, False)  # flagged invalid
+    assert lost.label == "lost" and math.isnan(lost.x_px) and not lost.fixating
+    # a short dropout is bridged: the fixation goes on
+    est = f.push(0.12, 100.0, 100.0, True)
+    assert est.label == "fixation" and est.duration_s == pytest.approx(0.11)
+    # a blink longer than max_gap_s ends the fixation
+    est = f.push(0.12 + 0.3, 100.0, 100.0, True)
+    assert est.label == "saccade" and est.duration_s == 0.0
+
+
+def test_bad_timestamps_are_refused():
+    f = FixationFilter()
+    f.push(1.0, 0.0, 0.0, True)
+    with pytest.raises(ValueError, match="must not decrease"):
+        f.push(0.5, 0.0, 0.0, True)
+    with pytest.raises(ValueError, match="finite"):
+        f.push(math.nan, 0.0, 0.0, True)
+    with pytest.raises(ValueError, match="index 2"):
+        label_recording([0.0, 1.0, 0.5], [0, 0, 0], [0, 0, 0])
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="saccade_speed_k"):
+        FixationConfig(saccade_speed_k=0.0)
+    with pytest.raises(ValueError, match="speed_span_s"):
+        FixationConfig(speed_span_s=math.inf)
+    with pytest.raises(ValueError, match="settle_calm_s"):
+        FixationConfig(settle_calm_s=-0.001)
+    with pytest.raises(ValueError, match="decision_delay_samples"):
+        FixationConfig(decision_delay_samples=2)
+    with pytest.raises(ValueError, match="onset_k"):
+        FixationConfig(onset_k=math.nan)
+    with pytest.raises(ValueError, match="noise_window"):
+        FixationConfig(noise_window=0)
+
+
+@pytest.mark.parametrize("rate_hz", [30.0, 60.0, 120.0, 300.0, 500.0, 1000.0, 2000.0])
+def test_any_rate(rate_hz):
+    rng = np.random.default_rng(int(rate_hz))
+    dwell = max(int(rate_hz * 0.3), 6)
+    t, x, y, v, onsets = fixation_recording(rng, n=dwell * 20, rate_hz=rate_hz, dwell=dwell)
+    res = filter_recording(t, x, y, v, geometry=GEO)
+    online, lab = res.labels_online, res.labels
+    assert np.all(online[onsets] == SACCADE) and np.all(lab[onsets] == SACCADE)
+    late = settled_after(onsets, t, 0.05)
+    assert np.mean(online[late] == FIXATION) > 0.97
+    # rule 6 calls the sample before an (instantaneous) jump its onset; elsewhere it acts
+    # only before the rare noise event
+    pre = np.roll(onsets, -1)
+    assert np.mean(lab[~pre] != online[~pre]) < 0.03
+    assert np.mean(lab[late & ~pre] == FIXATION) > 0.97
+
+
+def test_dropped_samples_and_fractional_irregular_times():
+    # rows missing from the stream (a gap of a few sample periods, no NaN row) and jittered
+    # fractional timestamps do not break a fixation; duration follows the real clock
+    rng = np.random.default_rng(4)
+    t = 1234.5678 + np.arange(300) / 120.0 + rng.normal(0, 0.0005, 300)
+    t = np.sort(t)
+    keep = np.ones(300, dtype=bool)
+    keep[[50, 51, 52, 120, 200, 201]] = False  # dropped rows
+    t = t[keep]
+    x = 700 + rng.normal(0, 0.5, t.size)
+    y = 300 + rng.normal(0, 0.5, t.size)
+    est = push_all(t, x, y, np.ones(t.size, dtype=bool), geometry=GEO)
+    assert np.mean([e.label == "fixation" for e in est]) > 0.97  # rare noise events only
+    after_gap = np.flatnonzero(np.diff(t) > 1.5 / 120.0) + 1
+    assert after_gap.size >= 3
+    for k in after_gap:  # the samples right after each drop extend the window
+        assert est[k].label == "fixation"
+        assert est[k].duration_s - est[k - 1].duration_s == pytest.approx(t[k] - t[k - 1])
+
+
+def test_all_lost_recording():
+    lab = label_recording(np.arange(5.0), np.full(5, np.nan), np.zeros(5))
+    assert np.all(lab == LOST)
+
+
+# ---- decision delay -------------------------------------------------------------------
+
+
+def _fixation_then(f, last_xy):
+    """Push a 200 ms fixation at (100, 100) (500 Hz, 0.3 px noise), one more sample at
+    ``last_xy``, then a saccade sample at (400, 100); return the last two estimates."""
+    rng = np.random.default_rng(5)
+    for i in range(100):
+        f.push(i * 0.002, 100 + rng.normal(0, 0.3), 100 + rng.normal(0, 0.3), True)
+    small = f.push(0.200, *last_xy, True)
+    jump = f.push(0.202, 400.0, 100.0, True)
+    return small, jump
+
+
+def test_decision_delay_revises_the_saccade_onset():
+    # the eye starts moving towards x = 400: online still a fixation, finally a saccade
+    small, jump = _fixation_then(FixationFilter(), (100.8, 100.0))
+    assert small.label == "fixation" and jump.label == "saccade"
+    assert jump.prev_label == "saccade" and jump.prev_t_s == 0.200
+    # the same sample lying behind the centroid (away from the saccade) stays a fixation
+    small, jump = _fixation_then(FixationFilter(), (99.0, 100.0))
+    assert small.label == "fixation" and jump.prev_label == "fixation"
+    # decision delay off: the final label is the online label
+    small, jump = _fixation_then(
+        FixationFilter(FixationConfig(decision_delay_samples=0)), (100.8, 100.0)
+    )
+    assert jump.prev_label == "fixation"
+    # a lost sample carries no decision; the previous valid sample's comes with the next
+    f = FixationFilter()
+    f.push(0.0, 1.0, 1.0, True)
+    assert f.push(0.002, 1.0, 1.0, True).prev_label == "saccade"  # the segment's start
+    assert f.push(0.004, math.nan, 1.0, True).prev_label is None
+    assert f.push(0.006, 1.0, 1.0, True).prev_t_s == 0.002
+
+
+def test_decision_delay_off_gives_online_labels_in_batch():
+    rng = np.random.default_rng(11)
+    t, x, y, v, _ = fixation_recording(rng, n=2000, rate_hz=60.0, noise_px=8.0, dwell=15)
+    cfg = FixationConfig(decision_delay_samples=0)
+    res = filter_recording(t, x, y, v, config=cfg)
+    np.testing.assert_array_equal(res.labels, res.labels_online)
+    np.testing.assert_array_equal(res.labels_online, filter_recording(t, x, y, v).labels_online)
+
+
+# ---- online == batch ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("geometry", [None, GEO])
+def test_push_and_batch_agree_exactly(geometry):
+    rng = np.random.default_rng(7)
+    n = 6000
+    t = np.cumsum(rng.uniform(0.0005, 0.04, n))  # irregular, fractional
+    t[100:110] = t[100]  # duplicated timestamps
+    centres = rng.uniform(0, 1920, size=(n // 40 + 1, 2))
+    pos = np.repeat(centres, rng.integers(5, 80), axis=0)[:n]
+    if pos.shape[0] < n:
+        pos = np.vstack([pos, np.repeat(pos[-1:], n - pos.shape[0], axis=0)])
+    noise = np.repeat(rng.uniform(0.5, 30.0, n // 500 + 1), 500)[:n]  # changing noise level
+    x = pos[:, 0] + rng.normal(0, 1, n) * noise
+    y = pos[:, 1] + rng.normal(0, 1, n) * noise
+    v = rng.random(n) > 0.05
+    x[rng.random(n) < 0.02] = np.nan
+    y[rng.random(n) < 0.02] = np.inf
+    est = push_all(t, x, y, v, geometry=geometry)
+    res = filter_recording(t, x, y, v, geometry=geometry)
+    codes = np.array([LABEL_NAMES.index(e.label) for e in est], dtype=np.uint8)
+    np.testing.assert_array_equal(codes, res.labels_online)
+    final = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
+    np.testing.assert_array_equal(final, res.labels)
+    assert np.sum(final != codes) > 10  # the decision delay revises some onsets here
+    np.testing.assert_array_equal(np.array([e.x_px for e in est]), res.x_px)
+    np.testing.assert_array_equal(np.array([e.y_px for e in est]), res.y_px)
+    np.testing.assert_array_equal(np.array([e.duration_s for e in est]), res.duration_s)
+    assert len(set(codes.tolist())) == 3  # the case exercises every label
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(0.0, 0.2),
+            st.one_of(st.floats(-50, 2000), st.just(math.nan)),
+            st.floats(-50, 1200),
+            st.booleans(),
+        ),
+        min_size=1,
+        max_size=200,
+    ),
+    st.sampled_from([0.001, 0.008, 0.05]),
+    st.integers(1, 20),
+    st.sampled_from([0.0, 0.002, 0.03]),
+    st.sampled_from([-0.5, 0.0, 1.0]),
+)
+def test_push_and_batch_agree_on_arbitrary_input(samples, span, window, calm, onset_k):
+    dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
+    t = np.cumsum(dt)
+    cfg = FixationConfig(speed_span_s=span, noise_window=window, noise_update_every=3,
+                         settle_calm_s=calm, onset_k=onset_k)  # fmt: skip
+    est = push_all(t, x, y, v.astype(bool), config=cfg)
+    codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
+    np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))
+    res = filter_recording(t, x, y, v, config=cfg)
+    online = np.array([LABEL_NAMES.index(e.label) for e in est], dtype=np.uint8)
+    np.testing.assert_array_equal(online, res.labels_online)
+    np.testing.assert_array_equal(np.array([e.x_px for e in est]), res.x_px)
+
+
+def test_tracking_loss_rule():
+    m = TrackingLossMonitor()
+    assert m.lost(0.0)  # nothing tracked yet
+    assert not m.update(1.0, True)
+    assert not m.update(1.75, False)  # exactly 0.75 s: not more than
+    assert m.update(1.7501, False)
+    assert not m.update(1.8, True)
