@@ -69,7 +69,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import gaze_real  # noqa: E402
 import gaze_tune  # noqa: E402
-from gaze_peers import peers, tune_pm  # noqa: E402
+from gaze_peers import peers, same_as, tune_pm  # noqa: E402
 from gaze_real import Trace  # noqa: E402
 
 from app.gaze.fixation import FIXATION, FixationConfig, label_recording  # noqa: E402
@@ -116,10 +116,18 @@ def pooled_kappa(traces: list[Trace], masks: list[np.ndarray], *, drop_pso=False
     return float(cohen_kappa_score(np.concatenate(h), np.concatenate(d)))
 
 
-def evaluate(dets, traces: dict[str, Trace], report: tuple[str, ...], *, events: bool) -> dict:
-    """Every detector on every trace: per-recording kappa, pooled over ``report``."""
+def evaluate(
+    dets, traces: dict[str, Trace], report: tuple[str, ...], *, events: bool, reuse=None
+) -> dict:
+    """Every detector on every trace: per-recording kappa, pooled over ``report``.
+    ``reuse(name)`` names an earlier detector with the same settings (its result is
+    copied, marked ``same_settings_as``)."""
     out: dict = {}
     for name, fn in dets.items():
+        twin = reuse(name) if reuse is not None else None
+        if twin is not None and twin in out:
+            out[name] = {**out[twin], "same_settings_as": twin}
+            continue
         masks, elapsed, cpu, err = {}, 0.0, 0.0, None
         for rn, tr in traces.items():
             t0, c0 = time.perf_counter(), time.process_time()
@@ -153,7 +161,32 @@ def evaluate(dets, traces: dict[str, Trace], report: tuple[str, ...], *, events:
     return out
 
 
-def real_data(data_dir: Path, skip: tuple[str, ...]) -> dict:
+def real_condition(cond: str, trs: dict[str, Trace], skip: tuple[str, ...]) -> dict:
+    """One rate / noise condition: peers tuned on fold A's tuning recordings, every
+    detector scored on its report recordings (ours on every scored recording too)."""
+    fold = gaze_real.FOLDS["A"]
+    report = {n: trs[n] for n in fold["report"]}
+    rate = next(iter(trs.values())).rate_hz
+    pm_tuned = tune_pm([trs[n] for n in fold["tune"]], gaze_real.kappa)
+    dets = {k: v for k, v in detectors(pm_tuned).items() if k not in skip}
+    ours = {k: v for k, v in dets.items() if k.startswith("ours")}
+    others = {k: v for k, v in dets.items() if not k.startswith("ours")}
+    per = evaluate(ours, trs, fold["report"], events=True)
+    per.update(evaluate(others, report, fold["report"], events=True,
+                        reuse=lambda name: same_as(name, rate, pm_tuned)))  # fmt: skip
+    return {
+        "rate_hz": rate,
+        "samples_report": int(sum(t.t_s.size for t in report.values())),
+        "pm_tuned_params": pm_tuned,
+        "detectors": per,
+    }
+
+
+def _condition_job(args):
+    return args[0], real_condition(*args)
+
+
+def real_data(data_dir: Path, skip: tuple[str, ...], jobs: int = 1) -> dict:
     traces = {n: gaze_real.load(data_dir, n) for n in gaze_real.SCORED}
     fold = gaze_real.FOLDS["A"]
     result: dict = {
@@ -163,18 +196,17 @@ def real_data(data_dir: Path, skip: tuple[str, ...]) -> dict:
         "left_out": gaze_real.LEFT_OUT,
         "tune_recordings": list(fold["tune"]),
         "report_recordings": list(fold["report"]),
-        "pm_tuned_params": {},
         "conditions": {},
     }
-    for cond, trs in gaze_real.conditions(traces).items():
-        pm_tuned = tune_pm([trs[n] for n in fold["tune"]], gaze_real.kappa)
-        result["pm_tuned_params"][cond] = pm_tuned
-        dets = {k: v for k, v in detectors(pm_tuned).items() if k not in skip}
-        result["conditions"][cond] = {
-            "rate_hz": next(iter(trs.values())).rate_hz,
-            "samples_report": int(sum(trs[n].t_s.size for n in fold["report"])),
-            "detectors": evaluate(dets, trs, fold["report"], events=True),
-        }
+    work = [(c, trs, skip) for c, trs in gaze_real.conditions(traces).items()]
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            done = dict(pool.map(_condition_job, work))
+    else:
+        done = dict(map(_condition_job, work))
+    result["conditions"] = {c: done[c] for c, _, _ in work}
     return result
 
 
@@ -191,7 +223,11 @@ def simulated(seeds: range, skip: tuple[str, ...]) -> dict:
             for s in seeds
         }
         dets = {k: v for k, v in detectors(pm_tuned).items() if k not in skip}
-        per = evaluate(dets, traces, tuple(traces), events=False)
+
+        def reuse(name, r=prof.rate_hz, pt=pm_tuned):
+            return same_as(name, r, pt)
+
+        per = evaluate(dets, traces, tuple(traces), events=False, reuse=reuse)
         for row in per.values():
             if "kappa_per_recording" in row:
                 ks = list(row["kappa_per_recording"].values())
@@ -301,6 +337,7 @@ def main(argv=None) -> int:
     ap.add_argument("--tune", action="store_true", help="grid-search our filter (needs --data)")
     ap.add_argument("--skip-synthetic", action="store_true", help="real data only")
     ap.add_argument("--skip-slow-peers", action="store_true", help=f"leave out {SLOW_PEERS}")
+    ap.add_argument("--jobs", type=int, default=1, help="real-data conditions run in parallel")
     args = ap.parse_args(argv)
     logging.getLogger("remodnav").setLevel(logging.ERROR)
     # pymovements' I-DT warns on every all-NaN window (lost data); the count says nothing
@@ -317,7 +354,7 @@ def main(argv=None) -> int:
     skip = SLOW_PEERS if args.skip_slow_peers else ()
     result: dict = {}
     if args.data is not None:
-        result["real"] = real_data(args.data, skip)
+        result["real"] = real_data(args.data, skip, args.jobs)
     if not args.skip_synthetic:
         result["simulated"] = simulated(range(args.seed0, args.seed0 + args.seeds), skip)
     result["ours_throughput"] = throughput()

@@ -71,11 +71,10 @@ def run_pm(tr: Trace, method: str, params: dict) -> np.ndarray:
     return _events_to_mask(t_ms, df["onset"].to_numpy(), df["offset"].to_numpy())
 
 
-def run_remodnav(tr: Trace, variant: str) -> np.ndarray:
-    from remodnav.clf import EyegazeClassifier
-
-    rate = tr.rate_hz
-    clf_kw, pre_kw = {}, {}
+def remodnav_settings(rate: float, variant: str) -> tuple[dict, dict]:
+    """(classifier, preprocessing) keyword arguments of a remodnav variant at ``rate``."""
+    clf_kw: dict = {}
+    pre_kw: dict = {}
     if variant == "rate":
         three = 3.0 / rate
         pre_kw = {
@@ -90,6 +89,20 @@ def run_remodnav(tr: Trace, variant: str) -> np.ndarray:
         }
         if rate < 250:
             clf_kw["noise_factor"] = 8.0
+        # at >= 250 Hz every value above equals remodnav's default: say so, run it once
+        defaults = {"savgol_length": 0.019, "median_filter_length": 0.05,
+                    "min_saccade_duration": 0.01, "min_fixation_duration": 0.04,
+                    "max_pso_duration": 0.04, "min_intersaccade_duration": 0.04}  # fmt: skip
+        pre_kw = {k: v for k, v in pre_kw.items() if v != defaults[k]}
+        clf_kw = {k: v for k, v in clf_kw.items() if k not in defaults or v != defaults[k]}
+    return clf_kw, pre_kw
+
+
+def run_remodnav(tr: Trace, variant: str) -> np.ndarray:
+    from remodnav.clf import EyegazeClassifier
+
+    rate = tr.rate_hz
+    clf_kw, pre_kw = remodnav_settings(rate, variant)
     data = np.rec.fromarrays(
         [np.where(tr.valid, tr.x_px, np.nan), np.where(tr.valid, tr.y_px, np.nan)],
         names="x,y",
@@ -107,6 +120,22 @@ def run_remodnav(tr: Trace, variant: str) -> np.ndarray:
             i1 = np.searchsorted(t_rel, ev["end_time"] - 1e-9, side="left")
             mask[i0:i1] = True
     return mask
+
+
+I2MC_DEFAULT_DOWNSAMPLES = [2, 5, 10]
+
+
+def i2mc_settings(rate: float, variant: str) -> dict:
+    """The options a variant of I2MC changes from its defaults at ``rate``."""
+    opt: dict = {}
+    if variant == "rate":
+        r = int(round(rate))
+        ds = [d for d in (2, 3, 5, 10) if r % d == 0][:3]
+        if ds != I2MC_DEFAULT_DOWNSAMPLES:
+            opt["downsamples"] = ds
+        if round(0.2 * rate) < 25:  # the Chebyshev filter needs >= 25 samples per window
+            opt["downsampFilter"] = False
+    return opt
 
 
 def run_i2mc(tr: Trace, variant: str) -> np.ndarray:
@@ -132,11 +161,7 @@ def run_i2mc(tr: Trace, variant: str) -> np.ndarray:
         "scrSz": [g.width_cm, g.height_cm],
         "disttoscreen": g.distance_cm,
     }
-    if variant == "rate":
-        r = int(round(rate))
-        opt["downsamples"] = [d for d in (2, 3, 5, 10) if r % d == 0][:3]
-        if round(0.2 * rate) < 25:  # the Chebyshev filter needs >= 25 samples per window
-            opt["downsampFilter"] = False
+    opt.update(i2mc_settings(rate, variant))
     with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fix, _, _ = I2MC.I2MC(df, opt, logging=False)
@@ -159,6 +184,19 @@ def tune_pm(traces: list[Trace], score) -> dict[str, dict]:
                 scores.append(-np.inf)
         out[m] = grid[int(np.argmax(scores))]
     return out
+
+
+def same_as(name: str, rate: float, pm_tuned: dict[str, dict]) -> str | None:
+    """The variant whose settings ``name`` repeats at ``rate`` (its result is reused), or
+    None."""
+    if name == "remodnav/rate" and remodnav_settings(rate, "rate") == ({}, {}):
+        return "remodnav/default"
+    if name == "i2mc/rate" and not i2mc_settings(rate, "rate"):
+        return "i2mc/default"
+    for m in ("ivt", "idt", "ihmm"):
+        if name == f"pm-{m}/tuned" and pm_tuned.get(m) == PM_DEFAULTS[m]:
+            return f"pm-{m}/default"
+    return None
 
 
 def peers(pm_tuned: dict[str, dict]):

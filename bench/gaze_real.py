@@ -13,13 +13,14 @@ are not-fixation. Every sample counts, the tracker's lost samples too (a detecto
 lost / NaN / unlabelled sample is not-fixation). ``kappa_no_pso`` is the same kappa with
 the human's PSO samples left out.
 
-Rates: 1000 Hz as recorded; 500, 120 and 60 Hz keep every 2nd, 8th... (1000 / rate)
-sample with its label and time stamp; 300 Hz keeps the sample nearest each 1/300 s grid
-point (1000 / 300 is not a whole number; intervals are 3 or 4 ms, as a jittered clock
-gives). Nothing is filtered. ``remote noise``: the 60 Hz and 120 Hz subsets with the
-noise of the simulated remote tracker (:data:`app.gaze.synthetic.REMOTE_60HZ`: per-axis
-Gaussian, SD 0.3 deg, AR(1) 0.4, fixed seed per recording) added to the gaze before it
-is converted to px; the human's labels stay as they were.
+Rates: 1000 Hz as recorded; 500 Hz keeps every 2nd sample with its label and time stamp;
+300, 120 and 60 Hz keep the sample nearest each point of an exact 1/rate grid (1000 / rate
+is not a whole number there: the intervals are 3-4, 8-9 and 16-17 ms, as a jittered
+tracker clock gives). Nothing is filtered or interpolated. ``remote noise``: the 60 Hz
+and 120 Hz subsets with the noise of the simulated remote tracker
+(:data:`app.gaze.synthetic.REMOTE_60HZ`: per-axis Gaussian, SD 0.3 deg, AR(1) 0.4, a fixed
+seed per recording) added to the gaze before it is converted to px; the human's labels
+stay as they were.
 """
 
 from __future__ import annotations

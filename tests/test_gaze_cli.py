@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.gaze.fixation import LABEL_NAMES, label_recording
+from app.gaze.fixation import LABEL_NAMES, FixationFilter, final_labels_of, label_recording
 from app.gaze.synthetic import REMOTE_60HZ, generate_recording
 
 
@@ -43,6 +43,12 @@ def test_detect_matches_library_and_reports_rate(tmp_path, capsys):
     y = np.where(rec.valid, rec.y_px, np.nan)
     want = label_recording(rec.t_s, x, y, geometry=rec.geometry)
     assert [r[1] for r in got] == [LABEL_NAMES[c] for c in want]
+    # ... which are the online push() path's final labels
+    f = FixationFilter(geometry=rec.geometry)
+    pushed = [
+        f.push(a, b, c) for a, b, c in zip(rec.t_s.tolist(), x.tolist(), y.tolist(), strict=True)
+    ]
+    assert [r[1] for r in got] == final_labels_of(pushed)
     assert {r[1] for r in got} == {"fixation", "saccade", "lost"}
     assert "samples/s" in capsys.readouterr().err
 

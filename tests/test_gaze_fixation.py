@@ -79,11 +79,12 @@ def test_settling_keeps_a_slow_drift_after_the_jump_out_of_the_fixation():
     t = np.arange(n_fix + n_glide + n_rest) / rate
     x = 100 + rng.normal(0, 0.5, t.size)
     y = 100 + rng.normal(0, 0.5, t.size)
-    glide = 550.0 * np.arange(1, n_glide + 1) / rate  # 550 px/s: between ~400 and 750
+    # speed noise ~100 px/s here: calm below 4 x that (400 px/s), a saccade above 750 px/s
+    glide = 550.0 * np.arange(1, n_glide + 1) / rate  # 550 px/s: between the two
     x[n_fix:] += 300
     x[n_fix : n_fix + n_glide] += glide
     x[n_fix + n_glide :] += glide[-1]
-    cfg = FixationConfig(settle_time_s=1.0)
+    cfg = FixationConfig(settle_time_s=1.0, settle_speed_k=4.0)
     lab = label_recording(t, x, y, config=cfg)
     assert np.all(lab[n_fix : n_fix + n_glide] == SACCADE)
     first_fix = n_fix + int(np.flatnonzero(lab[n_fix:] == FIXATION)[0])

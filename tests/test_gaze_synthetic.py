@@ -58,7 +58,7 @@ def test_one_eye_invalid_is_lost_via_gaze_sample():
 
 def test_scatter_sees_correlated_noise():
     # AR(1)-filtered noise (as remote trackers output) has small steps but a wide scatter;
-    # the dispersion threshold follows the scatter, so fixations are not chopped up
+    # the speed threshold follows the measured speed noise, so fixations are not chopped up
     rng = np.random.default_rng(2)
     n, phi, sd = 4000, 0.8, 10.0
     e = np.zeros((n, 2))
@@ -67,5 +67,5 @@ def test_scatter_sees_correlated_noise():
         e[i] = phi * e[i - 1] + w[i]
     f = FixationFilter()
     labs = [f.push(i / 60.0, 500 + e[i, 0], 500 + e[i, 1], True).label for i in range(n)]
-    assert f.scatter > 1.2 * f.noise
+    assert f.scatter > 1.2 * f.speed_noise / 60.0  # scatter vs the median step (px)
     assert np.mean(np.array(labs) == "fixation") > 0.95

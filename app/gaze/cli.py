@@ -4,7 +4,11 @@ Input: CSV with a header row naming at least ``t_s,x_px,y_px`` (seconds, screen 
 empty x or y cell is a lost sample. Optional validity columns: ``valid`` or both
 ``left_valid`` and ``right_valid`` (1/0, true/false; valid = both eyes tracked); other
 columns are ignored. Output: ``t_s,label`` per input row, the time copied as written,
-label in {fixation, saccade, lost}. Samples per second go to stderr. A malformed file is
+label in {fixation, saccade, lost}: the final labels of the online filter's ``push()``
+path (each sample's label one valid sample later; computed here by its batch twin, which
+gives the same labels bit for bit) with the defaults of ``configs/gaze.yaml``; only the
+screen geometry is needed (``--screen-px/--screen-cm/--distance-cm``: thresholds in deg;
+without it they are in screen px). Samples per second go to stderr. A malformed file is
 an error naming its line; exit code 2.
 """
 
@@ -219,7 +223,10 @@ def register(subparsers) -> None:
     p.add_argument("--distance-cm", type=float, metavar="D", help="eye-to-screen distance (cm)")
     p.add_argument("--config", metavar="PATH", help="gaze config YAML (default: built-in defaults)")
     p.add_argument(
-        "--set", action="append", metavar="KEY=VALUE", help="override, e.g. fixation.step_k=5"
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override, e.g. fixation.saccade_speed_k=4",
     )
     p.set_defaults(func=cmd_detect)
     q = sub.add_parser(

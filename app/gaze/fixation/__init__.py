@@ -28,14 +28,15 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    used for sample ``i`` is the one in force before ``i``'s own record.
 4. **Events.** Sample ``i`` is an *event* (the eye moves: a saccade, or the start of a
    segment) when it starts a segment or ``v_i > max(saccade_speed_k * s,
-   saccade_speed_floor)`` (3 x the noise, at least 20 deg/s). An event is labelled
+   saccade_speed_floor)`` (3.5 x the noise, at least 20 deg/s). An event is labelled
    ``saccade``. The *window* is the run of non-event samples after the latest event; its
    centroid is the fixation estimate.
 5. **Settling.** After an event the eye wobbles (post-saccadic oscillation, PSO) before it
    rests; those samples are slow enough to join the window but are not yet a fixation.
-   The window is *settled* once one of its samples had ``v <= settle_speed_k * s`` (the
-   eye is as still as the tracker's noise allows), or once ``settle_time_s`` (20 ms)
-   passed since the latest event. A window sample is ``fixation`` if its window is settled,
+   The window is *settled* once one of its samples had ``v <= settle_speed_k * s`` (6 x
+   the noise: the eye is as still as the tracker's noise allows) with no faster sample
+   (nor event) in the ``settle_calm_s`` (1 ms) before it, or once ``settle_time_s``
+   (20 ms) passed since the latest event. A window sample is ``fixation`` if its window is settled,
    ``saccade`` otherwise. This is the *online* label, final the moment the sample
    arrives; a lost sample is ``lost`` (estimate NaN) and leaves the state untouched.
 6. **Decision delay** (``decision_delay_samples`` = 1, the default; 0 turns it off). A
@@ -55,7 +56,10 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
 
 Why these parameters: every threshold is a physical quantity (deg/s, s) or a multiple of
 a noise level the filter measures itself; the sample counts (``noise_window``,
-``scatter_baseline``) only set how fast the noise estimates follow a change. Times in
+``scatter_baseline``) only set how fast the noise estimates follow a change (512 samples:
+0.5 s at 1000 Hz, 8.5 s at 60 Hz). The values were chosen by recording-wise
+cross-validation on hand-labelled EyeLink data and checked on simulated recordings
+(``bench/gaze_detectors.py`` and ``bench/gaze_tune.py`` say which data chose what). Times in
 seconds; any rate (30-2000 Hz), irregular or fractional timestamps and dropped samples
 are fine. Timestamps must be finite and non-decreasing.
 

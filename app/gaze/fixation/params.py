@@ -37,9 +37,9 @@ class FixationConfig:
     saccade_speed_k: float = 3.5
     saccade_speed_floor_deg_s: float = 20.0
     saccade_speed_floor_px_s: float = 750.0
-    settle_speed_k: float = 4.0
-    settle_calm_s: float = 0.002
-    settle_time_s: float = 0.03
+    settle_speed_k: float = 6.0
+    settle_calm_s: float = 0.001
+    settle_time_s: float = 0.02
     onset_k: float = -0.5
     noise_init_speed_deg_s: float = 10.0
     noise_init_speed_px_s: float = 380.0
