@@ -161,14 +161,21 @@ def evaluate(
     return out
 
 
-def real_condition(cond: str, trs: dict[str, Trace], skip: tuple[str, ...]) -> dict:
+def _wanted(name: str, only: tuple[str, ...]) -> bool:
+    return not only or any(name == o or name.startswith(o + "/") for o in only)
+
+
+def real_condition(
+    cond: str, trs: dict[str, Trace], skip: tuple[str, ...], only: tuple[str, ...] = ()
+) -> dict:
     """One rate / noise condition: peers tuned on fold A's tuning recordings, every
     detector scored on its report recordings (ours on every scored recording too)."""
     fold = gaze_real.FOLDS["A"]
     report = {n: trs[n] for n in fold["report"]}
     rate = next(iter(trs.values())).rate_hz
-    pm_tuned = tune_pm([trs[n] for n in fold["tune"]], gaze_real.kappa)
-    dets = {k: v for k, v in detectors(pm_tuned).items() if k not in skip}
+    methods = tuple(m for m in ("ivt", "idt", "ihmm") if _wanted(f"pm-{m}/tuned", only))
+    pm_tuned = tune_pm([trs[n] for n in fold["tune"]], gaze_real.kappa, methods)
+    dets = {k: v for k, v in detectors(pm_tuned).items() if k not in skip and _wanted(k, only)}
     ours = {k: v for k, v in dets.items() if k.startswith("ours")}
     others = {k: v for k, v in dets.items() if not k.startswith("ours")}
     per = evaluate(ours, trs, fold["report"], events=True)
@@ -186,7 +193,13 @@ def _condition_job(args):
     return args[0], real_condition(*args)
 
 
-def real_data(data_dir: Path, skip: tuple[str, ...], jobs: int = 1) -> dict:
+def real_data(
+    data_dir: Path,
+    skip: tuple[str, ...],
+    jobs: int = 1,
+    only: tuple[str, ...] = (),
+    conditions: tuple[str, ...] = (),
+) -> dict:
     traces = {n: gaze_real.load(data_dir, n) for n in gaze_real.SCORED}
     fold = gaze_real.FOLDS["A"]
     result: dict = {
@@ -198,7 +211,11 @@ def real_data(data_dir: Path, skip: tuple[str, ...], jobs: int = 1) -> dict:
         "report_recordings": list(fold["report"]),
         "conditions": {},
     }
-    work = [(c, trs, skip) for c, trs in gaze_real.conditions(traces).items()]
+    work = [
+        (c, trs, skip, only)
+        for c, trs in gaze_real.conditions(traces).items()
+        if not conditions or c in conditions
+    ]
     if jobs > 1:
         from concurrent.futures import ProcessPoolExecutor
 
@@ -206,23 +223,24 @@ def real_data(data_dir: Path, skip: tuple[str, ...], jobs: int = 1) -> dict:
             done = dict(pool.map(_condition_job, work))
     else:
         done = dict(map(_condition_job, work))
-    result["conditions"] = {c: done[c] for c, _, _ in work}
+    result["conditions"] = {w[0]: done[w[0]] for w in work}
     return result
 
 
-def simulated(seeds: range, skip: tuple[str, ...]) -> dict:
+def simulated(seeds: range, skip: tuple[str, ...], only: tuple[str, ...] = ()) -> dict:
     out: dict = {"report_seeds": list(seeds), "tune_seeds": list(TUNE_SEEDS), "datasets": {}}
     out["pm_tuned_params"] = {}
     for prof in (REMOTE_60HZ, LAB_500HZ):
         tune = [trace_of(generate_recording(prof, duration_s=DURATION_S[prof.name], seed=s))
                 for s in TUNE_SEEDS[:2]]  # fmt: skip
-        pm_tuned = tune_pm(tune, gaze_real.kappa)
+        methods = tuple(m for m in ("ivt", "idt", "ihmm") if _wanted(f"pm-{m}/tuned", only))
+        pm_tuned = tune_pm(tune, gaze_real.kappa, methods)
         out["pm_tuned_params"][prof.name] = pm_tuned
         traces = {
             f"seed{s}": trace_of(generate_recording(prof, duration_s=DURATION_S[prof.name], seed=s))
             for s in seeds
         }
-        dets = {k: v for k, v in detectors(pm_tuned).items() if k not in skip}
+        dets = {k: v for k, v in detectors(pm_tuned).items() if k not in skip and _wanted(k, only)}
 
         def reuse(name, r=prof.rate_hz, pt=pm_tuned):
             return same_as(name, r, pt)
@@ -338,6 +356,13 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-synthetic", action="store_true", help="real data only")
     ap.add_argument("--skip-slow-peers", action="store_true", help=f"leave out {SLOW_PEERS}")
     ap.add_argument("--jobs", type=int, default=1, help="real-data conditions run in parallel")
+    ap.add_argument(
+        "--detectors", default="", help="comma list of detectors (e.g. ours,remodnav); all if empty"
+    )
+    ap.add_argument(
+        "--conditions", default="", help="comma list of real-data conditions (e.g. 60Hz); all"
+    )
+    ap.add_argument("--skip-throughput", action="store_true", help="no speed measurement")
     args = ap.parse_args(argv)
     logging.getLogger("remodnav").setLevel(logging.ERROR)
     # pymovements' I-DT warns on every all-NaN window (lost data); the count says nothing
@@ -353,11 +378,14 @@ def main(argv=None) -> int:
         return 0
     skip = SLOW_PEERS if args.skip_slow_peers else ()
     result: dict = {}
+    only = tuple(d for d in args.detectors.split(",") if d)
     if args.data is not None:
-        result["real"] = real_data(args.data, skip, args.jobs)
+        conds = tuple(c for c in args.conditions.split(",") if c)
+        result["real"] = real_data(args.data, skip, args.jobs, only, conds)
     if not args.skip_synthetic:
-        result["simulated"] = simulated(range(args.seed0, args.seed0 + args.seeds), skip)
-    result["ours_throughput"] = throughput()
+        result["simulated"] = simulated(range(args.seed0, args.seed0 + args.seeds), skip, only)
+    if not args.skip_throughput:
+        result["ours_throughput"] = throughput()
     result["wall_s"] = round(time.perf_counter() - t_start, 1)
     if args.json:
         print(json.dumps(result))
@@ -370,7 +398,8 @@ def main(argv=None) -> int:
     if "simulated" in result:
         for ds, d in result["simulated"]["datasets"].items():
             _print_table(f"{ds} (simulation, {d['samples']} samples)", d["detectors"], "kappa_mean")
-    print(f"ours, throughput: {result['ours_throughput']}")
+    if "ours_throughput" in result:
+        print(f"ours, throughput: {result['ours_throughput']}")
     print(f"wall {result['wall_s']} s")
     return 0
 

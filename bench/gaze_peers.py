@@ -172,10 +172,11 @@ def run_i2mc(tr: Trace, variant: str) -> np.ndarray:
     return mask
 
 
-def tune_pm(traces: list[Trace], score) -> dict[str, dict]:
-    """Best pymovements parameters of each method on ``traces`` (mean ``score``)."""
+def tune_pm(traces: list[Trace], score, methods=("ivt", "idt", "ihmm")) -> dict[str, dict]:
+    """Best pymovements parameters of each of ``methods`` on ``traces`` (mean ``score``)."""
     out = {}
-    for m, grid in PM_GRIDS.items():
+    for m in methods:
+        grid = PM_GRIDS[m]
         scores = []
         for params in grid:
             try:
