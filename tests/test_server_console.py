@@ -21,7 +21,7 @@ import pytest
 
 from app.runtime.api import EStop, SetOperator, SetParams, StartTrial
 from app.server.console import Console, ConsoleConfig
-from app.server.console_gui import SLIDERS, ClientPanel, History, slider_update
+from app.server.console_gui import ClientPanel, History, slider_update, sliders
 from app.server.fake_runtime import FakeRuntime
 
 REPO = Path(__file__).resolve().parents[1]
@@ -195,13 +195,27 @@ def test_operator_toggle_shows_who_operates_and_is_supervisor_only(panel):
 
 
 def test_every_slider_maps_to_a_valid_update():
-    from app.runtime.api import TunableParams
+    from app.runtime.params import default_schema
 
-    p = TunableParams()
-    for spec in SLIDERS:
+    schema = default_schema()
+    p = schema.initial("grasping")
+    for spec in sliders(schema):
         for shown in (spec.lo, spec.hi):
             upd = slider_update(p, spec, shown)
-            upd.apply_to(p)  # within the API's ranges at both ends
+            schema.apply(p, upd)  # within the schema's ranges at both ends
+
+
+def test_slider_ranges_follow_the_controller_config():
+    from app.config.controller import ControllerConfig
+    from app.runtime.params import ParamSchema
+
+    cfg = ControllerConfig.model_validate(
+        {"ranges": {"height_m": [0.0, 0.1]}, "device": {"max_stiffness_n_per_m": 350.0}}
+    )
+    by_key = {s.key: s for s in sliders(ParamSchema.from_controller_config(cfg))}
+    assert (by_key["height_m"].lo, by_key["height_m"].hi) == (0.0, 10.0)  # shown in cm
+    assert by_key["boundary_stiffness_n_per_m"].hi == 350.0
+    assert by_key["max_adjust_height_m"].hi == 10.0  # an adjustment within the range
 
 
 # ---- the live console ---------------------------------------------------------------
@@ -326,7 +340,10 @@ def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
     vp, ap = free_port(), free_port()
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "app", "demo", "--fake", "--port", str(vp), "--api-port", str(ap)],
+        [
+            *(sys.executable, "-m", "app", "demo", "--port", str(vp), "--api-port", str(ap)),
+            *("--no-loop", "--set", "runtime.recording.enabled=false"),
+        ],
         cwd=REPO,
         env=env,
         stdout=subprocess.PIPE,
@@ -364,7 +381,7 @@ def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
 
 def test_demo_trial_loop_restarts_after_an_outcome_but_not_after_a_stop():
     from app.runtime.api import MarkOutcome, StopTrial
-    from app.server.cli import TrialLoop
+    from app.system.demo_loop import TrialLoop
 
     rt = RecordingRuntime(seed=0)
     loop = TrialLoop(rt, pause_s=0.1)
@@ -395,7 +412,7 @@ def test_demo_trial_loop_lays_out_a_new_scene_for_each_next_trial():
     # without a new seed the finished scene (ball already in the hand) would count as
     # an instant success of the next trial
     from app.runtime.api import MarkOutcome
-    from app.server.cli import TrialLoop
+    from app.system.demo_loop import TrialLoop
 
     rt = RecordingRuntime(seed=0)
     loop = TrialLoop(rt, pause_s=0.05, first_seed=7)

@@ -21,10 +21,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import CameraIntrinsics, DeviceDisconnected  # noqa: E402
-from app.sim import (
-    layout,  # noqa: E402
-    scene,  # noqa: E402
-)
+from app.sim import layout, mjcf_names  # noqa: E402
 
 # MuJoCo camera frame (x right, y up, looks along -z) -> OpenCV camera frame
 _R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
@@ -57,7 +54,7 @@ class SimDepthCamera:
         model: mujoco.MjModel,
         data: mujoco.MjData,
         *,
-        camera_name: str = scene.CAMERA_NAME,
+        camera_name: str = mjcf_names.CAMERA_NAME,
         width_px: int = layout.CAMERA_WIDTH_PX,
         height_px: int = layout.CAMERA_HEIGHT_PX,
     ) -> None:
@@ -179,7 +176,7 @@ class SimDepthCamera:
         self._check()
         r = self._get_renderer()
         if r is None:
-            return self._raycast_frame()[1]
+            return self.raycast_frame()[1]
         r.disable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
         return r.render().copy()
@@ -189,7 +186,7 @@ class SimDepthCamera:
         self._check()
         r = self._get_renderer()
         if r is None:
-            return self._raycast_frame()[0]
+            return self.raycast_frame()[0]
         r.enable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
         z = r.render().astype(np.float32)  # MuJoCo gives depth along the optical axis
@@ -197,7 +194,7 @@ class SimDepthCamera:
         z[(z <= 0) | (z > MAX_DEPTH_M)] = 0.0
         return z
 
-    def _raycast_frame(self, *, step_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    def raycast_frame(self, *, step_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """Depth and flat-colour images by ``mj_multiRay`` (the no-GL fallback)."""
         k = self.intrinsics
         us = np.arange(k.width_px, step=step_px) + 0.5
