@@ -58,9 +58,14 @@ def lower_median_schedule(values: np.ndarray, init2: float, window: int, every: 
         medians[j] = np.sort(values[:c])[(c - 1) // 2]
     big = counts[~small]
     if big.size:
-        rows = np.lib.stride_tricks.sliding_window_view(values, window)[big - window]
+        view = np.lib.stride_tricks.sliding_window_view(values, window)
         k = (window - 1) // 2
-        medians[~small] = np.partition(rows, k, axis=1)[:, k]
+        out_big = np.empty(big.size)
+        chunk = max(1, (1 << 20) // window)  # bounded copies (~8 MB), whatever the length
+        for a in range(0, big.size, chunk):
+            rows = view[big[a : a + chunk] - window]
+            out_big[a : a + chunk] = np.partition(rows, k, axis=1)[:, k]
+        medians[~small] = out_big
     # record k (0-based) sees the latest update with count <= k: count k itself while
     # k <= every, else the last multiple of every (index arithmetic over ``counts``)
     k = np.arange(1, m)
