@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Literal
 
 import numpy as np
@@ -10,6 +11,7 @@ from pydantic import Field
 from app.config.base import ConfigModel
 from app.devices.base import CameraIntrinsics
 from app.devices.connection import Connection
+from app.devices.reads import SyncDepthReads
 
 
 class FakeDepthConfig(ConfigModel):
@@ -17,7 +19,7 @@ class FakeDepthConfig(ConfigModel):
     depth_m: float = Field(1.0, ge=0.0, le=20.0)  # everywhere; 0 = invalid
 
 
-class FakeCamera(Connection):
+class FakeCamera(SyncDepthReads, Connection):
     """A camera looking straight down from 1 m above the world origin over a flat table
     at z = 0 (depth 1 m everywhere unless ``depth_m`` is changed; 0 = invalid)."""
 
@@ -32,6 +34,9 @@ class FakeCamera(Connection):
         T[:3, 3] = (0.0, 0.0, 1.0)
         self.T_world_camera = T
         self.depth_m = depth_m
+
+    def reads_now(self) -> float:
+        return time.monotonic()  # timeless: a frame is always now
 
     def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray:
         n = 2 * radius_px + 1

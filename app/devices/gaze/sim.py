@@ -8,6 +8,7 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import GazeSample
 from app.devices.connection import Connection
+from app.devices.reads import SyncGazeReads
 
 
 class SimGazeConfig(ConfigModel):
@@ -24,7 +25,7 @@ class EyeWorld(Protocol):
     def drain_gaze_samples(self) -> list[GazeSample]: ...
 
 
-class SimGaze(Connection):
+class SimGaze(SyncGazeReads, Connection):
     """Samples on the operator's screen (px) at the simulated eye's rate."""
 
     device_name = "simulated eye tracker"
@@ -35,9 +36,12 @@ class SimGaze(Connection):
         self.rate_hz = float(world.gaze_rate_hz())
         self.screen_width_px, self.screen_height_px = world.screen_size_px()
 
+    def reads_now(self) -> float:
+        return self.world.t_s  # lockstep: stamped on the world's time
+
     def read_new(self) -> list[GazeSample]:
         self.check()
-        return self.world.drain_gaze_samples()
+        return self.remember(self.world.drain_gaze_samples())
 
 
 def build(cfg: SimGazeConfig, context) -> SimGaze:

@@ -9,6 +9,7 @@ from typing import Literal
 from app.config.base import ConfigModel
 from app.devices.base import StylusSample
 from app.devices.connection import Connection
+from app.devices.reads import SyncStylusReads
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -18,7 +19,7 @@ class FakeHapticConfig(ConfigModel):
     type: Literal["fake"] = "fake"
 
 
-class FakeHaptic(Connection):
+class FakeHaptic(SyncStylusReads, Connection):
     """A stylus at ``pos_device_m``; records every force written."""
 
     device_name = "fake haptic"
@@ -32,6 +33,9 @@ class FakeHaptic(Connection):
         self.fail: BaseException | None = None  # raised by read() when set
         self.forces: list[Vec3] = []
         self.max_forces_kept = 10_000
+
+    def reads_now(self) -> float:
+        return self.clock()
 
     def read(self) -> StylusSample:
         if self.fail is not None:
