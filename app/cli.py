@@ -12,6 +12,7 @@ import sys
 SUBCOMMAND_MODULES = (
     "app.system.cli",  # demo, serve, trial
     "app.gaze.cli",  # gaze detect
+    "app.study.cli",  # study plan, run, report, sweep, replay, supervise
 )
 
 

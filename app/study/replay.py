@@ -270,6 +270,12 @@ class ReplayRuntime:
             wall_angle_deg=max(5.0, b["wall_angle_deg"] or 5.0),
         )
 
+    def param_schema(self):
+        """The embedded controller defaults' ranges (a replay changes no parameter)."""
+        from app.runtime.params import default_schema
+
+        return default_schema()
+
     def submit(self, command: Any) -> None:
         self.ignored_commands += 1  # a replay is read-only
 
