@@ -27,7 +27,7 @@ def register(subparsers) -> None:
         "run",
         help="run or resume a study (headless, simulated operators)",
         description="Run every planned trial not yet complete; a rerun resumes. Trials "
-        "with people are run from the console (gazeguide demo --record STUDY).",
+        "with people are run from the console (gazeguide study supervise CONFIG).",
     )
     _config_args(run)
     run.add_argument(
@@ -147,8 +147,8 @@ def _run(args) -> int:
     if not args.simulated:
         print(
             "gazeguide study run: trials with people are run by the supervisor in the "
-            "console (gazeguide demo --record STUDY, or serve with recording on); "
-            "add --simulated to run the study headless with simulated operators",
+            "console (gazeguide study supervise CONFIG); add --simulated to run the study "
+            "headless with simulated operators",
             file=sys.stderr,
         )
         return 2
