@@ -114,7 +114,7 @@ def _mutated(model, **changes):
         (lambda m: _mutated(m, theta=[[1, 2, "x"], [1, 2, 3]]), "intent model"),
         (
             lambda m: json.dumps({k: v for k, v in json.loads(m.to_json()).items() if k != "var"}),
-            "missing key 'var'",
+            "field 'var' is missing",
         ),
     ],
 )

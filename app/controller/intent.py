@@ -18,20 +18,24 @@ preallocated ring and recomputes the features per sample in a few vectorised cal
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-MODEL_FORMAT = "gazeguide.intent_model.gnb/1"
-UNITS = ("px", "deg")
+from app.controller.intent_model import MODEL_FORMAT, UNITS, IntentModel, IntentModelError
 
-
-class IntentModelError(ValueError):
-    """An intent model is invalid or does not fit the data it is used on."""
+__all__ = [
+    "MODEL_FORMAT",
+    "UNITS",
+    "IntentEstimate",
+    "IntentModel",
+    "IntentModelError",
+    "IntentTracker",
+    "confidence_from_posterior",
+    "gaze_features",
+]
 
 
 def gaze_features(x_px: Sequence[float], y_px: Sequence[float]) -> tuple[float, float, int]:
@@ -63,162 +67,6 @@ def confidence_from_posterior(p: float) -> float:
     return 0.0 if p < 0.5 else 2.0 * (p - 0.5)
 
 
-class IntentModel:
-    """Gaussian naive Bayes over (G1, G2, G3), two classes (0 = no intent, 1 = intent).
-
-    ``rate_hz`` and ``unit`` ("px" or "deg") record what the model was trained on; G3
-    depends on the rate, so :meth:`ensure_compatible` refuses another rate or unit.
-    ``metadata`` is free-form JSON data saved with the model (e.g. ``{"synthetic": true,
-    "source": "sim"}``).
-    """
-
-    def __init__(
-        self,
-        *,
-        rate_hz: float | None = None,
-        unit: str = "px",
-        metadata: dict[str, Any] | None = None,
-    ) -> None:
-        if unit not in UNITS:
-            raise IntentModelError(f"unit = {unit!r}: must be one of {UNITS}")
-        if rate_hz is not None and not (math.isfinite(rate_hz) and rate_hz > 0.0):
-            raise IntentModelError(f"rate_hz = {rate_hz!r}: must be > 0")
-        self.rate_hz = None if rate_hz is None else float(rate_hz)
-        self.unit = unit
-        self.metadata: dict[str, Any] = dict(metadata or {})
-        # per class c in (0, 1): mean[c][f], var[c][f], log prior
-        self.theta: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
-        self.var: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
-        self.prior: tuple[float, float] | None = None
-        self._consts: tuple[float, float] | None = None
-
-    @property
-    def is_fitted(self) -> bool:
-        return self.theta is not None
-
-    def fit(self, X: Sequence[Sequence[float]] | np.ndarray, y: Sequence[int]) -> IntentModel:
-        """Fit with scikit-learn's ``GaussianNB`` (X: n x 3 features, y: 1 = intent)."""
-        from sklearn.naive_bayes import GaussianNB  # only needed to fit
-
-        xa = np.asarray(X, dtype=float)
-        ya = np.asarray(y).astype(int)
-        if xa.ndim != 2 or xa.shape[1] != 3 or xa.shape[0] != ya.shape[0]:
-            raise IntentModelError(f"fit: X must be n x 3 and y n long, got {xa.shape}, {ya.shape}")
-        if set(np.unique(ya).tolist()) != {0, 1}:
-            raise IntentModelError("fit: y must contain both classes 0 (no intent) and 1 (intent)")
-        gnb = GaussianNB().fit(xa, ya)
-        self._set(gnb.theta_, gnb.var_, gnb.class_prior_)
-        self.metadata.setdefault("n_samples", int(xa.shape[0]))
-        return self
-
-    def _set(self, theta: Any, var: Any, prior: Any) -> None:
-        th = np.asarray(theta, dtype=float)
-        va = np.asarray(var, dtype=float)
-        pr = np.asarray(prior, dtype=float)
-        if th.shape != (2, 3) or va.shape != (2, 3) or pr.shape != (2,):
-            raise IntentModelError("model needs means 2x3, variances 2x3, priors 2")
-        if not (np.all(np.isfinite(th)) and np.all(np.isfinite(va)) and np.all(np.isfinite(pr))):
-            raise IntentModelError("model parameters must be finite")
-        if np.any(va <= 0.0):
-            raise IntentModelError("model variances must be > 0")
-        if np.any(pr <= 0.0) or abs(float(pr.sum()) - 1.0) > 1e-6:
-            raise IntentModelError("model priors must be > 0 and sum to 1")
-        self.theta = (tuple(th[0].tolist()), tuple(th[1].tolist()))  # type: ignore[assignment]
-        self.var = (tuple(va[0].tolist()), tuple(va[1].tolist()))  # type: ignore[assignment]
-        self.prior = (float(pr[0]), float(pr[1]))
-        # log prior - 1/2 sum log(2 pi var), per class
-        self._consts = tuple(  # type: ignore[assignment]
-            math.log(self.prior[c]) - 0.5 * sum(math.log(2.0 * math.pi * v) for v in self.var[c])
-            for c in (0, 1)
-        )
-
-    def posterior(self, features: Sequence[float]) -> float:
-        """``P(intent | G1, G2, G3)`` in closed form (plain floats)."""
-        if self._consts is None or self.theta is None or self.var is None:
-            raise IntentModelError("posterior: the model is not fitted")
-        g1, g2, g3 = float(features[0]), float(features[1]), float(features[2])
-        th0, th1 = self.theta
-        v0, v1 = self.var
-        j0 = self._consts[0] - 0.5 * (
-            (g1 - th0[0]) ** 2 / v0[0] + (g2 - th0[1]) ** 2 / v0[1] + (g3 - th0[2]) ** 2 / v0[2]
-        )
-        j1 = self._consts[1] - 0.5 * (
-            (g1 - th1[0]) ** 2 / v1[0] + (g2 - th1[1]) ** 2 / v1[1] + (g3 - th1[2]) ** 2 / v1[2]
-        )
-        # p1 = 1 / (1 + exp(j0 - j1)), computed without overflow
-        dj = j0 - j1
-        if dj >= 0.0:
-            e = math.exp(-dj)
-            return e / (1.0 + e)
-        return 1.0 / (1.0 + math.exp(dj))
-
-    def ensure_compatible(self, rate_hz: float, unit: str) -> None:
-        """Raise :class:`IntentModelError` unless the data's rate and unit match the
-        model's (G3 counts samples, so it scales with the rate)."""
-        if unit != self.unit:
-            raise IntentModelError(
-                f"intent model was trained on gaze in {self.unit!r}, the data is in {unit!r}"
-            )
-        if self.rate_hz is not None and abs(float(rate_hz) - self.rate_hz) > 1e-6 * self.rate_hz:
-            raise IntentModelError(
-                f"intent model was trained at {self.rate_hz:g} Hz, the tracker runs at "
-                f"{float(rate_hz):g} Hz; G3 depends on the rate: retrain or resample"
-            )
-
-    def to_json(self) -> str:
-        """Plain-data JSON (never pickled): means, variances, priors, rate, unit, metadata."""
-        if self.theta is None or self.var is None or self.prior is None:
-            raise IntentModelError("to_json: the model is not fitted")
-        return json.dumps(
-            {
-                "format": MODEL_FORMAT,
-                "classes": ["no_intent", "intent"],
-                "features": ["g1", "g2", "g3"],
-                "rate_hz": self.rate_hz,
-                "unit": self.unit,
-                "theta": [list(self.theta[0]), list(self.theta[1])],
-                "var": [list(self.var[0]), list(self.var[1])],
-                "class_prior": list(self.prior),
-                "metadata": self.metadata,
-            },
-            indent=2,
-            sort_keys=True,
-        )
-
-    @classmethod
-    def from_json(cls, text: str) -> IntentModel:
-        """Load a model saved by :meth:`to_json`; anything else is refused with a clear
-        :class:`IntentModelError`."""
-        try:
-            data = json.loads(text)
-        except (TypeError, ValueError) as exc:
-            raise IntentModelError(f"intent model: not valid JSON ({exc})") from None
-        if not isinstance(data, dict):
-            raise IntentModelError("intent model: expected a JSON object")
-        if data.get("format") != MODEL_FORMAT:
-            raise IntentModelError(
-                f"intent model: format {data.get('format')!r} is not {MODEL_FORMAT!r}"
-            )
-        for key in ("theta", "var", "class_prior", "unit"):
-            if key not in data:
-                raise IntentModelError(f"intent model: missing key {key!r}")
-        metadata = data.get("metadata", {})
-        if not isinstance(metadata, dict):
-            raise IntentModelError("intent model: metadata must be an object")
-        rate = data.get("rate_hz")
-        if rate is not None and not isinstance(rate, int | float):
-            raise IntentModelError(f"intent model: rate_hz = {rate!r} must be a number or null")
-        unit = data["unit"]
-        if unit not in UNITS:
-            raise IntentModelError(f"intent model: unit = {unit!r} must be one of {UNITS}")
-        model = cls(rate_hz=rate, unit=unit, metadata=metadata)
-        try:
-            model._set(data["theta"], data["var"], data["class_prior"])
-        except (TypeError, ValueError) as exc:
-            raise IntentModelError(f"intent model: {exc}") from None
-        return model
-
-
 @dataclass(frozen=True, slots=True)
 class IntentEstimate:
     """Result of one gaze sample: posterior, confidence ci (0 when not enough samples
@@ -238,6 +86,10 @@ class IntentTracker:
     tracked for more than ``tracking_loss_s``: confidence 0 until tracking returns; with
     ``restart_after_loss`` the window also refills from scratch after such a loss (off by
     default: SPEC 3 only zeroes ``ci`` while lost).
+
+    With ``model=None`` the tracker computes the features only (``p_intent`` and the
+    confidence stay 0): training and evaluation (:mod:`app.intent`) replay recordings
+    through it, so their windows are built exactly as the runtime builds them.
     """
 
     __slots__ = (
@@ -261,7 +113,7 @@ class IntentTracker:
 
     def __init__(
         self,
-        model: IntentModel,
+        model: IntentModel | None,
         *,
         rate_hz: float,
         window_s: float = 2.0,
@@ -275,9 +127,10 @@ class IntentTracker:
             raise ValueError(f"window_s = {window_s!r}: must be > 0")
         if not (math.isfinite(tracking_loss_s) and tracking_loss_s > 0.0):
             raise ValueError(f"tracking_loss_s = {tracking_loss_s!r}: must be > 0")
-        if not model.is_fitted:
-            raise IntentModelError("IntentTracker needs a fitted IntentModel")
-        model.ensure_compatible(rate_hz, unit if unit is not None else model.unit)
+        if model is not None:
+            if not model.is_fitted:
+                raise IntentModelError("IntentTracker needs a fitted IntentModel")
+            model.ensure_compatible(rate_hz, unit if unit is not None else model.unit)
         n = round(window_s * rate_hz)
         if n < 5:
             raise ValueError(f"window of {n} samples (window_s * rate_hz) is shorter than 5")
@@ -359,5 +212,7 @@ class IntentTracker:
         dist = np.hypot(sx - sx.mean(), sy - sy.mean())
         g2 = float(dist.mean())
         feats = (float(dist.max()), g2, int(np.count_nonzero(dist < g2)))
+        if self.model is None:
+            return IntentEstimate(0.0, 0.0, feats, False)
         p = self.model.posterior(feats)
         return IntentEstimate(p, 0.0 if p < 0.5 else 2.0 * (p - 0.5), feats, False)
