@@ -14,6 +14,7 @@ SUBCOMMAND_MODULES = (
     "app.sim.cli",  # trial
     "app.gaze.cli",  # gaze detect
     "app.study.cli",  # study ...
+    "app.intent.cli",  # intent train, evaluate, simulate
 )
 
 

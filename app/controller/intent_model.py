@@ -77,6 +77,7 @@ class TrainingSummary(BaseModel):
     cv_groups: Literal["recording", "participant", "none"]
     n_folds: StrictInt = Field(ge=0)
     cv: CrossValidationSummary | None = None
+    dwell_threshold_s: Number | None = Field(None, gt=0)
     synthetic_data: bool
     created_utc: str
     warnings: list[str] = Field(default_factory=list)
