@@ -32,7 +32,8 @@ def _fmt(v: Any) -> str:
     return "  n/a" if v is None else f"{v:.3f}"
 
 
-def _print_report(report: dict, *, header: str, out=sys.stdout) -> None:
+def _print_report(report: dict, *, header: str) -> None:
+    out = sys.stdout
     print(header, file=out)
     print(f"{'':22s}{'model':>10s}{'dwell baseline':>16s}", file=out)
     for name, key in _COMPARE:
