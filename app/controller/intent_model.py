@@ -177,6 +177,20 @@ class IntentModel:
             return None
         return float(self.training.cv.auc)
 
+    def describe(self) -> dict[str, Any]:
+        """What a console shows about the model: synthetic, rate, unit, CV AUC, data."""
+        t = self.training
+        return {
+            "synthetic": self.synthetic,
+            "rate_hz": self.rate_hz,
+            "unit": self.unit,
+            "cv_auc": self.cv_auc,
+            "cv_groups": None if t is None else t.cv_groups,
+            "n_recordings": None if t is None else len(t.recordings),
+            "n_participants": None if t is None else len(t.participants),
+            "source": self.metadata.get("source"),
+        }
+
     def fit(self, X: Sequence[Sequence[float]] | np.ndarray, y: Sequence[int]) -> IntentModel:
         """Fit with scikit-learn's ``GaussianNB`` (X: n x 3 features, y: 1 = intent)."""
         from sklearn.naive_bayes import GaussianNB  # only needed to fit

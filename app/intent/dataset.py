@@ -151,7 +151,7 @@ def recording_windows(
         else:
             x, yv = float(xs[i]), float(ys[i])
         est = tracker.push(float(t[i]), x, yv, ok)
-        if est.features is None:
+        if not ok or est.features is None:  # a window ends on a valid sample only
             continue
         if full % stride == 0:
             X.append(est.features)

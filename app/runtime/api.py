@@ -145,6 +145,18 @@ class SetOperator:
     who: str = "unknown"
 
 
+@dataclass(frozen=True)
+class SetIntentModel:
+    """Make a model file (its JSON text) the active intent model. The sender validates
+    it first (``app.server.intent_models``); the core parses it again, checks it against
+    its gaze rate and unit, and keeps the old model if it is refused. The result is in
+    ``Snapshot.extra["intent_model"]`` (see :func:`intent_model_info`)."""
+
+    model_json: str
+    name: str = "uploaded model"
+    who: str = "unknown"
+
+
 Command = (
     SetParams
     | StartTrial
@@ -156,6 +168,7 @@ Command = (
     | Rearm
     | OperatorInput
     | SetOperator
+    | SetIntentModel
 )
 
 
@@ -219,3 +232,25 @@ class RuntimeHandle(Protocol):
     def submit(self, command: Command) -> None: ...
     def camera_frame(self) -> tuple[float, np.ndarray] | None: ...  # (t_s, HxWx3 uint8)
     def close(self) -> None: ...
+
+
+def intent_model_info(snapshot: Snapshot) -> dict:
+    """The active intent model as the core reports it in ``extra["intent_model"]``:
+    ``name``, ``synthetic``, ``rate_hz``, ``unit``, ``cv_auc``, ``generation`` (counts
+    swaps), ``error`` (why the last :class:`SetIntentModel` was refused, else None),
+    ``gaze_rate_hz`` and ``gaze_unit`` (what the gaze stream gives the tracker). A core
+    that reports none gives the snapshot's synthetic flag only."""
+    info = snapshot.extra.get("intent_model") if snapshot.extra else None
+    if isinstance(info, dict):
+        return dict(info)
+    return {
+        "name": None,
+        "synthetic": snapshot.intent_model_synthetic,
+        "rate_hz": None,
+        "unit": None,
+        "cv_auc": None,
+        "generation": 0,
+        "error": None,
+        "gaze_rate_hz": None,
+        "gaze_unit": None,
+    }

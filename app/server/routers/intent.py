@@ -1,0 +1,171 @@
+"""The intent model workflow's endpoints: save a collection run from the collection page
+(``web/collect.html``), see and replace the active intent model.
+
+- ``GET /api/intent/collection``: the collection page's gaze source (rate, tracker name).
+- ``POST /api/intent/recordings``: one collection run -> ``REC.csv`` + ``REC.json`` in the
+  collection folder (both or neither); answers the file names and the labelling warnings.
+- ``GET /api/intent/model``: the active model (name, synthetic, rate, unit, CV AUC), as
+  the core reports it in its snapshot.
+- ``PUT /api/intent/model``: a model file (JSON body). Validated here (422 naming the
+  field; 409 on a rate or unit the gaze stream does not have), then handed to the core as
+  a :class:`~app.runtime.api.SetIntentModel` command, which swaps it at a tick boundary.
+
+Writes need the supervisor's token (the operator's own token, once it exists, is accepted
+by the same dependency in :mod:`app.server.auth`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import datetime as dt
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from fastapi import APIRouter, HTTPException, Query, Request
+from pydantic import BaseModel, ConfigDict, Field
+
+from app.controller.intent_model import ScreenGeometryRecord
+from app.intent.dataset import labelling_warnings
+from app.intent.recording import (
+    RecordingError,
+    RecordingSidecar,
+    press_rows,
+    read_recording,
+    write_recording,
+)
+from app.runtime.api import SetIntentModel, intent_model_info
+from app.server.auth import State, Supervisor
+from app.server.intent_models import ModelRefused, check_model_for_runtime
+
+router = APIRouter(prefix="/api/intent", tags=["intent"])
+
+MAX_SAMPLES = 500_000  # ~2.3 h at 60 Hz
+_SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+@dataclass(frozen=True)
+class CollectionSettings:
+    """Where collection runs go and what the page uses as gaze. ``gaze_source`` is
+    'browser' (the page's mouse, on the page's clock: the demo's gaze source)."""
+
+    directory: Path = Path("recordings") / "intent"
+    gaze_source: str = "browser"
+    tracker: str = "browser mouse (demo gaze source)"
+    rate_hz: float = 60.0
+
+
+def collection_settings(request: Request) -> CollectionSettings:
+    """The app's settings (``app.state.intent_collection``), else the defaults."""
+    settings = getattr(request.app.state, "intent_collection", None)
+    return settings if isinstance(settings, CollectionSettings) else CollectionSettings()
+
+
+class CollectionRun(BaseModel):
+    """One run of the collection page: samples on the tracker's clock and press times
+    on the same clock; ``x_px``/``y_px`` are null where ``valid`` is false."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    participant: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")
+    tracker: str = Field(min_length=1, max_length=200)
+    rate_hz: float = Field(gt=0, le=2000)
+    screen: ScreenGeometryRecord
+    notes: str = Field("", max_length=2000)
+    t_s: list[float] = Field(min_length=1, max_length=MAX_SAMPLES)
+    x_px: list[float | None] = Field(max_length=MAX_SAMPLES)
+    y_px: list[float | None] = Field(max_length=MAX_SAMPLES)
+    valid: list[bool] = Field(max_length=MAX_SAMPLES)
+    presses_t_s: list[float] = Field(max_length=10_000)
+
+
+@router.get("/collection")
+def collection_source(request: Request) -> dict:
+    """The gaze source the collection page records from."""
+    s = collection_settings(request)
+    return {
+        "gaze_source": s.gaze_source,
+        "tracker": s.tracker,
+        "rate_hz": s.rate_hz,
+        "note": "" if s.gaze_source == "browser" else "server-side capture is not built yet",
+    }
+
+
+@router.post("/recordings", status_code=201)
+def save_recording(body: CollectionRun, request: Request, who: Supervisor) -> dict:
+    """Write one collection run as CSV + sidecar; 422 naming the problem, nothing written."""
+    s = collection_settings(request)
+    n = len(body.t_s)
+    if not (len(body.x_px) == len(body.y_px) == len(body.valid) == n):
+        raise HTTPException(422, f"t_s, x_px, y_px and valid must be equally long (t_s: {n})")
+    t = np.asarray(body.t_s, float)
+    nan = float("nan")
+    x = np.array([nan if v is None else v for v in body.x_px], float)
+    y = np.array([nan if v is None else v for v in body.y_px], float)
+    valid = np.asarray(body.valid, bool) & np.isfinite(x) & np.isfinite(y)
+    if n < 2:
+        raise HTTPException(422, "a collection run needs samples: got fewer than 2")
+    press, warnings = press_rows(t, np.asarray(body.presses_t_s, float))
+    now = dt.datetime.now(dt.UTC)
+    sidecar = RecordingSidecar(
+        tracker=body.tracker,
+        rate_hz=body.rate_hz,
+        clock="tracker",
+        screen=body.screen,
+        participant=body.participant,
+        date=now.strftime("%Y-%m-%dT%H:%M:%SZ"),
+        synthetic=False,
+        notes=body.notes,
+    )
+    name = f"{_SAFE.sub('_', body.participant)}_{now.strftime('%Y%m%dT%H%M%S_%fZ')}"
+    path = s.directory / f"{name}.csv"
+    try:
+        write_recording(path, t_s=t, x_px=x, y_px=y, valid=valid, press=press, sidecar=sidecar)
+    except RecordingError as exc:
+        raise HTTPException(422, str(exc)) from None
+    try:
+        warnings += labelling_warnings(read_recording(path))
+    except RecordingError as exc:  # e.g. no presses: saved, but it cannot train
+        warnings.append(str(exc))
+    return {
+        "csv": str(path),
+        "sidecar": str(path.with_suffix(".json")),
+        "n_samples": n,
+        "n_presses": int(press.sum()),
+        "warnings": warnings,
+        "saved_by": who,
+    }
+
+
+@router.get("/model")
+def active_model(state: State) -> dict:
+    """The active intent model, as the core reports it."""
+    return intent_model_info(state.runtime.snapshot())
+
+
+@router.put("/model")
+async def load_model(
+    request: Request,
+    state: State,
+    who: Supervisor,
+    name: Annotated[str, Query(max_length=200)] = "uploaded model",
+    resample: Annotated[bool, Query()] = False,
+) -> dict:
+    """Make a model file the active intent model (JSON body: the file's content)."""
+    text = await request.body()
+    before = intent_model_info(state.runtime.snapshot())
+    try:
+        check_model_for_runtime(text, before, resample=resample)
+    except ModelRefused as exc:
+        raise HTTPException(exc.status, str(exc)) from None
+    state.runtime.submit(SetIntentModel(model_json=text.decode("utf-8"), name=name, who=who))
+    for _ in range(100):  # the core swaps it at its next tick; wait for the snapshot to say so
+        info = intent_model_info(state.runtime.snapshot())
+        if info.get("generation", 0) != before.get("generation", 0):
+            if info.get("error"):
+                raise HTTPException(409, f"the core refused the model: {info['error']}")
+            return {"loaded": True, **info}
+        await asyncio.sleep(0.02)
+    raise HTTPException(504, "the core did not confirm the model within 2 s")

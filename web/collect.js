@@ -1,0 +1,166 @@
+// Intent-model data collection (SPEC 3). The gaze source here is the browser mouse (the
+// demo's gaze source): the page is the tracker, so samples and presses are both on its
+// own monotonic clock (performance.now, s). The run is saved at the end in one request
+// (POST /api/intent/recordings, supervisor/operator token) as CSV + JSON sidecar.
+(() => {
+  "use strict";
+  const params = new URLSearchParams(location.search);
+  const token = params.get("token") || sessionStorage.getItem("gg_token") || "";
+  if (token) sessionStorage.setItem("gg_token", token);
+  const el = (id) => document.getElementById(id);
+  const COLOURS = ["#e6194b", "#3cb44b", "#ffe119", "#4363d8", "#f58231", "#911eb4",
+                   "#46f0f0", "#f032e6", "#bcf60c"];
+  let source = null;
+  const run = { t: [], x: [], y: [], valid: [], presses: [] };
+  let mouse = null;  // last mouse position (page px) or null when outside
+  let timer = null;
+  let target = 12;
+  let busy = false;  // a number is moving to the centre
+  let numbers = [];
+  window.ggCollect = run;  // read-only view for tests and debugging
+
+  function say(text, error) {
+    const r = el("result");
+    r.hidden = false;
+    r.textContent = text;
+    r.classList.toggle("error", !!error);
+  }
+
+  async function loadSource() {
+    try {
+      const r = await fetch("/api/intent/collection", { cache: "no-store" });
+      source = await r.json();
+    } catch (e) {
+      el("source").textContent = "cannot reach the console: " + e;
+      el("start").disabled = true;
+      return;
+    }
+    el("source").textContent = `gaze source: ${source.tracker} (${source.gaze_source}, ` +
+      `${source.rate_hz} Hz)`;
+    el("auth").textContent = token ? "" : "open with ?token=... (the supervisor's or " +
+      "operator's token) to be allowed to save";
+    if (source.gaze_source !== "browser") {
+      el("start").disabled = true;
+      el("source").textContent += ": " + source.note;
+    }
+  }
+
+  function layout() {
+    const stage = el("stage");
+    stage.replaceChildren();
+    const w = innerWidth, h = innerHeight;
+    const order = [1, 2, 3, 4, 5, 6, 7, 8, 9].sort(() => Math.random() - 0.5);
+    numbers = [];
+    for (let i = 0; i < 3; i++) {
+      for (let j = 0; j < 3; j++) {
+        const k = numbers.length;
+        const x = w * (0.2 + 0.3 * j) + (Math.random() - 0.5) * 0.12 * w;
+        const y = h * (0.2 + 0.3 * i) + (Math.random() - 0.5) * 0.12 * h;
+        const d = document.createElement("div");
+        d.className = "num";
+        d.textContent = String(order[k]);
+        d.style.color = COLOURS[(order[k] - 1) % COLOURS.length];
+        d.style.left = `${x}px`;
+        d.style.top = `${y}px`;
+        stage.appendChild(d);
+        numbers.push({ x, y, div: d });
+      }
+    }
+  }
+
+  function sample() {
+    const t = performance.now() / 1000;
+    if (run.t.length && t <= run.t[run.t.length - 1]) return;  // strictly increasing
+    const ok = mouse !== null && document.visibilityState === "visible";
+    run.t.push(t);
+    run.x.push(ok ? mouse.x : null);
+    run.y.push(ok ? mouse.y : null);
+    run.valid.push(ok);
+  }
+
+  function press(tStamp) {
+    if (busy) return;
+    run.presses.push(tStamp);
+    el("count").textContent = String(run.presses.length);
+    // the number looked at (nearest the gaze) moves to the centre
+    if (mouse) {
+      let best = numbers[0], bestD = Infinity;
+      for (const n of numbers) {
+        const d = Math.hypot(n.x - mouse.x, n.y - mouse.y);
+        if (d < bestD) { best = n; bestD = d; }
+      }
+      best.div.classList.add("chosen");
+      best.div.style.left = `${innerWidth / 2}px`;
+      best.div.style.top = `${innerHeight / 2}px`;
+      for (const n of numbers) if (n !== best) n.div.style.opacity = "0.15";
+    }
+    busy = true;
+    setTimeout(() => {
+      busy = false;
+      if (run.presses.length >= target) finish();
+      else layout();
+    }, 1000);
+  }
+
+  async function finish() {
+    if (timer === null) return;
+    clearInterval(timer);
+    timer = null;
+    el("stage").hidden = true;
+    el("hud").hidden = true;
+    if (document.fullscreenElement) document.exitFullscreen().catch(() => {});
+    const num = (id) => (el(id).value === "" ? null : Number(el(id).value));
+    const body = {
+      participant: el("participant").value,
+      tracker: source.tracker,
+      rate_hz: source.rate_hz,
+      screen: { width_px: innerWidth, height_px: innerHeight, width_cm: num("width-cm"),
+                height_cm: num("height-cm"), distance_cm: num("distance-cm") },
+      notes: el("notes").value,
+      t_s: run.t, x_px: run.x, y_px: run.y, valid: run.valid, presses_t_s: run.presses,
+    };
+    say("saving...");
+    try {
+      const r = await fetch("/api/intent/recordings", {
+        method: "POST",
+        headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+        body: JSON.stringify(body),
+      });
+      const m = await r.json();
+      if (!r.ok) {
+        const detail = typeof m.detail === "string" ? m.detail : JSON.stringify(m.detail);
+        say(`not saved (${r.status}): ${detail}`, true);
+        return;
+      }
+      const warn = m.warnings.length ? "\nwarnings:\n- " + m.warnings.join("\n- ") : "";
+      say(`saved ${m.csv}\n(${m.n_samples} samples, ${m.n_presses} presses)${warn}`);
+    } catch (e) {
+      say("not saved: " + e, true);
+    }
+  }
+
+  el("setup").addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    target = Math.max(1, Number(el("presses").value) || 12);
+    el("setup").hidden = true;
+    el("result").hidden = true;
+    el("stage").hidden = false;
+    el("hud").hidden = false;
+    document.documentElement.requestFullscreen?.().catch(() => {});
+    layout();
+    timer = setInterval(sample, 1000 / source.rate_hz);
+  });
+  addEventListener("mousemove", (ev) => { mouse = { x: ev.clientX, y: ev.clientY }; });
+  document.addEventListener("mouseleave", () => { mouse = null; });
+  addEventListener("blur", () => { mouse = null; });
+  addEventListener("keydown", (ev) => {
+    if (timer === null) return;
+    if (ev.code === "Space" && !ev.repeat) {
+      ev.preventDefault();
+      press(ev.timeStamp / 1000);  // the event's time, on the samples' clock
+    } else if (ev.key === "Escape") {
+      finish();
+    }
+  });
+  loadSource();
+})();
