@@ -1,7 +1,10 @@
-// Intent-model data collection (SPEC 3). The gaze source here is the browser mouse (the
-// demo's gaze source): the page is the tracker, so samples and presses are both on its
-// own monotonic clock (performance.now, s). The run is saved at the end in one request
-// (POST /api/intent/recordings, supervisor/operator token) as CSV + JSON sidecar.
+// Intent-model data collection (SPEC 3). Two gaze sources (GET /api/intent/collection):
+// - "browser" (the demo's): the mouse is the gaze and the page is the tracker, so samples
+//   and presses are both on its own monotonic clock (performance.now, s); the run is
+//   saved at the end in one request (POST /api/intent/recordings);
+// - "server": the server records the configured eye tracker; the page only reports the
+//   presses, which the server stamps on the tracker's clock (/api/intent/collection/...).
+// Saving needs the supervisor's (or operator's) token.
 (() => {
   "use strict";
   const params = new URLSearchParams(location.search);
@@ -39,11 +42,26 @@
       `${source.rate_hz} Hz)`;
     el("auth").textContent = token ? "" : "open with ?token=... (the supervisor's or " +
       "operator's token) to be allowed to save";
-    if (source.gaze_source !== "browser") {
-      el("start").disabled = true;
-      el("source").textContent += ": " + source.note;
-    }
   }
+
+  async function post(path, body) {
+    const r = await fetch(path, {
+      method: "POST",
+      headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+      body: body === undefined ? undefined : JSON.stringify(body),
+    });
+    let m = {};
+    try { m = await r.json(); } catch (e) { m = { detail: String(e) }; }
+    if (!r.ok) {
+      const detail = typeof m.detail === "string" ? m.detail : JSON.stringify(m.detail);
+      throw new Error(`${r.status}: ${detail}`);
+    }
+    return m;
+  }
+
+  const num = (id) => (el(id).value === "" ? null : Number(el(id).value));
+  const screen = () => ({ width_px: innerWidth, height_px: innerHeight, width_cm: num("width-cm"),
+                          height_cm: num("height-cm"), distance_cm: num("distance-cm") });
 
   function layout() {
     const stage = el("stage");
@@ -80,8 +98,13 @@
 
   function press(tStamp) {
     if (busy) return;
-    run.presses.push(tStamp);
-    el("count").textContent = String(run.presses.length);
+    if (source.gaze_source === "server") {
+      post("/api/intent/collection/press").then((m) => run.presses.push(m.t_s))
+        .catch((e) => say("press not recorded: " + e.message, true));
+    } else {
+      run.presses.push(tStamp);
+    }
+    el("count").textContent = String(Number(el("count").textContent) + 1);
     // the number looked at (nearest the gaze) moves to the centre
     if (mouse) {
       let best = numbers[0], bestD = Infinity;
@@ -97,7 +120,7 @@
     busy = true;
     setTimeout(() => {
       busy = false;
-      if (run.presses.length >= target) finish();
+      if (Number(el("count").textContent) >= target) finish();
       else layout();
     }, 1000);
   }
@@ -109,46 +132,45 @@
     el("stage").hidden = true;
     el("hud").hidden = true;
     if (document.fullscreenElement) document.exitFullscreen().catch(() => {});
-    const num = (id) => (el(id).value === "" ? null : Number(el(id).value));
-    const body = {
-      participant: el("participant").value,
-      tracker: source.tracker,
-      rate_hz: source.rate_hz,
-      screen: { width_px: innerWidth, height_px: innerHeight, width_cm: num("width-cm"),
-                height_cm: num("height-cm"), distance_cm: num("distance-cm") },
-      notes: el("notes").value,
-      t_s: run.t, x_px: run.x, y_px: run.y, valid: run.valid, presses_t_s: run.presses,
-    };
     say("saving...");
     try {
-      const r = await fetch("/api/intent/recordings", {
-        method: "POST",
-        headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
-        body: JSON.stringify(body),
-      });
-      const m = await r.json();
-      if (!r.ok) {
-        const detail = typeof m.detail === "string" ? m.detail : JSON.stringify(m.detail);
-        say(`not saved (${r.status}): ${detail}`, true);
-        return;
-      }
+      const m = source.gaze_source === "server"
+        ? await post("/api/intent/collection/stop")
+        : await post("/api/intent/recordings", {
+          participant: el("participant").value, tracker: source.tracker,
+          rate_hz: source.rate_hz, screen: screen(), notes: el("notes").value,
+          t_s: run.t, x_px: run.x, y_px: run.y, valid: run.valid, presses_t_s: run.presses,
+        });
       const warn = m.warnings.length ? "\nwarnings:\n- " + m.warnings.join("\n- ") : "";
       say(`saved ${m.csv}\n(${m.n_samples} samples, ${m.n_presses} presses)${warn}`);
+      window.ggCollect.saved = m;
     } catch (e) {
-      say("not saved: " + e, true);
+      say("not saved (" + e.message + ")", true);
+      window.ggCollect.error = e.message;
     }
   }
 
-  el("setup").addEventListener("submit", (ev) => {
+  el("setup").addEventListener("submit", async (ev) => {
     ev.preventDefault();
     target = Math.max(1, Number(el("presses").value) || 12);
+    if (source.gaze_source === "server") {
+      try {
+        await post("/api/intent/collection/start", { participant: el("participant").value,
+          screen: screen(), notes: el("notes").value });
+      } catch (e) {
+        say("cannot start (" + e.message + ")", true);
+        return;
+      }
+    }
     el("setup").hidden = true;
     el("result").hidden = true;
     el("stage").hidden = false;
     el("hud").hidden = false;
     document.documentElement.requestFullscreen?.().catch(() => {});
     layout();
-    timer = setInterval(sample, 1000 / source.rate_hz);
+    // the browser source samples the mouse; a server source needs no page samples
+    timer = setInterval(source.gaze_source === "browser" ? sample : () => {},
+                        1000 / source.rate_hz);
   });
   addEventListener("mousemove", (ev) => { mouse = { x: ev.clientX, y: ev.clientY }; });
   document.addEventListener("mouseleave", () => { mouse = null; });

@@ -19,15 +19,18 @@ from __future__ import annotations
 import asyncio
 import datetime as dt
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from fastapi import APIRouter, HTTPException, Query, Request
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.controller.intent_model import ScreenGeometryRecord
+from app.devices.base import GazeSource
+from app.intent.capture import CaptureError, GazeCapture
 from app.intent.dataset import labelling_warnings
 from app.intent.recording import (
     RecordingError,
@@ -48,13 +51,16 @@ _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 @dataclass(frozen=True)
 class CollectionSettings:
-    """Where collection runs go and what the page uses as gaze. ``gaze_source`` is
-    'browser' (the page's mouse, on the page's clock: the demo's gaze source)."""
+    """Where collection runs go and where the gaze comes from: ``gaze_source`` is
+    'browser' (the page's mouse, on the page's clock: the demo's gaze source) or
+    'server' (``gaze_source_factory`` builds the configured tracker; the server records
+    it and stamps the page's presses on the tracker's clock, :mod:`app.intent.capture`)."""
 
     directory: Path = Path("recordings") / "intent"
-    gaze_source: str = "browser"
+    gaze_source: Literal["browser", "server"] = "browser"
     tracker: str = "browser mouse (demo gaze source)"
     rate_hz: float = 60.0
+    gaze_source_factory: Callable[[], GazeSource] | None = None
 
 
 def collection_settings(request: Request) -> CollectionSettings:
@@ -89,37 +95,41 @@ def collection_source(request: Request) -> dict:
         "gaze_source": s.gaze_source,
         "tracker": s.tracker,
         "rate_hz": s.rate_hz,
-        "note": "" if s.gaze_source == "browser" else "server-side capture is not built yet",
     }
 
 
-@router.post("/recordings", status_code=201)
-def save_recording(body: CollectionRun, request: Request, who: Supervisor) -> dict:
-    """Write one collection run as CSV + sidecar; 422 naming the problem, nothing written."""
-    s = collection_settings(request)
-    n = len(body.t_s)
-    if not (len(body.x_px) == len(body.y_px) == len(body.valid) == n):
-        raise HTTPException(422, f"t_s, x_px, y_px and valid must be equally long (t_s: {n})")
-    t = np.asarray(body.t_s, float)
-    nan = float("nan")
-    x = np.array([nan if v is None else v for v in body.x_px], float)
-    y = np.array([nan if v is None else v for v in body.y_px], float)
-    valid = np.asarray(body.valid, bool) & np.isfinite(x) & np.isfinite(y)
-    if n < 2:
+def _save_run(
+    s: CollectionSettings,
+    *,
+    t: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    valid: np.ndarray,
+    presses_t_s: np.ndarray,
+    participant: str,
+    tracker: str,
+    rate_hz: float,
+    screen: ScreenGeometryRecord,
+    notes: str,
+    who: str,
+) -> dict:
+    """Write one run as CSV + sidecar; 422 naming the problem, nothing written."""
+    if len(t) < 2:
         raise HTTPException(422, "a collection run needs samples: got fewer than 2")
-    press, warnings = press_rows(t, np.asarray(body.presses_t_s, float))
+    valid = valid & np.isfinite(x) & np.isfinite(y)
+    press, warnings = press_rows(t, presses_t_s)
     now = dt.datetime.now(dt.UTC)
     sidecar = RecordingSidecar(
-        tracker=body.tracker,
-        rate_hz=body.rate_hz,
+        tracker=tracker,
+        rate_hz=rate_hz,
         clock="tracker",
-        screen=body.screen,
-        participant=body.participant,
+        screen=screen,
+        participant=participant,
         date=now.strftime("%Y-%m-%dT%H:%M:%SZ"),
         synthetic=False,
-        notes=body.notes,
+        notes=notes,
     )
-    name = f"{_SAFE.sub('_', body.participant)}_{now.strftime('%Y%m%dT%H%M%S_%fZ')}"
+    name = f"{_SAFE.sub('_', participant)}_{now.strftime('%Y%m%dT%H%M%S_%fZ')}"
     path = s.directory / f"{name}.csv"
     try:
         write_recording(path, t_s=t, x_px=x, y_px=y, valid=valid, press=press, sidecar=sidecar)
@@ -132,11 +142,99 @@ def save_recording(body: CollectionRun, request: Request, who: Supervisor) -> di
     return {
         "csv": str(path),
         "sidecar": str(path.with_suffix(".json")),
-        "n_samples": n,
+        "n_samples": int(len(t)),
         "n_presses": int(press.sum()),
         "warnings": warnings,
         "saved_by": who,
     }
+
+
+@router.post("/recordings", status_code=201)
+def save_recording(body: CollectionRun, request: Request, who: Supervisor) -> dict:
+    """Save a run the page recorded itself (gaze source 'browser')."""
+    n = len(body.t_s)
+    if not (len(body.x_px) == len(body.y_px) == len(body.valid) == n):
+        raise HTTPException(422, f"t_s, x_px, y_px and valid must be equally long (t_s: {n})")
+    nan = float("nan")
+    return _save_run(
+        collection_settings(request),
+        t=np.asarray(body.t_s, float),
+        x=np.array([nan if v is None else v for v in body.x_px], float),
+        y=np.array([nan if v is None else v for v in body.y_px], float),
+        valid=np.asarray(body.valid, bool),
+        presses_t_s=np.asarray(body.presses_t_s, float),
+        participant=body.participant,
+        tracker=body.tracker,
+        rate_hz=body.rate_hz,
+        screen=body.screen,
+        notes=body.notes,
+        who=who,
+    )
+
+
+class CaptureStart(BaseModel):
+    """Start a server-side capture (gaze source 'server')."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    participant: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")
+    screen: ScreenGeometryRecord
+    notes: str = Field("", max_length=2000)
+
+
+@dataclass
+class _ActiveCapture:
+    capture: GazeCapture
+    meta: CaptureStart
+
+
+def _active(request: Request) -> _ActiveCapture:
+    active = getattr(request.app.state, "intent_capture", None)
+    if not isinstance(active, _ActiveCapture):
+        raise HTTPException(409, "no capture running: POST /api/intent/collection/start first")
+    return active
+
+
+@router.post("/collection/start", status_code=201)
+def capture_start(body: CaptureStart, request: Request, who: Supervisor) -> dict:
+    s = collection_settings(request)
+    if s.gaze_source != "server" or s.gaze_source_factory is None:
+        raise HTTPException(409, "the gaze source is the browser: the page records the gaze")
+    if isinstance(getattr(request.app.state, "intent_capture", None), _ActiveCapture):
+        raise HTTPException(409, "a capture is already running: stop it first")
+    capture = GazeCapture(s.gaze_source_factory())
+    try:
+        capture.start()
+    except Exception as exc:  # noqa: BLE001 - a tracker that will not connect, named
+        raise HTTPException(503, f"the gaze source did not start: {exc!r}") from None
+    request.app.state.intent_capture = _ActiveCapture(capture, body)
+    return {"started": True, "rate_hz": capture.rate_hz, "started_by": who}
+
+
+@router.post("/collection/press")
+def capture_press(request: Request, who: Supervisor) -> dict:
+    try:
+        return {"t_s": _active(request).capture.press()}
+    except CaptureError as exc:
+        raise HTTPException(409, str(exc)) from None
+
+
+@router.post("/collection/stop", status_code=201)
+def capture_stop(request: Request, who: Supervisor) -> dict:
+    active = _active(request)
+    request.app.state.intent_capture = None
+    t, x, y, valid, presses = active.capture.stop()
+    s = collection_settings(request)
+    out = _save_run(
+        s, t=t, x=x, y=y, valid=valid, presses_t_s=presses, participant=active.meta.participant,
+        tracker=s.tracker, rate_hz=active.capture.rate_hz, screen=active.meta.screen,
+        notes=active.meta.notes, who=who,
+    )  # fmt: skip
+    if active.capture.truncated:
+        out["warnings"].append("the capture reached its sample limit and stopped early")
+    if active.capture.error:
+        out["warnings"].append(active.capture.error)
+    return out
 
 
 @router.get("/model")
