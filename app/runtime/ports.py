@@ -62,6 +62,11 @@ class AssistPort(Protocol):
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3: ...
 
+    def note_rendered(self, force_device_n: Vec3) -> None:
+        """The force really rendered this tick (zero in the safe state), so the
+        controller's force-change limit starts from it."""
+        ...
+
     def assist_target(self, surface_world_m: Vec3, *, camera_world_m: Vec3 | None = None) -> Vec3:
         """The gazed surface point moved by the task's offset (grasping: about the ball's
         radius deeper; cutting: none), along the approach axis or, per the task preset,
@@ -89,9 +94,17 @@ class GazeResult:
 
 
 class GazePort(Protocol):
-    """Fixation filter + intent tracker + gaze targeter as the core sees them."""
+    """Fixation filter + intent tracker + gaze targeter as the core sees them.
+
+    ``tracking_lost(now_s)`` is SPEC 3's rule (the intent tracker's, one implementation:
+    :class:`app.controller.intent.TrackingLoss`) asked at the core's clock, so a tracker
+    that stops sending counts as lost too; ``tracking_loss_s`` is its limit."""
+
+    tracking_loss_s: float
 
     def push(self, sample: GazeSample) -> GazeResult: ...
+
+    def tracking_lost(self, now_s: float) -> bool: ...
 
     def target_world_m(
         self,
