@@ -140,8 +140,10 @@ def test_put_model_goes_through_the_core(client):
     info = r.json()
     assert info["loaded"] is True and info["name"] == "lab-2026" and info["synthetic"] is False
     assert client.get("/api/intent/model").json()["name"] == "lab-2026"
-    snap_flag = client.get("/api/status").json()
-    assert "synthetic" in json.dumps(snap_flag)
+    assert client.get("/api/status").json()["intent_model_synthetic"] is False
+    # a model file that does not say whether its data were simulated is not called real
+    r = client.put("/api/intent/model?name=old", content=_model_json(), headers=AUTH)
+    assert r.status_code == 200 and r.json()["synthetic"] is None
 
 
 def test_server_side_capture_from_a_gaze_source(client, tmp_path):

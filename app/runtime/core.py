@@ -44,6 +44,7 @@ from app.runtime.api import (
     OperatorInput,
     Rearm,
     ResetTrial,
+    SetIntentModel,
     SetOperator,
     SetParams,
     Snapshot,
@@ -55,6 +56,7 @@ from app.runtime.clock import TaskClock
 from app.runtime.columns import haptic_row
 from app.runtime.config import RuntimeConfig
 from app.runtime.gaze_task import GazeTask
+from app.runtime.intent_slot import IntentModelSlot
 from app.runtime.params import ParamSchema, default_schema
 from app.runtime.ports import ZERO3, AssistPort, AssistResult, GazePort, RecordSink
 from app.runtime.robot_task import RobotTask, finite3
@@ -134,7 +136,7 @@ class Core:
         self._assist = assist
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
-        self._intent_model_synthetic = intent_model_synthetic
+        self._intent = IntentModelSlot(gaze_pipeline, synthetic=intent_model_synthetic)
         sim = devices.sim
         self._world = sim.world if sim is not None else None
         self._monitor = sim.trial_monitor if sim is not None else None
@@ -334,6 +336,7 @@ class Core:
                 for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
             },
         }
+        extra["intent_model"] = self._intent.info
         seed = self._world.seed if self._world is not None else None
         if isinstance(seed, int | np.integer):
             extra["scene_seed"] = int(seed)  # the console rebuilds its scene on a change
@@ -365,7 +368,7 @@ class Core:
             faults=self.faults(),
             loops=self.loop_stats(),
             qpos=self._qpos(),
-            intent_model_synthetic=self._intent_model_synthetic,
+            intent_model_synthetic=self._intent.synthetic,
             extra=extra,
         )
 
@@ -521,6 +524,8 @@ class Core:
                 op.set_kind(cmd.kind)
                 if self.operator_kind != before:
                     self._event(now_s, "operator", cmd.who, f"{before} -> {self.operator_kind}")
+        elif isinstance(cmd, SetIntentModel):
+            self._event(now_s, *self._intent.apply(cmd))
         else:
             raise TypeError(f"unknown command type {type(cmd).__name__}")
 

@@ -114,6 +114,13 @@ class FakeGazePipeline:
         self._loss = TrackingLoss(tracking_loss_s)
         self.reset()
 
+    def intent_model_info(self) -> dict:
+        return {"name": None, "synthetic": None, "rate_hz": None, "unit": None,
+                "cv_auc": None, "gaze_rate_hz": None, "gaze_unit": None}  # fmt: skip
+
+    def set_intent_model(self, model_json: str) -> dict:
+        raise ValueError("the fake gaze pipeline has no intent model to replace")
+
     def reset(self) -> None:
         self._anchor: tuple[float, float] | None = None
         self._n = 0

@@ -120,6 +120,18 @@ class GazePort(Protocol):
 
     def reset(self) -> None: ...
 
+    def intent_model_info(self) -> dict:
+        """The active intent model (``IntentModel.describe()`` plus ``name``; empty
+        values when there is none) and ``gaze_rate_hz``/``gaze_unit``: what the tracker
+        is fed."""
+        ...
+
+    def set_intent_model(self, model_json: str) -> dict:
+        """Make a model file the active model (the window refills from empty) and return
+        the new :meth:`intent_model_info`; raise ``ValueError`` (the old model stays) if
+        it is invalid or not for this gaze rate and unit."""
+        ...
+
 
 class RecordSink(Protocol):
     """Where the core puts its records. Must never block: implementations buffer and

@@ -15,7 +15,7 @@ import logging
 import math
 from typing import Any
 
-from app.controller.intent import IntentTracker, TrackingLoss
+from app.controller.intent import IntentModel, IntentModelError, IntentTracker, TrackingLoss
 from app.devices.base import DepthCamera, GazeSample, GazeSource
 from app.runtime.ports import GazeResult, Vec3
 
@@ -57,23 +57,58 @@ class RealGazePipeline:
 
             intent_settings = IntentSettings()
         self._tracker = None
+        self._model = None
+        self._intent_settings = intent_settings
+        self._rate_hz = float(gaze.rate_hz)
+        self._unit = "deg" if self._geometry is not None else "px"
         self.has_model = intent_model is not None
         self.tracking_loss_s = float(intent_settings.tracking_loss_s)
         # SPEC 3's tracking-loss rule, one implementation: the intent tracker's (without a
         # model, the same rule on its own)
         self._loss = TrackingLoss(self.tracking_loss_s)
         if intent_model is not None:
-            unit = "deg" if self._geometry is not None else "px"
-            self._tracker = IntentTracker(
-                intent_model,
-                rate_hz=float(gaze.rate_hz),
-                window_s=intent_settings.window_s,
-                tracking_loss_s=intent_settings.tracking_loss_s,
-                restart_after_loss=intent_settings.restart_after_loss,
-                unit=unit,
-            )
+            self._tracker = self._make_tracker(intent_model)
+            self._model = intent_model
             self._loss = self._tracker.loss
         self._was_fixating = False
+
+    def _make_tracker(self, model: Any) -> IntentTracker:
+        """A tracker for ``model`` on this gaze stream; refuses (IntentModelError) a
+        model for another rate, unit or window length."""
+        s = self._intent_settings
+        if abs(float(model.window_s) - float(s.window_s)) > 1e-9:
+            raise IntentModelError(
+                f"intent model was trained on {model.window_s:g} s windows, the runtime uses "
+                f"{s.window_s:g} s (controller.intent.window_s)"
+            )
+        return IntentTracker(
+            model,
+            rate_hz=self._rate_hz,
+            window_s=s.window_s,
+            tracking_loss_s=s.tracking_loss_s,
+            restart_after_loss=s.restart_after_loss,
+            unit=self._unit,
+        )
+
+    def intent_model_info(self) -> dict:
+        """The active model (``IntentModel.describe()`` and a name) and what the gaze
+        stream gives the tracker (``gaze_rate_hz``, ``gaze_unit``)."""
+        m = self._model
+        info = {"name": None, "synthetic": None, "rate_hz": None, "unit": None, "cv_auc": None}
+        if m is not None:
+            info.update(m.describe())
+            info["name"] = m.metadata.get("name") or m.metadata.get("source") or "unnamed model"
+        info.update(gaze_rate_hz=self._rate_hz, gaze_unit=self._unit)
+        return info
+
+    def set_intent_model(self, model_json: str) -> dict:
+        """Swap in a model file; the old model stays if it is refused (the new window
+        fills from empty)."""
+        model = IntentModel.from_json(model_json)
+        tracker = self._make_tracker(model)  # raises on another rate or unit: nothing changed
+        self._model, self._tracker, self.has_model = model, tracker, True
+        self._loss = tracker.loss
+        return self.intent_model_info()
 
     def reset(self) -> None:
         self._fix.reset()

@@ -182,6 +182,7 @@ class SnapshotWriter:
                 "warnings": list(s.extra.get("warnings", ())),
                 "failure_reason": s.failure_reason,
                 "loops": [lp.name for lp in loops],
+                "intent_model": s.extra.get("intent_model"),
             }
         ).encode()[:TEXT_BYTES]
         f[o["text_len"]] = len(text)
@@ -314,6 +315,8 @@ class SnapshotReader:
         seed = one("scene_seed")
         if not math.isnan(seed):
             ex["scene_seed"] = int(seed)
+        if isinstance(meta.get("intent_model"), dict):
+            ex["intent_model"] = meta["intent_model"]
         return ex
 
     def close(self) -> None:

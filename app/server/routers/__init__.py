@@ -5,7 +5,7 @@ and one line in :data:`ROUTERS`."""
 
 from __future__ import annotations
 
-from app.server.routers import operator, params, safety, status, stream, trial
+from app.server.routers import intent, operator, params, safety, status, stream, trial
 
 ROUTERS = (
     status.router,
@@ -14,4 +14,5 @@ ROUTERS = (
     safety.router,
     operator.router,
     stream.router,
+    intent.router,
 )
