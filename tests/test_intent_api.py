@@ -12,10 +12,12 @@ from fastapi.testclient import TestClient
 
 from app.controller.intent import IntentModel
 from app.intent.recording import read_recording
+from app.runtime.api import intent_model_info
 from app.runtime.fakes import FakeGaze
 from app.runtime.local import InProcessRuntime
 from app.runtime.sim_setup import sim_device_factory, task_params
 from app.server.http_api import create_app
+from app.server.intent_panel import IntentModelPanel
 from app.server.routers.intent import CollectionSettings
 from app.sim.trial import build_sim_core
 
@@ -23,11 +25,22 @@ TOKEN = "intent-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
+def _sim_runtime():
+    devices = sim_device_factory("grasping", 0)
+    return InProcessRuntime(build_sim_core(devices, params=task_params("grasping")))
+
+
 @pytest.fixture(scope="module")
 def runtime():
-    devices = sim_device_factory("grasping", 0)
-    core = build_sim_core(devices, params=task_params("grasping"))
-    rt = InProcessRuntime(core)
+    rt = _sim_runtime()
+    yield rt
+    rt.close()
+
+
+@pytest.fixture()
+def own_runtime():
+    """A runtime of the test's own (its model is not one another test loaded)."""
+    rt = _sim_runtime()
     yield rt
     rt.close()
 
@@ -174,3 +187,45 @@ def test_server_side_capture_from_a_gaze_source(client, tmp_path):
     assert rec.t_s[rec.press_indices].tolist() == presses
     assert rec.t_s[0] > 777.0 and rec.sidecar.tracker == "fake tracker"
     assert rec.sidecar.rate_hz == 120.0
+
+
+class _Markdown:
+    def __init__(self, content=""):
+        self.content = content
+
+
+class _Upload:
+    def __init__(self, disabled):
+        self.disabled = disabled
+
+
+class _PanelGui:
+    def add_markdown(self, content):
+        return _Markdown(content)
+
+    def add_upload_button(self, label, *, disabled, mime_type):
+        return _Upload(disabled)
+
+
+def test_console_panel_shows_and_loads_the_model(own_runtime):
+    runtime = own_runtime
+    panel = IntentModelPanel(_PanelGui(), runtime)
+    assert panel.upload.disabled  # until its user is the supervisor
+    panel.refresh(runtime.snapshot())
+    assert "**SYNTHETIC** (simulated data), 60 Hz, px" in panel.info_md.content
+    good = _model_json(synthetic=False).encode()
+    assert not panel.load("lab.json", good, supervisor=False, who="viser:client1")
+    assert "only the supervisor" in panel.message_md.content
+    assert not panel.load("bad.json", b'{"format": "pickle"}', supervisor=True, who="viser:1")
+    assert "bad.json refused" in panel.message_md.content and "'format'" in panel.message_md.content
+    assert not panel.load("fast.json", _model_json(rate_hz=120.0).encode(), supervisor=True,
+                          who="viser:1")  # fmt: skip
+    assert "120 Hz" in panel.message_md.content
+    assert panel.load("lab.json", good, supervisor=True, who="viser:client1")
+    deadline = time.monotonic() + 10
+    while intent_model_info(runtime.snapshot())["name"] != "lab.json":
+        assert time.monotonic() < deadline, "the core did not take the model"
+        time.sleep(0.02)
+    panel.refresh(runtime.snapshot())
+    assert "intent model: **lab.json**" in panel.info_md.content
+    assert "recorded data, 60 Hz, px, CV AUC not measured" in panel.info_md.content

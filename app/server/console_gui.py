@@ -37,6 +37,7 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
+from app.server.intent_panel import IntentModelPanel
 
 
 @dataclass(frozen=True)
@@ -264,6 +265,10 @@ class ClientPanel:
             )
             self.preset.on_update(self._cb(self._preset_chosen))
             self._inputs += [self.mode, self.task, self.intent, self.preset]
+        with gui.add_folder("Intent model"):
+            self.intent_model = IntentModelPanel(gui, self._rt)
+            self.intent_model.upload.on_upload(self._cb(self._model_uploaded))
+            self._inputs.append(self.intent_model.upload)
         folders: dict[str, object] = {}
         for spec in sliders(self._schema):
             if spec.folder not in folders:
@@ -370,6 +375,10 @@ class ClientPanel:
             return
         self._send(SetParams(update=update, who=self._who()))
 
+    def _model_uploaded(self, ev) -> None:
+        f = ev.target.value
+        self.intent_model.load(f.name, f.content, supervisor=self.supervisor, who=self._who())
+
     def _preset_chosen(self, ev) -> None:
         if ev.client is None or self.preset.value not in self._presets:
             return
@@ -394,6 +403,7 @@ class ClientPanel:
         self.headline.content = headline_markdown(snap, supervisor=self.supervisor)
         self.status.content = status_markdown(snap, supervisor=self.supervisor)
         self.operator_md.content = operator_markdown(snap)
+        self.intent_model.refresh(snap)
         kind = operator_kind(snap)
         self.take_control.visible = kind == "simulated"
         self.hand_back.visible = kind == "person"
