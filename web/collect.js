@@ -131,6 +131,7 @@
     timer = null;
     el("stage").hidden = true;
     el("hud").hidden = true;
+    el("setup").hidden = false;  // ready for the next run
     if (document.fullscreenElement) document.exitFullscreen().catch(() => {});
     say("saving...");
     try {
@@ -153,6 +154,10 @@
   el("setup").addEventListener("submit", async (ev) => {
     ev.preventDefault();
     target = Math.max(1, Number(el("presses").value) || 12);
+    for (const k of ["t", "x", "y", "valid", "presses"]) run[k].length = 0;  // a new run
+    delete run.saved;
+    delete run.error;
+    el("count").textContent = "0";
     if (source.gaze_source === "server") {
       try {
         await post("/api/intent/collection/start", { participant: el("participant").value,

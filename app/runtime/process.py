@@ -51,6 +51,7 @@ from app.runtime.api import (
     OperatorInput,
     Rearm,
     ResetTrial,
+    SetIntentModel,
     SetOperator,
     SetParams,
     Snapshot,
@@ -76,6 +77,7 @@ COMMAND_TYPES = (
     Rearm,
     OperatorInput,
     SetOperator,
+    SetIntentModel,
 )
 
 
