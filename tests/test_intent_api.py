@@ -11,23 +11,24 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.controller.intent import IntentModel
+from app.devices.gaze.fake import FakeGaze
 from app.intent.recording import read_recording
 from app.runtime.api import intent_model_info
-from app.runtime.fakes import FakeGaze
 from app.runtime.local import InProcessRuntime
-from app.runtime.sim_setup import sim_device_factory, task_params
 from app.server.http_api import create_app
 from app.server.intent_panel import IntentModelPanel
 from app.server.routers.intent import CollectionSettings
-from app.sim.trial import build_sim_core
+from app.system.build import build_core, build_sim_devices
+from app.system.config import shipped_config
 
 TOKEN = "intent-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
 def _sim_runtime():
-    devices = sim_device_factory("grasping", 0)
-    return InProcessRuntime(build_sim_core(devices, params=task_params("grasping")))
+    cfg = shipped_config()
+    devices = build_sim_devices("grasping", 0)
+    return InProcessRuntime(build_core(devices, cfg))
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from app.devices.base import GazeSample
+from app.devices.gaze.fake import FakeGaze
 from app.intent.capture import CaptureError, GazeCapture
-from app.runtime.fakes import FakeGaze
 
 OFFSET_S = 5000.0  # the tracker's clock is not the server's
 

@@ -59,10 +59,12 @@ def _print_report(report: dict, *, header: str) -> None:
               f"{_fmt(f.get('dwell_brier'))})", file=out)  # fmt: skip
 
 
-def _gaze_config(args):
-    from app.gaze.config import load_gaze_config
+def _config(args):
+    """The runtime's gaze config and intent settings, from the system config."""
+    from app.system.cli_args import system_config_from_args
 
-    return load_gaze_config(args.config, args.set or ())
+    cfg = system_config_from_args(args)
+    return cfg.gaze, cfg.controller.intent
 
 
 def _warn(warnings) -> None:
@@ -75,10 +77,10 @@ def cmd_train(args) -> int:
     from app.intent.train import TrainingError, train_intent_model, write_model_files
 
     try:
-        cfg = _gaze_config(args)
+        gaze, isets = _config(args)
         run = train_intent_model(
-            args.recordings, unit=args.unit, stride=args.stride, gaze_config=cfg,
-            resample_hz=args.resample,
+            args.recordings, unit=args.unit, stride=args.stride, gaze_config=gaze,
+            intent_settings=isets, resample_hz=args.resample,
         )  # fmt: skip
         written = write_model_files(run, Path(args.output), overwrite=args.force)
     except (RecordingError, TrainingError, IntentModelError, ConfigError, OSError) as exc:
@@ -118,11 +120,12 @@ def cmd_evaluate(args) -> int:
     )
 
     try:
-        cfg = _gaze_config(args)
+        gaze, isets = _config(args)
         model = load_model_file(args.model)
         run = evaluate_intent_model(
-            model, args.recordings, stride=args.stride, gaze_config=cfg, resample=args.resample
-        )
+            model, args.recordings, stride=args.stride, gaze_config=gaze, intent_settings=isets,
+            resample=args.resample,
+        )  # fmt: skip
         if args.plot:
             write_reliability_png(
                 run.evaluation, Path(args.plot), title=plot_title(run, "held-out")
@@ -166,9 +169,9 @@ def cmd_simulate(args) -> int:
 def _common(p) -> None:
     p.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     p.add_argument("--stride", type=int, default=3, help="samples between windows (default 3)")
-    p.add_argument("--config", metavar="PATH", help="gaze config YAML (fixation filter, "
-                   "max_untracked_s); default: built-in")  # fmt: skip
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="gaze config override")
+    from app.system.cli_args import add_config_arguments
+
+    add_config_arguments(p)  # the runtime's gaze and controller.intent settings
 
 
 def register(subparsers) -> None:

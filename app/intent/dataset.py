@@ -20,13 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.config.controller import IntentSettings
 from app.controller.intent import IntentTracker
 from app.gaze.config import GazeConfig
 from app.gaze.fixation import FixationFilter
 from app.gaze.geometry import ScreenGeometry
 from app.intent.recording import Recording, RecordingError
 
-WINDOW_S = 2.0  # SPEC 3: the segment is the last round(2 s x rate) valid samples
+WINDOW_S = IntentSettings().window_s  # SPEC 3: the segment is round(2 s x rate) valid samples
 DEFAULT_STRIDE = 3
 LABEL_RULE = (
     "the round(2 s x rate) valid samples up to the row nearest each press are intent, all "
@@ -122,10 +123,13 @@ def recording_windows(
     unit: str = "px",
     stride: int = DEFAULT_STRIDE,
     gaze_config: GazeConfig | None = None,
+    intent_settings: IntentSettings | None = None,
     group: str | None = None,
 ) -> Windows:
     """Replay ``rec`` through the runtime's tracker and fixation filter (see the module
-    docstring); ``unit`` 'deg' needs the screen geometry in the sidecar."""
+    docstring) with the runtime's settings: ``gaze_config`` (the fixation filter) and
+    ``intent_settings`` (``controller.intent``: window, tracking-loss rule); ``unit``
+    'deg' needs the screen geometry in the sidecar."""
     if stride < 1:
         raise ValueError(f"stride = {stride!r}: must be >= 1")
     cfg = gaze_config if gaze_config is not None else GazeConfig()
@@ -135,11 +139,16 @@ def recording_windows(
             f"{rec.name}: unit deg needs the screen size in cm and the viewing distance in the "
             "sidecar (screen.width_cm, screen.height_cm, screen.distance_cm)"
         )
+    s = intent_settings if intent_settings is not None else IntentSettings()
     tracker = IntentTracker(
-        None, rate_hz=rec.rate_hz, window_s=WINDOW_S, tracking_loss_s=cfg.max_untracked_s
+        None,
+        rate_hz=rec.rate_hz,
+        window_s=s.window_s,
+        tracking_loss_s=s.tracking_loss_s,
+        restart_after_loss=s.restart_after_loss,
     )
     fixation = FixationFilter(cfg.fixation.to_config(), geometry=geometry)
-    labels = intent_labels(rec)
+    labels = intent_labels(rec, window_s=s.window_s)
     X, y, dwell, ts = [], [], [], []
     full = 0
     t, xs, ys, valid = rec.t_s, rec.x_px, rec.y_px, rec.valid

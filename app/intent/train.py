@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from app.config.controller import IntentSettings
 from app.controller.intent_model import (
     CrossValidationSummary,
     IntentModel,
@@ -29,7 +30,6 @@ from app.gaze.config import GazeConfig
 from app.intent.dataset import (
     DEFAULT_STRIDE,
     LABEL_RULE,
-    WINDOW_S,
     Windows,
     labelling_warnings,
     recording_windows,
@@ -77,7 +77,10 @@ class IntentRun:
 
 
 def load_recordings(
-    paths: Sequence[str | Path], *, gaze_config: GazeConfig, resample_hz: float | None = None
+    paths: Sequence[str | Path],
+    *,
+    intent_settings: IntentSettings,
+    resample_hz: float | None = None,
 ) -> tuple[list[Recording], list[str]]:
     """Read and check every recording (errors raise, doubtful labelling warns)."""
     if not paths:
@@ -88,7 +91,13 @@ def load_recordings(
         if resample_hz is not None and not np.isclose(rec.rate_hz, resample_hz, rtol=1e-6):
             rec = resample_recording(rec, resample_hz)
         warnings.extend(rec.warnings)
-        warnings.extend(labelling_warnings(rec, max_untracked_s=gaze_config.max_untracked_s))
+        warnings.extend(
+            labelling_warnings(
+                rec,
+                window_s=intent_settings.window_s,
+                max_untracked_s=intent_settings.tracking_loss_s,
+            )
+        )
         recs.append(rec)
     names = [r.name for r in recs]
     dup = sorted({n for n in names if names.count(n) > 1})
@@ -97,7 +106,7 @@ def load_recordings(
     return recs, warnings
 
 
-def common_rate_hz(recs: Sequence[Recording]) -> float:
+def common_rate_hz(recs: Sequence[Recording], *, window_s: float) -> float:
     """The rate all recordings share (nominal from the sidecars; estimates within 1 %)."""
     nominal = [r.rate_hz for r in recs if r.sidecar is not None]
     rate = (
@@ -106,8 +115,8 @@ def common_rate_hz(recs: Sequence[Recording]) -> float:
         else round(float(np.median([r.rate_hz for r in recs])), 3)
     )
     for r in recs:
-        if abs(r.rate_hz - rate) > 0.01 * rate or round(WINDOW_S * r.rate_hz) != round(
-            WINDOW_S * rate
+        if abs(r.rate_hz - rate) > 0.01 * rate or round(window_s * r.rate_hz) != round(
+            window_s * rate
         ):
             raise TrainingError(
                 f"{r.name} is at {r.rate_hz:g} Hz, the others at {rate:g} Hz: G3 depends on "
@@ -134,16 +143,20 @@ def _screen(recs: Sequence[Recording], warnings: list[str]) -> ScreenGeometryRec
 
 def windows_of(
     recs: Sequence[Recording], *, unit: str, stride: int, gaze_config: GazeConfig,
+    intent_settings: IntentSettings,
     groups: Sequence[str] | None = None,
 ) -> list[Windows]:  # fmt: skip
     out = []
     for k, rec in enumerate(recs):
         w = recording_windows(
             rec, unit=unit, stride=stride, gaze_config=gaze_config,
+            intent_settings=intent_settings,
             group=None if groups is None else groups[k],
         )  # fmt: skip
         if len(w.y) == 0:
-            raise TrainingError(f"{rec.name}: shorter than one {WINDOW_S:g} s window of valid gaze")
+            raise TrainingError(
+                f"{rec.name}: shorter than one {intent_settings.window_s:g} s window of valid gaze"
+            )
         out.append(w)
     return out
 
@@ -154,14 +167,19 @@ def train_intent_model(
     unit: str = "px",
     stride: int = DEFAULT_STRIDE,
     gaze_config: GazeConfig | None = None,
+    intent_settings: IntentSettings | None = None,
     resample_hz: float | None = None,
 ) -> IntentRun:
-    """Cross-validate, then fit on everything; the figures go in ``model.training``."""
+    """Cross-validate, then fit on everything; the figures go in ``model.training``.
+    ``gaze_config`` and ``intent_settings`` are the runtime's (``gaze``,
+    ``controller.intent`` of the system config): the windows are built as it builds them."""
     cfg = gaze_config if gaze_config is not None else GazeConfig()
-    recs, warnings = load_recordings(paths, gaze_config=cfg, resample_hz=resample_hz)
-    rate = common_rate_hz(recs)
+    isets = intent_settings if intent_settings is not None else IntentSettings()
+    recs, warnings = load_recordings(paths, intent_settings=isets, resample_hz=resample_hz)
+    rate = common_rate_hz(recs, window_s=isets.window_s)
     kind, groups = _groups(recs)
-    wins = windows_of(recs, unit=unit, stride=stride, gaze_config=cfg, groups=groups)
+    wins = windows_of(recs, unit=unit, stride=stride, gaze_config=cfg, intent_settings=isets,
+                      groups=groups)  # fmt: skip
     X = np.concatenate([w.X for w in wins])
     y = np.concatenate([w.y for w in wins])
     if np.unique(y).size < 2:
@@ -213,7 +231,7 @@ def train_intent_model(
     model = IntentModel(
         rate_hz=rate,
         unit=unit,
-        window_s=WINDOW_S,
+        window_s=isets.window_s,
         screen=screen,
         training=summary,
         metadata={
@@ -232,16 +250,24 @@ def evaluate_intent_model(
     *,
     stride: int = DEFAULT_STRIDE,
     gaze_config: GazeConfig | None = None,
+    intent_settings: IntentSettings | None = None,
     resample: bool = False,
 ) -> IntentRun:
     """Score a saved model on other recordings (rate and unit must match the model's
     unless ``resample``: then the recordings are resampled to the model's rate)."""
     cfg = gaze_config if gaze_config is not None else GazeConfig()
+    isets = intent_settings if intent_settings is not None else IntentSettings()
+    if abs(model.window_s - isets.window_s) > 1e-9:
+        raise TrainingError(
+            f"the model was trained on {model.window_s:g} s windows, the config says "
+            f"{isets.window_s:g} s (controller.intent.window_s)"
+        )
     target = model.rate_hz if resample else None
-    recs, warnings = load_recordings(paths, gaze_config=cfg, resample_hz=target)
+    recs, warnings = load_recordings(paths, intent_settings=isets, resample_hz=target)
     for r in recs:
         model.ensure_compatible(r.rate_hz, model.unit)
-    wins = windows_of(recs, unit=model.unit, stride=stride, gaze_config=cfg)
+    wins = windows_of(recs, unit=model.unit, stride=stride, gaze_config=cfg,
+                      intent_settings=isets)  # fmt: skip
     thr = None if model.training is None else model.training.dwell_threshold_s
     if thr is None:
         warnings.append("the model has no dwell threshold from training: no dwell baseline")
