@@ -1,28 +1,26 @@
-"""Browser tests of the intent workflow against the real console over the real
+"""Browser test of the intent workflow against the real console over the real
 (simulated) runtime process: the collection page with the mouse as gaze and space
-presses, the saved CSV matching the presses, and the console panel loading a model.
+presses, and the saved CSV matching the presses. (The console loading a model is tested
+over the real core in tests/test_intent_api.py: PUT /api/intent/model and the panel.)
 
 Screenshots go to $GAZEGUIDE_SCREENSHOT_DIR (default: a temp dir).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import socket
 import tempfile
-import time
 from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 
-from app.controller.intent import IntentModel
 from app.intent.recording import read_recording
-from app.runtime.process import start_demo_runtime
-from app.server.console import Console, ConsoleConfig
+from app.server.console import ConsoleConfig
+from app.system.config import shipped_config
+from app.system.runtime import build_console, start_runtime
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -60,9 +58,11 @@ def workdir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def console(workdir):
-    c = Console(
-        start_demo_runtime(task="grasping", seed=1),
-        config=ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=TOKEN),
+    cfg = shipped_config()  # the demo: every device simulated, the shipped intent model
+    c = build_console(
+        cfg,
+        start_runtime(cfg),
+        ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=TOKEN),
     ).start()
     yield c
     c.close()
@@ -149,51 +149,3 @@ def test_collection_page_records_mouse_gaze_and_presses(console, browser, workdi
     assert 30 < 1.0 / np.median(np.diff(rec.t_s)) < 70
     # and the recording trains (labels: 2 s of valid samples before each press)
     assert not any("first 2 s" in w for w in saved["warnings"]), saved["warnings"]
-
-
-def _lab_model() -> str:
-    rng = np.random.default_rng(4)
-    X = np.r_[rng.normal((20, 8, 60), 3, (80, 3)), rng.normal((300, 150, 50), 30, (80, 3))]
-    y = np.r_[np.ones(80, int), np.zeros(80, int)]
-    return IntentModel(rate_hz=60.0, metadata={"synthetic": False}).fit(X, y).to_json()
-
-
-def _intent_info(console) -> dict:
-    return httpx.get(console.api_url + "/api/intent/model", timeout=5.0).json()
-
-
-def test_console_panel_loads_a_model_file(console, browser, tmp_path):
-    assert _intent_info(console)["synthetic"] is True  # the shipped simulated-eye model
-    external: list[str] = []
-    page = new_page(browser, external, size=(1280, 900))
-    page.goto(console.viser_url)
-    try:
-        page.wait_for_function("document.body.innerText.includes('Intent model')")
-    finally:
-        page.screenshot(path=str(SHOTS / "console_intent_first.png"))
-    page.wait_for_function("document.body.innerText.includes('SYNTHETIC (simulated data)')")
-    page.screenshot(path=str(SHOTS / "console_intent_default.png"))
-    row = page.get_by_text("token", exact=True).locator(
-        "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
-    )
-    row.locator("input").fill(TOKEN)
-    page.get_by_role("button", name="Become supervisor").click()
-    page.get_by_text("supervisor", exact=True).first.wait_for()
-    model_file = tmp_path / "lab-2026.json"
-    model_file.write_text(_lab_model())
-    upload = page.locator("input[type=file]")
-    upload.set_input_files(str(model_file))
-    t_end = time.monotonic() + 30
-    while _intent_info(console).get("name") != "lab-2026.json":
-        assert time.monotonic() < t_end, "the core did not take the uploaded model"
-        time.sleep(0.1)
-    info = _intent_info(console)
-    assert info["synthetic"] is False and info["rate_hz"] == 60.0 and info["loaded_by"]
-    page.wait_for_function("document.body.innerText.includes('lab-2026.json')")
-    page.wait_for_function("document.body.innerText.includes('recorded data, 60 Hz, px')")
-    page.screenshot(path=str(SHOTS / "console_intent_loaded.png"))
-    assert external == [], f"the console fetched from the network: {external}"
-    # the API agrees, and the status no longer calls the model synthetic
-    s = httpx.get(console.api_url + "/api/status", timeout=5.0).json()
-    assert s["intent_model_synthetic"] is False
-    assert json.loads(model_file.read_text())["metadata"]["synthetic"] is False
