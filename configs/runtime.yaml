@@ -15,7 +15,7 @@ robot_boundary_update_min_s: 0.005  # extra command when the boundary moves onto
 stats_window: 2000            # periods kept per loop for the p99 shown
 recording:
   enabled: true
-  dir: recordings
+  dir: runs                   # <dir>/<study>/study.sqlite and the traces beside it
   flush_interval_s: 0.05      # a kill -9 loses at most this much (<= 0.1)
   queue_max_batches: 256
 realtime:

@@ -28,6 +28,7 @@ it lasts). In it the force is zero and the robot holds.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -68,6 +69,7 @@ log = logging.getLogger("app.runtime.core")
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
 MAX_QUEUED_COMMANDS = 1000
+SCENE_RECORD_PERIOD_S = 1.0 / 30.0  # simulation joint state in the recording (for replay)
 
 
 def device_clock(devices: DeviceSet) -> Callable[[], float]:
@@ -137,6 +139,7 @@ class Core:
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
         self._intent = IntentModelSlot(gaze_pipeline, synthetic=intent_model_synthetic)
+        self._next_scene_record_s = -math.inf
         sim = devices.sim
         self._world = sim.world if sim is not None else None
         self._monitor = sim.trial_monitor if sim is not None else None
@@ -298,6 +301,12 @@ class Core:
         self._safety.update(now_s)
         if self._recorder is not None:
             try:
+                if self._world is not None and now_s >= self._next_scene_record_s:
+                    # the scene state a replay needs (arm, ball, strip), at the console's rate
+                    self._next_scene_record_s = now_s + SCENE_RECORD_PERIOD_S
+                    q = self._qpos()
+                    if q is not None:
+                        self._recorder.scene((now_s, q.tolist()))
                 self._recorder.poll(now_s)
             except Exception as exc:  # noqa: BLE001
                 self._warn_once("recorder", f"recorder failed: {exc!r}")
@@ -320,6 +329,11 @@ class Core:
         warnings = []
         if gaze.stale:
             warnings.append(f"no valid gaze for more than {gaze.tracking_loss_s} s: confidence 0")
+        if not getattr(self._devices.haptic, "force_feedback", True):
+            warnings.append(
+                "the haptic device has no force feedback (position only): "
+                "guidance and the boundary are shown, not felt"
+            )
         warnings.extend(self._warned.values())
         extra = {
             "warnings": tuple(warnings),
@@ -489,10 +503,13 @@ class Core:
                 # same world, new trial: judged afresh (a decided monitor would end it)
                 self._monitor.reset(now_s)
             info = {
-                "seed": cmd.seed,
+                # the trial's scene seed: the new one, or the world's own
+                "seed": cmd.seed if cmd.seed is not None else self._scene_seed(),
                 "simulated": bool(self._devices.simulated),
                 "params": self._params.model_dump(),
             }
+            if cmd.study_trial_id is not None:  # the planned trial of the recorded study
+                info["trial_id"] = cmd.study_trial_id
             self._trial.start(now_s, cmd.who, info)
         elif isinstance(cmd, StopTrial):
             self._trial.close_if_running(now_s, "stopped", None, who=cmd.who)
@@ -547,6 +564,10 @@ class Core:
         if self._warned.get(key) != msg:
             log.warning(msg)
             self._warned[key] = msg
+
+    def _scene_seed(self) -> int | None:
+        seed = self._world.seed if self._world is not None else None
+        return int(seed) if isinstance(seed, int | np.integer) else None
 
     def _qpos(self) -> np.ndarray | None:
         w = self._world
