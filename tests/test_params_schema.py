@@ -165,7 +165,7 @@ class _Handle:
     def on_update(self, cb):
         self.cbs.append(cb)
 
-    on_click = on_update
+    on_click = on_upload = on_update
 
     def user_sets(self, value, client):
         self.value = value
@@ -208,6 +208,9 @@ class _Gui:
     def add_slider(self, label, min, max, step, initial_value, disabled=False):
         self.ranges[label] = (min, max)
         return self._add(label, initial_value, disabled)
+
+    def add_upload_button(self, label, disabled=False, mime_type="*/*"):
+        return self._add(label, None, disabled)
 
     def add_uplot(self, **kw):
         return self._add(f"plot{len(self.by_label)}")

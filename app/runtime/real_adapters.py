@@ -72,11 +72,12 @@ class RealGazePipeline:
             self._loss = self._tracker.loss
         self._was_fixating = False
 
-    def _make_tracker(self, model: Any) -> IntentTracker:
+    def _make_tracker(self, model: Any, *, check_window: bool = False) -> IntentTracker:
         """A tracker for ``model`` on this gaze stream; refuses (IntentModelError) a
-        model for another rate, unit or window length."""
+        model for another rate or unit, and with ``check_window`` (a loaded file) one
+        trained on another window length."""
         s = self._intent_settings
-        if abs(float(model.window_s) - float(s.window_s)) > 1e-9:
+        if check_window and abs(float(model.window_s) - float(s.window_s)) > 1e-9:
             raise IntentModelError(
                 f"intent model was trained on {model.window_s:g} s windows, the runtime uses "
                 f"{s.window_s:g} s (controller.intent.window_s)"
@@ -105,7 +106,7 @@ class RealGazePipeline:
         """Swap in a model file; the old model stays if it is refused (the new window
         fills from empty)."""
         model = IntentModel.from_json(model_json)
-        tracker = self._make_tracker(model)  # raises on another rate or unit: nothing changed
+        tracker = self._make_tracker(model, check_window=True)  # raises: nothing changed
         self._model, self._tracker, self.has_model = model, tracker, True
         self._loss = tracker.loss
         return self.intent_model_info()
