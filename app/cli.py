@@ -15,6 +15,7 @@ SUBCOMMAND_MODULES = (
     "app.study.cli",  # study plan, run, report, sweep, replay, supervise
     "app.system.devices_cli",  # devices list, devices check
     "app.devices.calibration.cli",  # calibrate camera|pane|workspace
+    "app.intent.cli",  # intent train, evaluate, simulate
 )
 
 
