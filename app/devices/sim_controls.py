@@ -41,10 +41,12 @@ class SteppedWorld(Protocol):
 
 class TrialMonitor(Protocol):
     """Success/failure detector of a simulated trial: ``update(t_s)`` returns None while
-    undecided, else ``(success, reason)``; ``reset(t_s)`` judges a new trial afresh."""
+    undecided, else ``(success, reason)``; ``reset(t_s)`` judges a new trial afresh;
+    ``extend_timeout(paused_s)`` leaves a pause (e-stop) out of the trial's timeout."""
 
     def update(self, t_s: float) -> tuple[bool, str | None] | None: ...
     def reset(self, t_s: float) -> None: ...
+    def extend_timeout(self, paused_s: float) -> None: ...
 
 
 class OperatorInputLike(Protocol):

@@ -33,7 +33,12 @@ __all__ = [
     "TunableParams",
 ]
 
-TrialState = Literal["idle", "running", "succeeded", "failed", "stopped"]
+# succeeded/failed: the verdict on the participant; stopped: a person stopped it;
+# paused: an e-stop stopped its clock (a re-arm resumes it); aborted: an e-stop or a
+# fault ended it (never the participant's failure)
+TrialState = Literal["idle", "running", "paused", "succeeded", "failed", "stopped", "aborted"]
+EStopTrialAction = Literal["pause", "abort"]
+RearmTrialAction = Literal["resume", "restart"]
 
 
 # ---- commands (console -> core), applied at a tick boundary -------------------------
@@ -75,12 +80,21 @@ class CountAttempt:
 
 @dataclass(frozen=True)
 class EStop:
+    """Zero force, robot holds, latched until :class:`Rearm`. A running trial is paused
+    (its clock stops; ``trial="pause"``, the default) or ended as ``aborted``."""
+
     who: str = "unknown"
+    trial: EStopTrialAction = "pause"
 
 
 @dataclass(frozen=True)
 class Rearm:
+    """Clear the e-stop and latched faults. A paused trial resumes (``trial="resume"``)
+    or is ended as ``aborted`` and the same scene starts again as a new trial
+    (``"restart"``)."""
+
     who: str = "unknown"
+    trial: RearmTrialAction = "resume"
 
 
 @dataclass(frozen=True)

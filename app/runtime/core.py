@@ -294,6 +294,10 @@ class Core:
         if self._monitor is not None and self._monitor_clock.due(now_s):
             self._run(self._monitor_clock, "monitor", self._monitor_step, now_s)
         self._safety.update(now_s)
+        latched = self._safety.latched_faults
+        if latched and self._trial.open:
+            # a fault ends the trial: recorded as aborted with the reason, not a failure
+            self._trial.abort(now_s, "fault: " + "; ".join(latched), who="core")
         if self._recorder is not None:
             try:
                 self._recorder.poll(now_s)
@@ -339,9 +343,9 @@ class Core:
                 for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
             },
         }
-        seed = self._world.seed if self._world is not None else None
-        if isinstance(seed, int | np.integer):
-            extra["scene_seed"] = int(seed)  # the console rebuilds its scene on a change
+        seed = self._scene_seed()
+        if seed is not None:
+            extra["scene_seed"] = seed  # the console rebuilds its scene on a change
         return Snapshot(
             t_s=self._now_s,
             simulated=bool(self._devices.simulated),
@@ -475,10 +479,21 @@ class Core:
     def _apply(self, cmd: Any, now_s: float) -> None:
         if isinstance(cmd, EStop):
             self._safety.engage_estop(now_s, cmd.who)
+            if cmd.trial == "abort":
+                self._trial.abort(now_s, f"e-stop by {cmd.who}", who=cmd.who)
+            else:
+                self._trial.pause(now_s, f"e-stop by {cmd.who}", who=cmd.who)
         elif isinstance(cmd, Rearm):
             self._safety.rearm()
             self._robot.restart_limiter()
-            self._event(now_s, "rearm", cmd.who, "")
+            self._event(now_s, "rearm", cmd.who, cmd.trial)
+            if self._trial.state == "paused" and cmd.trial == "restart":
+                self._trial.abort(now_s, "e-stop; restarted at re-arm", who=cmd.who)
+                self._start_trial(now_s, cmd.who, self._scene_seed())
+            elif self._trial.state == "paused":
+                paused_s = self._trial.resume(now_s, who=cmd.who)
+                if self._monitor is not None:
+                    self._monitor.extend_timeout(paused_s)  # paused time is not trial time
         elif isinstance(cmd, SetParams):
             # the same rule and ranges as the handle and the API checked (task preset)
             new = self._schema.apply(self._params, cmd.update)
@@ -487,28 +502,16 @@ class Core:
             self._params = new
             self._event(now_s, "params", cmd.who, repr(changes))
         elif isinstance(cmd, StartTrial):
-            self._trial.close_if_running(now_s, "stopped", "restarted", who=cmd.who)
-            if cmd.seed is not None and self._world is not None:
-                # a new scene: the world rebuilds itself (and its trial monitor)
-                self._reset_pipeline()
-                self._world.reset(seed=cmd.seed)
-            elif self._monitor is not None:
-                # same world, new trial: judged afresh (a decided monitor would end it)
-                self._monitor.reset(now_s)
-            info = {
-                "seed": cmd.seed,
-                "simulated": bool(self._devices.simulated),
-                "params": self._params.model_dump(),
-            }
-            self._trial.start(now_s, cmd.who, info)
+            self._trial.close_if_open(now_s, "stopped", "restarted", who=cmd.who)
+            self._start_trial(now_s, cmd.who, cmd.seed)
         elif isinstance(cmd, StopTrial):
-            self._trial.close_if_running(now_s, "stopped", None, who=cmd.who)
+            self._trial.close_if_open(now_s, "stopped", None, who=cmd.who)
         elif isinstance(cmd, MarkOutcome):
             self._trial.mark_outcome(now_s, cmd.success, cmd.reason, who=cmd.who)
         elif isinstance(cmd, CountAttempt):
             self._trial.count_attempt(now_s, cmd.who)
         elif isinstance(cmd, ResetTrial):
-            self._trial.close_if_running(now_s, "stopped", "reset", who=cmd.who)
+            self._trial.close_if_open(now_s, "stopped", "reset", who=cmd.who)
             self._reset_pipeline()
             if self._world is not None:
                 self._world.reset(seed=None)
@@ -533,6 +536,21 @@ class Core:
                     self._event(now_s, "operator", cmd.who, f"{before} -> {self.operator_kind}")
         else:
             raise TypeError(f"unknown command type {type(cmd).__name__}")
+
+    def _start_trial(self, now_s: float, who: str, seed: int | None) -> None:
+        if seed is not None and self._world is not None:
+            # a new scene (or the same one laid out again): the world rebuilds itself
+            self._reset_pipeline()
+            self._world.reset(seed=seed)
+        elif self._monitor is not None:
+            # same world, new trial: judged afresh (a decided monitor would end it)
+            self._monitor.reset(now_s)
+        info = {"seed": seed, "simulated": bool(self._devices.simulated)}
+        self._trial.start(now_s, who, {**info, "params": self._params.model_dump()})
+
+    def _scene_seed(self) -> int | None:
+        seed = getattr(self._world, "seed", None)
+        return int(seed) if isinstance(seed, int | np.integer) else None
 
     def _reset_pipeline(self) -> None:
         self._gaze.reset()

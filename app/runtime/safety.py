@@ -56,6 +56,11 @@ class SafeState:
         """The force last written to the haptic device (device frame, N)."""
         return self._force
 
+    @property
+    def latched_faults(self) -> tuple[str, ...]:
+        """The device and task faults latched until Rearm (not the e-stop)."""
+        return tuple(self._latched.values())
+
     def faults(self) -> tuple[str, ...]:
         out = []
         if self._estop:

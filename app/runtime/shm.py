@@ -23,7 +23,7 @@ from app.runtime.api import LoopStats, Snapshot
 
 TASKS = ("grasping", "cutting")
 MODES = ("none", "guidance", "boundary")
-TRIAL_STATES = ("idle", "running", "succeeded", "failed", "stopped")
+TRIAL_STATES = ("idle", "running", "succeeded", "failed", "stopped", "paused", "aborted")
 OPERATORS = ("simulated", "person")
 MAX_LOOPS = 6
 TEXT_BYTES = 8192

@@ -82,6 +82,10 @@ class TrialMonitor:
         self._contact_hit = False
         self.t0_s = float(t_s)
 
+    def extend_timeout(self, paused_s: float) -> None:
+        """A paused trial (e-stop): its paused time does not count towards the timeout."""
+        self.t0_s += max(0.0, float(paused_s))
+
     @property
     def reach_started_t_s(self) -> float:
         return self.world.operator.reach_start_s

@@ -417,6 +417,9 @@ class CurrentMonitor:
     def reset(self, t_s: float) -> None:
         self._world.monitor.reset(t_s)
 
+    def extend_timeout(self, paused_s: float) -> None:
+        self._world.monitor.extend_timeout(paused_s)
+
     def __getattr__(self, name: str):
         return getattr(self._world.monitor, name)
 
