@@ -139,11 +139,11 @@ def test_stream_sends_telemetry_and_answers_garbage(client):
         ws.send_json({"type": "operator_input", "gaze_x_px": 10, "gaze_y_px": 20})
         while (m := ws.receive_json())["type"] == "telemetry":
             pass
-        assert m == {"type": "error", "detail": "supervisor token required"}
+        assert m == {"type": "error", "detail": "operator or supervisor token required"}
         ws.send_json({"type": "auth", "token": TOKEN})
         while (m := ws.receive_json())["type"] == "telemetry":
             pass
-        assert m == {"type": "auth", "ok": True}
+        assert m == {"type": "auth", "ok": True, "role": "supervisor"}
         ws.send_json({"type": "operator_input", "gaze_x_px": 1e9})
         while (m := ws.receive_json())["type"] == "telemetry":
             pass

@@ -236,7 +236,9 @@ def test_console_mirrors_serves_and_frees_its_ports():
         assert c.mirror is not None and c.mirror.model.nbody > 2
         assert httpx.get(c.api_url + "/api/status").json()["simulated"] is True
         assert httpx.get(c.viser_url).status_code == 200
-        assert c.urls()["operator"].endswith("/operator?token=t")
+        # the operator's link carries the operator's token, never the supervisor's
+        assert c.urls()["operator"].endswith(f"/operator?token={c.operator_token}")
+        assert c.operator_token != c.token and "token=t&" not in c.urls()["operator"] + "&"
     finally:
         c.close()
         c.close()  # idempotent

@@ -332,6 +332,7 @@ class Core:
             "warnings": tuple(warnings),
             "holding": self.holding,
             "no_depth_count": gaze.no_depth_count,
+            "gaze_dropped_old": gaze.dropped_old_samples,
             "operator": self.operator_kind,
             "gaze_samples": gaze.samples_processed,
             "section_us": {
@@ -533,6 +534,7 @@ class Core:
                 before = self.operator_kind
                 op.set_kind(cmd.kind)
                 if self.operator_kind != before:
+                    self._gaze.switch_source(now_s)  # another eye: filters start afresh
                     self._event(now_s, "operator", cmd.who, f"{before} -> {self.operator_kind}")
         else:
             raise TypeError(f"unknown command type {type(cmd).__name__}")

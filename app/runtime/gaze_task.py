@@ -45,6 +45,8 @@ class GazeTask:
         self._stale = True
         self._target: tuple[float, float, float] | None = None
         self._no_depth_count = 0
+        self._last_t_s = -math.inf  # the newest sample pushed (or the source switch)
+        self._dropped_old = 0
 
     @property
     def samples_processed(self) -> int:
@@ -80,15 +82,35 @@ class GazeTask:
             return 0.0
         return g.confidence
 
+    @property
+    def dropped_old_samples(self) -> int:
+        """Samples older than the newest one pushed (or than a source switch): dropped,
+        never pushed (the filters need time order)."""
+        return self._dropped_old
+
     def reset(self) -> None:
         """A new scene or trial reset: the pipeline starts afresh, no target."""
         self._pipe.reset()
         self._target = None
         self._last_result = None
+        self._last_t_s = -math.inf
+
+    def switch_source(self, now_s: float) -> None:
+        """Another source of gaze from now on (a hand-over between the simulated eye and
+        a person): the filters and the gaze clock start afresh at ``now_s``; a sample of
+        the old source stamped before the switch is dropped. The target stays (the same
+        scene) until the new source fixates somewhere."""
+        self._pipe.reset()
+        self._last_result = None
+        self._last_t_s = now_s
 
     def step(self, now_s: float, *, tool_world_m: tuple | None) -> None:
         samples = self._devices.gaze.read_new()
-        for s in samples:
+        for s in sorted(samples, key=lambda g: g.t_s):
+            if not s.t_s >= self._last_t_s:  # older (or NaN): the filters need order
+                self._dropped_old += 1
+                continue
+            self._last_t_s = s.t_s
             self._push(s, tool_world_m)
         self._stale = self._pipe.tracking_lost(now_s)
 

@@ -1,13 +1,21 @@
-"""The console API's shared state and its supervisor check: every write needs
-``Authorization: Bearer <token>`` (401 otherwise); a WebSocket authenticates with an
-``auth`` message or ``?token=``."""
+"""The console API's shared state and its two roles.
+
+- the **supervisor** token: every write (parameters, trials, e-stop, re-arm) and the
+  operator's input too;
+- the **operator** token, for the participant's screen: operator input only (gaze,
+  stylus, close), hand-over (``POST /api/operator``) and saving intent-collection
+  recordings (:data:`Operator`). It never grants a supervisor write.
+
+A write needs ``Authorization: Bearer <token>`` (401 otherwise); a WebSocket
+authenticates with an ``auth`` message or ``?token=``. Reads (``/api/status``, the
+stream) need no token."""
 
 from __future__ import annotations
 
 import secrets
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from fastapi import Depends, Header, HTTPException, Request
@@ -25,33 +33,77 @@ class ApiState:
     camera: CameraSource
     broadcaster: TelemetryBroadcaster | None = None
     jpeg_cache: tuple | None = None
+    operator_token: str | None = None  # None: no operator role (supervisor only)
 
 
 def get_state(request: Request) -> ApiState:
     return request.app.state.api
 
 
+Role = Literal["supervisor", "operator"]
+
+
+def role_of(state: ApiState, presented: str | None) -> Role | None:
+    """The role a presented token grants (compared in constant time), or None."""
+    if not presented:
+        return None
+    p = str(presented)
+    if secrets.compare_digest(p, state.token):
+        return "supervisor"
+    if state.operator_token and secrets.compare_digest(p, state.operator_token):
+        return "operator"
+    return None
+
+
 def token_ok(state: ApiState, presented: str | None) -> bool:
-    return bool(presented) and secrets.compare_digest(str(presented), state.token)
+    """True for the supervisor's token only."""
+    return role_of(state, presented) == "supervisor"
+
+
+def _bearer(authorization: str | None) -> str | None:
+    if authorization and authorization.lower().startswith("bearer "):
+        return authorization[7:].strip()
+    return None
+
+
+def _who(request: Request, role: Role) -> str:
+    client = request.client.host if request.client else "?"
+    return f"api:{client}" if role == "supervisor" else f"operator:{client}"
 
 
 def require_supervisor(
     request: Request, authorization: Annotated[str | None, Header()] = None
 ) -> str:
-    """Dependency of every write: a valid bearer token, else 401."""
-    state = get_state(request)
-    presented = None
-    if authorization and authorization.lower().startswith("bearer "):
-        presented = authorization[7:].strip()
-    if not token_ok(state, presented):
+    """Dependency of every supervisor write: the supervisor's bearer token, else 401
+    (403 for the operator's token: it is known, but not allowed this)."""
+    role = role_of(get_state(request), _bearer(authorization))
+    if role == "operator":
+        raise HTTPException(
+            status_code=403, detail="the operator token may not do this: supervisor only"
+        )
+    if role is None:
         raise HTTPException(
             status_code=401,
             detail="supervisor token required: send 'Authorization: Bearer <token>'",
             headers={"WWW-Authenticate": "Bearer"},
         )
-    client = request.client.host if request.client else "?"
-    return f"api:{client}"
+    return _who(request, role)
+
+
+def require_operator(
+    request: Request, authorization: Annotated[str | None, Header()] = None
+) -> str:
+    """Dependency of the operator's writes: the operator's or the supervisor's token."""
+    role = role_of(get_state(request), _bearer(authorization))
+    if role is None:
+        raise HTTPException(
+            status_code=401,
+            detail="operator or supervisor token required: send 'Authorization: Bearer <token>'",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    return _who(request, role)
 
 
 Supervisor = Annotated[str, Depends(require_supervisor)]
+Operator = Annotated[str, Depends(require_operator)]
 State = Annotated[ApiState, Depends(get_state)]

@@ -50,6 +50,7 @@ class ConsoleConfig:
     viser_port: int = 8080
     api_port: int = 8000
     token: str | None = None
+    operator_token: str | None = None  # the operator screen's (default: random)
     publish_hz: float = 30.0
     poll_hz: float = 250.0
     gaze_scene_hz: float = 60.0  # gaze-only scene batches between frames; 0: with frames
@@ -67,6 +68,8 @@ class ConsoleConfig:
             port = getattr(self, name)
             if not (0 <= port <= 65535):
                 raise ValueError(f"{name} = {port}: must be in 0..65535")
+        if self.token and self.operator_token == self.token:
+            raise ValueError("the operator token must differ from the supervisor token")
         if self.viser_port == self.api_port and self.viser_port != 0:
             raise ValueError(f"viser_port and api_port must differ (both {self.api_port})")
         if not (1.0 <= self.publish_hz <= 120.0):
@@ -120,6 +123,7 @@ class Console:
         self.runtime = runtime
         self.config = config
         self.token = config.token or secrets.token_urlsafe(12)
+        self.operator_token = config.operator_token or secrets.token_urlsafe(12)
         self._owns_runtime = owns_runtime
         self._model_factory = model_factory
         self._scene = scene
@@ -174,6 +178,7 @@ class Console:
 
         app = create_app(
             token=self.token,
+            operator_token=self.operator_token,
             runtime=self.runtime,
             viser_url=self.viser_url,
             camera=self.camera_frame,
@@ -254,7 +259,7 @@ class Console:
     def urls(self) -> dict[str, str]:
         return {
             "console": self.viser_url,
-            "operator": f"{self.api_url}/operator?token={self.token}",
+            "operator": f"{self.api_url}/operator?token={self.operator_token}",
             "operator_view_only": f"{self.api_url}/operator",
             "api_docs": f"{self.api_url}/docs",
             "status": f"{self.api_url}/api/status",

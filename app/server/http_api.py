@@ -6,7 +6,8 @@ guide; the supervisor check in :mod:`app.server.auth`, the 422 answers in
 Handlers never touch controller or simulation state: reads come from the runtime's
 immutable snapshot and every write becomes a :class:`~app.runtime.api.Command` on the
 runtime's queue, applied at a tick boundary. Writes need ``Authorization: Bearer
-<token>`` (401 otherwise). A parameter value out of range is answered 422 naming the
+<token>`` (401 otherwise): the supervisor's, or for operator input and hand-over the
+operator's (:mod:`app.server.auth`). A parameter value out of range is answered 422 naming the
 field, the value and the allowed range, and nothing of that request is queued.
 
 OpenAPI docs at ``/docs`` (Swagger UI from local files, no CDN). The operator page
@@ -46,6 +47,7 @@ def _index_html(viser_url: str | None) -> str:
 def create_app(
     *,
     token: str,
+    operator_token: str | None = None,
     runtime: RuntimeHandle | None = None,
     runtime_factory: Callable[[], RuntimeHandle] | None = None,
     viser_url: str | None = None,
@@ -61,16 +63,25 @@ def create_app(
     ``runtime_factory`` (the app's lifespan starts it and closes it on shutdown).
     ``camera`` gives the latest (t_s, HxWx3 RGB) image (default: the runtime's);
     ``project`` maps a world point (m) to camera-image px for the overlays.
+    ``operator_token``: the operator role's token (operator input and hand-over only,
+    :mod:`app.server.auth`); None: no operator role.
     """
     if (runtime is None) == (runtime_factory is None):
         raise ValueError("give exactly one of runtime= or runtime_factory=")
     if not token:
         raise ValueError("a non-empty supervisor token is required")
+    if operator_token is not None and (not operator_token or operator_token == token):
+        raise ValueError("the operator token must be non-empty and differ from the supervisor's")
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         rt = runtime if runtime is not None else runtime_factory()
-        state = ApiState(rt, token, camera if camera is not None else rt.camera_frame)
+        state = ApiState(
+            rt,
+            token,
+            camera if camera is not None else rt.camera_frame,
+            operator_token=operator_token,
+        )
         state.broadcaster = TelemetryBroadcaster(
             rt,
             min_period_s=stream_min_period_s,

@@ -370,6 +370,7 @@ class SimWorld:
         out = self.eye.drain()
         if self.person is not None and self.person.samples:
             out.extend(self.person.drain())
+            out.sort(key=lambda g: g.t_s)  # a hand-back: the person's older ones first
         return out
 
     def robot_state(self) -> RobotState:

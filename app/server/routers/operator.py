@@ -9,7 +9,7 @@ from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.runtime.api import OperatorInput, OperatorKind, SetOperator
-from app.server.auth import State, Supervisor
+from app.server.auth import Operator, State
 
 router = APIRouter(prefix="/api", tags=["operator"])
 
@@ -47,13 +47,14 @@ class OperatorBody(BaseModel):
 
 
 @router.post("/operator")
-def set_operator(body: OperatorBody, state: State, who: Supervisor) -> dict:
-    """Who operates the simulation; the current kind is ``operator`` in the status."""
+def set_operator(body: OperatorBody, state: State, who: Operator) -> dict:
+    """Who operates the simulation (hand-over; operator or supervisor token); the
+    current kind is ``operator`` in the status."""
     state.runtime.submit(SetOperator(kind=body.kind, who=who))
     return {"queued": "operator", "kind": body.kind}
 
 
 @router.post("/operator_input")
-def operator_input(body: OperatorInputBody, state: State, who: Supervisor) -> dict:
+def operator_input(body: OperatorInputBody, state: State, who: Operator) -> dict:
     state.runtime.submit(body.to_command())
     return {"queued": "operator_input"}

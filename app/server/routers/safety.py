@@ -1,24 +1,46 @@
 """Safety: ``POST /api/estop`` (force to zero, robot holds, until re-armed) and
-``POST /api/rearm``."""
+``POST /api/rearm``. Both take an optional body saying what happens to the trial."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter
+from pydantic import BaseModel, ConfigDict, Field
 
-from app.runtime.api import EStop, Rearm
+from app.runtime.api import EStop, EStopTrialAction, Rearm, RearmTrialAction
 from app.server.auth import State, Supervisor
 
 router = APIRouter(prefix="/api", tags=["safety"])
 
 
+class EStopBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    trial: EStopTrialAction = Field(
+        "pause",
+        description="'pause': the running trial's clock stops until a re-arm (default); "
+        "'abort': the trial ends as aborted (not the participant's failure)",
+    )
+
+
+class RearmBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    trial: RearmTrialAction = Field(
+        "resume",
+        description="'resume': a paused trial runs on (default); 'restart': it ends as "
+        "aborted and the same scene starts again as a new trial",
+    )
+
+
 @router.post("/estop")
-def estop(state: State, who: Supervisor) -> dict:
+def estop(state: State, who: Supervisor, body: EStopBody | None = None) -> dict:
     """Emergency stop: force to zero, robot holds, until re-armed."""
-    state.runtime.submit(EStop(who=who))
-    return {"queued": "estop"}
+    action = (body or EStopBody()).trial
+    state.runtime.submit(EStop(who=who, trial=action))
+    return {"queued": "estop", "trial": action}
 
 
 @router.post("/rearm")
-def rearm(state: State, who: Supervisor) -> dict:
-    state.runtime.submit(Rearm(who=who))
-    return {"queued": "rearm"}
+def rearm(state: State, who: Supervisor, body: RearmBody | None = None) -> dict:
+    """Clear the e-stop and latched faults; a paused trial resumes or restarts."""
+    action = (body or RearmBody()).trial
+    state.runtime.submit(Rearm(who=who, trial=action))
+    return {"queued": "rearm", "trial": action}

@@ -11,7 +11,7 @@ from fastapi import APIRouter, WebSocket
 from pydantic import ValidationError
 from starlette.websockets import WebSocketDisconnect
 
-from app.server.auth import ApiState, token_ok
+from app.server.auth import ApiState, role_of
 from app.server.errors import describe_validation_errors
 from app.server.routers.operator import OperatorInputBody
 
@@ -19,8 +19,8 @@ router = APIRouter(prefix="/api", tags=["stream"])
 
 
 async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None:
-    """Messages from a browser. Anything malformed is answered with an error; only an
-    authenticated connection may send operator input."""
+    """Messages from a browser. Anything malformed is answered with an error; only a
+    connection authenticated as operator or supervisor may send operator input."""
     while True:
         raw = await ws.receive_text()
         try:
@@ -29,14 +29,17 @@ async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None
                 raise ValueError("expected a JSON object")
             kind = msg.get("type")
             if kind == "auth":
-                authed[0] = token_ok(state, msg.get("token"))
-                await ws.send_text(json.dumps({"type": "auth", "ok": authed[0]}))
+                role = role_of(state, msg.get("token"))
+                authed[0] = role is not None
+                await ws.send_text(json.dumps({"type": "auth", "ok": authed[0], "role": role}))
             elif kind == "ping":
                 await ws.send_text(json.dumps({"type": "pong", "t": msg.get("t")}))
             elif kind == "operator_input":
                 if not authed[0]:
                     await ws.send_text(
-                        json.dumps({"type": "error", "detail": "supervisor token required"})
+                        json.dumps(
+                            {"type": "error", "detail": "operator or supervisor token required"}
+                        )
                     )
                     continue
                 body = OperatorInputBody.model_validate(
@@ -55,11 +58,11 @@ async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None
 @router.websocket("/stream")
 async def stream(ws: WebSocket) -> None:
     """Telemetry JSON (~30 Hz, faster while the gaze moves). Send
-    ``{"type": "auth", "token": ...}`` (or connect with ``?token=``) to be allowed to send
-    ``{"type": "operator_input", ...}``."""
+    ``{"type": "auth", "token": ...}`` (or connect with ``?token=``; the operator's or the
+    supervisor's) to be allowed to send ``{"type": "operator_input", ...}``."""
     state: ApiState = ws.app.state.api
     await ws.accept()
-    authed = [token_ok(state, ws.query_params.get("token"))]
+    authed = [role_of(state, ws.query_params.get("token")) is not None]
     reader = asyncio.create_task(_ws_reader(ws, state, authed))
     bc = state.broadcaster
     version = 0
