@@ -14,8 +14,8 @@ robot_max_speed_m_s: 0.3      # and its speed limit
 robot_boundary_update_min_s: 0.005  # extra command when the boundary moves onto the held one
 stats_window: 2000            # periods kept per loop for the p99 shown
 recording:
-  enabled: true
-  dir: recordings
+  enabled: false              # on with `gazeguide demo --record STUDY`; off: no file written
+  dir: runs                   # the runs folder (relative to the working directory)
   flush_interval_s: 0.05      # a kill -9 loses at most this much (<= 0.1)
   queue_max_batches: 256
 realtime:

@@ -264,6 +264,7 @@ def test_process_keys_reach_the_real_time_process(tmp_path):
         None,
         _fake_devices()
         + [
+            "runtime.recording.enabled=true",
             f"runtime.recording.dir={rec}",
             "runtime.recording.flush_interval_s=0.02",
             "runtime.recording.queue_max_batches=64",

@@ -67,6 +67,7 @@ def test_process_runtime_end_to_end(tmp_path):
         device_factory=fake_device_factory,
         core_factory=fake_core_factory,
         runtime_config=cfg,
+        record=True,  # recording is off unless asked for
         recording_dir=str(tmp_path),
         frame_renderer_factory=FakeFrameRenderer,
     )

@@ -16,10 +16,12 @@ from app.config.base import ConfigModel
 
 
 class RecordingConfig(ConfigModel):
-    """Per-trial traces (Arrow IPC streams) and the SQLite index of studies and trials."""
+    """Per-trial traces (Arrow IPC streams while a trial runs, Parquet once it closed)
+    and the SQLite index of studies and trials. Off unless asked for (``demo --record``,
+    ``--set runtime.recording.enabled=true``): a run without it writes no file."""
 
-    enabled: bool = True
-    dir: str = "recordings"  # relative paths are relative to the working directory
+    enabled: bool = False
+    dir: str = "runs"  # the runs folder; relative paths are relative to the working directory
     flush_interval_s: float = Field(0.05, gt=0.0, le=0.1)  # crash window is <= this
     queue_max_batches: int = Field(256, ge=4, le=100_000)
 
@@ -54,7 +56,8 @@ class RuntimeConfig(ConfigModel):
     stats_window: int = Field(2000, ge=10, le=100_000)  # periods kept per loop for p99
     recording: RecordingConfig = Field(default_factory=RecordingConfig)
     realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
-    study: str = Field("default", min_length=1, max_length=100)
+    # a folder name under the runs folder: letters, digits, _ . - (no path)
+    study: str = Field("default", min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][\w.-]*$")
 
     @model_validator(mode="after")
     def _check_rates(self) -> RuntimeConfig:

@@ -105,7 +105,10 @@ class Core:
         recorder: RecordSink | None = None,
         intent_model_synthetic: bool = False,
         param_schema: ParamSchema | None = None,
+        first_trial_number: int = 1,
     ) -> None:
+        """``first_trial_number``: the number the first trial gets (a recorded study's
+        numbers continue across runs)."""
         self._devices = devices
         self._cfg = runtime_config if runtime_config is not None else RuntimeConfig()
         if param_schema is None:
@@ -172,7 +175,7 @@ class Core:
             event=self._event,
         )
         self._robot = RobotTask(devices.robot, c, recorder)
-        self._trial = TrialBook(recorder, self._event)
+        self._trial = TrialBook(recorder, self._event, first_number=first_trial_number)
         self._loops_cache: tuple[LoopStats, ...] | None = None
         self._loops_cache_t_s = 0.0
 

@@ -410,7 +410,8 @@ def read_trial(trial_dir: str | Path) -> dict[str, Any]:
 
 
 def to_parquet(trial_dir: str | Path) -> list[Path]:
-    """Convert a closed trial's Arrow streams to Parquet next to them."""
+    """Convert a closed trial's Arrow streams to Parquet, each replacing its stream: a
+    stream is kept once (the Parquet file is complete on disk before the stream goes)."""
     import pyarrow.parquet as pq
 
     d = Path(trial_dir)
@@ -419,6 +420,27 @@ def to_parquet(trial_dir: str | Path) -> list[Path]:
         src = d / f"{k}.arrows"
         if src.exists():
             dst = d / f"{k}.parquet"
-            pq.write_table(read_stream(src), dst)
+            part = d / f"{k}.parquet.part"
+            pq.write_table(read_stream(src), part)
+            part.replace(dst)
+            src.unlink()
             out.append(dst)
     return out
+
+
+def last_trial_number(root: str | Path, study: str) -> int:
+    """The highest trial number recorded for ``study`` under ``root`` (0 if none); reads
+    the index without creating it (no file appears where nothing was recorded)."""
+    path = Path(root) / "index.sqlite"
+    if not path.exists():
+        return 0
+    db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5.0)
+    try:
+        row = db.execute(
+            "SELECT MAX(trial_number) FROM trials WHERE study = ?", (study,)
+        ).fetchone()
+    except sqlite3.OperationalError:  # an index without the trials table yet
+        return 0
+    finally:
+        db.close()
+    return int(row[0] or 0)

@@ -22,17 +22,22 @@ OPEN_STATES = ("running", "paused")
 
 
 class TrialBook:
-    def __init__(self, recorder: RecordSink | None, event: EventFn) -> None:
+    def __init__(
+        self, recorder: RecordSink | None, event: EventFn, *, first_number: int = 1
+    ) -> None:
+        if first_number < 1:
+            raise ValueError(f"first_number = {first_number}: trial numbers start at 1")
         self._recorder = recorder
         self._event = event
         self.state: TrialState = "idle"
-        self.number = 0
+        self.number = first_number - 1  # the last trial's number (before the first: 0)
         self.attempts = 0
         self.failure_reason: str | None = None
         self._t0_s = 0.0
         self._t1_s: float | None = None
         self._paused_since_s: float | None = None
         self._paused_total_s = 0.0
+        self._started_here = False  # a trial of this run exists (to relabel)
 
     @property
     def running(self) -> bool:
@@ -56,6 +61,7 @@ class TrialBook:
 
     def start(self, now_s: float, who: str, info: dict) -> None:
         self.number += 1
+        self._started_here = True
         self.state = "running"
         self._t0_s, self._t1_s = now_s, None
         self._paused_since_s, self._paused_total_s = None, 0.0
@@ -107,7 +113,7 @@ class TrialBook:
         state: TrialState = "succeeded" if success else "failed"
         if self.open:
             self.close(now_s, state, reason, who=who)
-        elif self.number > 0:
+        elif self._started_here:
             self.state, self.failure_reason = state, reason
             self._event(now_s, "outcome", who, f"{state} {reason or ''}".strip())
 

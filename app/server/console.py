@@ -157,6 +157,16 @@ class Console:
         self.viser_server = viser.ViserServer(
             host=cfg.host, port=cfg.viser_port, label="gazeguide console", verbose=False
         )
+        got = self.viser_server.get_port()
+        if cfg.viser_port != 0 and got != cfg.viser_port:
+            # viser moves on to the next free port by itself; a console where nobody
+            # expects it is worse than a clear refusal
+            self.viser_server.stop()
+            self.viser_server = None
+            raise RuntimeError(
+                f"the console port {cfg.viser_port} is busy (viser would have moved to "
+                f"{got}): stop what listens there or choose another port"
+            )
         self.dispatch = ViserDispatcher(self.viser_server.get_event_loop())
         self.viser_server.on_client_connect(self._client_connected)
         self.viser_server.on_client_disconnect(self._client_disconnected)

@@ -136,6 +136,7 @@ def build_core(
     params: TunableParams | None = None,
     recorder: Any = None,
     intent_model: Any = None,
+    first_trial_number: int = 1,
 ) -> Core:
     """The runtime core over ``devices``: the real controller and gaze pipeline from
     ``cfg``; the simulation's synthetic intent model when the gaze is the simulated eye
@@ -156,12 +157,21 @@ def build_core(
         param_schema=param_schema(cfg),
         recorder=recorder,
         intent_model_synthetic=synthetic,
+        first_trial_number=first_trial_number,
     )
 
 
 def core_factory(
-    cfg: SystemConfig, devices: DeviceSet, *, runtime_config, params, recorder
+    cfg: SystemConfig,
+    devices: DeviceSet,
+    *,
+    runtime_config,
+    params,
+    recorder,
+    first_trial_number: int = 1,
 ) -> Core:
     """``start_runtime``'s core factory (``functools.partial(core_factory, cfg)``);
     ``runtime_config`` is ``cfg.runtime``, handed over by the core process."""
-    return build_core(devices, cfg, params=params, recorder=recorder)
+    return build_core(
+        devices, cfg, params=params, recorder=recorder, first_trial_number=first_trial_number
+    )

@@ -34,8 +34,20 @@ def register(subparsers) -> None:
     )
     add_config_arguments(demo)
     _console_arguments(demo)
-    demo.add_argument("--task", choices=("grasping", "cutting"), default=None)
-    demo.add_argument("--seed", type=int, default=None, help="scene seed of the first trial")
+    _record_argument(demo)
+    demo.add_argument(
+        "--task",
+        choices=("grasping", "cutting"),
+        default=None,
+        help="the task the demo starts with (default: runtime.task, grasping)",
+    )
+    demo.add_argument(
+        "--seed",
+        type=seed_int,
+        default=None,
+        help="scene seed of the first trial, 0..2^31-1 (default: sim.seed); each next "
+        "trial takes the next seed",
+    )
     demo.add_argument(
         "--no-loop",
         action="store_true",
@@ -52,6 +64,7 @@ def register(subparsers) -> None:
     )
     add_config_arguments(serve)
     _console_arguments(serve)
+    _record_argument(serve)
     serve.set_defaults(func=run_serve)
 
     trial = subparsers.add_parser(
@@ -68,18 +81,90 @@ def register(subparsers) -> None:
         action="store_true",
         help="assistance without intent adjustment (guidance gain 1, the task's boundary)",
     )
-    trial.add_argument("--seed", type=int, default=0, help="trial seed (layout, noise)")
-    trial.add_argument("--participant", type=int, default=None, help="simulated participant")
-    trial.add_argument("--headless", action="store_true", help="no console (the only mode)")
-    trial.add_argument("--json", action="store_true", help="print one JSON object")
+    trial.add_argument(
+        "--seed", type=seed_int, default=0, help="trial seed, 0..2^31-1 (layout, noise)"
+    )
+    trial.add_argument(
+        "--participant",
+        type=seed_int,
+        default=None,
+        help="simulated participant id, 0..2^31-1 (their eye and hand traits; default: "
+        "sim.participant, else the seed)",
+    )
+    trial.add_argument(
+        "--headless",
+        action="store_true",
+        help="accepted for scripts: a trial always runs without a console or window, on "
+        "a simulated clock as fast as the CPU allows",
+    )
+    trial.add_argument("--json", action="store_true", help="print one JSON object: " + JSON_KEYS)
     trial.set_defaults(func=run_trial_command)
+
+
+JSON_KEYS = (
+    "task, assist, intent_adjusted, seed, participant; success (bool) and failure_reason "
+    "(null, or timeout / ball_dropped / obstacle_disturbed / surroundings_hit / ...); "
+    "time_s = the task time, from the start of the simulated operator's reach to the "
+    "trial's decision (the scan of the scene before the reach is not counted); "
+    "sim_time_s = the whole simulated trial, scan included; wall_time_s = the real time "
+    "it took; attempts = closes of the gripper or scissors; all SIMULATION"
+)
+
+
+def seed_int(text: str) -> int:
+    """An argparse type: an integer in 0..2^31-1 (a seed or an id)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 0 <= v < 2**31:
+        raise argparse.ArgumentTypeError(f"{v} is out of range: use 0..{2**31 - 1}")
+    return v
+
+
+def port_int(text: str) -> int:
+    """An argparse type: a TCP port, 1..65535."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 1 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"port {v} is out of range: use 1..65535")
+    return v
 
 
 def _console_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8080, help="viser console port (default 8080)")
-    p.add_argument("--api-port", type=int, default=8000, help="HTTP API port (default 8000)")
-    p.add_argument("--token", default=None, help="supervisor token (default: random)")
+    p.add_argument("--port", type=port_int, default=8080, help="viser console port (default 8080)")
+    p.add_argument(
+        "--api-port",
+        type=port_int,
+        default=8000,
+        help="HTTP API and operator screen port (default 8000)",
+    )
+    p.add_argument(
+        "--token",
+        default=None,
+        help="supervisor token: every write and the console's controls (default: random)",
+    )
+    p.add_argument(
+        "--operator-token",
+        default=None,
+        help="the operator screen's token: operator input and hand-over only (default: random)",
+    )
+
+
+def _record_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--record",
+        nargs="?",
+        const="default",
+        default=None,
+        metavar="STUDY",
+        help="record every trial into the study STUDY (default name: default) under the "
+        "runs folder runtime.recording.dir (default ./runs); trial numbers continue "
+        "across runs of a study. Without it nothing is written to disk",
+    )
 
 
 def _load(args, command: str, extra_overrides: list[str] = ()) -> SystemConfig | None:
@@ -95,8 +180,42 @@ def _console_config(args):
     from app.server.console import ConsoleConfig
 
     return ConsoleConfig(
-        host=args.host, viser_port=args.port, api_port=args.api_port, token=args.token
+        host=args.host,
+        viser_port=args.port,
+        api_port=args.api_port,
+        token=args.token,
+        operator_token=args.operator_token,
     )
+
+
+def _record_overrides(args) -> list[str]:
+    if args.record is None:
+        return []
+    return ["runtime.recording.enabled=true", f"runtime.study={args.record}"]
+
+
+def _port_busy(host: str, port: int) -> bool:
+    import socket
+
+    with socket.socket() as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            return True
+    return False
+
+
+def _busy_ports_message(args) -> str | None:
+    for name, port, flag in (
+        ("console", args.port, "--port"),
+        ("API", args.api_port, "--api-port"),
+    ):
+        if _port_busy(args.host, port):
+            return (
+                f"the {name} port {port} on {args.host} is busy (another program, or "
+                f"another gazeguide, listens there): stop it or choose another with {flag}"
+            )
+    return None
 
 
 def run_demo(args) -> int:
@@ -105,7 +224,7 @@ def run_demo(args) -> int:
         extra.append(f"runtime.task={args.task}")
     if args.seed is not None:
         extra.append(f"sim.seed={args.seed}")
-    cfg = _load(args, "demo", extra)
+    cfg = _load(args, "demo", extra + _record_overrides(args))
     if cfg is None:
         return 2
     if not cfg.devices.all_sim:
@@ -119,7 +238,7 @@ def run_demo(args) -> int:
 
 
 def run_serve(args) -> int:
-    cfg = _load(args, "serve")
+    cfg = _load(args, "serve", _record_overrides(args))
     if cfg is None:
         return 2
     label = " (SIMULATION)" if cfg.devices.any_sim else ""
@@ -134,6 +253,10 @@ def _serve(args, cfg: SystemConfig, *, banner: str, trial_loop: bool = False) ->
         console_cfg = _console_config(args)
     except ValueError as exc:
         print(f"{banner}: {exc}", file=sys.stderr)
+        return 2
+    busy = _busy_ports_message(args)
+    if busy is not None:
+        print(f"{banner}: {busy}", file=sys.stderr)
         return 2
     stop = threading.Event()
 
@@ -161,6 +284,8 @@ def _serve(args, cfg: SystemConfig, *, banner: str, trial_loop: bool = False) ->
             print(f"  operator screen:                {urls['operator']}", flush=True)
             print(f"  API docs:                       {urls['api_docs']}", flush=True)
             print(f"  supervisor token:               {console.token}", flush=True)
+            print(f"  operator token (operator only): {console.operator_token}", flush=True)
+            print(f"  recording:                      {_recording_line(cfg)}", flush=True)
             print("  Ctrl-C to stop", flush=True)
             loop = TrialLoop(runtime, first_seed=cfg.sim.seed) if trial_loop else None
             while not stop.wait(0.2):
@@ -173,6 +298,13 @@ def _serve(args, cfg: SystemConfig, *, banner: str, trial_loop: bool = False) ->
             signal.signal(s, h)
     print("stopped", flush=True)
     return 0
+
+
+def _recording_line(cfg: SystemConfig) -> str:
+    rec = cfg.runtime.recording
+    if not rec.enabled:
+        return "off (nothing is written; --record STUDY keeps the trials)"
+    return f"on: study {cfg.runtime.study!r} under {os.path.abspath(rec.dir)}"
 
 
 def run_trial_command(args: argparse.Namespace) -> int:

@@ -22,8 +22,17 @@ def start_runtime(
 ) -> RuntimeProcessHandle:
     """The core process for ``cfg`` (devices, controller, gaze, runtime sections), its
     recorder (``runtime.recording``, study ``runtime.study``) and, when the scene is
-    simulated, the camera image rendered console-side. ``kw`` goes to
+    simulated, the camera image rendered console-side. When recording, the first trial's
+    number follows the study's last recorded one. ``kw`` goes to
     :func:`app.runtime.process.start_runtime` (``keep_periods``, ``start_timeout_s``)."""
+    rec = cfg.runtime.recording
+    record = rec.enabled if record is None else record
+    first = 1
+    if record:
+        from app.runtime.recorder import last_trial_number
+
+        # a recorded study's trial numbers continue across runs
+        first = last_trial_number(recording_dir or rec.dir, cfg.runtime.study) + 1
     frames = None
     if cfg.devices.any_sim:
         from app.sim.frames import SimFrameRenderer
@@ -31,7 +40,7 @@ def start_runtime(
         frames = functools.partial(SimFrameRenderer, cfg.runtime.task, cfg.sim.seed)
     return start_core_process(
         device_factory=functools.partial(build_devices, cfg, trial_monitor=trial_monitor),
-        core_factory=functools.partial(core_factory, cfg),
+        core_factory=functools.partial(core_factory, cfg, first_trial_number=first),
         runtime_config=cfg.runtime,
         params=initial_params(cfg),
         param_schema=param_schema(cfg),
