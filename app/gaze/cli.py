@@ -144,6 +144,14 @@ def cmd_detect(args: argparse.Namespace) -> int:
         print(f"gazeguide gaze detect: error: {args.input}: {exc}", file=sys.stderr)
         return 2
     names = LABEL_NAMES
+    score = None
+    if args.truth_column:
+        try:
+            truth = read_truth_column(Path(args.input), args.truth_column)
+        except InputError as exc:
+            print(f"gazeguide gaze detect: error: {args.input}: {exc}", file=sys.stderr)
+            return 2
+        score = truth_agreement([names[c] for c in result.labels.tolist()], truth)
     try:
         with open(args.output, "w", newline="") as fh:
             fh.write("t_s,label\n")
@@ -166,19 +174,77 @@ def cmd_detect(args: argparse.Namespace) -> int:
         f"end to end {n / max(t3 - t0, 1e-9):,.0f} samples/s",
         file=sys.stderr,
     )
+    if score is not None:
+        print(f"against {args.truth_column!r}: {score}", file=sys.stderr)
     return 0
+
+
+def read_truth_column(path: Path, column: str) -> list[str]:
+    """The ``column`` of a gaze CSV, one entry per data row (blank lines skipped, as
+    :func:`read_recording` does)."""
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        reader = csv.reader(fh)
+        names = [h.strip() for h in next(reader)]
+        if column not in names:
+            raise InputError(f"line 1: no column {column!r} to score against (got {names})")
+        i = names.index(column)
+        return [
+            row[i].strip().lower()
+            for row in reader
+            if row and not (len(row) == 1 and not row[0].strip())
+        ]
+
+
+def truth_agreement(labels: list[str], truth: list[str]) -> str:
+    """How often the labels match the truth, overall and per true class ('blink' counts
+    as 'lost'): a line for stderr."""
+    truth = ["lost" if t == "blink" else t for t in truth]
+    hits = [a == b for a, b in zip(labels, truth, strict=True)]
+    parts = [f"{100.0 * sum(hits) / max(len(hits), 1):.1f}% of {len(hits)} samples agree"]
+    for cls in sorted(set(truth)):
+        idx = [k for k, t in enumerate(truth) if t == cls]
+        got = sum(hits[k] for k in idx)
+        parts.append(f"{cls} {100.0 * got / len(idx):.1f}% (n={len(idx)})")
+    return "; ".join(parts)
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
     from app.gaze.synthetic import PROFILES, TRUE_BLINK, TRUE_FIXATION, generate_recording
 
+    if not (0.0 < args.duration_s <= 3600.0):
+        print(
+            f"gazeguide gaze synth: error: --duration-s {args.duration_s}: use 0 < s <= 3600",
+            file=sys.stderr,
+        )
+        return 2
+    if not (0 <= args.seed < 2**31):
+        print(f"gazeguide gaze synth: error: --seed {args.seed}: use 0..2^31-1", file=sys.stderr)
+        return 2
     try:
         rec = generate_recording(PROFILES[args.profile], duration_s=args.duration_s, seed=args.seed)
     except ValueError as exc:
         print(f"gazeguide gaze synth: error: {exc}", file=sys.stderr)
         return 2
-    names = {TRUE_FIXATION: "fixation", TRUE_BLINK: "blink"}
-    with open(args.output, "w", newline="") as fh:
+    try:
+        _write_synth(args.output, rec, {TRUE_FIXATION: "fixation", TRUE_BLINK: "blink"})
+    except OSError as exc:
+        print(
+            f"gazeguide gaze synth: error: cannot write {args.output}: {exc.strerror}",
+            file=sys.stderr,
+        )
+        return 2
+    g = rec.geometry
+    print(
+        f"gaze synth: SIMULATED recording, {rec.t_s.size} samples ({args.profile}, seed "
+        f"{args.seed}); screen {g.width_px}x{g.height_px} px, {g.width_cm}x{g.height_cm} cm at "
+        f"{g.distance_cm} cm",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _write_synth(output: str, rec, names: dict) -> None:
+    with open(output, "w", newline="") as fh:
         fh.write("t_s,x_px,y_px,left_valid,right_valid,true_label\n")
         for t, x, y, lv, rv, c in zip(
             rec.t_s.tolist(),
@@ -192,14 +258,6 @@ def cmd_synth(args: argparse.Namespace) -> int:
             xs = "" if math.isnan(x) else f"{x:.3f}"
             ys = "" if math.isnan(y) else f"{y:.3f}"
             fh.write(f"{t:.6f},{xs},{ys},{int(lv)},{int(rv)},{names.get(c, 'saccade')}\n")
-    g = rec.geometry
-    print(
-        f"gaze synth: SIMULATED recording, {rec.t_s.size} samples ({args.profile}, seed "
-        f"{args.seed}); screen {g.width_px}x{g.height_px} px, {g.width_cm}x{g.height_cm} cm at "
-        f"{g.distance_cm} cm",
-        file=sys.stderr,
-    )
-    return 0
 
 
 def register(subparsers) -> None:
@@ -221,13 +279,31 @@ def register(subparsers) -> None:
     p.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="override, e.g. fixation.step_k=5"
     )
+    p.add_argument(
+        "--truth-column",
+        metavar="NAME",
+        default=None,
+        help="score the labels against this column of IN.csv (fixation/saccade/lost; "
+        "blink counts as lost), e.g. true_label of 'gaze synth': agreement to stderr",
+    )
     p.set_defaults(func=cmd_detect)
     q = sub.add_parser(
         "synth",
         help="write a simulated recording with ground truth (CSV) to try 'detect' on",
+        description="Write a SIMULATED gaze recording: t_s,x_px,y_px,left_valid,"
+        "right_valid,true_label (fixation/saccade/blink). Score detect against it with "
+        "'gaze detect OUT.csv -o LABELS.csv --truth-column true_label'.",
     )
-    q.add_argument("output", metavar="OUT.csv")
-    q.add_argument("--profile", choices=("remote-60Hz", "lab-500Hz"), default="remote-60Hz")
-    q.add_argument("--duration-s", type=float, default=60.0)
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("output", metavar="OUT.csv", help="the CSV to write")
+    q.add_argument(
+        "--profile",
+        choices=("remote-60Hz", "lab-500Hz"),
+        default="remote-60Hz",
+        help="the simulated tracker: a 60 Hz remote tracker or a 500 Hz lab tracker "
+        "(rate, noise, blinks; default remote-60Hz)",
+    )
+    q.add_argument(
+        "--duration-s", type=float, default=60.0, help="length in seconds, 0 < s <= 3600"
+    )
+    q.add_argument("--seed", type=int, default=0, help="random seed, 0..2^31-1 (default 0)")
     q.set_defaults(func=cmd_synth)

@@ -74,8 +74,20 @@ def register(subparsers) -> None:
         "controller and print its result. Everything reported is SIMULATION.",
     )
     add_config_arguments(trial)
-    trial.add_argument("--task", choices=("grasping", "cutting"), required=True)
-    trial.add_argument("--assist", choices=("none", "guidance", "boundary"), required=True)
+    trial.add_argument(
+        "--task",
+        choices=("grasping", "cutting"),
+        required=True,
+        help="grasping: pick the ball off its stand among obstacles; cutting: cut the "
+        "strip at its mark",
+    )
+    trial.add_argument(
+        "--assist",
+        choices=("none", "guidance", "boundary"),
+        required=True,
+        help="none: no haptic aid; guidance: a gentle pull toward the gaze target; "
+        "boundary: a forbidden-region wall keeping the tool inside a funnel over the target",
+    )
     trial.add_argument(
         "--no-intent",
         action="store_true",
@@ -97,17 +109,20 @@ def register(subparsers) -> None:
         help="accepted for scripts: a trial always runs without a console or window, on "
         "a simulated clock as fast as the CPU allows",
     )
-    trial.add_argument("--json", action="store_true", help="print one JSON object: " + JSON_KEYS)
+    trial.add_argument(
+        "--json", action="store_true", help="print one JSON object: " + JSON_KEYS_HELP
+    )
     trial.set_defaults(func=run_trial_command)
 
 
-JSON_KEYS = (
-    "task, assist, intent_adjusted, seed, participant; success (bool) and failure_reason "
-    "(null, or timeout / ball_dropped / obstacle_disturbed / surroundings_hit / ...); "
-    "time_s = the task time, from the start of the simulated operator's reach to the "
-    "trial's decision (the scan of the scene before the reach is not counted); "
-    "sim_time_s = the whole simulated trial, scan included; wall_time_s = the real time "
-    "it took; attempts = closes of the gripper or scissors; all SIMULATION"
+JSON_KEYS_HELP = (
+    "task, assist, intent_adjusted, seed; success (bool) and failure_reason (null, or "
+    "timeout / ball_dropped / obstacle_disturbed / surroundings_hit / ...); time_s = the "
+    "task time, simulated seconds from the start of the simulated operator's reach to the "
+    "trial's decision (the scan of the scene and the look at the target before the reach, "
+    "sim.eye.scan_duration_s + look_ahead_s = 5 s by default, are not counted); "
+    "sim_time_s = the whole simulated trial, those included; wall_time_s = the real time "
+    "it took; attempts = closes of the gripper or scissors. All SIMULATION"
 )
 
 
