@@ -79,7 +79,7 @@ def register(subparsers) -> None:
         choices=("grasping", "cutting"),
         required=True,
         help="grasping: pick the ball off its stand among obstacles; cutting: cut the "
-        "strip at its mark",
+        "paper strip in its marked zone",
     )
     trial.add_argument(
         "--assist",
