@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.controller.assist import AssistController, AssistInput, assist_target
+from app.controller.assist import AssistController, AssistInput, AssistSettings, assist_target
 from app.devices.base import StylusSample
 from app.runtime.api import TunableParams
 from app.runtime.ports import AssistResult, Vec3
@@ -46,14 +46,13 @@ class ControllerAssist:
         self._adjusted = params.intent_adjusted
         self._axis = tuple(float(v) for v in settings.approach_axis_world)
 
-    @property
-    def settings(self):
-        """The :class:`~app.controller.assist.AssistSettings` the controller runs with
-        (the controller config and the live parameters, as of the last SetParams)."""
-        return self._settings
-
     def reset(self) -> None:
         self._ctl.reset()
+
+    @property
+    def settings(self) -> AssistSettings:
+        """The controller settings in use (rebuilt on every SetParams)."""
+        return self._settings
 
     def device_to_world(self, p_device_m: Vec3) -> Vec3:
         return self._settings.workspace.device_to_world(p_device_m)
