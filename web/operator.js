@@ -74,6 +74,34 @@
     el("force-bar").style.width = Math.min(100, (f / 1.0) * 100) + "%";
     el("force-text").textContent = f.toFixed(2) + " N";
     showOperator(t.operator);
+    showTrial(t);
+  }
+
+  // ---- the trial and faults, as the supervisor's console shows them ----
+  const OUTCOME = {
+    succeeded: "succeeded", failed: "failed", stopped: "stopped by the supervisor",
+    aborted: "aborted (not counted as a failure)",
+  };
+  function showTrial(t) {
+    const st = t.trial_state;
+    let text = `trial ${t.trial_number}: ${st}`;
+    if (st === "running" || st === "paused") text += ` (${(t.trial_elapsed_s || 0).toFixed(1)} s)`;
+    if (st === "paused") text += " - e-stop: waiting for the supervisor";
+    el("trial-state").textContent = text;
+    el("trial").className = st;
+    const done = OUTCOME[st];
+    el("trial-outcome").textContent = done
+      ? `outcome: ${done}${t.failure_reason ? " - " + t.failure_reason : ""}` : "";
+    const faults = t.faults_plain || [];
+    const list = el("faults");
+    const shown = faults.join("\n");
+    if (list.dataset.shown !== shown) {
+      list.dataset.shown = shown;
+      list.replaceChildren(...faults.map((f) => {
+        const li = document.createElement("li"); li.textContent = f; return li;
+      }));
+    }
+    list.hidden = faults.length === 0;
   }
 
   // ---- who operates: the simulated eye and hand, or the person at this screen ----
@@ -95,7 +123,9 @@
     }
     take.hidden = !(gg.authed && (kind === "person" || kind === "simulated"));
   }
-  el("take").addEventListener("click", async () => {
+  el("take").addEventListener("click", async (ev) => {
+    // give the focus back: space is the gripper's key, never this button's
+    ev.currentTarget.blur();
     const kind = operatorKind === "person" ? "simulated" : "person";
     try {
       const r = await fetch("/api/operator", {
@@ -120,7 +150,7 @@
       if (m.type === "telemetry") onTelemetry(m);
       else if (m.type === "auth") {
         gg.authed = m.ok;
-        el("role").textContent = m.ok ? "may operate" : "token refused: view only";
+        el("role").textContent = m.ok ? `may operate (${m.role})` : "token refused: view only";
         const k = operatorKind; operatorKind = undefined; showOperator(k);
       } else if (m.type === "error") gg.errors.push(m.detail);
     };
@@ -164,8 +194,9 @@
   const clamp = (v) => Math.max(-0.05, Math.min(0.05, v));
   const keys = new Set();
   window.addEventListener("keydown", (ev) => {
+    if (ev.key === " ") ev.preventDefault(); // no button press, no page scroll
     keys.add(ev.key.toLowerCase());
-    if (ev.key === " ") send({ close: true });
+    if (ev.key === " " && !ev.repeat) send({ close: true });
   });
   window.addEventListener("keyup", (ev) => {
     keys.delete(ev.key.toLowerCase());

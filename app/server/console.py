@@ -57,6 +57,7 @@ class ConsoleConfig:
     panel_hz: float = 5.0
     camera_hz: float = 4.0
     camera_render_size_px: tuple[int, int] = (320, 240)
+    force_plot_max_n: float = 3.3  # the force plot's top: the haptic device's peak force
 
     def __post_init__(self) -> None:
         if not _is_loopback(self.host) and not self.token:
@@ -290,6 +291,7 @@ class Console:
             token=self.token,
             history=self.history,
             post=self.dispatch.post,
+            force_plot_max_n=self.config.force_plot_max_n,
         )
         with self._panels_lock:
             self._panels[client.client_id] = panel
@@ -411,6 +413,13 @@ class Console:
                 log.exception("publish loop frame failed")
                 self._stop.wait(0.1)
 
+    def _show_camera(self, image_rgb: np.ndarray) -> None:
+        """On viser's loop: the image in the scene's frustum and in every panel."""
+        if self.mirror is not None:
+            self.mirror.set_camera_image(image_rgb)
+        for panel in self.panels().values():
+            panel.set_camera_image(image_rgb)
+
     def _frame_job(self, snap: Snapshot) -> None:
         if self.mirror is not None:
             self.mirror.update(snap)
@@ -473,7 +482,7 @@ class Console:
                 tgt = None if snap.target_world_m is None else self._project(snap.target_world_m)
                 if mirror is not None:
                     shown = draw_gaze_overlay(img, snap.gaze_px, tgt, scale)
-                    self.dispatch.post(lambda m=mirror, i=shown: m.set_camera_image(i), key="cam")
+                    self.dispatch.post(lambda i=shown: self._show_camera(i), key="cam")
             except Exception:
                 log.exception("camera loop failed; retrying")
                 renderer, model = None, None

@@ -37,6 +37,7 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
+from app.server.telemetry import plain_fault
 
 
 @dataclass(frozen=True)
@@ -134,6 +135,7 @@ def headline_markdown(snap: Snapshot, *, supervisor: bool) -> str:
     parts.append("supervisor" if supervisor else "observer (read-only)")
     if snap.estop:
         parts.append("**E-STOP**")
+    parts.append(f"trial {snap.trial_number} **{snap.trial_state}**")
     return " · ".join(parts)
 
 
@@ -142,7 +144,7 @@ def status_markdown(snap: Snapshot, *, supervisor: bool) -> str:
     synth = " (synthetic intent model)" if snap.intent_model_synthetic else ""
     b = snap.boundary_rendered or {}
     loops = ", ".join(f"{lp.name} {lp.measured_hz:.0f} Hz" for lp in snap.loops) or "-"
-    faults = ", ".join(snap.faults) if snap.faults else "none"
+    faults = "  \n".join(plain_fault(f) for f in snap.faults) if snap.faults else "none"
     estop = "**E-STOP ACTIVE**  \n" if snap.estop else ""
     force = float(np.linalg.norm(snap.force_device_n))
     return (
@@ -157,7 +159,7 @@ def status_markdown(snap: Snapshot, *, supervisor: bool) -> str:
         f"boundary rendered: S {100 * b.get('bottom_radius_m', 0):.1f} cm, "
         f"H {100 * b.get('height_m', 0):.1f} cm, theta {b.get('wall_angle_deg', 0):.0f} deg  \n"
         f"force {force:.2f} N, guidance gain {snap.guidance_gain:.2f}  \n"
-        f"loops: {loops}  \nfaults: {faults}"
+        f"loops: {loops}  \n**faults**: {faults}"
     )
 
 
@@ -178,6 +180,15 @@ def operator_markdown(snap: Snapshot) -> str:
     return "operator: the devices' own (no browser operator)"
 
 
+def console_style_html() -> str:
+    """The console page's one style rule: the token field (the only text input in a
+    form of the panel) shows dots, not the token."""
+    return (
+        "<style>form input.mantine-TextInput-input "
+        "{-webkit-text-security: disc; text-security: disc;}</style>"
+    )
+
+
 class ClientPanel:
     """The GUI of one browser. Built on connect; ``refresh`` is called at a few Hz."""
 
@@ -190,9 +201,12 @@ class ClientPanel:
         history: History,
         on_role_change: Callable[[int, bool], None] | None = None,
         post: Callable[[Callable[[], None]], None] | None = None,
+        force_plot_max_n: float = 3.3,
     ) -> None:
         """``post(job)`` runs ``job`` on the thread that owns the GUI (default: at once,
-        for a stand-in GUI in tests)."""
+        for a stand-in GUI in tests). ``force_plot_max_n``: the force plot's top (the
+        haptic device's peak force)."""
+        self._force_max_n = float(force_plot_max_n)
         self.client = client
         self._post = post if post is not None else (lambda job: job())
         self._rt = runtime
@@ -214,13 +228,35 @@ class ClientPanel:
         # top: one short line that never wraps (so the controls below do not move) and the
         # e-stop, always in reach; the long status comes after the controls
         self.headline = gui.add_markdown("connecting...")
+        with gui.add_folder("Camera (gaze: green ring, target: red cross)"):
+            # the image the operator sees, at a readable size whatever the 3D view shows
+            self.camera_image = gui.add_image(
+                np.zeros((240, 320, 3), dtype=np.uint8), label=None, format="jpeg"
+            )
         with gui.add_folder("Safety"):
-            self._button("E-STOP", lambda who: EStop(who=who), color="red")
-            self._button("Re-arm", lambda who: Rearm(who=who), color="green")
+            self.estop_trial = gui.add_dropdown(
+                "e-stop then", ("pause trial", "abort trial"), initial_value="pause trial"
+            )
+            self._button(
+                "E-STOP",
+                lambda who: EStop(who=who, trial=self.estop_trial.value.split()[0]),
+                color="red",
+            )
+            self._button("Re-arm (trial resumes)", lambda who: Rearm(who=who), color="green")
+            self._button(
+                "Re-arm and restart the trial", lambda who: Rearm(who=who, trial="restart")
+            )
+            self._inputs.append(self.estop_trial)
+            self.estop_trial.disabled = True
         with gui.add_folder("Supervisor"):
-            self.token_box = gui.add_text("token", initial_value="")
-            self.login_button = login = gui.add_button("Become supervisor")
+            # a form: Enter in the token field submits it (viser has no password input;
+            # the field is masked by the console page's style, see console_style_html)
+            with gui.add_form(None) as form:
+                self.token_box = gui.add_text("token", initial_value="")
+                self.login_button = login = gui.add_button("Become supervisor")
             login.on_click(self._cb(lambda ev: self._login()))
+            form.on_submit(self._cb(lambda ev: self._login()))
+            gui.add_html(console_style_html())
             self.login_msg = gui.add_markdown("read-only until the supervisor token is entered")
         with gui.add_folder("Operator"):
             self.operator_md = gui.add_markdown("operator: ...")
@@ -303,8 +339,9 @@ class ClientPanel:
                     up.Series(label="t (s)"),
                     up.Series(label="|F| (N)", stroke="#007aff", width=2),
                 ),
-                scales={"x": up.Scale(time=False), "y": up.Scale(range=(0.0, 1.0))},
-                title="force on the hand",
+                # up to the device's peak: every force it can render shows
+                scales={"x": up.Scale(time=False), "y": up.Scale(range=(0.0, self._force_max_n))},
+                title=f"force on the hand (0-{self._force_max_n:g} N, the device's peak)",
                 aspect=2.0,
             )
 
@@ -389,6 +426,10 @@ class ClientPanel:
         self.mode.value = params.mode
         self.task.value = params.task
         self.intent.value = params.intent_adjusted
+
+    def set_camera_image(self, image_rgb: np.ndarray) -> None:
+        """The camera image with the gaze and target drawn on (viser's loop thread)."""
+        self.camera_image.image = image_rgb
 
     def refresh(self, snap: Snapshot) -> None:
         self.headline.content = headline_markdown(snap, supervisor=self.supervisor)

@@ -296,10 +296,14 @@ def draw_gaze_overlay(image_rgb: np.ndarray, gaze_px, target_px, scale: float = 
     import cv2
 
     img = np.ascontiguousarray(image_rgb).copy()
+    # sized by the image (about 1/16 and 1/24 of its width), so the marks stay readable
+    # in the console's camera panel (shown about 280 px wide)
+    w = img.shape[1]
+    cross, ring, thick = max(18, w // 16), max(10, w // 24), max(2, w // 160)
     if target_px is not None:
         x, y = int(target_px[0] * scale), int(target_px[1] * scale)
-        cv2.drawMarker(img, (x, y), TARGET_RGB, cv2.MARKER_CROSS, 18, 2)
+        cv2.drawMarker(img, (x, y), TARGET_RGB, cv2.MARKER_CROSS, cross, thick + 1)
     if gaze_px is not None:
         x, y = int(gaze_px[0] * scale), int(gaze_px[1] * scale)
-        cv2.circle(img, (x, y), 10, GAZE_RGB, 2)
+        cv2.circle(img, (x, y), ring, GAZE_RGB, thick + 1)
     return img

@@ -60,11 +60,17 @@ def console_scene(cfg: SystemConfig) -> tuple[str, int] | None:
 def build_console(cfg: SystemConfig, runtime, console_config=None, *, owns_runtime: bool = True):
     """The console (viser scene and panels, HTTP API) over ``runtime``, mirroring the
     simulated scene ``cfg`` builds (if any). ``console_config``: where it listens."""
+    import dataclasses
+
     from app.server.console import Console, ConsoleConfig
 
+    console_config = console_config if console_config is not None else ConsoleConfig()
+    # the force plot reaches the device's peak force
+    peak = cfg.controller.device.peak_force_n
+    console_config = dataclasses.replace(console_config, force_plot_max_n=peak)
     return Console(
         runtime,
-        config=console_config if console_config is not None else ConsoleConfig(),
+        config=console_config,
         owns_runtime=owns_runtime,
         scene=console_scene(cfg),
     )
