@@ -58,12 +58,15 @@ def test_trial_numbers_continue_and_each_stream_is_kept_once(tmp_path):
     assert run_one_trial(cfg) == 2  # the second run of the study goes on counting
     other = load_system_config(None, [*sets, "runtime.study=s2"])
     assert run_one_trial(other) == 1  # another study counts on its own
-    db = sqlite3.connect(runs / "index.sqlite")
-    rows = db.execute("SELECT study, trial_number, dir FROM trials ORDER BY id").fetchall()
-    db.close()
+    rows = []
+    for study in ("s1", "s2"):
+        db = sqlite3.connect(runs / study / "study.sqlite")
+        q = "SELECT trial_number, trace_dir FROM trials ORDER BY id"
+        rows += [(study, n, d) for n, d in db.execute(q).fetchall()]
+        db.close()
     assert [(s, n) for s, n, _ in rows] == [("s1", 1), ("s1", 2), ("s2", 1)]
-    for _, _, d in rows:
-        names = sorted(p.name for p in (runs / d).iterdir())
+    for study, _, d in rows:
+        names = sorted(p.name for p in (runs / study / d).iterdir())
         assert names and all(n.endswith(".parquet") for n in names), names
         assert len({n.split(".")[0] for n in names}) == len(names)  # one file per stream
 

@@ -28,6 +28,7 @@ it lasts). In it the force is zero and the robot holds.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -66,6 +67,7 @@ log = logging.getLogger("app.runtime.core")
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
 MAX_QUEUED_COMMANDS = 1000
+SCENE_RECORD_PERIOD_S = 1.0 / 30.0  # simulation joint state in the recording (for replay)
 
 
 def device_clock(devices: DeviceSet) -> Callable[[], float]:
@@ -137,6 +139,7 @@ class Core:
         self._assist = assist
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
+        self._next_scene_record_s = -math.inf
         self._intent_model_synthetic = intent_model_synthetic
         sim = devices.sim
         self._world = sim.world if sim is not None else None
@@ -303,6 +306,12 @@ class Core:
             self._trial.abort(now_s, "fault: " + "; ".join(latched), who="core")
         if self._recorder is not None:
             try:
+                if self._world is not None and now_s >= self._next_scene_record_s:
+                    # the scene state a replay needs (arm, ball, strip), at the console's rate
+                    self._next_scene_record_s = now_s + SCENE_RECORD_PERIOD_S
+                    q = self._qpos()
+                    if q is not None:
+                        self._recorder.scene((now_s, q.tolist()))
                 self._recorder.poll(now_s)
             except Exception as exc:  # noqa: BLE001
                 self._warn_once("recorder", f"recorder failed: {exc!r}")
@@ -325,6 +334,11 @@ class Core:
         warnings = []
         if gaze.stale:
             warnings.append(f"no valid gaze for more than {gaze.tracking_loss_s} s: confidence 0")
+        if not getattr(self._devices.haptic, "force_feedback", True):
+            warnings.append(
+                "the haptic device has no force feedback (position only): "
+                "guidance and the boundary are shown, not felt"
+            )
         warnings.extend(self._warned.values())
         extra = {
             "warnings": tuple(warnings),
@@ -497,7 +511,7 @@ class Core:
             self._event(now_s, "params", cmd.who, repr(changes))
         elif isinstance(cmd, StartTrial):
             self._trial.close_if_open(now_s, "stopped", "restarted", who=cmd.who)
-            self._start_trial(now_s, cmd.who, cmd.seed)
+            self._start_trial(now_s, cmd.who, cmd.seed, study_trial_id=cmd.study_trial_id)
         elif isinstance(cmd, StopTrial):
             self._trial.close_if_open(now_s, "stopped", None, who=cmd.who)
         elif isinstance(cmd, MarkOutcome):
@@ -532,7 +546,9 @@ class Core:
         else:
             raise TypeError(f"unknown command type {type(cmd).__name__}")
 
-    def _start_trial(self, now_s: float, who: str, seed: int | None) -> None:
+    def _start_trial(
+        self, now_s: float, who: str, seed: int | None, *, study_trial_id: int | None = None
+    ) -> None:
         if seed is not None and self._world is not None:
             # a new scene (or the same one laid out again): the world rebuilds itself
             self._reset_pipeline()
@@ -540,12 +556,15 @@ class Core:
         elif self._monitor is not None:
             # same world, new trial: judged afresh (a decided monitor would end it)
             self._monitor.reset(now_s)
-        info = {"seed": seed, "simulated": bool(self._devices.simulated)}
-        self._trial.start(now_s, who, {**info, "params": self._params.model_dump()})
-
-    def _scene_seed(self) -> int | None:
-        seed = getattr(self._world, "seed", None)
-        return int(seed) if isinstance(seed, int | np.integer) else None
+        info = {
+            # the trial's scene seed: the new one, or the world's own
+            "seed": seed if seed is not None else self._scene_seed(),
+            "simulated": bool(self._devices.simulated),
+            "params": self._params.model_dump(),
+        }
+        if study_trial_id is not None:  # the planned trial of the recorded study
+            info["trial_id"] = study_trial_id
+        self._trial.start(now_s, who, info)
 
     def _reset_pipeline(self) -> None:
         self._gaze.reset()
@@ -565,6 +584,10 @@ class Core:
         if self._warned.get(key) != msg:
             log.warning(msg)
             self._warned[key] = msg
+
+    def _scene_seed(self) -> int | None:
+        seed = self._world.seed if self._world is not None else None
+        return int(seed) if isinstance(seed, int | np.integer) else None
 
     def _qpos(self) -> np.ndarray | None:
         w = self._world

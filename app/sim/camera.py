@@ -21,6 +21,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import CameraIntrinsics, DeviceDisconnected  # noqa: E402
+from app.devices.reads import SyncDepthReads  # noqa: E402
 from app.sim import layout, mjcf_names  # noqa: E402
 
 # MuJoCo camera frame (x right, y up, looks along -z) -> OpenCV camera frame
@@ -42,7 +43,7 @@ def intrinsics_from_model(model: mujoco.MjModel, cam_id: int, width_px: int, hei
     )
 
 
-class SimDepthCamera:
+class SimDepthCamera(SyncDepthReads):
     """The scene's depth camera as an :class:`app.devices.base.DepthCamera`.
 
     ``data`` is the live simulation state (shared with the world); reads see it as it
@@ -139,6 +140,9 @@ class SimDepthCamera:
         if dist < 0 or dist > MAX_DEPTH_M:
             return 0.0
         return float(dist)  # vec has unit depth, so the ray parameter is the depth
+
+    def reads_now(self) -> float:
+        return float(self.data.time)  # the simulation's time
 
     def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray:
         """Depths (m, 0 = invalid) of the pixels within ``radius_px`` of (u, v)."""

@@ -62,8 +62,13 @@ def build_devices(
     types = cfg.devices.types()
     world = build_sim_world(cfg, task=task, seed=seed) if cfg.devices.any_sim else None
     clock = (lambda: float(world.t_s)) if world is not None else time.monotonic
-    context = DeviceContext(clock=clock, sim_world=world)
-    built = {kind: build(kind, getattr(cfg.devices, kind), context) for kind in KINDS}
+    context = DeviceContext(
+        clock=clock, sim_world=world, controller=cfg.controller, runtime=cfg.runtime
+    )
+    built = device_process_devices(cfg, clock)
+    for kind in KINDS:
+        if kind not in built:
+            built[kind] = build(kind, getattr(cfg.devices, kind), context)
     sim = None
     if world is not None:
         # the simulated trial is judged only when every device is the simulation's
@@ -100,6 +105,27 @@ def build_sim_devices(
     elsewhere and ``sim`` (a :class:`~app.sim.config.SimConfig`) as the sim section."""
     cfg = SystemConfig() if sim is None else SystemConfig(sim=sim)
     return build_devices(cfg, task=task, seed=seed, **kw)
+
+
+def device_process_devices(cfg: SystemConfig, clock) -> dict[str, Any]:
+    """The haptic device and the arm that run in the watchdog's device process (a real
+    Touch / Kinova by default), as its proxies; empty when neither does."""
+    from app.devices.registry import entry
+    from app.devices.watchdog.wiring import start_for
+
+    h, r = cfg.devices.haptic, cfg.devices.robot
+    proc = start_for(
+        haptic_cfg=h,
+        haptic_factory=entry("haptic", str(h.type)).factory,
+        robot_cfg=r,
+        robot_factory=entry("robot", str(r.type)).factory,
+        controller=cfg.controller,
+        runtime=cfg.runtime,
+        clock=clock,
+    )
+    if proc is None:
+        return {}
+    return {k: d for k, d in (("haptic", proc.haptic), ("robot", proc.robot)) if d is not None}
 
 
 def trial_gaze_config(cfg: SystemConfig) -> GazeConfig:

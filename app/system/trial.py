@@ -29,11 +29,13 @@ def run_trial(
     intent_model: Any = None,
     max_sim_s: float | None = None,
     stop_after_attempts: int | None = None,
+    recorder: Any = None,
 ) -> TrialResult:
     """Run one whole simulated trial of ``task`` with ``assist`` (none, guidance,
     boundary) and return its result. ``seed`` lays out the scene and draws the noise;
     ``participant`` (default ``sim.participant``, else the seed) picks the simulated
-    person. Every device must be the simulation's (``devices.*.type: sim``)."""
+    person. Every device must be the simulation's (``devices.*.type: sim``).
+    ``recorder``: the core's RecordSink (e.g. a ThreadRecorder's ``sink``), or None."""
     if assist not in ASSIST_MODES:
         raise ValueError(f"assist {assist!r}: expected one of {', '.join(ASSIST_MODES)}")
     if not cfg.devices.all_sim:
@@ -49,7 +51,7 @@ def run_trial(
     devices = build_devices(cfg, task=task, seed=seed)
     world = devices.sim.world
     monitor = devices.sim.trial_monitor
-    core = build_core(devices, cfg, params=params, intent_model=intent_model)
+    core = build_core(devices, cfg, params=params, intent_model=intent_model, recorder=recorder)
     limit = max_sim_s if max_sim_s is not None else cfg.sim.detectors.timeout_s + 1.0
     core.submit(StartTrial(who="sim", seed=None))
     obs = _Observer(world, core, boundary=(assist == "boundary"))

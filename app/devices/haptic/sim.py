@@ -9,6 +9,7 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import StylusSample
 from app.devices.connection import Connection
+from app.devices.reads import SyncStylusReads
 
 Vec3 = tuple[float, float, float]
 
@@ -28,7 +29,7 @@ class HandWorld(Protocol):
     def set_hand_force(self, force_device_n: Vec3) -> None: ...
 
 
-class SimHaptic(Connection):
+class SimHaptic(SyncStylusReads, Connection):
     """Reads the hand (or a browser operator's virtual stylus), renders the force on it."""
 
     device_name = "simulated haptic stylus"
@@ -36,6 +37,9 @@ class SimHaptic(Connection):
     def __init__(self, world: HandWorld) -> None:
         super().__init__()
         self.world = world
+
+    def reads_now(self) -> float:
+        return self.world.t_s  # lockstep: stamped on the world's time
 
     def read(self) -> StylusSample:
         self.check()
