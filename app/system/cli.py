@@ -54,13 +54,6 @@ def register(subparsers) -> None:
         help="do not start trials automatically (by default a new trial starts a few "
         "seconds after one succeeds or fails; one stopped by a person is left stopped)",
     )
-    demo.add_argument(
-        "--record",
-        default=None,
-        metavar="STUDY",
-        help="record every trial into the study folder <runtime.recording.dir>/STUDY "
-        "(runs/STUDY: its study.sqlite and the traces beside it)",
-    )
     demo.set_defaults(func=run_demo)
 
     serve = subparsers.add_parser(
@@ -183,9 +176,10 @@ def _record_argument(p: argparse.ArgumentParser) -> None:
         const="default",
         default=None,
         metavar="STUDY",
-        help="record every trial into the study STUDY (default name: default) under the "
-        "runs folder runtime.recording.dir (default ./runs); trial numbers continue "
-        "across runs of a study. Without it nothing is written to disk",
+        help="record every trial into the study folder <runtime.recording.dir>/STUDY "
+        "(default ./runs/STUDY, STUDY default 'default': its study.sqlite and the traces "
+        "beside it); trial numbers continue across runs of a study. Without it nothing "
+        "is written to disk",
     )
 
 
