@@ -11,9 +11,9 @@ Per tick, in this order:
 1. drain queued commands (the console only ever enqueues; state changes here, at a tick
    edge);
 2. haptic task: read stylus -> assist step -> write force (zero in the safe state);
-3. gaze task at the tracker's rate: fixation filter, intent tracker, target on a new
-   fixation (depth patch under the fixation; none -> the previous target stays), moved
-   by the task's offset along the approach axis;
+3. gaze task at the tracker's rate: the gaze path (fixation filter, target acquisition
+   with its dwell / follow / retarget-distance rules, intent tracker); its target is
+   moved by the task's offset along the approach axis or the view ray;
 4. robot task at ``robot_rate_hz``: command the proxy position, step- and speed-limited;
    hold in the safe state;
 5. the simulated world (``devices.sim.world``) steps one haptic period in lockstep; the
@@ -126,12 +126,14 @@ class Core:
 
             if assist is None:
                 assist = adapters.make_assist(
-                    controller_config=controller_config, params=self._params
+                    controller_config=controller_config,
+                    params=self._params,
+                    T_world_camera=devices.camera.T_world_camera,
                 )
             if gaze_pipeline is None:
                 gaze_pipeline = adapters.make_gaze_pipeline(
                     gaze_config=gaze_config,
-                    intent_settings=getattr(controller_config, "intent", None),
+                    intent_settings=None if controller_config is None else controller_config.intent,
                     intent_model=intent_model,
                     gaze=devices.gaze,
                     camera=devices.camera,
@@ -377,6 +379,7 @@ class Core:
             stylus_world_m=r.stylus_world_m if r is not None else NAN3,
             proxy_world_m=r.proxy_world_m if r is not None else NAN3,
             force_device_n=self._safety.force_device_n,
+            force_average_n=(r.average_force_n if r is not None and not self.holding else 0.0),
             guidance_force_world_n=(
                 r.guidance_force_world_n if r is not None and not self.holding else ZERO3
             ),

@@ -1,7 +1,7 @@
-"""The core's gaze task (at the tracker's rate): each new sample through the gaze
-pipeline (fixation filter, intent tracker); on a new fixation, the target under it
-(depth patch under the fixation; none -> the previous target stays), moved by the
-task's offset along the approach axis. Whether the eyes count as lost is the
+"""The core's gaze task (at the tracker's rate): each new sample through the gaze path
+(fixation filter, target acquisition with its dwell / follow / retarget-distance rules,
+intent tracker); when its target changes, the assist target follows, moved by the task's
+offset along the approach axis or the view ray. Whether the eyes count as lost is the
 pipeline's (the intent tracker's SPEC 3 rule, asked with the core's clock so a tracker
 that goes silent counts too).
 """
@@ -71,7 +71,7 @@ class GazeTask:
 
     @property
     def no_depth_count(self) -> int:
-        """New fixations with no valid depth under them (SPEC 4: no new target)."""
+        """Fixations with no valid depth under them (SPEC 4: no new target)."""
         return self._no_depth_count
 
     @property
@@ -129,22 +129,22 @@ class GazeTask:
         self._stale = self._pipe.tracking_lost(now_s)
 
     def _push(self, s: GazeSample, tool_world_m: tuple | None) -> None:
-        r = self._pipe.push(s)
+        r = self._pipe.push(
+            s,
+            camera=self._devices.camera,
+            end_effector_px=self._end_effector_px(tool_world_m),
+        )
         self._samples += 1
         self._last_result = r
-        if r.new_fixation and r.fixation_image_px is not None:
-            u, v = r.fixation_image_px
-            p = self._pipe.target_world_m(
-                u,
-                v,
-                camera=self._devices.camera,
-                end_effector_px=self._end_effector_px(tool_world_m),
-            )
-            if p is not None and finite3(p):
-                self._set_target(tuple(float(x) for x in p), s.t_s)
-            else:
-                # SPEC 4: no valid depth under a new fixation -> no new target.
-                self._no_depth_count += 1
+        if s.valid:
+            self._last_valid_t_s = s.t_s
+        # The gaze path owns the target rules (dwell, follow, retarget distance); this
+        # task moves the assist target when that path's target changes.
+        if r.target_changed and r.target_world_m is not None and finite3(r.target_world_m):
+            self._set_target(tuple(float(x) for x in r.target_world_m), s.t_s)
+        if r.target_missed:
+            # SPEC 4: no valid depth under a fixation -> no new target (counted).
+            self._no_depth_count += 1
         if self._recorder is not None:
             self._recorder.gaze(gaze_row(s, r, self._target))
 

@@ -41,6 +41,8 @@ class AssistResult:
     # the target the rendered boundary is centred on (it follows small target moves at a
     # bounded speed); None when no boundary is rendered
     target_rendered_world_m: Vec3 | None = None
+    # moving average of the rendered force's magnitude (N; the device's continuous rating)
+    average_force_n: float = 0.0
 
 
 class AssistPort(Protocol):
@@ -76,25 +78,30 @@ class AssistPort(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class GazeResult:
-    """One gaze sample after the fixation filter and the intent tracker.
+    """One gaze sample after the target-acquisition path and the intent tracker.
 
     ``image_px``: the gaze on the camera image (None if lost / off the video pane).
-    ``new_fixation``: a fixation started (or moved to a new place) with this sample, so
-    the core should look up a new target under ``fixation_image_px``.
+    ``target_world_m``: the current target, the gazed surface point (world m), None
+    before the first; ``target_changed``: it changed with this sample (the core moves
+    its assist target); ``target_missed``: a fixation long enough to target found no
+    valid depth (reported once per fixation).
     """
 
     image_px: tuple[float, float] | None
     fixating: bool
     fixation_image_px: tuple[float, float] | None
-    new_fixation: bool
     p_intent: float
     confidence: float
     features: tuple[float, float, float] | None
     tracking_lost: bool
+    target_world_m: Vec3 | None = None
+    target_changed: bool = False
+    target_missed: bool = False
 
 
 class GazePort(Protocol):
-    """Fixation filter + intent tracker + gaze targeter as the core sees them.
+    """The gaze path as the core sees it: fixation filter, target acquisition (depth
+    under the fixation from ``camera``) and the intent tracker.
 
     ``tracking_lost(now_s)`` is SPEC 3's rule (the intent tracker's, one implementation:
     :class:`app.controller.intent.TrackingLoss`) asked at the core's clock, so a tracker
@@ -102,21 +109,15 @@ class GazePort(Protocol):
 
     tracking_loss_s: float
 
-    def push(self, sample: GazeSample) -> GazeResult: ...
-
     def tracking_lost(self, now_s: float) -> bool: ...
 
-    def target_world_m(
+    def push(
         self,
-        u_px: float,
-        v_px: float,
+        sample: GazeSample,
         *,
         camera: DepthCamera,
-        end_effector_px: tuple[float, float] | None,
-    ) -> Vec3 | None:
-        """The surface point under image pixel (u, v), world frame, or None when there
-        is no valid depth there."""
-        ...
+        end_effector_px: tuple[float, float] | None = None,
+    ) -> GazeResult: ...
 
     def reset(self) -> None: ...
 
