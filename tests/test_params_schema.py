@@ -212,6 +212,16 @@ class _Gui:
     def add_uplot(self, **kw):
         return self._add(f"plot{len(self.by_label)}")
 
+    def add_image(self, image, **kw):
+        return self._add(f"image{len(self.by_label)}", image)
+
+    def add_html(self, content):
+        return self._add(f"html{len(self.by_label)}", content)
+
+    def add_form(self, label):
+        form = SimpleNamespace(on_submit=lambda cb: None)  # Enter-to-submit; not used here
+        return contextlib.nullcontext(form)
+
 
 def test_panel_ranges_presets_and_task_switch_follow_the_config():
     cfg = load_system_config(

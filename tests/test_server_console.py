@@ -108,6 +108,29 @@ class _Gui:
     def add_uplot(self, **kw):
         return self._add(f"plot{len(self.by_label)}")
 
+    def add_image(self, image, **kw):
+        return self._add(f"image{len(self.by_label)}", image)
+
+    def add_html(self, content):
+        return self._add(f"html{len(self.by_label)}", content)
+
+    def add_form(self, label):
+        return _Form()
+
+
+class _Form(contextlib.nullcontext):
+    """A stand-in for viser's form: a context whose submit callbacks are kept."""
+
+    def __init__(self):
+        super().__init__()
+        self.cbs = []
+
+    def __enter__(self):
+        return self
+
+    def on_submit(self, cb):
+        self.cbs.append(cb)
+
 
 class RecordingRuntime(FakeRuntime):
     def __init__(self, **kw):
