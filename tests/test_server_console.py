@@ -111,6 +111,29 @@ class _Gui:
     def add_uplot(self, **kw):
         return self._add(f"plot{len(self.by_label)}")
 
+    def add_image(self, image, **kw):
+        return self._add(f"image{len(self.by_label)}", image)
+
+    def add_html(self, content):
+        return self._add(f"html{len(self.by_label)}", content)
+
+    def add_form(self, label):
+        return _Form()
+
+
+class _Form(contextlib.nullcontext):
+    """A stand-in for viser's form: a context whose submit callbacks are kept."""
+
+    def __init__(self):
+        super().__init__()
+        self.cbs = []
+
+    def __enter__(self):
+        return self
+
+    def on_submit(self, cb):
+        self.cbs.append(cb)
+
 
 class RecordingRuntime(FakeRuntime):
     def __init__(self, **kw):
@@ -239,7 +262,9 @@ def test_console_mirrors_serves_and_frees_its_ports():
         assert c.mirror is not None and c.mirror.model.nbody > 2
         assert httpx.get(c.api_url + "/api/status").json()["simulated"] is True
         assert httpx.get(c.viser_url).status_code == 200
-        assert c.urls()["operator"].endswith("/operator?token=t")
+        # the operator's link carries the operator's token, never the supervisor's
+        assert c.urls()["operator"].endswith(f"/operator?token={c.operator_token}")
+        assert c.operator_token != c.token and "token=t&" not in c.urls()["operator"] + "&"
     finally:
         c.close()
         c.close()  # idempotent

@@ -109,7 +109,10 @@ class Core:
         recorder: RecordSink | None = None,
         intent_model_synthetic: bool = False,
         param_schema: ParamSchema | None = None,
+        first_trial_number: int = 1,
     ) -> None:
+        """``first_trial_number``: the number the first trial gets (a recorded study's
+        numbers continue across runs)."""
         self._devices = devices
         self._cfg = runtime_config if runtime_config is not None else RuntimeConfig()
         if param_schema is None:
@@ -179,7 +182,7 @@ class Core:
             event=self._event,
         )
         self._robot = RobotTask(devices.robot, c, recorder)
-        self._trial = TrialBook(recorder, self._event)
+        self._trial = TrialBook(recorder, self._event, first_number=first_trial_number)
         self._loops_cache: tuple[LoopStats, ...] | None = None
         self._loops_cache_t_s = 0.0
 
@@ -301,6 +304,10 @@ class Core:
         if self._monitor is not None and self._monitor_clock.due(now_s):
             self._run(self._monitor_clock, "monitor", self._monitor_step, now_s)
         self._safety.update(now_s)
+        latched = self._safety.latched_faults
+        if latched and self._trial.open:
+            # a fault ends the trial: recorded as aborted with the reason, not a failure
+            self._trial.abort(now_s, "fault: " + "; ".join(latched), who="core")
         if self._recorder is not None:
             try:
                 if self._world is not None and now_s >= self._next_scene_record_s:
@@ -341,6 +348,7 @@ class Core:
             "warnings": tuple(warnings),
             "holding": self.holding,
             "no_depth_count": gaze.no_depth_count,
+            "gaze_dropped_old": gaze.dropped_old_samples,
             "operator": self.operator_kind,
             "gaze_samples": gaze.samples_processed,
             "section_us": {
@@ -353,9 +361,9 @@ class Core:
             },
         }
         extra["intent_model"] = self._intent.info
-        seed = self._world.seed if self._world is not None else None
-        if isinstance(seed, int | np.integer):
-            extra["scene_seed"] = int(seed)  # the console rebuilds its scene on a change
+        seed = self._scene_seed()
+        if seed is not None:
+            extra["scene_seed"] = seed  # the console rebuilds its scene on a change
         return Snapshot(
             t_s=self._now_s,
             simulated=bool(self._devices.simulated),
@@ -485,10 +493,21 @@ class Core:
     def _apply(self, cmd: Any, now_s: float) -> None:
         if isinstance(cmd, EStop):
             self._safety.engage_estop(now_s, cmd.who)
+            if cmd.trial == "abort":
+                self._trial.abort(now_s, f"e-stop by {cmd.who}", who=cmd.who)
+            else:
+                self._trial.pause(now_s, f"e-stop by {cmd.who}", who=cmd.who)
         elif isinstance(cmd, Rearm):
             self._safety.rearm()
             self._robot.restart_limiter()
-            self._event(now_s, "rearm", cmd.who, "")
+            self._event(now_s, "rearm", cmd.who, cmd.trial)
+            if self._trial.state == "paused" and cmd.trial == "restart":
+                self._trial.abort(now_s, "e-stop; restarted at re-arm", who=cmd.who)
+                self._start_trial(now_s, cmd.who, self._scene_seed())
+            elif self._trial.state == "paused":
+                paused_s = self._trial.resume(now_s, who=cmd.who)
+                if self._monitor is not None:
+                    self._monitor.extend_timeout(paused_s)  # paused time is not trial time
         elif isinstance(cmd, SetParams):
             # the same rule and ranges as the handle and the API checked (task preset)
             new = self._schema.apply(self._params, cmd.update)
@@ -497,31 +516,16 @@ class Core:
             self._params = new
             self._event(now_s, "params", cmd.who, repr(changes))
         elif isinstance(cmd, StartTrial):
-            self._trial.close_if_running(now_s, "stopped", "restarted", who=cmd.who)
-            if cmd.seed is not None and self._world is not None:
-                # a new scene: the world rebuilds itself (and its trial monitor)
-                self._reset_pipeline()
-                self._world.reset(seed=cmd.seed)
-            elif self._monitor is not None:
-                # same world, new trial: judged afresh (a decided monitor would end it)
-                self._monitor.reset(now_s)
-            info = {
-                # the trial's scene seed: the new one, or the world's own
-                "seed": cmd.seed if cmd.seed is not None else self._scene_seed(),
-                "simulated": bool(self._devices.simulated),
-                "params": self._params.model_dump(),
-            }
-            if cmd.study_trial_id is not None:  # the planned trial of the recorded study
-                info["trial_id"] = cmd.study_trial_id
-            self._trial.start(now_s, cmd.who, info)
+            self._trial.close_if_open(now_s, "stopped", "restarted", who=cmd.who)
+            self._start_trial(now_s, cmd.who, cmd.seed, study_trial_id=cmd.study_trial_id)
         elif isinstance(cmd, StopTrial):
-            self._trial.close_if_running(now_s, "stopped", None, who=cmd.who)
+            self._trial.close_if_open(now_s, "stopped", None, who=cmd.who)
         elif isinstance(cmd, MarkOutcome):
             self._trial.mark_outcome(now_s, cmd.success, cmd.reason, who=cmd.who)
         elif isinstance(cmd, CountAttempt):
             self._trial.count_attempt(now_s, cmd.who)
         elif isinstance(cmd, ResetTrial):
-            self._trial.close_if_running(now_s, "stopped", "reset", who=cmd.who)
+            self._trial.close_if_open(now_s, "stopped", "reset", who=cmd.who)
             self._reset_pipeline()
             if self._world is not None:
                 self._world.reset(seed=None)
@@ -543,11 +547,32 @@ class Core:
                 before = self.operator_kind
                 op.set_kind(cmd.kind)
                 if self.operator_kind != before:
+                    self._gaze.switch_source(now_s)  # another eye: filters start afresh
                     self._event(now_s, "operator", cmd.who, f"{before} -> {self.operator_kind}")
         elif isinstance(cmd, SetIntentModel):
             self._event(now_s, *self._intent.apply(cmd))
         else:
             raise TypeError(f"unknown command type {type(cmd).__name__}")
+
+    def _start_trial(
+        self, now_s: float, who: str, seed: int | None, *, study_trial_id: int | None = None
+    ) -> None:
+        if seed is not None and self._world is not None:
+            # a new scene (or the same one laid out again): the world rebuilds itself
+            self._reset_pipeline()
+            self._world.reset(seed=seed)
+        elif self._monitor is not None:
+            # same world, new trial: judged afresh (a decided monitor would end it)
+            self._monitor.reset(now_s)
+        info = {
+            # the trial's scene seed: the new one, or the world's own
+            "seed": seed if seed is not None else self._scene_seed(),
+            "simulated": bool(self._devices.simulated),
+            "params": self._params.model_dump(),
+        }
+        if study_trial_id is not None:  # the planned trial of the recorded study
+            info["trial_id"] = study_trial_id
+        self._trial.start(now_s, who, info)
 
     def _reset_pipeline(self) -> None:
         self._gaze.reset()

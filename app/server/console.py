@@ -50,12 +50,14 @@ class ConsoleConfig:
     viser_port: int = 8080
     api_port: int = 8000
     token: str | None = None
+    operator_token: str | None = None  # the operator screen's (default: random)
     publish_hz: float = 30.0
     poll_hz: float = 250.0
     gaze_scene_hz: float = 60.0  # gaze-only scene batches between frames; 0: with frames
     panel_hz: float = 5.0
     camera_hz: float = 4.0
     camera_render_size_px: tuple[int, int] = (320, 240)
+    force_plot_max_n: float = 3.3  # the force plot's top: the haptic device's peak force
 
     def __post_init__(self) -> None:
         if not _is_loopback(self.host) and not self.token:
@@ -67,6 +69,8 @@ class ConsoleConfig:
             port = getattr(self, name)
             if not (0 <= port <= 65535):
                 raise ValueError(f"{name} = {port}: must be in 0..65535")
+        if self.token and self.operator_token == self.token:
+            raise ValueError("the operator token must differ from the supervisor token")
         if self.viser_port == self.api_port and self.viser_port != 0:
             raise ValueError(f"viser_port and api_port must differ (both {self.api_port})")
         if not (1.0 <= self.publish_hz <= 120.0):
@@ -123,6 +127,7 @@ class Console:
         self.runtime = runtime
         self.config = config
         self.token = config.token or secrets.token_urlsafe(12)
+        self.operator_token = config.operator_token or secrets.token_urlsafe(12)
         self._owns_runtime = owns_runtime
         self._model_factory = model_factory
         self._scene = scene
@@ -158,6 +163,16 @@ class Console:
         self.viser_server = viser.ViserServer(
             host=cfg.host, port=cfg.viser_port, label="gazeguide console", verbose=False
         )
+        got = self.viser_server.get_port()
+        if cfg.viser_port != 0 and got != cfg.viser_port:
+            # viser moves on to the next free port by itself; a console where nobody
+            # expects it is worse than a clear refusal
+            self.viser_server.stop()
+            self.viser_server = None
+            raise RuntimeError(
+                f"the console port {cfg.viser_port} is busy (viser would have moved to "
+                f"{got}): stop what listens there or choose another port"
+            )
         self.dispatch = ViserDispatcher(self.viser_server.get_event_loop())
         self.viser_server.on_client_connect(self._client_connected)
         self.viser_server.on_client_disconnect(self._client_disconnected)
@@ -179,6 +194,7 @@ class Console:
 
         app = create_app(
             token=self.token,
+            operator_token=self.operator_token,
             runtime=self.runtime,
             viser_url=self.viser_url,
             camera=self.camera_frame,
@@ -259,7 +275,7 @@ class Console:
     def urls(self) -> dict[str, str]:
         return {
             "console": self.viser_url,
-            "operator": f"{self.api_url}/operator?token={self.token}",
+            "operator": f"{self.api_url}/operator?token={self.operator_token}",
             "operator_view_only": f"{self.api_url}/operator",
             "api_docs": f"{self.api_url}/docs",
             "status": f"{self.api_url}/api/status",
@@ -284,6 +300,7 @@ class Console:
             token=self.token,
             history=self.history,
             post=self.dispatch.post,
+            force_plot_max_n=self.config.force_plot_max_n,
         )
         with self._panels_lock:
             self._panels[client.client_id] = panel
@@ -408,6 +425,13 @@ class Console:
                 log.exception("publish loop frame failed")
                 self._stop.wait(0.1)
 
+    def _show_camera(self, image_rgb: np.ndarray) -> None:
+        """On viser's loop: the image in the scene's frustum and in every panel."""
+        if self.mirror is not None:
+            self.mirror.set_camera_image(image_rgb)
+        for panel in self.panels().values():
+            panel.set_camera_image(image_rgb)
+
     def _frame_job(self, snap: Snapshot) -> None:
         if self.mirror is not None:
             self.mirror.update(snap)
@@ -470,7 +494,7 @@ class Console:
                 tgt = None if snap.target_world_m is None else self._project(snap.target_world_m)
                 if mirror is not None:
                     shown = draw_gaze_overlay(img, snap.gaze_px, tgt, scale)
-                    self.dispatch.post(lambda m=mirror, i=shown: m.set_camera_image(i), key="cam")
+                    self.dispatch.post(lambda i=shown: self._show_camera(i), key="cam")
             except Exception:
                 log.exception("camera loop failed; retrying")
                 renderer, model = None, None

@@ -363,6 +363,7 @@ class SimWorld:
         out = self.eye.drain()
         if self.person is not None and self.person.samples:
             out.extend(self.person.drain())
+            out.sort(key=lambda g: g.t_s)  # a hand-back: the person's older ones first
         return out
 
     def robot_state(self) -> RobotState:
@@ -409,6 +410,9 @@ class CurrentMonitor:
 
     def reset(self, t_s: float) -> None:
         self._world.monitor.reset(t_s)
+
+    def extend_timeout(self, paused_s: float) -> None:
+        self._world.monitor.extend_timeout(paused_s)
 
     def __getattr__(self, name: str):
         return getattr(self._world.monitor, name)
