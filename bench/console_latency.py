@@ -98,6 +98,7 @@ def run(
     from app.runtime.fakes import fake_core_factory
     from app.runtime.process import start_runtime
     from app.server.console import Console, ConsoleConfig
+    from app.system.runtime import scene_model
 
     rcfg = RuntimeConfig() if publish_hz is None else RuntimeConfig(publish_rate_hz=publish_hz)
     runtime = start_runtime(
@@ -114,6 +115,7 @@ def run(
             gaze_scene_hz=gaze_scene_hz,
         ),
         owns_runtime=True,
+        model_factory=scene_model,  # the grasping scene (seed 0), as the console showed it
     ).start()
     lat_ms: list[float] = []
     missed = 0

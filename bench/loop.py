@@ -171,10 +171,11 @@ def main(argv=None) -> int:
         # trial the bench starts stays open (and recorded) for the whole window
         handle = start_runtime(system_cfg, recording_dir=rec_dir, trial_monitor=False)
         result["devices"] = devices
-        from app.server.console import Console, ConsoleConfig
+        from app.server.console import ConsoleConfig
+        from app.system.runtime import build_console
 
         cfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token="bench")
-        console = Console(handle, config=cfg, owns_runtime=False).start()
+        console = build_console(system_cfg, handle, cfg, owns_runtime=False).start()
         result["publishing"] = "console /api/stream"
         time.sleep(1.0)  # let the loop and the console settle before the clients join
         if console is not None:

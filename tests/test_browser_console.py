@@ -1,11 +1,13 @@
 """Browser tests: headless Debian chromium (software WebGL) driving the real console
-(viser + FastAPI) in front of the console's fake runtime. Few and quick on purpose.
+(viser + FastAPI) in front of the real runtime in simulation, both started the way
+``gazeguide demo`` starts them (conftest.py). Few on purpose.
 
 Screenshots go to $GAZEGUIDE_SCREENSHOT_DIR (default: a temp dir).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
@@ -18,9 +20,9 @@ import httpx
 import numpy as np
 import pytest
 
-from app.server.console import Console, ConsoleConfig
-from app.server.fake_runtime import FakeRuntime
+from app.server.console import ConsoleConfig
 from app.server.offline_docs import swagger_assets_dir
+from app.system.runtime import build_console
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -56,13 +58,21 @@ def free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def console():
-    c = Console(
-        FakeRuntime(seed=2, retarget=False),
-        config=ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=TOKEN),
+def console(sim_runtime, sim_system_config):
+    c = build_console(
+        sim_system_config,
+        sim_runtime,
+        ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=TOKEN),
+        owns_runtime=False,
     ).start()
     yield c
     c.close()
+
+
+@pytest.fixture(autouse=True)
+def _runtime_put_back(live_runtime):
+    """Each test leaves the module's runtime as it found it (see conftest.py)."""
+    yield
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +87,7 @@ def offline_page(browser, external: list[str]):
     """A page that may only talk to 127.0.0.1: anything else is recorded and refused."""
     ctx = browser.new_context(viewport={"width": 1024, "height": 720})
     page = ctx.new_page()
-    page.set_default_timeout(60_000)  # software WebGL on 2 shared cores is slow
+    page.set_default_timeout(180_000)  # software WebGL on 2 shared (busy) cores is slow
 
     def route(r):
         url = r.request.url
@@ -140,7 +150,9 @@ def dismiss_notifications(page) -> None:
     """Close viser's 'software WebGL' notice (expected here) so screenshots are clean."""
     page.wait_for_timeout(500)
     for b in page.locator(".mantine-Notification-closeButton").all():
-        b.click()
+        # cosmetic only: a page starved of CPU may not take the click in time
+        with contextlib.suppress(sync_api.Error):
+            b.click(timeout=10_000)
 
 
 def look_at_target(console, page_index: int = -1) -> None:
@@ -164,17 +176,27 @@ def changed_fraction(png_a: bytes, png_b: bytes) -> float:
     return float((diff > 40).mean())
 
 
+def set_operator(console, kind: str) -> None:
+    r = api(console, "POST", "/api/operator", json={"kind": kind}, headers=AUTH)
+    assert r.status_code == 200, r.text
+    wait_status(console, lambda s: s["operator"] == kind)
+
+
 def test_supervisor_console_offline_cone_slider_estop(console, browser):
+    # the simulated eye finds a target first; then a person operates, so the simulated
+    # hand and eye hold still and only the cone changes the view
+    wait_status(console, lambda s: s["target_world_m"] is not None, 60.0)
+    set_operator(console, "person")
     put_params(console, mode="boundary", intent_adjusted=False, height_m=0.1, wall_angle_deg=45.0)
     external: list[str] = []
     page = offline_page(browser, external)
     page.goto(console.viser_url)
-    page.get_by_text("SIMULATION").first.wait_for(timeout=20_000)
+    page.get_by_text("SIMULATION").first.wait_for(timeout=90_000)
     dismiss_notifications(page)
     assert external == [], f"the console fetched from the network: {external}"
 
     # the scene shows the cone: it tints the view orange where it is, and stops when off
-    wait_status(console, lambda s: s["boundary_rendered"]["height_m"] > 0.05)
+    wait_status(console, lambda s: s["boundary_rendered"]["height_m"] > 0.05, 20.0)
     look_at_target(console)
     page.wait_for_timeout(2500)
     with_cone = page.screenshot()
@@ -257,7 +279,7 @@ def test_observer_cannot_change_parameters(console, browser):
     external: list[str] = []
     page = offline_page(browser, external)
     page.goto(console.viser_url)
-    page.get_by_text("observer (read-only)").first.wait_for(timeout=20_000)
+    page.get_by_text("observer (read-only)").first.wait_for(timeout=90_000)
     thumb = slider_thumb(page, "S bottom radius (cm)")
     assert thumb.get_attribute("aria-disabled") == "true"
     thumb.focus()
@@ -282,22 +304,8 @@ def test_operator_screen_mouse_is_gaze(console, browser):
     assert page.locator("#sim").is_visible()
     box = page.locator("#view").bounding_box()
     cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    for attempt in range(3):  # the fake holds a browser gaze for 1 s: re-send if late
-        page.mouse.move(cx - 5 + 5 * attempt, cy)
-        page.mouse.move(cx, cy)
-        try:
-            s = wait_status(console, lambda s: s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2, 2.0)
-            break
-        except AssertionError:
-            if attempt == 2:
-                raise
-    assert abs(s["gaze_px"][1] - 240) < 2  # the centre of the 640 x 480 camera image
-    # a mouse held still stays the gaze: the page re-sends its last position (the fake,
-    # like the simulation, lets a browser gaze lapse 1 s after its last sample)
-    page.wait_for_timeout(2500)
-    s = status(console)
-    assert s["gaze_px"] and abs(s["gaze_px"][0] - 320) < 2 and abs(s["gaze_px"][1] - 240) < 2
-    # the person takes control and hands it back (SetOperator through POST /api/operator)
+    # the person takes control (SetOperator through POST /api/operator): from then on the
+    # mouse over the camera image is the gaze
     take = page.locator("#take")
     take.wait_for(state="visible")
     assert take.text_content() == "Take control"
@@ -305,6 +313,23 @@ def test_operator_screen_mouse_is_gaze(console, browser):
     wait_status(console, lambda s: s["operator"] == "person")
     page.get_by_text("Hand back to the simulated operator").wait_for()
     assert "a person" in page.locator("#operator").text_content()
+
+    def at_centre(s) -> bool:  # the centre of the 640 x 480 camera image
+        g = s["gaze_px"]
+        return bool(g) and abs(g[0] - 320) < 2 and abs(g[1] - 240) < 2
+
+    for attempt in range(3):  # a browser gaze lapses 0.5 s after its last sample
+        page.mouse.move(cx - 5 + 5 * attempt, cy)
+        page.mouse.move(cx, cy)
+        try:
+            wait_status(console, at_centre, 5.0)
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
+    # a mouse held still stays the gaze: the page re-sends its last position
+    page.wait_for_timeout(2500)
+    assert at_centre(status(console))
     page.mouse.move(box["x"] + box["width"] * 0.4, box["y"] + box["height"] * 0.45)
     page.wait_for_timeout(500)
     SHOTS.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,5 @@
-"""The console's HTTP API against the fake runtime: auth, validation, commands, stream."""
+"""The console's HTTP API in front of the real runtime in simulation (started as
+``gazeguide demo`` starts it, see conftest.py): auth, validation, commands, stream."""
 
 from __future__ import annotations
 
@@ -8,36 +9,20 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.runtime.api import EStop, OperatorInput, SetOperator, SetParams, StartTrial
-from app.server.fake_runtime import FakeRuntime
 from app.server.http_api import create_app
 
 TOKEN = "test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
-class RecordingRuntime(FakeRuntime):
-    """The fake runtime, remembering every command it was sent."""
-
-    def __init__(self, **kw):
-        self.sent = []
-        super().__init__(**kw)
-
-    def submit(self, command):
-        self.sent.append(command)
-        super().submit(command)
-
-
 @pytest.fixture()
-def client():
-    rt = RecordingRuntime(seed=1)
-    app = create_app(token=TOKEN, runtime=rt)
-    with TestClient(app) as c:
-        c.rt = rt
+def client(recorded_runtime):
+    with TestClient(create_app(token=TOKEN, runtime=recorded_runtime)) as c:
+        c.rt = recorded_runtime
         yield c
-    rt.close()
 
 
-def wait_for(pred, timeout_s=2.0):
+def wait_for(pred, timeout_s=20.0):
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:
         v = pred()
@@ -97,7 +82,7 @@ def test_estop_zeroes_force_and_rearm_clears(client):
     assert client.post("/api/estop", headers=AUTH).status_code == 200
     assert isinstance(client.rt.sent[-1], EStop)
     s = wait_for(lambda: (lambda s: s if s["estop"] else None)(client.get("/api/status").json()))
-    assert s["force_norm_n"] == 0.0 and "e-stop" in s["faults"]
+    assert s["force_norm_n"] == 0.0 and any("e-stop" in f for f in s["faults"])
     client.post("/api/rearm", headers=AUTH)
     wait_for(lambda: not client.get("/api/status").json()["estop"])
 
@@ -115,6 +100,9 @@ def test_operator_kind_needs_token_refuses_bad_kind_and_is_reported(client):
 
 
 def test_trial_start_and_outcome(client):
+    # a person operates (who presses nothing), so only the attempt counted below counts
+    client.post("/api/operator", json={"kind": "person"}, headers=AUTH)
+    wait_for(lambda: client.get("/api/status").json()["operator"] == "person")
     client.post("/api/trial/start", json={"seed": 3}, headers=AUTH)
     assert client.rt.sent[-1] == StartTrial(who="api:testclient", seed=3)
     wait_for(lambda: client.get("/api/status").json()["trial_state"] == "running")
@@ -129,6 +117,9 @@ def test_trial_start_and_outcome(client):
 
 
 def test_stream_sends_telemetry_and_answers_garbage(client):
+    # a person operates: the mouse on the camera image is the gaze
+    client.post("/api/operator", json={"kind": "person"}, headers=AUTH)
+    wait_for(lambda: client.get("/api/status").json()["operator"] == "person")
     with client.websocket_connect("/api/stream") as ws:
         msg = ws.receive_json()
         assert msg["type"] == "telemetry" and msg["simulated"] is True
@@ -153,7 +144,7 @@ def test_stream_sends_telemetry_and_answers_garbage(client):
         # the stream still works after all that
         assert ws.receive_json()["type"] == "telemetry"
     s = wait_for(
-        lambda: (lambda s: s if s["gaze_px"] == [111.0, 222.0] else None)(
+        lambda: (lambda s: s if s["gaze_px"] == pytest.approx([111.0, 222.0]) else None)(
             client.get("/api/status").json()
         )
     )
@@ -165,22 +156,22 @@ def test_operator_page_is_served(client):
     assert r.status_code == 200 and "<canvas" in r.text
 
 
-def test_camera_jpeg_503_without_image_then_jpeg():
+def test_camera_jpeg_503_without_image_then_jpeg(live_runtime):
     import numpy as np
 
-    rt = FakeRuntime(seed=0)
     frames = []
-    app = create_app(token=TOKEN, runtime=rt, camera=lambda: frames[-1] if frames else None)
+    app = create_app(
+        token=TOKEN, runtime=live_runtime, camera=lambda: frames[-1] if frames else None
+    )
     with TestClient(app) as c:
         assert c.get("/api/camera.jpg").status_code == 503
         frames.append((1.0, np.full((48, 64, 3), 200, dtype=np.uint8)))
         r = c.get("/api/camera.jpg")
         assert r.status_code == 200 and r.content[:2] == b"\xff\xd8"
-    rt.close()
 
 
 @pytest.mark.parametrize("assets", [True, False])
-def test_docs_need_no_cdn(monkeypatch, assets):
+def test_docs_need_no_cdn(monkeypatch, assets, live_runtime):
     """/docs: Swagger UI from fastapi-offline's files, else a plain endpoint list."""
     import app.server.offline_docs as offline_docs
 
@@ -188,8 +179,7 @@ def test_docs_need_no_cdn(monkeypatch, assets):
         monkeypatch.setattr(offline_docs, "swagger_assets_dir", lambda: None)
     elif offline_docs.swagger_assets_dir() is None:
         pytest.skip("fastapi-offline not installed")
-    rt = FakeRuntime(seed=1)
-    with TestClient(create_app(token=TOKEN, runtime=rt)) as c:
+    with TestClient(create_app(token=TOKEN, runtime=live_runtime)) as c:
         page = c.get("/docs").text
         assert "cdn" not in page.lower() and "https://" not in page
         if assets:
@@ -198,4 +188,3 @@ def test_docs_need_no_cdn(monkeypatch, assets):
         else:
             for path in ("/api/status", "/api/params", "/api/operator", "/api/estop"):
                 assert f"<code>{path}</code>" in page
-    rt.close()

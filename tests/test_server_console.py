@@ -1,11 +1,12 @@
 """The console process without a browser: config rules, panel roles and commands (with
-a stand-in GUI), the live mirror, and shutdown (ports freed, Ctrl-C bounded)."""
+a stand-in GUI), the live mirror, and shutdown (ports freed, Ctrl-C bounded). The
+runtime behind it is the real one in simulation, as ``gazeguide demo`` starts it
+(conftest.py)."""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import dataclasses
 import os
 import signal
 import socket
@@ -22,7 +23,7 @@ import pytest
 from app.runtime.api import EStop, SetOperator, SetParams, StartTrial
 from app.server.console import Console, ConsoleConfig
 from app.server.console_gui import ClientPanel, History, slider_update, sliders
-from app.server.fake_runtime import FakeRuntime
+from app.system.runtime import build_console
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -109,23 +110,12 @@ class _Gui:
         return self._add(f"plot{len(self.by_label)}")
 
 
-class RecordingRuntime(FakeRuntime):
-    def __init__(self, **kw):
-        self.sent = []
-        super().__init__(**kw)
-
-    def submit(self, command):
-        self.sent.append(command)
-        super().submit(command)
-
-
 @pytest.fixture()
-def panel():
-    rt = RecordingRuntime(seed=0)
+def panel(recorded_runtime):
+    rt = recorded_runtime
     client = SimpleNamespace(client_id=7, gui=_Gui())
     p = ClientPanel(client, runtime=rt, token="sekret", history=History())
     yield p, client.gui.by_label, rt, client
-    rt.close()
 
 
 def test_observer_controls_are_disabled_and_spoofed_changes_are_undone(panel):
@@ -164,7 +154,7 @@ def test_panel_follows_changes_made_elsewhere(panel):
     from app.runtime.api import ParamsUpdate
 
     rt.submit(SetParams(update=ParamsUpdate(height_m=0.12, mode="guidance")))
-    t_end = time.monotonic() + 2
+    t_end = time.monotonic() + 10
     while rt.params().height_m != 0.12 and time.monotonic() < t_end:
         time.sleep(0.01)
     p.refresh(rt.snapshot())
@@ -186,7 +176,7 @@ def test_operator_toggle_shows_who_operates_and_is_supervisor_only(panel):
     h["Become supervisor"].user_sets(True, client)
     take.user_sets(True, client)
     assert rt.sent[-1] == SetOperator(kind="person", who="viser:client7")
-    t_end = time.monotonic() + 2
+    t_end = time.monotonic() + 10
     while rt.snapshot().extra.get("operator") != "person" and time.monotonic() < t_end:
         time.sleep(0.01)
     p.refresh(rt.snapshot())
@@ -221,10 +211,13 @@ def test_slider_ranges_follow_the_controller_config():
 # ---- the live console ---------------------------------------------------------------
 
 
-def test_console_mirrors_serves_and_frees_its_ports():
+def test_console_mirrors_serves_and_frees_its_ports(live_runtime, sim_system_config):
     vp, ap = free_port(), free_port()
-    c = Console(
-        FakeRuntime(seed=1), config=ConsoleConfig(viser_port=vp, api_port=ap, token="t")
+    c = build_console(
+        sim_system_config,
+        live_runtime,
+        ConsoleConfig(viser_port=vp, api_port=ap, token="t"),
+        owns_runtime=False,
     ).start()
     try:
         t_end = time.monotonic() + 10
@@ -243,35 +236,16 @@ def test_console_mirrors_serves_and_frees_its_ports():
     assert port_free(vp) and port_free(ap)
 
 
-class _SeededRuntime:
-    """The fake runtime's snapshots as a simulation would report them: no "source", a
-    ``scene_seed`` that the test changes (as StartTrial/ResetTrial do)."""
-
-    def __init__(self, inner: FakeRuntime) -> None:
-        self.inner, self.seed = inner, 3
-        self._cache = (None, None, None)
-
-    def snapshot(self):
-        snap = self.inner.snapshot()
-        if self._cache[0] is not snap or self._cache[1] != self.seed:
-            extra = {k: v for k, v in snap.extra.items() if k != "source"}
-            extra["scene_seed"] = self.seed
-            self._cache = (snap, self.seed, dataclasses.replace(snap, extra=extra))
-        return self._cache[2]
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-
-def test_only_viser_loop_pushes_and_a_new_scene_seed_rebuilds_the_mirror(monkeypatch):
+def test_only_viser_loop_pushes_and_a_new_scene_seed_rebuilds_the_mirror(
+    monkeypatch, live_runtime, sim_system_config
+):
     """Every scene/GUI message is pushed from viser's event-loop thread (pushes from other
     threads raced asyncio.Event and raised "deque mutated during iteration"), with two
-    browsers connected; a new scene_seed rebuilds the mirrored scene."""
-    import mujoco
+    browsers connected; a new scene (StartTrial with a seed) rebuilds the mirrored scene."""
     from viser.infra._async_message_buffer import AsyncMessageBuffer
     from websockets.sync.client import connect
 
-    from app.server.fake_runtime import FAKE_SCENE_XML
+    from app.system.runtime import scene_model
 
     foreign: list[str] = []
     push = AsyncMessageBuffer.push
@@ -289,12 +263,14 @@ def test_only_viser_loop_pushes_and_a_new_scene_seed_rebuilds_the_mirror(monkeyp
 
     def factory(key):
         keys.append(key)
-        return mujoco.MjModel.from_xml_string(FAKE_SCENE_XML)
+        return scene_model(key)
 
-    rt = _SeededRuntime(FakeRuntime(seed=2))
+    rt = live_runtime
+    seed0 = rt.snapshot().extra["scene_seed"]
     c = Console(
         rt,
         config=ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t"),
+        owns_runtime=False,
         model_factory=factory,
     ).start()
     monkeypatch.setattr(AsyncMessageBuffer, "push", checked_push)  # after the setup
@@ -313,23 +289,23 @@ def test_only_viser_loop_pushes_and_a_new_scene_seed_rebuilds_the_mirror(monkeyp
     try:
         with connect(url, subprotocols=proto) as w1, connect(url, subprotocols=proto) as w2:
             w1.send(hello), w2.send(hello)
-            t_end = time.monotonic() + 10
+            t_end = time.monotonic() + 20
             while len(c.panels()) < 2 and time.monotonic() < t_end:
                 w1.recv(timeout=1), w2.recv(timeout=1)
             assert len(c.panels()) == 2
             n0, gaze0 = c.frames_published, c.gaze_updates
             first_mirror = c.mirror
-            rt.seed = 4
-            t_end = time.monotonic() + 5
+            rt.submit(StartTrial(who="test", seed=seed0 + 1))  # a new scene
+            t_end = time.monotonic() + 30
             while (c.mirror is first_mirror or c.frames_published < n0 + 20) and (
                 time.monotonic() < t_end
             ):
                 with contextlib.suppress(TimeoutError):
                     w1.recv(timeout=0.05), w2.recv(timeout=0.05)
         assert c.mirror is not first_mirror
-        assert keys[0] == ("grasping", 3) and keys[-1] == ("grasping", 4)
+        assert keys[0] == ("grasping", seed0) and keys[-1] == ("grasping", seed0 + 1)
         assert c.frames_published >= n0 + 20
-        assert c.gaze_updates > gaze0  # the fake gaze moves between frames
+        assert c.gaze_updates > gaze0  # the simulated eye's gaze moves between frames
     finally:
         monkeypatch.undo()
         c.close()
@@ -379,58 +355,54 @@ def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
     assert port_free(vp) and port_free(ap)
 
 
-def test_demo_trial_loop_restarts_after_an_outcome_but_not_after_a_stop():
+def test_demo_trial_loop_restarts_after_an_outcome_but_not_after_a_stop(recorded_runtime):
     from app.runtime.api import MarkOutcome, StopTrial
     from app.system.demo_loop import TrialLoop
 
-    rt = RecordingRuntime(seed=0)
+    rt = recorded_runtime
+    n0 = rt.snapshot().trial_number
     loop = TrialLoop(rt, pause_s=0.1)
 
     def settle(pred):
-        t_end = time.monotonic() + 3
+        t_end = time.monotonic() + 20
         while not pred(rt.snapshot()) and time.monotonic() < t_end:
             loop.poll()
             time.sleep(0.02)
         return rt.snapshot()
 
-    try:
-        assert settle(lambda s: s.trial_state == "running").trial_number == 1
-        rt.submit(MarkOutcome(success=False))
-        assert settle(lambda s: s.trial_number == 2).trial_state == "running"
-        rt.submit(StopTrial())
-        settle(lambda s: s.trial_state == "stopped")
-        for _ in range(20):
-            loop.poll()
-            time.sleep(0.02)
-        assert rt.snapshot().trial_state == "stopped"
-        assert sum(isinstance(c, StartTrial) for c in rt.sent) == 2
-    finally:
-        rt.close()
+    assert settle(lambda s: s.trial_state == "running").trial_number == n0 + 1
+    rt.submit(MarkOutcome(success=False))
+    assert settle(lambda s: s.trial_number == n0 + 2).trial_state == "running"
+    rt.submit(StopTrial())
+    settle(lambda s: s.trial_state == "stopped")
+    for _ in range(20):
+        loop.poll()
+        time.sleep(0.02)
+    assert rt.snapshot().trial_state == "stopped"
+    assert sum(isinstance(c, StartTrial) for c in rt.sent) == 2
 
 
-def test_demo_trial_loop_lays_out_a_new_scene_for_each_next_trial():
+def test_demo_trial_loop_lays_out_a_new_scene_for_each_next_trial(recorded_runtime):
     # without a new seed the finished scene (ball already in the hand) would count as
     # an instant success of the next trial
     from app.runtime.api import MarkOutcome
     from app.system.demo_loop import TrialLoop
 
-    rt = RecordingRuntime(seed=0)
+    rt = recorded_runtime
+    n0 = rt.snapshot().trial_number
     loop = TrialLoop(rt, pause_s=0.05, first_seed=7)
-    try:
-        for want in (2, 3):
-            t_end = time.monotonic() + 3
-            while rt.snapshot().trial_state != "running" and time.monotonic() < t_end:
-                loop.poll()
-                time.sleep(0.02)
-            rt.submit(MarkOutcome(success=True))
-            t_end = time.monotonic() + 3
-            while rt.snapshot().trial_number < want and time.monotonic() < t_end:
-                loop.poll()
-                time.sleep(0.02)
-        seeds = [c.seed for c in rt.sent if isinstance(c, StartTrial)]
-        assert seeds == [None, 8, 9]  # the first trial runs on the scene built with seed 7
-    finally:
-        rt.close()
+    for want in (n0 + 2, n0 + 3):
+        t_end = time.monotonic() + 20
+        while rt.snapshot().trial_state != "running" and time.monotonic() < t_end:
+            loop.poll()
+            time.sleep(0.02)
+        rt.submit(MarkOutcome(success=True))
+        t_end = time.monotonic() + 20
+        while rt.snapshot().trial_number < want and time.monotonic() < t_end:
+            loop.poll()
+            time.sleep(0.02)
+    seeds = [c.seed for c in rt.sent if isinstance(c, StartTrial)]
+    assert seeds == [None, 8, 9]  # the first trial runs on the scene built with seed 7
 
 
 def test_preset_menu_sends_the_paper_set(panel):

@@ -88,21 +88,6 @@ SceneKey = tuple
 ModelFactory = Callable[[SceneKey], object]
 
 
-def default_scene_model(key: SceneKey):
-    """The MjModel of a scene key: ``("fake",)`` is the fake runtime's own scene, else
-    ``(task, seed)`` is ``app.sim.scene.build_model(task, seed=seed)``."""
-    import mujoco
-
-    if key == ("fake",):
-        from app.server.fake_runtime import FAKE_SCENE_XML
-
-        return mujoco.MjModel.from_xml_string(FAKE_SCENE_XML)
-    from app.sim.scene import build_model
-
-    task, seed = key
-    return build_model(task, seed=seed)
-
-
 class Console:
     """Serves one runtime to browsers. ``owns_runtime``: close it in :meth:`close`."""
 
@@ -113,10 +98,12 @@ class Console:
         config: ConsoleConfig = ConsoleConfig(),
         owns_runtime: bool = True,
         scene: tuple[str, int] | None = None,
-        model_factory: ModelFactory = default_scene_model,
+        model_factory: ModelFactory | None = None,
     ) -> None:
         """``scene`` = (task, seed) of the simulation the runtime runs, for the mirror when
-        the snapshots do not say (``extra["scene_seed"]``)."""
+        the snapshots do not say (``extra["scene_seed"]``). ``model_factory(key)``: the
+        MjModel of the scene ``key`` = (task, seed) to mirror (the composition root
+        passes the simulation's; None: no mirrored scene)."""
         self.runtime = runtime
         self.config = config
         self.token = config.token or secrets.token_urlsafe(12)
@@ -325,6 +312,8 @@ class Console:
         scene changes, e.g. a new ``extra["scene_seed"]`` on StartTrial/ResetTrial).
         The model is built here; the scene nodes on viser's loop thread."""
         self._mirror_key = self._scene_key(snap)  # also on failure: no retry storm
+        if self._model_factory is None:
+            return
         try:
             model = self._model_factory(self._mirror_key)
         except Exception:
@@ -348,8 +337,6 @@ class Console:
 
     def _scene_key(self, snap: Snapshot) -> SceneKey:
         extra = snap.extra or {}
-        if extra.get("source") == "fake":
-            return ("fake",)
         if "scene_seed" in extra:
             return (snap.task, int(extra["scene_seed"]))
         if self._scene is not None:

@@ -48,9 +48,18 @@ def console_scene(cfg: SystemConfig) -> tuple[str, int] | None:
     return (cfg.runtime.task, cfg.sim.seed) if cfg.devices.any_sim else None
 
 
+def scene_model(key: tuple[str, int]):
+    """The MjModel of the task scene ``key`` = (task, seed) that the console mirrors."""
+    from app.sim.scene import build_model
+
+    task, seed = key
+    return build_model(task, seed=seed)
+
+
 def build_console(cfg: SystemConfig, runtime, console_config=None, *, owns_runtime: bool = True):
     """The console (viser scene and panels, HTTP API) over ``runtime``, mirroring the
-    simulated scene ``cfg`` builds (if any). ``console_config``: where it listens."""
+    task scene (the simulated one ``cfg`` builds, else the task's scene with seed 0,
+    posed from the snapshots). ``console_config``: where it listens."""
     from app.server.console import Console, ConsoleConfig
 
     return Console(
@@ -58,4 +67,5 @@ def build_console(cfg: SystemConfig, runtime, console_config=None, *, owns_runti
         config=console_config if console_config is not None else ConsoleConfig(),
         owns_runtime=owns_runtime,
         scene=console_scene(cfg),
+        model_factory=scene_model,
     )
