@@ -19,7 +19,7 @@ import importlib
 
 _EXPORTS = {
     "Core": "app.runtime.core",
-    "device_clock": "app.runtime.core",
+    "device_clock": "app.runtime.sim_link",
     "InProcessRuntime": "app.runtime.local",
     "RuntimeProcessHandle": "app.runtime.process",
     "start_runtime": "app.runtime.process",

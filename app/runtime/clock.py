@@ -75,3 +75,11 @@ class TaskClock:
             period_p99_ms=p99 * 1e3,
             overruns=self.overruns,
         )
+
+
+def section_times(clocks) -> dict[str, dict[str, float]]:
+    """The last and the largest section time (us) per loop, for the snapshot."""
+    return {
+        "section_us": {c.name: c.last_section_us for c in clocks},
+        "section_max_us": {c.name: c.max_section_us for c in clocks},
+    }

@@ -30,10 +30,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
-from collections.abc import Callable
 from typing import Any
-
-import numpy as np
 
 from app.devices.base import DeviceDisconnected, DeviceSet, StylusSample
 from app.runtime.api import (
@@ -51,7 +48,7 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
-from app.runtime.clock import TaskClock
+from app.runtime.clock import TaskClock, section_times
 from app.runtime.columns import haptic_row
 from app.runtime.config import RuntimeConfig
 from app.runtime.gaze_task import GazeTask
@@ -59,6 +56,7 @@ from app.runtime.params import ParamSchema, default_schema
 from app.runtime.ports import ZERO3, AssistPort, AssistResult, GazePort, RecordSink
 from app.runtime.robot_task import RobotTask, finite3
 from app.runtime.safety import SafeState
+from app.runtime.sim_link import SimLink
 from app.runtime.trial_book import TrialBook
 
 log = logging.getLogger("app.runtime.core")
@@ -66,18 +64,6 @@ log = logging.getLogger("app.runtime.core")
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
 MAX_QUEUED_COMMANDS = 1000
-
-
-def device_clock(devices: DeviceSet) -> Callable[[], float]:
-    """The clock the devices stamp their samples on: the simulation's (``sim.clock``,
-    else its world's ``t_s``) for a simulated set, else the host's monotonic clock."""
-    sim = devices.sim
-    if sim is not None and sim.clock is not None:
-        return sim.clock
-    if sim is not None and sim.world is not None:
-        world = sim.world
-        return lambda: float(world.t_s)
-    return time.monotonic
 
 
 class Core:
@@ -135,10 +121,9 @@ class Core:
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
         self._intent_model_synthetic = intent_model_synthetic
-        sim = devices.sim
-        self._world = sim.world if sim is not None else None
-        self._monitor = sim.trial_monitor if sim is not None else None
-        self._operator = sim.operator_input if sim is not None else None
+        self._sim = SimLink(devices, event=self._event, warn_once=self._warn_once)
+        self._world = self._sim.world
+        self._monitor = self._sim.monitor
         self._assist.set_params(self._params)
 
         c = self._cfg
@@ -204,13 +189,8 @@ class Core:
 
     @property
     def operator_kind(self) -> str:
-        """``"simulated"`` or ``"person"``: the operator sink's kind; without one, a
-        simulated set is operated by its simulation (or a test), real devices by a
-        person."""
-        k = self._operator.kind if self._operator is not None else None
-        if k in ("simulated", "person"):
-            return k
-        return "simulated" if self._devices.simulated else "person"
+        """``"simulated"`` or ``"person"``: who operates (see :class:`SimLink`)."""
+        return self._sim.operator_kind
 
     @property
     def config(self) -> RuntimeConfig:
@@ -325,18 +305,11 @@ class Core:
             "no_depth_count": gaze.no_depth_count,
             "operator": self.operator_kind,
             "gaze_samples": gaze.samples_processed,
-            "section_us": {
-                c.name: c.last_section_us
-                for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
-            },
-            "section_max_us": {
-                c.name: c.max_section_us
-                for c in (self._haptic_clock, self._gaze_clock, self._robot_clock)
-            },
+            **section_times((self._haptic_clock, self._gaze_clock, self._robot_clock)),
         }
-        seed = self._world.seed if self._world is not None else None
-        if isinstance(seed, int | np.integer):
-            extra["scene_seed"] = int(seed)  # the console rebuilds its scene on a change
+        seed = self._sim.scene_seed
+        if seed is not None:
+            extra["scene_seed"] = seed  # the console rebuilds its scene on a change
         return Snapshot(
             t_s=self._now_s,
             simulated=bool(self._devices.simulated),
@@ -364,7 +337,7 @@ class Core:
             estop=self._safety.estop,
             faults=self.faults(),
             loops=self.loop_stats(),
-            qpos=self._qpos(),
+            qpos=self._sim.qpos(),
             intent_model_synthetic=self._intent_model_synthetic,
             extra=extra,
         )
@@ -444,7 +417,7 @@ class Core:
     def _monitor_step(self, now_s: float) -> None:
         if not self._trial.running:
             return
-        verdict = self._monitor.update(now_s)
+        verdict = self._sim.verdict(now_s)
         if verdict is None:
             return
         success, reason = verdict
@@ -481,10 +454,9 @@ class Core:
             if cmd.seed is not None and self._world is not None:
                 # a new scene: the world rebuilds itself (and its trial monitor)
                 self._reset_pipeline()
-                self._world.reset(seed=cmd.seed)
-            elif self._monitor is not None:
-                # same world, new trial: judged afresh (a decided monitor would end it)
-                self._monitor.reset(now_s)
+                self._sim.new_scene(cmd.seed)
+            else:
+                self._sim.restart_monitor(now_s)
             info = {
                 "seed": cmd.seed,
                 "simulated": bool(self._devices.simulated),
@@ -500,27 +472,13 @@ class Core:
         elif isinstance(cmd, ResetTrial):
             self._trial.close_if_running(now_s, "stopped", "reset", who=cmd.who)
             self._reset_pipeline()
-            if self._world is not None:
-                self._world.reset(seed=None)
+            self._sim.reset_world()
             self._trial.reset()
             self._event(now_s, "reset", cmd.who, "")
         elif isinstance(cmd, OperatorInput):
-            op = self._operator
-            if op is None:
-                self._warn_once("operator", "these devices take no browser operator input")
-            else:
-                op.apply(cmd)
+            self._sim.operator_input(cmd)
         elif isinstance(cmd, SetOperator):
-            op = self._operator
-            if op is None:
-                self._warn_once(
-                    "operator-kind", f"these devices cannot switch the operator to {cmd.kind!r}"
-                )
-            else:
-                before = self.operator_kind
-                op.set_kind(cmd.kind)
-                if self.operator_kind != before:
-                    self._event(now_s, "operator", cmd.who, f"{before} -> {self.operator_kind}")
+            self._sim.set_operator(cmd, now_s)
         else:
             raise TypeError(f"unknown command type {type(cmd).__name__}")
 
@@ -542,8 +500,3 @@ class Core:
         if self._warned.get(key) != msg:
             log.warning(msg)
             self._warned[key] = msg
-
-    def _qpos(self) -> np.ndarray | None:
-        w = self._world
-        q = w.qpos() if w is not None else None
-        return None if q is None else np.array(q, dtype=float, copy=True)

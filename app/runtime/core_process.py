@@ -27,9 +27,9 @@ import numpy as np
 
 from app.runtime.api import LoopStats, TunableParams
 from app.runtime.config import RealtimeConfig, RuntimeConfig
-from app.runtime.core import device_clock
 from app.runtime.recorder import BatchingSink, queue_sender, writer_loop
 from app.runtime.shm import SnapshotWriter
+from app.runtime.sim_link import device_clock
 
 log = logging.getLogger("app.runtime.process")
 

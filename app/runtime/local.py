@@ -21,7 +21,8 @@ from collections.abc import Callable
 import numpy as np
 
 from app.runtime.api import Command, ParamSchema, SetParams, Snapshot, TunableParams
-from app.runtime.core import Core, device_clock
+from app.runtime.core import Core
+from app.runtime.sim_link import device_clock
 
 log = logging.getLogger("app.runtime.local")
 
