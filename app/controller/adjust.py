@@ -50,13 +50,6 @@ class BoundaryRanges:
         if not (self.wall_angle_deg[0] > 0.0 and self.wall_angle_deg[1] <= 90.0):
             raise ValueError("BoundaryRanges.wall_angle_deg must lie within (0, 90]")
 
-    def clamp(self, params: BoundaryParams) -> BoundaryParams:
-        return BoundaryParams(
-            bottom_radius_m=_clamp(params.bottom_radius_m, *self.bottom_radius_m),
-            height_m=_clamp(params.height_m, *self.height_m),
-            wall_angle_deg=_clamp(params.wall_angle_deg, *self.wall_angle_deg),
-        )
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class BoundaryRates:

@@ -51,10 +51,6 @@ class GazeTask:
         return self._samples
 
     @property
-    def last_result(self) -> GazeResult | None:
-        return self._last_result
-
-    @property
     def stale(self) -> bool:
         """Eyes not tracked for more than the tracking-loss limit (or never yet)."""
         return self._stale

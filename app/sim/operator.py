@@ -271,13 +271,6 @@ class SimOperator:
         self.tool_at_close_world_m.append(tuple(float(v) for v in tool))
         self._set_phase("closing", t_s)
 
-    def place_at(self, x_device_m) -> None:
-        """Put the hand at rest at ``x_device_m`` (device m), holding there."""
-        self.x = [float(v) for v in x_device_m]
-        self.ff = np.array(self.x)
-        self.v = [0.0, 0.0, 0.0]
-        self._xeq = tuple(self.x)
-
     def resume_from(self, x_device_m, tool_world_m, t_s: float) -> None:
         """Take the stylus back where a person left it (device m), at rest, and carry on
         with the current phase: a reach is re-planned from the tool (it may have moved

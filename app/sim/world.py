@@ -184,15 +184,6 @@ class SimWorld:
         p = self.data.site_xpos[self.site_id]
         return (float(p[0]), float(p[1]), float(p[2]))
 
-    def set_device_to_world(self, device_to_world: Callable[[Vec3], Vec3]) -> None:
-        """Use the controller's device->world mapping for the operator's idea of it (and
-        move the hand so the stylus maps to where the tool is now)."""
-        self._device_to_world = device_to_world
-        self.mapping = AffineMap.from_function(device_to_world)
-        op = self.operator
-        op.mapping = self.mapping
-        op.place_at(self.mapping.to_device(self.tool_world_m()))
-
     def set_stylus_force(self, force_device_n: Vec3) -> None:
         """The force the stylus renders on the simulated hand (device N), from the next
         step on (SimHaptic.write_force)."""
@@ -311,11 +302,6 @@ class SimWorld:
     def commanded_tool_world_m(self) -> Vec3:
         """The last robot command the arm is going to (world, m; the tool when holding)."""
         return self._tc
-
-    @property
-    def setpoint(self) -> np.ndarray:
-        """The arm's current tool set point (world, m)."""
-        return np.array(self._sp)
 
     def _grasp_assist(self) -> None:
         """Hold the ball rigidly in the hand once the closed fingers touch it from two
