@@ -7,13 +7,17 @@ module (its config model and ``build(cfg, context)``) and one entry below.
 
 from __future__ import annotations
 
+from app.devices.depth.config import OpenCvCameraConfig, RealSenseDepthConfig
 from app.devices.depth.fake import FakeDepthConfig
 from app.devices.depth.sim import SimDepthConfig
+from app.devices.gaze.config import LslGazeConfig, PupilGazeConfig, TobiiGazeConfig
 from app.devices.gaze.fake import FakeGazeConfig
 from app.devices.gaze.sim import SimGazeConfig
+from app.devices.haptic.config import SpaceMouseHapticConfig, TouchHapticConfig
 from app.devices.haptic.fake import FakeHapticConfig
 from app.devices.haptic.sim import SimHapticConfig
 from app.devices.registry import register
+from app.devices.robot.config import KortexRobotConfig
 from app.devices.robot.fake import FakeRobotConfig
 from app.devices.robot.sim import SimRobotConfig
 
@@ -75,4 +79,71 @@ register(
     config_model=FakeRobotConfig,
     factory="app.devices.robot.fake:build",
     summary="fake arm that reaches each command at once",
+)
+
+
+# ---- real devices (each SDK imported only when its type is built; docs/devices.md) ----
+register(
+    "gaze",
+    "lsl",
+    config_model=LslGazeConfig,
+    factory="app.devices.gaze.lsl:build",
+    extra="lsl",
+    summary="Lab Streaming Layer inlet (Tobii, Pupil, EyeLink, ... through their LSL apps)",
+)
+register(
+    "gaze",
+    "tobii",
+    config_model=TobiiGazeConfig,
+    factory="app.devices.gaze.tobii:build",
+    summary="Tobii Pro SDK (wheels for CPython 3.10/3.8/3.6 only: use lsl on 3.11+)",
+)
+register(
+    "gaze",
+    "pupil",
+    config_model=PupilGazeConfig,
+    factory="app.devices.gaze.pupil:build",
+    extra="pupil",
+    summary="Pupil Labs Neon / Invisible, Realtime API",
+)
+register(
+    "haptic",
+    "touch",
+    config_model=TouchHapticConfig,
+    factory="app.devices.haptic.touch:build",
+    extra="touch",
+    system_libs=("OpenHaptics libHD.so", "3D Systems Touch driver"),
+    summary="Geomagic / 3D Systems Touch, pyOpenHaptics (in the device process)",
+)
+register(
+    "haptic",
+    "spacemouse",
+    config_model=SpaceMouseHapticConfig,
+    factory="app.devices.haptic.spacemouse:build",
+    extra="spacemouse",
+    system_libs=("hidapi (libhidapi-hidraw0)",),
+    summary="3Dconnexion SpaceMouse: position only, NO force feedback",
+)
+register(
+    "depth",
+    "realsense",
+    config_model=RealSenseDepthConfig,
+    factory="app.devices.depth.realsense:build",
+    extra="realsense",
+    summary="Intel RealSense, depth aligned to colour, or a .bag/.db3 recording",
+)
+register(
+    "depth",
+    "opencv",
+    config_model=OpenCvCameraConfig,
+    factory="app.devices.depth.opencv_camera:build",
+    summary="any OpenCV camera, colour only (no depth)",
+)
+register(
+    "robot",
+    "kortex",
+    config_model=KortexRobotConfig,
+    factory="app.devices.robot.kortex:build",
+    system_libs=("Kortex API wheel from Kinova (manual install, docs/devices.md)",),
+    summary="Kinova Gen3 / Gen3 lite, Kortex API (in the device process)",
 )

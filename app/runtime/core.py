@@ -28,6 +28,7 @@ it lasts). In it the force is zero and the robot holds.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import deque
 from typing import Any
@@ -64,6 +65,7 @@ log = logging.getLogger("app.runtime.core")
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
 MAX_QUEUED_COMMANDS = 1000
+SCENE_RECORD_PERIOD_S = 1.0 / 30.0  # simulation joint state in the recording (for replay)
 
 
 class Core:
@@ -120,6 +122,7 @@ class Core:
         self._assist = assist
         self._gaze_pipe = gaze_pipeline
         self._recorder = recorder
+        self._next_scene_record_s = -math.inf
         self._intent_model_synthetic = intent_model_synthetic
         self._sim = SimLink(devices, event=self._event, warn_once=self._warn_once)
         self._world = self._sim.world
@@ -276,6 +279,12 @@ class Core:
         self._safety.update(now_s)
         if self._recorder is not None:
             try:
+                if self._world is not None and now_s >= self._next_scene_record_s:
+                    # the scene state a replay needs (arm, ball, strip), at the console's rate
+                    self._next_scene_record_s = now_s + SCENE_RECORD_PERIOD_S
+                    q = self._sim.qpos()
+                    if q is not None:
+                        self._recorder.scene((now_s, q.tolist()))
                 self._recorder.poll(now_s)
             except Exception as exc:  # noqa: BLE001
                 self._warn_once("recorder", f"recorder failed: {exc!r}")
@@ -298,6 +307,11 @@ class Core:
         warnings = []
         if gaze.stale:
             warnings.append(f"no valid gaze for more than {gaze.tracking_loss_s} s: confidence 0")
+        if not getattr(self._devices.haptic, "force_feedback", True):
+            warnings.append(
+                "the haptic device has no force feedback (position only): "
+                "guidance and the boundary are shown, not felt"
+            )
         warnings.extend(self._warned.values())
         extra = {
             "warnings": tuple(warnings),
@@ -458,10 +472,13 @@ class Core:
             else:
                 self._sim.restart_monitor(now_s)
             info = {
-                "seed": cmd.seed,
+                # the trial's scene seed: the new one, or the world's own
+                "seed": cmd.seed if cmd.seed is not None else self._sim.scene_seed,
                 "simulated": bool(self._devices.simulated),
                 "params": self._params.model_dump(),
             }
+            if cmd.study_trial_id is not None:  # the planned trial of the recorded study
+                info["trial_id"] = cmd.study_trial_id
             self._trial.start(now_s, cmd.who, info)
         elif isinstance(cmd, StopTrial):
             self._trial.close_if_running(now_s, "stopped", None, who=cmd.who)

@@ -42,6 +42,13 @@ def register(subparsers) -> None:
         help="do not start trials automatically (by default a new trial starts a few "
         "seconds after one succeeds or fails; one stopped by a person is left stopped)",
     )
+    demo.add_argument(
+        "--record",
+        default=None,
+        metavar="STUDY",
+        help="record every trial into the study folder <runtime.recording.dir>/STUDY "
+        "(runs/STUDY: its study.sqlite and the traces beside it)",
+    )
     demo.set_defaults(func=run_demo)
 
     serve = subparsers.add_parser(
@@ -105,6 +112,15 @@ def run_demo(args) -> int:
         extra.append(f"runtime.task={args.task}")
     if args.seed is not None:
         extra.append(f"sim.seed={args.seed}")
+    if args.record is not None:
+        from app.runtime.study_index import check_study_name
+
+        try:
+            check_study_name(args.record)
+        except ValueError as exc:
+            print(f"gazeguide demo: --record: {exc}", file=sys.stderr)
+            return 2
+        extra += [f"runtime.study={args.record}", "runtime.recording.enabled=true"]
     cfg = _load(args, "demo", extra)
     if cfg is None:
         return 2

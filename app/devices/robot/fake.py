@@ -8,6 +8,7 @@ from typing import Literal
 from app.config.base import ConfigModel
 from app.devices.base import RobotCommand, RobotState
 from app.devices.connection import Connection
+from app.devices.reads import SyncRobotReads
 
 Vec3 = tuple[float, float, float]
 
@@ -17,7 +18,7 @@ class FakeRobotConfig(ConfigModel):
     start_tool_world_m: tuple[float, float, float] = (0.0, 0.0, 0.3)
 
 
-class FakeRobot(Connection):
+class FakeRobot(SyncRobotReads, Connection):
     """An arm that reaches each commanded position at once; records commands/holds."""
 
     device_name = "fake robot arm"
@@ -42,6 +43,9 @@ class FakeRobot(Connection):
     def hold(self) -> None:
         self.holding = True
         self.holds += 1
+
+    def reads_now(self) -> float:
+        return self.clock()
 
     def read_state(self) -> RobotState:
         return RobotState(
