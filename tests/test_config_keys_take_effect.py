@@ -43,13 +43,7 @@ PROCESS_KEYS = {
 }
 
 # Read by no product path yet, each with its reason (see the module docstring).
-KNOWN_WITHOUT_EFFECT = {
-    "gaze.min_fixation_s": "GazePipeline's target rule; the runtime's gaze loop does not run "
-    "GazePipeline yet (issue #10 makes it the one target-acquisition path and sets the rules)",
-    "gaze.retarget_px": "as gaze.min_fixation_s (issue #10)",
-    "gaze.history_window_s": "as gaze.min_fixation_s (issue #10)",
-    "gaze.history_merge_radius_m": "as gaze.min_fixation_s (issue #10)",
-}
+KNOWN_WITHOUT_EFFECT: dict[str, str] = {}
 
 # A changed, valid value where the generic rule (bool flipped, number x0.9, ...) does not fit.
 CHANGED = {
@@ -58,7 +52,13 @@ CHANGED = {
     "controller.tasks.cutting.approach_axis_world": [0.0, 0.1, 1.0],
     "controller.tasks.grasping.approach_axis_world": [0.1, 0.0, 1.0],
     "controller.device.name": "Touch X",
-    "controller.workspace.R_world_device": [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+    # the fixed rotation is what orientation: fixed uses (camera_aligned follows the camera)
+    "controller.workspace.R_world_device": (
+        "controller.workspace.orientation",
+        "fixed",
+        [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+    ),
+    "controller.workspace.orientation": "fixed",
     "controller.workspace.world_center_m": [0.44, 0.01, 0.25],
     "controller.workspace.world_min_m": [0.3, -0.33, 0.0],
     "controller.workspace.world_max_m": [0.6, 0.33, 0.5],
@@ -174,6 +174,7 @@ def fingerprint(cfg) -> dict:
         "geometry": repr(pipe.geometry),
         "pane": repr(pipe.pane),
         "target": repr(pipe.target_config),
+        "acquisition": repr(pipe.acquisition_config),
         "clocks": [(c.name, c.rate_hz, c.window) for c in core.task_clocks],
         "limits": core.limits,
         "devices": {

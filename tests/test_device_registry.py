@@ -56,8 +56,11 @@ def test_missing_sdk_names_the_extra_and_the_system_library():
         system_libs=["liblsl"],
         summary="test entry",
     )
-    with pytest.raises(DeviceUnavailable, match=r"gazeguide\[lsl\].*liblsl"):
-        registry.build("gaze", {"type": "test-missing-sdk"}, DeviceContext(clock=lambda: 0.0))
+    try:
+        with pytest.raises(DeviceUnavailable, match=r"gazeguide\[lsl\].*liblsl"):
+            registry.build("gaze", {"type": "test-missing-sdk"}, DeviceContext(clock=lambda: 0.0))
+    finally:
+        registry.unregister("gaze", "test-missing-sdk")  # gazeguide devices list must not show it
 
 
 def test_register_checks_its_arguments():
@@ -79,3 +82,8 @@ def test_fakes_build_through_the_registry():
     robot = registry.build("robot", {"type": "fake", "start_tool_world_m": [0.1, 0, 0.2]}, ctx)
     assert robot.read_state().tool_pos_world_m == (0.1, 0.0, 0.2)
     assert ctx.built["gaze"] is gaze and ctx.built["robot"] is robot
+
+
+def test_a_sim_device_without_the_world_says_how_to_build_it():
+    with pytest.raises(DeviceUnavailable, match="needs the simulated world.*build_devices"):
+        registry.build("haptic", {"type": "sim"}, DeviceContext(clock=lambda: 0.0))

@@ -17,12 +17,14 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from app.config.base import ConfigModel
 from app.controller.adjust import BoundaryAdjust, BoundaryRanges, BoundaryRates
 from app.controller.assist import AssistSettings
 from app.controller.boundary import BoundaryParams
+from app.controller.force_limits import ForceLimitSettings
 from app.controller.workspace import WorkspaceMapping
 
 Float3 = Annotated[tuple[float, float, float], Field()]
@@ -145,26 +147,54 @@ class DeviceLimits(ConfigModel):
     name: str = "Geomagic Touch"
     peak_force_n: float = Field(3.3, gt=0.0, le=50.0)
     continuous_force_n: float = Field(0.9, gt=0.0, le=50.0)
+    # the continuous rating holds for the force's moving average over this window (s)
+    continuous_window_s: float = Field(1.0, gt=0.0, le=60.0)
+
+    @model_validator(mode="after")
+    def _continuous_within_peak(self) -> DeviceLimits:
+        if self.continuous_force_n > self.peak_force_n:
+            raise ValueError(
+                f"device.continuous_force_n = {self.continuous_force_n!r} exceeds "
+                f"device.peak_force_n = {self.peak_force_n!r}"
+            )
+        return self
+
     max_stiffness_n_per_m: float = Field(400.0, gt=0.0, le=10000.0)
     max_damping_n_s_per_m: float = Field(4.0, ge=0.0, le=100.0)
 
 
 class Rendering(ConfigModel):
-    """Force rendering, device frame. Checked against ``device`` at load."""
+    """Force rendering, device frame. Checked against ``device`` at load.
+
+    ``stylus_friction_n``: the paper's "small amount of constant friction" on the stylus
+    (a constant force against its motion, tapered to zero below
+    ``friction_velocity_m_s``, so a stylus at rest feels none); 0.1 N, about a ninth of
+    the Touch's continuous rating, is small against the hand and the aids."""
 
     boundary_stiffness_n_per_m: float = Field(300.0, ge=0.0)
     boundary_damping_n_s_per_m: float = Field(1.0, ge=0.0)
     force_cap_n: float = Field(3.3, gt=0.0)
     guidance_force_cap_n: float = Field(0.5, ge=0.0)
+    stylus_friction_n: float = Field(0.1, ge=0.0)
+    friction_velocity_m_s: float = Field(0.01, gt=0.0, le=1.0)
 
 
 class Workspace(ConfigModel):
     """Device frame (OpenHaptics: x right, y up, z toward the operator, m) -> world
     (robot base, z up, m): ``p_world = R (scale * (p_device - device_center)) +
-    world_center``. Columns of ``R_world_device`` are the world images of device x, y, z;
-    the default maps device x -> -y, y -> +z, z -> -x (device z is the camera's depth
-    axis). Robot commands are clamped to [world_min_m, world_max_m] (a table at z = 0)."""
+    world_center``.
 
+    ``orientation``: ``camera_aligned`` (default) takes ``R`` from the depth camera the
+    operator watches (its configured extrinsics ``T_world_camera``): device x -> the
+    image's right, y -> the image's up, z -> toward the camera, so ``d = 1.0`` on device
+    z is the depth along the view. The runtime passes the camera's pose when it builds
+    the controller, in the simulation and in ``serve`` alike. ``fixed`` uses
+    ``R_world_device`` (columns: the world images of device x, y, z; the default maps x
+    -> -y, y -> +z, z -> -x), which is also what a caller that gives no camera pose gets
+    (controller unit tests, benchmarks). Robot commands are clamped to
+    [world_min_m, world_max_m] (a table at z = 0)."""
+
+    orientation: Literal["camera_aligned", "fixed"] = "camera_aligned"
     R_world_device: tuple[Float3, Float3, Float3] = (
         (0.0, 0.0, -1.0),
         (-1.0, 0.0, 0.0),
@@ -182,9 +212,10 @@ class Workspace(ConfigModel):
         self.mapping()  # raises ValueError with the reason
         return self
 
-    def mapping(self) -> WorkspaceMapping:
-        return WorkspaceMapping(
-            R_world_device=self.R_world_device,
+    def mapping(self, T_world_camera: Any = None) -> WorkspaceMapping:
+        """The mapping; with ``orientation: camera_aligned`` and a camera pose
+        (4x4 ``T_world_camera``, OpenCV camera axes) its rotation follows the camera."""
+        kw = dict(
             scale=self.scale,
             device_center_m=self.device_center_m,
             world_center_m=self.world_center_m,
@@ -192,6 +223,12 @@ class Workspace(ConfigModel):
             world_min_m=self.world_min_m,
             world_max_m=self.world_max_m,
         )
+        if self.orientation == "camera_aligned" and T_world_camera is not None:
+            T = np.asarray(T_world_camera, dtype=float)
+            if T.shape != (4, 4):
+                raise ValueError(f"T_world_camera must be 4x4, got shape {T.shape}")
+            return WorkspaceMapping.camera_aligned(T[:3, :3], **kw)
+        return WorkspaceMapping(R_world_device=self.R_world_device, **kw)
 
 
 class IntentSettings(ConfigModel):
@@ -255,6 +292,7 @@ class ControllerConfig(ConfigModel):
             ("boundary_damping_n_s_per_m", v.boundary_damping_n_s_per_m, dev.max_damping_n_s_per_m),
             ("force_cap_n", v.force_cap_n, dev.peak_force_n),
             ("guidance_force_cap_n", v.guidance_force_cap_n, dev.continuous_force_n),
+            ("stylus_friction_n", v.stylus_friction_n, dev.continuous_force_n),
         )
         for key, value, limit in checks:
             if value > limit:
@@ -308,13 +346,17 @@ class ControllerConfig(ConfigModel):
         boundary_damping_n_s_per_m: float | None = None,
         guidance_force_cap_n: float | None = None,
         approach_axis_world: tuple[float, float, float] | None = None,
+        T_world_camera: Any = None,
         **ignored: Any,
     ) -> AssistSettings:
         """:class:`AssistSettings` for ``task`` with optional live overrides.
 
         The keyword names match :class:`app.runtime.api.TunableParams`, so the runtime can
         pass ``**params.model_dump(exclude={"task", "mode", "intent_adjusted"})``.
-        Unknown keywords are refused. Overrides above the device limits are refused.
+        Unknown keywords are refused. Overrides above the device limits are refused: the
+        same limits as at load (the guidance cap at most the continuous rating).
+        ``T_world_camera``: the pose of the camera the operator watches (4x4), for the
+        camera-aligned workspace mapping (see :class:`Workspace`).
         """
         if ignored:
             raise TypeError(f"assist_settings: unknown overrides {sorted(ignored)}")
@@ -339,7 +381,7 @@ class ControllerConfig(ConfigModel):
         for key, value, limit in (
             ("boundary_stiffness_n_per_m", k, dev.max_stiffness_n_per_m),
             ("boundary_damping_n_s_per_m", b, dev.max_damping_n_s_per_m),
-            ("guidance_force_cap_n", gcap, dev.peak_force_n),
+            ("guidance_force_cap_n", gcap, dev.continuous_force_n),
         ):
             if value > limit:
                 raise ValueError(f"{key} = {value!r} exceeds the {dev.name} limit (<= {limit})")
@@ -368,6 +410,13 @@ class ControllerConfig(ConfigModel):
             boundary_stiffness_n_per_m=k,
             boundary_damping_n_s_per_m=b,
             force_cap_n=min(ren.force_cap_n, dev.peak_force_n),
+            force_limits=ForceLimitSettings(
+                peak_force_n=dev.peak_force_n,
+                continuous_force_n=dev.continuous_force_n,
+                continuous_window_s=dev.continuous_window_s,
+                friction_n=ren.stylus_friction_n,
+                friction_velocity_m_s=ren.friction_velocity_m_s,
+            ),
             rates=BoundaryRates(
                 bottom_radius_m_per_s=rl.bottom_radius_m_per_s,
                 height_m_per_s=rl.height_m_per_s,
@@ -384,7 +433,7 @@ class ControllerConfig(ConfigModel):
             ),
             target_offset_m=preset.target_offset_m,
             target_offset_direction=preset.target_offset_direction,
-            workspace=self.workspace.mapping(),
+            workspace=self.workspace.mapping(T_world_camera),
         )
 
 

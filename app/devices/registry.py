@@ -56,12 +56,10 @@ class DeviceContext:
 
     ``clock``: the clock every device stamps its samples on. ``sim_world``: the running
     simulated world (``app.sim.world.SimWorld``) when any device is simulated, else None.
-    ``fake_clock``: the settable clock of the fakes (tests) when any device is a fake.
     """
 
     clock: Callable[[], float]
     sim_world: Any = None
-    fake_clock: Any = None
     controller: Any = None  # ControllerConfig: the haptic device's force limits
     runtime: Any = None  # RuntimeConfig: the arm's speed limit, the robot timeout
     built: dict[str, Any] = field(default_factory=dict)  # kind -> device built so far
@@ -109,6 +107,12 @@ def register(
             raise ValueError(f"device {kind}/{type_name} is already registered ({old.factory})")
         _ENTRIES[(kind, type_name)] = entry
     return entry
+
+
+def unregister(kind: str, type_name: str) -> None:
+    """Forget a registered type (a test's own entry); unknown names are ignored."""
+    with _LOCK:
+        _ENTRIES.pop((kind, type_name), None)
 
 
 def _ensure_catalog() -> None:
@@ -177,6 +181,16 @@ def _load_factory(e: DeviceEntry) -> Callable[[ConfigModel, DeviceContext], Any]
             f"{e.kind} device type {e.type_name!r} is not available here ({exc.name or exc}): {how}"
         ) from exc
     return getattr(module, attr)
+
+
+def require_sim_world(kind: str, context: DeviceContext) -> Any:
+    """The simulated world a ``sim`` device runs on; a clear error without one."""
+    if context.sim_world is None:
+        raise DeviceUnavailable(
+            f"the simulated {kind} device needs the simulated world: build the devices "
+            "with app.system.build.build_devices (it starts the world for any sim device)"
+        )
+    return context.sim_world
 
 
 def build(kind: str, cfg: ConfigModel | Mapping[str, Any], context: DeviceContext) -> Any:

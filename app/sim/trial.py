@@ -16,10 +16,11 @@ JSON_KEYS = (
     "failure_reason",
     "time_s",
     "attempts",
+    "retargets",
     "sim_time_s",
     "wall_time_s",
 )
-SETTLE_S = 2.0  # the boundary's H ramps up at 5 cm/s after a new target
+SETTLE_S = 2.0  # the boundary's H ramps up at 5 cm/s after a new target (a jump)
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,9 @@ class TrialResult:
     attempts: int
     sim_time_s: float
     wall_time_s: float
+    # target changes larger than the controller's new_target_distance_m after the first
+    # acquisition (each restarts the boundary's H at 0), in every condition
+    retargets: int = 0
     # not in the CLI's JSON: mechanism observables for tests and studies.
     # depth_errors_*: tool minus target along the camera's optical axis at each close
     # (m), against the true target and against the assist target the core had then.
@@ -46,7 +50,7 @@ class TrialResult:
     assist_depth_errors_at_close_m: tuple[float, ...] = field(default=(), repr=False)
     # deepest the tool / the controller's proxy / the robot command the arm was going to
     # went into the rendered forbidden region once the boundary had settled on its target
-    # (target unchanged for SETTLE_S), the most the tool was deeper than the proxy and
+    # (SETTLE_S after its last jump), the most the tool was deeper than the proxy and
     # than its command (the arm's own tracking), in metres. The command is sent at the
     # runtime's robot rate (20 Hz) and held in between, so a region moving onto it can
     # take it in before the next one.

@@ -6,6 +6,7 @@ no threads). Same config and seed, same result (wall time aside).
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -54,7 +55,12 @@ def run_trial(
     core = build_core(devices, cfg, params=params, intent_model=intent_model, recorder=recorder)
     limit = max_sim_s if max_sim_s is not None else cfg.sim.detectors.timeout_s + 1.0
     core.submit(StartTrial(who="sim", seed=None))
-    obs = _Observer(world, core, boundary=(assist == "boundary"))
+    obs = _Observer(
+        world,
+        core,
+        boundary=(assist == "boundary"),
+        new_target_distance_m=cfg.controller.rate_limits.new_target_distance_m,
+    )
     op = world.operator
     try:
         while world.t_s < limit:
@@ -83,6 +89,7 @@ def run_trial(
         attempts=int(monitor.attempts),
         sim_time_s=round(world.t_s, 6),
         wall_time_s=round(wall, 3),
+        retargets=obs.retargets,
         depth_errors_at_close_m=tuple(op.depth_errors_at_close_m),
         assist_depth_errors_at_close_m=tuple(obs.assist_depth_errors),
         max_tool_penetration_m=obs.max_tool_pen,
@@ -98,8 +105,10 @@ class _Observer:
     """Mechanism observables of a running trial, read from the core's latest state
     (every 10th tick; at every close of the operator)."""
 
-    def __init__(self, world, core, *, boundary: bool) -> None:
+    def __init__(self, world, core, *, boundary: bool, new_target_distance_m: float) -> None:
         self.world, self.core, self.boundary = world, core, boundary
+        self.new_target_distance_m = new_target_distance_m
+        self.retargets = 0
         self.cam_axis = np.asarray(world.camera.T_world_camera[:3, 2], float)
         self.assist_depth_errors: list[float] = []
         self.max_tool_pen = 0.0
@@ -117,7 +126,15 @@ class _Observer:
         core, world = self.core, self.world
         tgt = core.target_world_m
         if tgt != self._target:
-            self._target, self._target_t = tgt, t_s
+            # small moves (the target following the fixation) keep the boundary up; a
+            # jump beyond new_target_distance_m restarts its H at 0 and its settling
+            prev = self._target
+            jump = prev is None or tgt is None or math.dist(prev, tgt) > self.new_target_distance_m
+            if jump:
+                self._target_t = t_s
+                if prev is not None and tgt is not None:
+                    self.retargets += 1
+            self._target = tgt
         op = world.operator
         if op.attempts != self._attempts:
             self._attempts = op.attempts

@@ -9,6 +9,7 @@ from app.config.base import ConfigModel
 from app.devices.base import GazeSample
 from app.devices.connection import Connection
 from app.devices.reads import SyncGazeReads
+from app.devices.registry import require_sim_world
 
 
 class SimGazeConfig(ConfigModel):
@@ -45,4 +46,4 @@ class SimGaze(SyncGazeReads, Connection):
 
 
 def build(cfg: SimGazeConfig, context) -> SimGaze:
-    return SimGaze(context.sim_world)
+    return SimGaze(require_sim_world("gaze", context))

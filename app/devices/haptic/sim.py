@@ -10,6 +10,7 @@ from app.config.base import ConfigModel
 from app.devices.base import StylusSample
 from app.devices.connection import Connection
 from app.devices.reads import SyncStylusReads
+from app.devices.registry import require_sim_world
 
 Vec3 = tuple[float, float, float]
 
@@ -61,4 +62,4 @@ class SimHaptic(SyncStylusReads, Connection):
 
 
 def build(cfg: SimHapticConfig, context) -> SimHaptic:
-    return SimHaptic(context.sim_world)
+    return SimHaptic(require_sim_world("haptic", context))
