@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from app.study.report import build_report, write_html_report
+from app.study.html_report import write_html_report
+from app.study.report import build_report
 from tests.test_study_report import build_constructed_study
 
 pytestmark = [pytest.mark.browser]

@@ -183,7 +183,8 @@ def _run(args) -> int:
 def _report(args) -> int:
     from pathlib import Path
 
-    from app.study.report import build_report, report_text, write_html_report
+    from app.study.html_report import write_html_report
+    from app.study.report import build_report, report_text
 
     folder = Path(args.dir)
     if not (folder / "study.sqlite").exists():

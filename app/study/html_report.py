@@ -114,3 +114,14 @@ def render_html(report: dict[str, Any], figures: list[Path]) -> str:
         parts.append(f"<p class='banner'>{_e(label)}</p>")
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+def write_html_report(report: dict[str, Any], out: str | Path, *, folder: str | Path) -> Path:
+    """The HTML report at ``out`` with its PNG figures beside it (and embedded)."""
+    from app.study.figures import interval_figures
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figures = interval_figures(report, out.parent)
+    out.write_text(render_html(report, figures))
+    return out

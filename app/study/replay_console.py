@@ -83,6 +83,7 @@ class ReplayPanel:
 def start_replay_console(folder: str | Path, *, trial_id: int | None, config):
     """A started console replaying the recorded trials of the study in ``folder``."""
     from app.server.console import Console
+    from app.system.runtime import scene_model
 
     replay = ReplayRuntime(folder, trial_id)
     r = replay.trial.row
@@ -90,6 +91,7 @@ def start_replay_console(folder: str | Path, *, trial_id: int | None, config):
         replay,
         config=config,
         owns_runtime=True,
+        model_factory=scene_model,
         scene=(r["task"], int(r["seed"] or 0)),
         extra_panel=lambda client: ReplayPanel(client, replay),
     )

@@ -224,15 +224,3 @@ def report_text(report: dict[str, Any]) -> str:
     if report["label"]:
         lines += ["", f"{report['label']}: simulated operators, not people."]
     return "\n".join(lines)
-
-
-def write_html_report(report: dict[str, Any], out: str | Path, *, folder: str | Path) -> Path:
-    """The HTML report at ``out`` with its PNG figures beside it (and embedded)."""
-    from app.study.figures import interval_figures
-    from app.study.html_report import render_html
-
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figures = interval_figures(report, out.parent)
-    out.write_text(render_html(report, figures))
-    return out

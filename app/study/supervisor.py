@@ -157,7 +157,8 @@ class StudyPanel:
             self.message.content = f"**{exc}**"
 
     def _write_report(self) -> None:
-        from app.study.report import build_report, write_html_report
+        from app.study.html_report import write_html_report
+        from app.study.report import build_report
 
         out = self.session.folder / "report" / "report.html"
         write_html_report(build_report(self.session.folder), out, folder=self.session.folder)

@@ -19,6 +19,7 @@ def build_study_console(
     ``scene``: (task, seed) of the simulated scene the console mirrors, if any."""
     from app.server.console import Console
     from app.study.supervisor import StudyPanel, StudySession
+    from app.system.runtime import scene_model
 
     session = StudySession(cfg, runtime, runs_dir=runs_dir, simulated=simulated)
     holder: dict = {}
@@ -31,6 +32,7 @@ def build_study_console(
         runtime,
         config=console_config,
         owns_runtime=True,
+        model_factory=scene_model,
         scene=scene,
         extra_panel=lambda client: StudyPanel(
             client, session, lambda: is_supervisor(client.client_id)

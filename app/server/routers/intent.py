@@ -22,14 +22,13 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import APIRouter, HTTPException, Query, Request
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.controller.intent_model import ScreenGeometryRecord
-from app.devices.base import GazeSource
 from app.intent.capture import CaptureError, GazeCapture
 from app.intent.dataset import labelling_warnings
 from app.intent.recording import (
@@ -60,7 +59,8 @@ class CollectionSettings:
     gaze_source: Literal["browser", "server"] = "browser"
     tracker: str = "browser mouse (demo gaze source)"
     rate_hz: float = 60.0
-    gaze_source_factory: Callable[[], GazeSource] | None = None
+    # builds a GazeSource (app.devices.base); the composition root passes it in
+    gaze_source_factory: Callable[[], Any] | None = None
 
 
 def collection_settings(request: Request) -> CollectionSettings:
