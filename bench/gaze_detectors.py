@@ -65,7 +65,8 @@ import numpy as np
 from sklearn.metrics import cohen_kappa_score
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# the data, peer and tuning modules this benchmark is built from (libraries, not benchmarks)
+sys.path.insert(0, str(Path(__file__).resolve().parent / "gaze_lib"))
 
 import gaze_real  # noqa: E402
 import gaze_tune  # noqa: E402

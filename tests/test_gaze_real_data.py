@@ -19,7 +19,7 @@ import pytest
 from app.gaze.fixation import FIXATION, FixationConfig, FixationFilter, final_labels_of
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "bench"))
+sys.path.insert(0, str(ROOT / "bench" / "gaze_lib"))
 
 import gaze_real  # noqa: E402
 

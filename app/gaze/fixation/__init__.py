@@ -59,7 +59,8 @@ a noise level the filter measures itself; the sample counts (``noise_window``,
 ``scatter_baseline``) only set how fast the noise estimates follow a change (512 samples:
 0.5 s at 1000 Hz, 8.5 s at 60 Hz). The values were chosen by recording-wise
 cross-validation on hand-labelled EyeLink data and checked on simulated recordings
-(``bench/gaze_detectors.py`` and ``bench/gaze_tune.py`` say which data chose what). Times in
+(``bench/gaze_detectors.py`` and ``bench/gaze_lib/gaze_tune.py`` say which data chose
+what). Times in
 seconds; any rate (30-2000 Hz), irregular or fractional timestamps and dropped samples
 are fine. Timestamps must be finite and non-decreasing.
 
