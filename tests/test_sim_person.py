@@ -99,7 +99,9 @@ def test_stylus_steps_move_the_tool_and_are_clamped_to_the_workspace():
     tool0 = np.array(world.tool_world_m())
     x0 = devices.haptic.read().pos_device_m
     hand_x = list(world.operator.x)
-    steps = iter([(0.004, 0.0, 0.0)] * 10)  # 4 cm to the right (device x), 10 steps
+    # 4 cm to the left (device -x), 10 steps: the start pose lies right of the device's
+    # centre with the camera-aligned mapping, so a step to the left stays in its box
+    steps = iter([(-0.004, 0.0, 0.0)] * 10)
 
     def keys():
         d = next(steps, None)
@@ -108,12 +110,15 @@ def test_stylus_steps_move_the_tool_and_are_clamped_to_the_workspace():
 
     _run(core, world, 0.2, each_browser_period=keys)
     moving = devices.haptic.read()
-    assert moving.pos_device_m[0] == pytest.approx(x0[0] + 0.04, abs=1e-9)
-    assert moving.vel_device_m_s[0] > 0.05  # velocity from the motion
+    assert moving.pos_device_m[0] == pytest.approx(x0[0] - 0.04, abs=1e-9)
+    assert moving.vel_device_m_s[0] < -0.05  # velocity from the motion
     _run(core, world, 1.5)
     tool1 = np.array(world.tool_world_m())
-    # device +x (right on the screen) is world -y with the controller's mapping (scale 4)
-    assert tool0[1] - tool1[1] > 0.1
+    # the tool went where the controller's mapping (scale 4) sends 4 cm of device -x
+    x1 = (x0[0] - 0.04, x0[1], x0[2])
+    way = np.subtract(core.assist.device_to_world(x1), core.assist.device_to_world(x0))
+    assert np.linalg.norm(way) == pytest.approx(0.16, rel=1e-6)
+    assert float((tool1 - tool0) @ way) / np.linalg.norm(way) > 0.1
     assert abs(devices.haptic.read().vel_device_m_s[0]) < 1e-3  # at rest again
     assert world.operator.x == hand_x  # the simulated hand paused
     snap = core.snapshot()

@@ -114,27 +114,57 @@ def test_boundary_tool_penetration_bounds_hold_for_seeds_0_to_9():
                     assert r.max_tool_penetration_m < TOOL_BEYOND_COMMAND_BOUND_M, (task, seed)
 
 
+def test_simulated_operator_is_taught_the_controllers_mapping():
+    """The simulated hand believes the stylus-to-world mapping the core's controller
+    uses (camera-aligned by default: it follows the watched camera's pose). On merged
+    main the hand was taught the fixed mapping while the controller ran the
+    camera-aligned one, so the hand went elsewhere than it meant and trials timed out,
+    with a retarget at every glance (the two open defects this replaces)."""
+    from app.system.build import build_core, build_devices
+
+    cfg = SystemConfig()
+    assert cfg.controller.workspace.orientation == "camera_aligned"
+    for task in ("grasping", "cutting"):
+        devices = build_devices(cfg, task=task, seed=3)
+        try:
+            core = build_core(devices, cfg)
+            believed = devices.sim.world.mapping
+            for p in ((0.0, 0.0, 0.0), (0.03, -0.02, 0.01), (-0.05, 0.04, -0.03)):
+                world_m = np.asarray(core.assist.device_to_world(p))
+                np.testing.assert_allclose(
+                    believed.A @ np.asarray(p) + believed.b, world_m, atol=1e-9
+                )
+            # the fixed mapping (what the hand was taught before) is another one here,
+            # so this check tells the two apart
+            fixed = cfg.controller.workspace.mapping().device_to_world((0.0, 0.0, 0.03))
+            assert not np.allclose(fixed, core.assist.device_to_world((0.0, 0.0, 0.03)))
+        finally:
+            for dev in devices.all():
+                dev.close()
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="open defect: fails on main since the merge of the composition root (#9), the "
-    "simulation-fidelity (#10), console (#13) and study (#15) branches; each passed on its "
-    "own branch; cause not found yet (see the closing note)",
-    strict=False,
-)
 def test_guidance_reduces_the_depth_error_at_closing():
     """Depth (camera optical axis) error of the tool to the assist target at the first
-    close, mean over simulated participants of both tasks: smaller with guidance."""
-    errs = {}
-    for assist in ("none", "guidance"):
-        e = []
-        for task in ("grasping", "cutting"):
-            for seed in range(4):
+    close, mean over simulated participants of both tasks: smaller with guidance.
+
+    Paired per task and seed (the same participant and scene in both conditions), over
+    the pairs where both trials reached a close: since #10 a trial can fail before any
+    close (the ball knocked off its stand, an obstacle hit, the strip pushed by the open
+    blades), so there is no first close to measure in about half of them."""
+    pairs = []
+    for task in ("grasping", "cutting"):
+        for seed in range(8):
+            first = {}
+            for assist in ("none", "guidance"):
                 r = run_trial(task=task, assist=assist, seed=seed, stop_after_attempts=1)
                 if r.assist_depth_errors_at_close_m:
-                    e.append(abs(r.assist_depth_errors_at_close_m[0]))
-        assert len(e) >= 6
-        errs[assist] = float(np.mean(e))
-    assert errs["guidance"] < errs["none"]
+                    first[assist] = abs(r.assist_depth_errors_at_close_m[0])
+            if len(first) == 2:
+                pairs.append((first["none"], first["guidance"]))
+    assert len(pairs) >= 6, pairs
+    none, guided = np.mean(pairs, axis=0)
+    assert guided < none, pairs
 
 
 @pytest.mark.slow
@@ -147,11 +177,6 @@ def test_unassisted_cutting_fails_in_at_least_2_of_any_10_consecutive_seeds():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="open defect: fails on main after the final merges (#9, #10, #13, #15); it was "
-    "not run on #10's branch after its last merge of main; cause not found yet",
-    strict=False,
-)
 def test_targets_are_stable_median_at_most_one_retarget_per_trial():
     """Glances at obstacles and the hand do not move the target: with the shipped
     defaults the median number of target jumps after the first is at most 1."""

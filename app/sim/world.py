@@ -51,15 +51,19 @@ class SimWorld:
         *,
         seed: int,
         config: SimConfig,
-        device_to_world: Callable[[Vec3], Vec3],
+        device_to_world_for_camera: Callable[[np.ndarray], Callable[[Vec3], Vec3]],
         pane: PanePlacement,
     ) -> None:
-        """``device_to_world``: the controller's stylus-to-world mapping (the simulated
-        operator learns it); ``pane``: where the camera image is drawn on the screen (the
-        gaze pipeline's video pane). The system builds both from its one config."""
+        """``device_to_world_for_camera(T_world_camera)``: the controller's
+        stylus-to-world mapping for the pose (4x4) of the camera the operator watches --
+        this world's camera, the pose the runtime core hands its controller too; the
+        simulated operator learns that mapping (a camera-aligned one follows the camera,
+        so the operator must be taught it with the same pose). ``pane``: where the camera
+        image is drawn on the screen (the gaze pipeline's video pane). The system builds
+        both from its one config."""
         self.task = task
         self.cfg = config
-        self._device_to_world = device_to_world
+        self._device_to_world_for_camera = device_to_world_for_camera
         self.pane = PanePlacement(pane.x_px, pane.y_px, pane.width_px, pane.height_px)
         self.t_s = 0.0
         self.camera: SimDepthCamera | None = None
@@ -138,7 +142,9 @@ class SimWorld:
             self.camera.rebind(m, d)
         participant_id = cfg.participant if cfg.participant is not None else self.seed
         self.participant = draw_participant(cfg.operator, participant_id)
-        self.mapping = AffineMap.from_function(self._device_to_world)
+        self.mapping = AffineMap.from_function(
+            self._device_to_world_for_camera(self.camera.T_world_camera)
+        )
         cam_axis = self.camera.T_world_camera[:3, 2]
         obstacle_top = max(
             (o.pos_world_m[2] + o.half_size_m[2] for o in self.layout.obstacles), default=0.0

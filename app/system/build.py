@@ -33,7 +33,10 @@ from app.system.config import SystemConfig
 def build_sim_world(cfg: SystemConfig, *, task: str | None = None, seed: int | None = None):
     """The simulated world (SIMULATION) of ``task`` (default ``runtime.task``) and scene
     ``seed`` (default ``sim.seed``), its operator taught the controller's mapping and its
-    eye drawing on the gaze config's video pane."""
+    eye drawing on the gaze config's video pane. The operator is taught the mapping the
+    core's controller uses: with ``workspace.orientation: camera_aligned`` it follows the
+    watched camera's pose, which the world's camera gives (as the core passes
+    ``devices.camera.T_world_camera`` to its controller)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from app.sim.world import SimWorld
 
@@ -41,7 +44,7 @@ def build_sim_world(cfg: SystemConfig, *, task: str | None = None, seed: int | N
         task or cfg.runtime.task,
         seed=cfg.sim.seed if seed is None else seed,
         config=cfg.sim,
-        device_to_world=cfg.controller.workspace.mapping().device_to_world,
+        device_to_world_for_camera=lambda T: cfg.controller.workspace.mapping(T).device_to_world,
         pane=cfg.gaze.video_pane.to_pane(),
     )
 
