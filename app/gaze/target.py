@@ -80,12 +80,18 @@ class TargetResult:
 
 
 def robust_depth_m(patch: np.ndarray) -> float:
-    """Median of the valid (finite, > 0) depths of a patch (metres); NaN if none."""
-    vals = np.asarray(patch, dtype=float).ravel()
-    vals = vals[np.isfinite(vals) & (vals > 0.0)]
-    if vals.size == 0:
+    """Median of the valid (finite, > 0) depths of a patch (metres); NaN if none.
+
+    Plain floats: a patch is a dozen pixels at each gaze sample, where numpy's masking
+    and median cost ~15 us; the value is numpy's (the middle one, or the mean of the two
+    middle ones)."""
+    vals = sorted(v for v in np.asarray(patch, dtype=float).ravel().tolist() if 0.0 < v < math.inf)
+    n = len(vals)
+    if n == 0:
         return math.nan
-    return float(np.median(vals))
+    if n % 2:
+        return vals[n // 2]
+    return (vals[n // 2 - 1] + vals[n // 2]) / 2.0
 
 
 def depth_patch_from_image(depth_m: np.ndarray) -> DepthPatchFn:

@@ -27,6 +27,8 @@ from app.sim import layout, mjcf_names  # noqa: E402
 # MuJoCo camera frame (x right, y up, looks along -z) -> OpenCV camera frame
 _R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
 MAX_DEPTH_M = 8.0  # Kinect-like range; farther (or nothing hit) is invalid (0)
+# pixel rays kept (a whole 640x480 image's would be ~25 MB; gaze visits a few thousand)
+_RAY_CACHE_MAX = 50_000
 
 
 def intrinsics_from_model(model: mujoco.MjModel, cam_id: int, width_px: int, height_px: int):
@@ -82,6 +84,7 @@ class SimDepthCamera(SyncDepthReads):
         self._t = T[:3, 3].copy()
         # the robot's own geoms are excluded from nothing: the camera sees the arm too
         self._ray_group = None
+        self._ray_cache: dict[tuple[float, float], np.ndarray] = {}
 
     def rebind(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Point this camera at a new model/data (a world reset to another layout); the
@@ -131,11 +134,23 @@ class SimDepthCamera(SyncDepthReads):
             float(p[2]),
         )
 
+    def _ray_vec(self, u_px: float, v_px: float) -> np.ndarray:
+        """World direction of the ray through (u, v) with unit depth (z = 1 in the camera
+        frame). The camera is fixed, so pixel centres' rays (what ``depth_patch`` casts,
+        at every gaze sample) are computed once and kept; the same expression either way."""
+        key = (u_px, v_px)
+        vec = self._ray_cache.get(key)
+        if vec is None:
+            k = self.intrinsics
+            dx, dy = (u_px - k.cx_px) / k.fx_px, (v_px - k.cy_px) / k.fy_px
+            vec = self._R @ np.array([dx, dy, 1.0])
+            if len(self._ray_cache) < _RAY_CACHE_MAX:
+                self._ray_cache[key] = vec
+        return vec
+
     def ray_depth(self, u_px: float, v_px: float) -> float:
         """Depth (m, along the optical axis) of the first surface under (u, v); 0 if none."""
-        k = self.intrinsics
-        dx, dy = (u_px - k.cx_px) / k.fx_px, (v_px - k.cy_px) / k.fy_px
-        vec = self._R @ np.array([dx, dy, 1.0])  # z component 1 in the camera frame
+        vec = self._ray_vec(u_px, v_px)  # z component 1 in the camera frame
         dist = mujoco.mj_ray(self.model, self.data, self._t, vec, None, 1, -1, self._geomid)
         if dist < 0 or dist > MAX_DEPTH_M:
             return 0.0
@@ -152,15 +167,21 @@ class SimDepthCamera(SyncDepthReads):
         if radius_px < 0:
             raise ValueError(f"depth_patch: radius_px must be >= 0, got {radius_px}")
         k = self.intrinsics
+        w, h = k.width_px, k.height_px
         out = []
         r = int(radius_px)
+        uc, vc = round(u_px), round(v_px)
+        ray = mujoco.mj_ray
+        m, d, origin, geomid = self.model, self.data, self._t, self._geomid
         for dv in range(-r, r + 1):
             for du in range(-r, r + 1):
                 if du * du + dv * dv > r * r:
                     continue
-                u, v = round(u_px) + du, round(v_px) + dv
-                if 0 <= u < k.width_px and 0 <= v < k.height_px:
-                    out.append(self.ray_depth(u + 0.5, v + 0.5))
+                u, v = uc + du, vc + dv
+                if 0 <= u < w and 0 <= v < h:
+                    # ray_depth, inlined (about 13 rays at each gaze sample)
+                    dist = ray(m, d, origin, self._ray_vec(u + 0.5, v + 0.5), None, 1, -1, geomid)
+                    out.append(0.0 if dist < 0 or dist > MAX_DEPTH_M else float(dist))
                 else:
                     out.append(0.0)
         return np.asarray(out, dtype=np.float32)

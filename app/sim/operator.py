@@ -150,6 +150,8 @@ class SimOperator:
         )
         self._k, self._m, self._c = k, m, 2.0 * z * math.sqrt(k * m)
         self._xeq = tuple(self.x)
+        self._goal_key: tuple[float, float, float] | None = None  # _move_ff's waypoint
+        self._goal = np.zeros(3)
 
     # ---- belief ----------------------------------------------------------------------
     def _new_belief(self) -> np.ndarray:
@@ -222,14 +224,18 @@ class SimOperator:
         self._set_phase("reach", t_s)
 
     def _move_ff(self, dt_s: float, wp_world: np.ndarray) -> float:
-        goal = self.mapping.to_device(wp_world)
+        # the waypoint stays for many decisions (100 Hz): its device point is kept
+        key = (float(wp_world[0]), float(wp_world[1]), float(wp_world[2]))
+        if self._goal_key != key:
+            self._goal_key, self._goal = key, self.mapping.to_device(wp_world)
+        goal = self._goal
         d = goal - self.ff
         n = float(np.linalg.norm(d))
         step = self.p.reach_speed_m_s * dt_s
         if n > step:
             self.ff += d * (step / n)
         else:
-            self.ff = goal
+            self.ff = goal.copy()
         return n
 
     def _servo(self, t_s: float, dt_s: float, tool: np.ndarray) -> None:
