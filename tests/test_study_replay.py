@@ -94,7 +94,9 @@ def test_replay_console_mirrors_the_recorded_poses(recorded):
     from app.server.console import ConsoleConfig
     from app.study.replay_console import start_replay_console
 
-    cfg = ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t")
+    # a slow frame rate: the seek lands inside a frame interval, after which the paused
+    # replay publishes nothing new, so the console must still draw that last snapshot
+    cfg = ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t", publish_hz=2.0)
     console, replay = start_replay_console(recorded, trial_id=None, config=cfg)
     try:
         rows = replay.trials
@@ -143,7 +145,9 @@ def test_replay_panel_in_the_browser(recorded):
             str(Path(tempfile.gettempdir()) / "gazeguide-screenshots"),
         )
     )
-    cfg = ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t")
+    # a slow frame rate: the seek lands inside a frame interval, after which the paused
+    # replay publishes nothing new, so the console must still draw that last snapshot
+    cfg = ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t", publish_hz=2.0)
     console, replay = start_replay_console(recorded, trial_id=None, config=cfg)
     try:
         replay.seek(2.5)

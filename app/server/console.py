@@ -381,33 +381,38 @@ class Console:
         next_frame = next_panel = time.monotonic()
         gaze_s = 1.0 / cfg.gaze_scene_hz if cfg.gaze_scene_hz > 0 else float("inf")
         last = None
+        # the newest snapshot not yet drawn as a full frame / shown in the panels: when
+        # the runtime stops producing (a paused replay, a frozen core) the last one
+        # must still be shown once its turn comes, not dropped by the rate limit
+        unframed = unpanelled = None
         last_gaze = None
         last_scene = 0.0
         post = self.dispatch.post
         while not self._stop.wait(poll_s):
             try:
                 snap = self.runtime.snapshot()
-                if snap is last:
-                    continue
-                last = snap
-                self._poke_stream()
-                if self._scene_key(snap) != self._mirror_key:
-                    self._ensure_mirror(snap)
                 now = time.monotonic()
-                gaze = (snap.gaze_px, snap.gaze_valid)
-                if now >= next_frame:
+                if snap is not last:
+                    last = unframed = unpanelled = snap
+                    self._poke_stream()
+                    if self._scene_key(snap) != self._mirror_key:
+                        self._ensure_mirror(snap)
+                    gaze = (snap.gaze_px, snap.gaze_valid)
+                    if now < next_frame and gaze != last_gaze and now - last_scene >= gaze_s:
+                        # every scene batch costs each browser a render (software WebGL:
+                        # most of a core), so gaze-only batches are capped at gaze_scene_hz
+                        post(lambda snap=snap: self._gaze_job(snap), key="gaze")
+                        last_gaze, last_scene = gaze, now
+                if unframed is not None and now >= next_frame:
                     next_frame = max(next_frame + frame_s, now)
-                    post(lambda snap=snap: self._frame_job(snap), key="frame")
-                    self.history.add(snap)
-                    last_gaze, last_scene = gaze, now
-                elif gaze != last_gaze and now - last_scene >= gaze_s:
-                    # every scene batch costs each browser a render (software WebGL:
-                    # most of a core), so gaze-only batches are capped at gaze_scene_hz
-                    post(lambda snap=snap: self._gaze_job(snap), key="gaze")
-                    last_gaze, last_scene = gaze, now
-                if now >= next_panel:
+                    post(lambda snap=unframed: self._frame_job(snap), key="frame")
+                    self.history.add(unframed)
+                    last_gaze, last_scene = (unframed.gaze_px, unframed.gaze_valid), now
+                    unframed = None
+                if unpanelled is not None and now >= next_panel:
                     next_panel = max(next_panel + panel_s, now)
-                    post(lambda snap=snap: self._refresh_panels(snap), key="panels")
+                    post(lambda snap=unpanelled: self._refresh_panels(snap), key="panels")
+                    unpanelled = None
             except Exception:  # keep mirroring; a bad frame is logged, not fatal
                 log.exception("publish loop frame failed")
                 self._stop.wait(0.1)
