@@ -248,3 +248,20 @@ def test_tracker_restart_after_loss_and_reset(model):
     tr.reset()
     assert tr.valid_count == 0
     assert tr.push(10.0, 1.0, 1.0, True).confidence == 0.0
+
+
+def test_tracking_loss_rule_boundaries():
+    from app.controller.intent import TrackingLoss
+
+    loss = TrackingLoss(0.75)
+    assert loss.lost_at(0.0)  # nothing tracked yet
+    loss.valid_at(1.0)
+    assert not loss.lost_at(1.75)  # exactly 0.75 s: not more than
+    assert loss.lost_at(1.7501)
+    assert loss.lost_at(float("nan"))
+    loss.valid_at(1.8)
+    assert not loss.lost_at(1.8)
+    loss.reset()
+    assert loss.lost_at(2.0)
+    with pytest.raises(ValueError, match="tracking_loss_s"):
+        TrackingLoss(0.0)

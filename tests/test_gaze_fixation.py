@@ -16,7 +16,6 @@ from app.gaze.fixation import (
     SACCADE,
     FixationConfig,
     FixationFilter,
-    TrackingLossMonitor,
     filter_recording,
     final_labels_of,
     label_recording,
@@ -313,12 +312,3 @@ def test_push_and_batch_agree_on_arbitrary_input(samples, span, window, calm, on
     online = np.array([LABEL_NAMES.index(e.label) for e in est], dtype=np.uint8)
     np.testing.assert_array_equal(online, res.labels_online)
     np.testing.assert_array_equal(np.array([e.x_px for e in est]), res.x_px)
-
-
-def test_tracking_loss_rule():
-    m = TrackingLossMonitor()
-    assert m.lost(0.0)  # nothing tracked yet
-    assert not m.update(1.0, True)
-    assert not m.update(1.75, False)  # exactly 0.75 s: not more than
-    assert m.update(1.7501, False)
-    assert not m.update(1.8, True)

@@ -89,7 +89,6 @@ from app.gaze.fixation.params import (
     FixationEstimate,
     Label,
 )
-from app.gaze.fixation.tracking import TrackingLossMonitor
 
 __all__ = [
     "FIXATION",
@@ -102,7 +101,6 @@ __all__ = [
     "FixationEstimate",
     "FixationFilter",
     "Label",
-    "TrackingLossMonitor",
     "filter_recording",
     "final_labels_of",
     "label_recording",
