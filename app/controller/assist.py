@@ -55,7 +55,12 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from app.controller.adjust import BoundaryRateLimiter
+from app.controller.adjust import (
+    BoundaryRateLimiter,
+    adjust_boundary,
+    guidance_gain,
+    scaled_confidence,
+)
 from app.controller.assist_types import (
     MODES,
     ZERO3,
@@ -65,6 +70,7 @@ from app.controller.assist_types import (
     Mode,
     Vec3,
     assist_target,
+    safe_output,
 )
 from app.controller.boundary import BoundaryParams, ProxyRenderer, unit_axis
 from app.controller.force_limits import ForceLimiter
@@ -229,27 +235,19 @@ class AssistController:
         wz = m[6] * dx + m[7] * dy + m[8] * dz + cw[2]
 
         # ---- confidence -> set boundary and gain --------------------------------
-        t = st.threshold
-        cic = ci
-        sci = (cic - t) / (1.0 - t) if cic >= t else (cic - t) / t
+        sci = scaled_confidence(ci, st.threshold)
         adjusted = bool(inp.intent_adjusted)
         cache = self._set_cache
         if cache is not None and cache[0] == sci and cache[1] == adjusted:
-            bset = cache[2]
+            bset = cache[2]  # ci changes at gaze rate, not per tick
         else:
-            ib = self._initial_bp
-            if adjusted:
-                ma = st.max_adjust
-                rg = st.ranges
-                bset = _bp(
-                    _clip(ib.bottom_radius_m + sci * ma.bottom_radius_m, rg.bottom_radius_m),
-                    _clip(ib.height_m + sci * ma.height_m, rg.height_m),
-                    _clip(ib.wall_angle_deg + sci * ma.wall_angle_deg, rg.wall_angle_deg),
-                )
-            else:
-                bset = ib
+            bset = (
+                adjust_boundary(self._initial_bp, sci, max_adjust=st.max_adjust, ranges=st.ranges)
+                if adjusted
+                else self._initial_bp
+            )
             self._set_cache = (sci, adjusted, bset)
-        gain_set = (0.0 if sci < 0.0 else 1.0 if sci > 1.0 else sci) if adjusted else 1.0
+        gain_set = guidance_gain(sci) if adjusted else 1.0
 
         # ---- target (rendered, rate-limited) -------------------------------------
         lim = self._limiter
@@ -484,23 +482,3 @@ class AssistController:
             tr,
             flim.average_force_n,
         )
-
-
-def _clip(x: float, rng: tuple[float, float]) -> float:
-    lo, hi = rng
-    return lo if x < lo else hi if x > hi else x
-
-
-def safe_output(
-    settings: AssistSettings,
-    hold_world_m: Vec3,
-    stylus_pos_device_m: Vec3 | None = None,
-) -> AssistOutput:
-    """Zero force; the robot holds at ``hold_world_m`` (clamped to the workspace); no
-    aid; boundary shown off. What the runtime renders on any fault."""
-    ws = settings.workspace
-    hold = ws.clamp_world(hold_world_m)
-    stylus_w = ws.device_to_world(stylus_pos_device_m) if stylus_pos_device_m else hold
-    ib = settings.initial_boundary
-    off = _bp(ib.bottom_radius_m, 0.0, ib.wall_angle_deg)
-    return AssistOutput(ZERO3, hold, stylus_w, hold, ZERO3, ZERO3, ib, off, -1.0, 0.0, 0.0, None)

@@ -170,3 +170,20 @@ class AssistOutput:
     penetration_m: float
     target_rendered_world_m: Vec3 | None = None
     average_force_n: float = 0.0
+
+
+def safe_output(
+    settings: AssistSettings,
+    hold_world_m: Vec3,
+    stylus_pos_device_m: Vec3 | None = None,
+) -> AssistOutput:
+    """Zero force; the robot holds at ``hold_world_m`` (clamped to the workspace); no
+    aid; boundary shown off. What the runtime renders on any fault."""
+    ws = settings.workspace
+    hold = ws.clamp_world(hold_world_m)
+    stylus_w = ws.device_to_world(stylus_pos_device_m) if stylus_pos_device_m else hold
+    ib = settings.initial_boundary
+    off = BoundaryParams(
+        bottom_radius_m=ib.bottom_radius_m, height_m=0.0, wall_angle_deg=ib.wall_angle_deg
+    )
+    return AssistOutput(ZERO3, hold, stylus_w, hold, ZERO3, ZERO3, ib, off, -1.0, 0.0, 0.0, None)

@@ -69,6 +69,29 @@ def _roots_unit(a: float, b: float, c: float, out: list[float]) -> None:
             out.append(s)
 
 
+def _nearest_allowed(
+    x: float,
+    y: float,
+    z: float,
+    tx: float,
+    ty: float,
+    tz: float,
+    s: float,
+    hh: float,
+    c: float,
+    ax: float,
+    ay: float,
+    az: float,
+) -> Vec3:
+    """(x, y, z) if allowed by the region (target t, axis a, ``c`` = cot(theta)), else
+    the nearest allowed point (world m)."""
+    h, r, qx, qy, qz = to_local(x, y, z, tx, ty, tz, ax, ay, az)
+    if allowed_rh(r, h, s, hh, c):
+        return (x, y, z)
+    r2, h2, _ = closest_allowed_rh(r, h, s, hh, c)
+    return from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+
+
 class ProxyRenderer:
     """God-object proxy for the safety boundary, world frame, plain floats.
 
@@ -150,10 +173,7 @@ class ProxyRenderer:
         ``on``, keep it allowed (nearest allowed point before and after the move)."""
         cx, cy, cz = self.cx, self.cy, self.cz
         if on:
-            h, r, qx, qy, qz = to_local(cx, cy, cz, tx, ty, tz, ax, ay, az)
-            if not allowed_rh(r, h, s, hh, c):
-                r2, h2, _ = closest_allowed_rh(r, h, s, hh, c)
-                cx, cy, cz = from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+            cx, cy, cz = _nearest_allowed(cx, cy, cz, tx, ty, tz, s, hh, c, ax, ay, az)
         ex, ey, ez = self.x - cx, self.y - cy, self.z - cz
         d2 = ex * ex + ey * ey + ez * ez
         step = self.max_speed_m_per_s * dt_s
@@ -163,10 +183,7 @@ class ProxyRenderer:
             k = step / math.sqrt(d2)
             cx, cy, cz = cx + k * ex, cy + k * ey, cz + k * ez
             if on:
-                h, r, qx, qy, qz = to_local(cx, cy, cz, tx, ty, tz, ax, ay, az)
-                if not allowed_rh(r, h, s, hh, c):
-                    r2, h2, _ = closest_allowed_rh(r, h, s, hh, c)
-                    cx, cy, cz = from_local(h2, r2, r, qx, qy, qz, tx, ty, tz, ax, ay, az)
+                cx, cy, cz = _nearest_allowed(cx, cy, cz, tx, ty, tz, s, hh, c, ax, ay, az)
         self.cx, self.cy, self.cz = cx, cy, cz
 
     def reset(self, position_world_m: Sequence[float]) -> None:
