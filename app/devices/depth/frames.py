@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +56,62 @@ class FrameGrabber:
         if self.slot.count == 0:
             return self.slot.wait_fresh(timeout_s)
         return self.slot.latest(math.inf)
+
+
+class GrabbedCamera:
+    """The read side of a camera whose frames a :class:`FrameGrabber` thread delivers,
+    written once for every such adapter: a subclass opens its SDK in ``connect()``, hands
+    the handle and its ``grab`` to :meth:`_start_grabbing`, and releases the handle in
+    :meth:`_release`. Needs ``self.config.frame_timeout_s`` and ``self._clock``."""
+
+    what = "camera"  # names the device in errors and the grabber thread
+    _handle: Any = None
+    _grabber: FrameGrabber | None = None
+
+    def _start_grabbing(self, handle: Any, grab: Callable[[], DepthFrame | None]) -> None:
+        self._handle = handle
+        self._grabber = FrameGrabber(self.what, grab, self._clock)
+        self._grabber.start()
+
+    def _release(self, handle: Any) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        handle, self._handle = self._handle, None
+        if handle is None:
+            return
+        grabber, self._grabber = self._grabber, None
+        if grabber is not None:
+            grabber.stop()
+        self._release(handle)
+
+    @property
+    def is_connected(self) -> bool:
+        g = self._grabber
+        return self._handle is not None and g is not None and g.error is None
+
+    @property
+    def playback_ended(self) -> bool:
+        """A recording (file) played to its end."""
+        return self._grabber is not None and self._grabber.ended
+
+    def _frames(self) -> FrameGrabber:
+        if self._grabber is None:
+            raise DeviceDisconnected(f"{self.what} not connected")
+        self._grabber.check()
+        return self._grabber
+
+    def read_color(self) -> np.ndarray:
+        return self._frames().latest_any(self.config.frame_timeout_s).color
+
+    def read_depth(self) -> np.ndarray:
+        return self._frames().latest_any(self.config.frame_timeout_s).depth_m
+
+    def read_fresh(self, timeout_s: float) -> DepthFrame:
+        return self._frames().slot.wait_fresh(timeout_s)
+
+    def read_latest(self, max_age_s: float) -> DepthFrame:
+        return self._frames().slot.latest(max_age_s)
 
 
 def patch(depth_m: np.ndarray, u_px: float, v_px: float, radius_px: int) -> np.ndarray:

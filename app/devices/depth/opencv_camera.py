@@ -15,15 +15,16 @@ import numpy as np
 
 from app.devices.base import CameraIntrinsics, DepthFrame, DeviceDisconnected
 from app.devices.depth.config import OpenCvCameraConfig
-from app.devices.depth.frames import FrameGrabber
+from app.devices.depth.frames import GrabbedCamera
 
 SDK_MODULE = "cv2"  # the SDK `gazeguide devices list` checks
 
 
-class OpenCvCamera:
+class OpenCvCamera(GrabbedCamera):
     """:class:`~app.devices.base.DepthCamera` over ``cv2.VideoCapture`` (no depth)."""
 
     has_depth = False
+    what = "OpenCV camera"
 
     def __init__(
         self, config: OpenCvCameraConfig, *, clock: Callable[[], float] = time.monotonic
@@ -32,8 +33,6 @@ class OpenCvCamera:
         self._clock = clock
         self.T_world_camera = np.asarray(config.T_world_camera, dtype=float)
         self.intrinsics = self._intrinsics(config.width_px, config.height_px)
-        self._cap: Any = None
-        self._grabber: FrameGrabber | None = None
 
     def _intrinsics(self, w: int, h: int) -> CameraIntrinsics:
         c = self.config
@@ -44,7 +43,7 @@ class OpenCvCamera:
         return CameraIntrinsics(w, h, fx, fy, cx, cy)
 
     def connect(self) -> None:
-        if self._cap is not None:
+        if self._handle is not None:
             return
         c = self.config
         cap = cv2.VideoCapture(c.source)
@@ -74,46 +73,15 @@ class OpenCvCamera:
                 time.sleep(1.0 / c.fps)  # a file plays at its frame rate
             return DepthFrame(t_s=self._clock(), color=rgb, depth_m=depth)
 
-        self._cap = cap
-        self._grabber = FrameGrabber("OpenCV camera", grab, self._clock)
-        self._grabber.start()
+        self._start_grabbing(cap, grab)
 
-    def close(self) -> None:
-        cap, self._cap = self._cap, None
-        if cap is None:
-            return
-        g, self._grabber = self._grabber, None
-        if g is not None:
-            g.stop()
-        cap.release()
-
-    @property
-    def is_connected(self) -> bool:
-        g = self._grabber
-        return self._cap is not None and g is not None and g.error is None
-
-    def _g(self) -> FrameGrabber:
-        if self._grabber is None:
-            raise DeviceDisconnected("OpenCV camera not connected")
-        self._grabber.check()
-        return self._grabber
+    def _release(self, handle: Any) -> None:
+        handle.release()
 
     def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray:
-        self._g()
+        self._frames()
         n = 2 * radius_px + 1
         return np.zeros((n, n), np.float32)  # no depth: every pixel invalid
-
-    def read_color(self) -> np.ndarray:
-        return self._g().latest_any(self.config.frame_timeout_s).color
-
-    def read_depth(self) -> np.ndarray:
-        return self._g().latest_any(self.config.frame_timeout_s).depth_m
-
-    def read_fresh(self, timeout_s: float) -> DepthFrame:
-        return self._g().slot.wait_fresh(timeout_s)
-
-    def read_latest(self, max_age_s: float) -> DepthFrame:
-        return self._g().slot.latest(max_age_s)
 
 
 def build(config: OpenCvCameraConfig, context: Any = None) -> OpenCvCamera:

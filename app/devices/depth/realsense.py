@@ -21,7 +21,7 @@ import numpy as np
 
 from app.devices.base import CameraIntrinsics, DepthFrame, DeviceDisconnected, DeviceUnavailable
 from app.devices.depth.config import RealSenseDepthConfig
-from app.devices.depth.frames import FrameGrabber, patch
+from app.devices.depth.frames import GrabbedCamera, patch
 
 SDK_MODULE = "pyrealsense2"  # the SDK `gazeguide devices list` checks
 
@@ -36,8 +36,10 @@ def import_pyrealsense2() -> Any:
         ) from exc
 
 
-class RealSenseCamera:
+class RealSenseCamera(GrabbedCamera):
     """:class:`~app.devices.base.DepthCamera` over a RealSense or its recording."""
+
+    what = "RealSense"
 
     def __init__(
         self,
@@ -58,14 +60,12 @@ class RealSenseCamera:
             config.width_px / 2,
             config.height_px / 2,
         )
-        self._pipe: Any = None
-        self._grabber: FrameGrabber | None = None
         self._rs_intrinsics: Any = None
         self._last_fresh: DepthFrame | None = None
         self.device_name = ""
 
     def connect(self) -> None:
-        if self._pipe is not None:
+        if self._handle is not None:
             return
         rs = self._rs or import_pyrealsense2()
         self._rs = rs
@@ -119,50 +119,15 @@ class RealSenseCamera:
             rgb = np.array(np.asanyarray(c.get_data()), dtype=np.uint8, copy=True)
             return DepthFrame(t_s=self._clock(), color=rgb, depth_m=depth)
 
-        self._pipe = pipe
-        self._grabber = FrameGrabber("RealSense", grab, self._clock)
-        self._grabber.start()
+        self._start_grabbing(pipe, grab)
 
-    def close(self) -> None:
-        pipe, self._pipe = self._pipe, None
-        if pipe is None:
-            return
-        g, self._grabber = self._grabber, None
-        if g is not None:
-            g.stop()
-        pipe.stop()
-
-    @property
-    def is_connected(self) -> bool:
-        g = self._grabber
-        return self._pipe is not None and g is not None and g.error is None
-
-    @property
-    def playback_ended(self) -> bool:
-        return self._grabber is not None and self._grabber.ended
-
-    def _g(self) -> FrameGrabber:
-        if self._grabber is None:
-            raise DeviceDisconnected("RealSense not connected")
-        self._grabber.check()
-        return self._grabber
+    def _release(self, handle: Any) -> None:
+        handle.stop()
 
     # ---- DepthCamera ----
     def depth_patch(self, u_px: float, v_px: float, radius_px: int = 2) -> np.ndarray:
-        f = self._g().latest_any(self.config.frame_timeout_s)
+        f = self._frames().latest_any(self.config.frame_timeout_s)
         return patch(f.depth_m, u_px, v_px, radius_px)
-
-    def read_color(self) -> np.ndarray:
-        return self._g().latest_any(self.config.frame_timeout_s).color
-
-    def read_depth(self) -> np.ndarray:
-        return self._g().latest_any(self.config.frame_timeout_s).depth_m
-
-    def read_fresh(self, timeout_s: float) -> DepthFrame:
-        return self._g().slot.wait_fresh(timeout_s)
-
-    def read_latest(self, max_age_s: float) -> DepthFrame:
-        return self._g().slot.latest(max_age_s)
 
     def deproject(self, u_px: float, v_px: float, depth_m: float) -> tuple[float, float, float]:
         """Camera-frame point (m) of pixel (u, v) at ``depth_m``, by librealsense."""
