@@ -19,7 +19,7 @@ from typing import Any
 
 from app.devices.base import DeviceDisconnected, DeviceUnavailable, GazeSample
 from app.devices.gaze.config import LslGazeConfig
-from app.devices.gaze.queue import GazeQueue
+from app.devices.gaze.queue import GazeQueue, QueuedGazeSource
 from app.devices.reads import host_to_clock
 
 _X_NAMES = ("x", "gaze_x", "gazex", "x_px", "screen_x", "norm_pos_x", "gaze_point_x")
@@ -70,7 +70,7 @@ def pick_channel(labels: list[str], wanted: str | int | None, defaults, fallback
     return fallback
 
 
-class LslGaze:
+class LslGaze(QueuedGazeSource):
     """:class:`~app.devices.base.GazeSource` over an LSL inlet."""
 
     def __init__(
@@ -144,22 +144,8 @@ class LslGaze:
             inlet.close_stream()
 
     @property
-    def is_connected(self) -> bool:
-        return self._q.open and self._q.error is None
-
-    @property
     def samples_received(self) -> int:
         return self._q.received
-
-    # ---- reads ----
-    def read_new(self) -> list[GazeSample]:
-        return self._q.drain()
-
-    def read_fresh(self, timeout_s: float) -> list[GazeSample]:
-        return self._q.wait_drain(timeout_s)
-
-    def read_latest(self, max_age_s: float) -> GazeSample:
-        return self._q.latest(max_age_s)
 
     # ---- pull thread ----
     def _to_sample(self, row, t_s: float) -> GazeSample:

@@ -22,7 +22,7 @@ import numpy as np
 
 from app.devices.base import DeviceDisconnected, DeviceUnavailable, GazeSample
 from app.devices.gaze.config import PupilGazeConfig
-from app.devices.gaze.queue import GazeQueue
+from app.devices.gaze.queue import GazeQueue, QueuedGazeSource
 from app.devices.reads import host_to_clock
 
 SDK_MODULE = "pupil_labs.realtime_api"  # the SDK `gazeguide devices list` checks
@@ -37,7 +37,7 @@ def import_pupil() -> Any:
         ) from exc
 
 
-class PupilGaze:
+class PupilGaze(QueuedGazeSource):
     """:class:`~app.devices.base.GazeSource` over the Pupil Labs Realtime API."""
 
     def __init__(
@@ -106,10 +106,6 @@ class PupilGaze:
             t.join(timeout=2.0)
         device.close()
 
-    @property
-    def is_connected(self) -> bool:
-        return self._q.open and self._q.error is None
-
     def scene_to_screen(self, x: float, y: float) -> tuple[float, float]:
         p = self._H @ np.array([x, y, 1.0])
         return float(p[0] / p[2]), float(p[1] / p[2])
@@ -129,15 +125,6 @@ class PupilGaze:
                 self._q.push([GazeSample(t_s=t, x_px=x, y_px=y)])
         except Exception as exc:
             self._q.fail(exc)
-
-    def read_new(self) -> list[GazeSample]:
-        return self._q.drain()
-
-    def read_fresh(self, timeout_s: float) -> list[GazeSample]:
-        return self._q.wait_drain(timeout_s)
-
-    def read_latest(self, max_age_s: float) -> GazeSample:
-        return self._q.latest(max_age_s)
 
 
 def build(config: PupilGazeConfig, context: Any = None) -> PupilGaze:

@@ -77,3 +77,23 @@ class GazeQueue:
     def latest(self, max_age_s: float) -> GazeSample:
         self.check()
         return self._slot.latest(max_age_s)
+
+
+class QueuedGazeSource:
+    """The :class:`~app.devices.base.GazeSource` reads of an adapter whose SDK thread or
+    callback pushes samples into ``self._q`` (a :class:`GazeQueue`), written once."""
+
+    _q: GazeQueue
+
+    @property
+    def is_connected(self) -> bool:
+        return self._q.open and self._q.error is None
+
+    def read_new(self) -> list[GazeSample]:
+        return self._q.drain()
+
+    def read_fresh(self, timeout_s: float) -> list[GazeSample]:
+        return self._q.wait_drain(timeout_s)
+
+    def read_latest(self, max_age_s: float) -> GazeSample:
+        return self._q.latest(max_age_s)

@@ -28,7 +28,7 @@ from typing import Any
 
 from app.devices.base import DeviceDisconnected, DeviceUnavailable, GazeSample
 from app.devices.gaze.config import TobiiGazeConfig
-from app.devices.gaze.queue import GazeQueue
+from app.devices.gaze.queue import GazeQueue, QueuedGazeSource
 from app.devices.reads import host_to_clock
 
 WHEELS = "tobii-research has wheels for CPython 3.10 (2.x), 3.8 (1.9-1.10.1) and 3.6 (1.8) only"
@@ -49,7 +49,7 @@ def import_tobii() -> Any:
         ) from exc
 
 
-class TobiiGaze:
+class TobiiGaze(QueuedGazeSource):
     """:class:`~app.devices.base.GazeSource` over a Tobii Pro tracker."""
 
     def __init__(
@@ -105,10 +105,6 @@ class TobiiGaze:
         self._q.set_open(False)
         tracker.unsubscribe_from(self._sdk.EYETRACKER_GAZE_DATA, self._on_gaze)
 
-    @property
-    def is_connected(self) -> bool:
-        return self._q.open and self._q.error is None
-
     def _on_gaze(self, d: dict) -> None:
         try:
             t = self._to_clock(d["system_time_stamp"] * 1e-6 + self._offset_s)
@@ -128,15 +124,6 @@ class TobiiGaze:
             self._q.push([GazeSample(t_s=t, x_px=x, y_px=y, left_valid=lv, right_valid=rv)])
         except Exception as exc:  # a malformed sample: the next read says so
             self._q.fail(exc)
-
-    def read_new(self) -> list[GazeSample]:
-        return self._q.drain()
-
-    def read_fresh(self, timeout_s: float) -> list[GazeSample]:
-        return self._q.wait_drain(timeout_s)
-
-    def read_latest(self, max_age_s: float) -> GazeSample:
-        return self._q.latest(max_age_s)
 
 
 def build(config: TobiiGazeConfig, context: Any = None) -> TobiiGaze:
