@@ -13,6 +13,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 from fastapi.testclient import TestClient  # noqa: E402
+from gui_stub import StubGui
 
 from app.config.base import CONFIG_DIR  # noqa: E402
 from app.runtime.api import ParamsOutOfRange, ParamsUpdate  # noqa: E402
@@ -150,89 +151,13 @@ def test_api_task_switch_applies_the_preset_in_the_core(tmp_path):
 # ---- the panel path ----------------------------------------------------------------
 
 
-class _Handle:
-    def __init__(self, value=None, disabled=False):
-        self.value, self.disabled, self.content, self.data, self.visible = (
-            value,
-            disabled,
-            "",
-            None,
-            True,
-        )
-        self.cbs = []
-        self.options = ()
-
-    def on_update(self, cb):
-        self.cbs.append(cb)
-
-    on_click = on_upload = on_update
-
-    def user_sets(self, value, client):
-        self.value = value
-        for cb in self.cbs:
-            cb(SimpleNamespace(client=client, target=self))
-
-
-class _Gui:
-    """Records every control the panel adds (label -> handle), with its range."""
-
-    def __init__(self):
-        self.by_label: dict[str, _Handle] = {}
-        self.ranges: dict[str, tuple[float, float]] = {}
-
-    def _add(self, label, value=None, disabled=False):
-        h = _Handle(value, disabled)
-        self.by_label[label] = h
-        return h
-
-    def add_markdown(self, content):
-        return self._add(f"md{len(self.by_label)}", content)
-
-    def add_folder(self, label):
-        return contextlib.nullcontext()
-
-    def add_text(self, label, initial_value=""):
-        return self._add(label, initial_value)
-
-    def add_button(self, label, disabled=False, color=None):
-        return self._add(label, False, disabled)
-
-    def add_dropdown(self, label, options, initial_value=None, disabled=False):
-        h = self._add(label, initial_value, disabled)
-        h.options = tuple(options)
-        return h
-
-    def add_checkbox(self, label, initial_value=False, disabled=False):
-        return self._add(label, initial_value, disabled)
-
-    def add_slider(self, label, min, max, step, initial_value, disabled=False):
-        self.ranges[label] = (min, max)
-        return self._add(label, initial_value, disabled)
-
-    def add_upload_button(self, label, disabled=False, mime_type="*/*"):
-        return self._add(label, None, disabled)
-
-    def add_uplot(self, **kw):
-        return self._add(f"plot{len(self.by_label)}")
-
-    def add_image(self, image, **kw):
-        return self._add(f"image{len(self.by_label)}", image)
-
-    def add_html(self, content):
-        return self._add(f"html{len(self.by_label)}", content)
-
-    def add_form(self, label):
-        form = SimpleNamespace(on_submit=lambda cb: None)  # Enter-to-submit; not used here
-        return contextlib.nullcontext(form)
-
-
 def test_panel_ranges_presets_and_task_switch_follow_the_config():
     cfg = load_system_config(
         None, [*_fakes(), "controller.ranges.height_m=[0.0, 0.1]", "controller.threshold=0.5"]
     )
     rt = _runtime(cfg)
     try:
-        client = SimpleNamespace(client_id=3, gui=_Gui())
+        client = SimpleNamespace(client_id=3, gui=StubGui())
         panel = ClientPanel(client, runtime=rt, token="sekret", history=History())
         gui, h = client.gui, client.gui.by_label
         assert gui.ranges["H height (cm)"] == (0.0, 10.0)  # the config's range, in cm

@@ -19,6 +19,7 @@ from types import SimpleNamespace
 
 import httpx
 import pytest
+from gui_stub import StubGui
 
 from app.runtime.api import EStop, SetOperator, SetParams, StartTrial
 from app.server.console import Console, ConsoleConfig
@@ -59,87 +60,10 @@ def test_binding_another_address_requires_a_token():
 # ---- panels with a stand-in GUI -----------------------------------------------------
 
 
-class _Handle:
-    def __init__(self, value=None, disabled=False):
-        self.value, self.disabled, self.content, self.data = value, disabled, "", None
-        self.cbs = []
-
-    def on_update(self, cb):
-        self.cbs.append(cb)
-
-    on_click = on_upload = on_update
-
-    def user_sets(self, value, client):
-        """What viser does when a browser changes the control."""
-        self.value = value
-        for cb in self.cbs:
-            cb(SimpleNamespace(client=client, target=self))
-
-
-class _Gui:
-    def __init__(self):
-        self.by_label: dict[str, _Handle] = {}
-
-    def _add(self, label, value=None, disabled=False):
-        h = _Handle(value, disabled)
-        self.by_label[label] = h
-        return h
-
-    def add_markdown(self, content):
-        return self._add(f"md{len(self.by_label)}", content)
-
-    def add_folder(self, label):
-        return contextlib.nullcontext()
-
-    def add_text(self, label, initial_value=""):
-        return self._add(label, initial_value)
-
-    def add_button(self, label, disabled=False, color=None):
-        return self._add(label, False, disabled)
-
-    def add_dropdown(self, label, options, initial_value=None, disabled=False):
-        return self._add(label, initial_value, disabled)
-
-    def add_checkbox(self, label, initial_value=False, disabled=False):
-        return self._add(label, initial_value, disabled)
-
-    def add_slider(self, label, min, max, step, initial_value, disabled=False):
-        return self._add(label, initial_value, disabled)
-
-    def add_upload_button(self, label, disabled=False, mime_type="*/*"):
-        return self._add(label, None, disabled)
-
-    def add_uplot(self, **kw):
-        return self._add(f"plot{len(self.by_label)}")
-
-    def add_image(self, image, **kw):
-        return self._add(f"image{len(self.by_label)}", image)
-
-    def add_html(self, content):
-        return self._add(f"html{len(self.by_label)}", content)
-
-    def add_form(self, label):
-        return _Form()
-
-
-class _Form(contextlib.nullcontext):
-    """A stand-in for viser's form: a context whose submit callbacks are kept."""
-
-    def __init__(self):
-        super().__init__()
-        self.cbs = []
-
-    def __enter__(self):
-        return self
-
-    def on_submit(self, cb):
-        self.cbs.append(cb)
-
-
 @pytest.fixture()
 def panel(recorded_runtime):
     rt = recorded_runtime
-    client = SimpleNamespace(client_id=7, gui=_Gui())
+    client = SimpleNamespace(client_id=7, gui=StubGui())
     p = ClientPanel(client, runtime=rt, token="sekret", history=History())
     yield p, client.gui.by_label, rt, client
 
