@@ -451,30 +451,18 @@ class Console:
             return self._camera_frame
 
     def _camera_loop(self) -> None:
-        import mujoco
-
+        from app.server.mirror_camera import MirrorCameraRenderer
         from app.server.scene_mirror import draw_gaze_overlay
 
-        renderer = None
-        render_data = None
-        model = None
+        renderer = MirrorCameraRenderer(self.config.camera_render_size_px)
         period = 1.0 / self.config.camera_hz
         while not self._stop.wait(period):
             try:
                 frame = self.runtime.camera_frame()
                 mirror = self.mirror
                 if frame is None and mirror is not None and mirror.model.ncam > 0:
-                    if model is not mirror.model:
-                        if renderer is not None:
-                            renderer.close()
-                        model = mirror.model
-                        w, h = self.config.camera_render_size_px
-                        renderer = mujoco.Renderer(model, h, w)
-                        render_data = mujoco.MjData(model)
-                    render_data.qpos[:] = mirror.qpos_copy()
-                    mujoco.mj_forward(model, render_data)
-                    renderer.update_scene(render_data, camera=0)
-                    frame = (time.monotonic(), renderer.render().copy())
+                    image = renderer.render(mirror.model, mirror.qpos_copy())
+                    frame = (time.monotonic(), image)
                 if frame is None:
                     continue
                 with self._camera_lock:
@@ -489,10 +477,9 @@ class Console:
                     self.dispatch.post(lambda i=shown: self._show_camera(i), key="cam")
             except Exception:
                 log.exception("camera loop failed; retrying")
-                renderer, model = None, None
+                renderer.close()
                 self._stop.wait(1.0)
-        if renderer is not None:
-            renderer.close()
+        renderer.close()
 
 
 def _url_host(host: str) -> str:
