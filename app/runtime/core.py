@@ -9,7 +9,7 @@ their samples on the same clock.
 Per tick, in this order:
 
 1. drain queued commands (the console only ever enqueues; state changes here, at a tick
-   edge);
+   edge; what each command does is :mod:`app.runtime.core_commands`);
 2. haptic task: read stylus -> assist step -> write force (zero in the safe state);
 3. gaze task at the tracker's rate: the gaze path (fixation filter, target acquisition
    with its dwell / follow / retarget-distance rules, intent tracker); its target is
@@ -30,29 +30,14 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections import deque
 from typing import Any
 
 from app.devices.base import DeviceDisconnected, DeviceSet, StylusSample
-from app.runtime.api import (
-    CountAttempt,
-    EStop,
-    LoopStats,
-    MarkOutcome,
-    OperatorInput,
-    Rearm,
-    ResetTrial,
-    SetIntentModel,
-    SetOperator,
-    SetParams,
-    Snapshot,
-    StartTrial,
-    StopTrial,
-    TunableParams,
-)
+from app.runtime.api import LoopStats, Snapshot, TunableParams
 from app.runtime.clock import TaskClock, section_times
 from app.runtime.columns import haptic_row
 from app.runtime.config import RuntimeConfig
+from app.runtime.core_commands import CoreCommands
 from app.runtime.gaze_task import GazeTask
 from app.runtime.intent_slot import IntentModelSlot
 from app.runtime.params import ParamSchema, default_schema
@@ -66,7 +51,6 @@ log = logging.getLogger("app.runtime.core")
 
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
-MAX_QUEUED_COMMANDS = 1000
 SCENE_RECORD_PERIOD_S = 1.0 / 30.0  # simulation joint state in the recording (for replay)
 
 
@@ -108,14 +92,14 @@ class Core:
                 else ParamSchema.from_controller_config(controller_config)
             )
         self._schema = param_schema
-        self._params = params if params is not None else param_schema.initial(self._cfg.task)
+        params = params if params is not None else param_schema.initial(self._cfg.task)
         if assist is None or gaze_pipeline is None:
             from app.runtime import adapters
 
             if assist is None:
                 assist = adapters.make_assist(
                     controller_config=controller_config,
-                    params=self._params,
+                    params=params,
                     T_world_camera=devices.camera.T_world_camera,
                 )
             if gaze_pipeline is None:
@@ -134,7 +118,7 @@ class Core:
         self._sim = SimLink(devices, event=self._event, warn_once=self._warn_once)
         self._world = self._sim.world
         self._monitor = self._sim.monitor
-        self._assist.set_params(self._params)
+        self._assist.set_params(params)
 
         c = self._cfg
         w = c.stats_window
@@ -145,7 +129,6 @@ class Core:
         self._monitor_clock = TaskClock("monitor", c.robot_rate_hz, w)
         self._dt_s = 1.0 / c.haptic_rate_hz
 
-        self._commands: deque = deque()  # append/popleft are atomic: safe from any thread
         self._now_s = 0.0
         self._warned: dict[str, str] = {}  # key -> message, shown in the snapshot
         self._safety = SafeState(
@@ -168,6 +151,20 @@ class Core:
         )
         self._robot = RobotTask(devices.robot, c, recorder)
         self._trial = TrialBook(recorder, self._event, first_number=first_trial_number)
+        self._commands = CoreCommands(
+            devices=devices,
+            schema=param_schema,
+            params=params,
+            assist=assist,
+            safety=self._safety,
+            robot=self._robot,
+            trial=self._trial,
+            sim=self._sim,
+            gaze=self._gaze,
+            intent=self._intent,
+            event=self._event,
+            warn_once=self._warn_once,
+        )
         self._loops_cache: tuple[LoopStats, ...] | None = None
         self._loops_cache_t_s = 0.0
 
@@ -175,12 +172,10 @@ class Core:
 
     def submit(self, command: Any) -> None:
         """Queue a command; it is applied at the start of the next tick. Thread-safe."""
-        if len(self._commands) >= MAX_QUEUED_COMMANDS and not isinstance(command, EStop):
-            raise RuntimeError(f"command queue full ({MAX_QUEUED_COMMANDS}); core not ticking?")
-        self._commands.append(command)
+        self._commands.submit(command)
 
     def params(self) -> TunableParams:
-        return self._params
+        return self._commands.params
 
     @property
     def param_schema(self) -> ParamSchema:
@@ -270,7 +265,7 @@ class Core:
     def tick(self, now_s: float) -> None:
         """One haptic tick at time ``now_s`` (seconds, the devices' clock)."""
         self._now_s = now_s
-        self._drain_commands(now_s)
+        self._commands.drain(now_s)
         self._run(self._haptic_clock, "haptic", self._haptic_step, now_s)
         if self._gaze_clock.due(now_s):
             self._run(self._gaze_clock, "gaze", self._gaze_step, now_s)
@@ -305,7 +300,7 @@ class Core:
         not for every tick."""
         r = self._result
         gaze = self._gaze
-        p = self._params
+        p = self._commands.params
         trial = self._trial
         robot_state = self._robot.state
         tool = robot_state.tool_pos_world_m if robot_state is not None else NAN3
@@ -422,10 +417,10 @@ class Core:
             if not finite3(f):
                 raise ValueError(f"controller produced a non-finite force {f!r}")
             safety.write_force((float(f[0]), float(f[1]), float(f[2])))
-            self._robot.keep_held_command_allowed(now_s, r, self._params.mode)
+            self._robot.keep_held_command_allowed(now_s, r, self._commands.params.mode)
         if self._recorder is not None:
             self._recorder.haptic(
-                haptic_row(now_s, s, r, safety.force_device_n, holding, self._params.mode)
+                haptic_row(now_s, s, r, safety.force_device_n, holding, self._commands.params.mode)
             )
 
     def _gaze_step(self, now_s: float) -> None:
@@ -439,7 +434,7 @@ class Core:
             holding=self.holding,
             result=self._result,
             stylus=self._stylus,
-            mode=self._params.mode,
+            mode=self._commands.params.mode,
         )
 
     def _monitor_step(self, now_s: float) -> None:
@@ -450,94 +445,6 @@ class Core:
             return
         success, reason = verdict
         self._trial.close(now_s, "succeeded" if success else "failed", reason, who="monitor")
-
-    # ---- commands ---------------------------------------------------------------------
-
-    def _drain_commands(self, now_s: float) -> None:
-        q = self._commands
-        while q:
-            cmd = q.popleft()
-            try:
-                self._apply(cmd, now_s)
-            except Exception as exc:  # noqa: BLE001 - a bad command must not stop the loop
-                self._warn_once(f"cmd:{type(cmd).__name__}", f"command {cmd!r} failed: {exc!r}")
-                log.warning("command %r failed: %r", cmd, exc)
-
-    def _apply(self, cmd: Any, now_s: float) -> None:
-        if isinstance(cmd, EStop):
-            self._safety.engage_estop(now_s, cmd.who)
-            if cmd.trial == "abort":
-                self._trial.abort(now_s, f"e-stop by {cmd.who}", who=cmd.who)
-            else:
-                self._trial.pause(now_s, f"e-stop by {cmd.who}", who=cmd.who)
-        elif isinstance(cmd, Rearm):
-            self._safety.rearm()
-            self._robot.restart_limiter()
-            self._event(now_s, "rearm", cmd.who, cmd.trial)
-            if self._trial.state == "paused" and cmd.trial == "restart":
-                self._trial.abort(now_s, "e-stop; restarted at re-arm", who=cmd.who)
-                self._start_trial(now_s, cmd.who, self._sim.scene_seed)
-            elif self._trial.state == "paused":
-                paused_s = self._trial.resume(now_s, who=cmd.who)
-                if self._monitor is not None:
-                    self._monitor.extend_timeout(paused_s)  # paused time is not trial time
-        elif isinstance(cmd, SetParams):
-            # the same rule and ranges as the handle and the API checked (task preset)
-            new = self._schema.apply(self._params, cmd.update)
-            changes = cmd.update.model_dump(exclude_none=True)
-            self._assist.set_params(new)
-            self._params = new
-            self._event(now_s, "params", cmd.who, repr(changes))
-        elif isinstance(cmd, StartTrial):
-            self._trial.close_if_open(now_s, "stopped", "restarted", who=cmd.who)
-            self._start_trial(now_s, cmd.who, cmd.seed, study_trial_id=cmd.study_trial_id)
-        elif isinstance(cmd, StopTrial):
-            self._trial.close_if_open(now_s, "stopped", None, who=cmd.who)
-        elif isinstance(cmd, MarkOutcome):
-            self._trial.mark_outcome(now_s, cmd.success, cmd.reason, who=cmd.who)
-        elif isinstance(cmd, CountAttempt):
-            self._trial.count_attempt(now_s, cmd.who)
-        elif isinstance(cmd, ResetTrial):
-            self._trial.close_if_open(now_s, "stopped", "reset", who=cmd.who)
-            self._reset_pipeline()
-            self._sim.reset_world()
-            self._trial.reset()
-            self._event(now_s, "reset", cmd.who, "")
-        elif isinstance(cmd, OperatorInput):
-            self._sim.operator_input(cmd)
-        elif isinstance(cmd, SetOperator):
-            before = self._sim.operator_kind
-            self._sim.set_operator(cmd, now_s)
-            if self._sim.operator_kind != before:
-                self._gaze.switch_source(now_s)  # another eye: filters start afresh
-        elif isinstance(cmd, SetIntentModel):
-            self._event(now_s, *self._intent.apply(cmd))
-        else:
-            raise TypeError(f"unknown command type {type(cmd).__name__}")
-
-    def _start_trial(
-        self, now_s: float, who: str, seed: int | None, *, study_trial_id: int | None = None
-    ) -> None:
-        if seed is not None and self._world is not None:
-            # a new scene (or the same one laid out again): the world rebuilds itself
-            self._reset_pipeline()
-            self._sim.new_scene(seed)
-        else:
-            self._sim.restart_monitor(now_s)
-        info = {
-            # the trial's scene seed: the new one, or the world's own
-            "seed": seed if seed is not None else self._sim.scene_seed,
-            "simulated": bool(self._devices.simulated),
-            "params": self._params.model_dump(),
-        }
-        if study_trial_id is not None:  # the planned trial of the recorded study
-            info["trial_id"] = study_trial_id
-        self._trial.start(now_s, who, info)
-
-    def _reset_pipeline(self) -> None:
-        self._gaze.reset()
-        self._assist.reset()
-        self._robot.restart_limiter()
 
     # ---- misc -------------------------------------------------------------------------
 
