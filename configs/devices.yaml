@@ -5,7 +5,9 @@
 # --set devices.gaze.type=fake --set devices.gaze.fixate_px=[400,300].
 #
 # Types: sim (SIMULATION: the MuJoCo scene's eye, hand, camera, arm); fake (no physics,
-# scriptable; for runtime development and tests); real adapters where installed.
+# scriptable; for runtime development and tests); browser (gaze, haptic: a person at the
+# operator page, mouse = gaze, keyboard/drag/gamepad = stylus, no force); real adapters
+# where installed (docs/devices.md).
 gaze:
   type: sim
 haptic:

@@ -33,7 +33,7 @@ def test_devices_config_validates_each_kind_into_its_type_model():
     assert DevicesConfig.model_validate(cfg.model_dump()) == cfg  # round trip
     with pytest.raises(
         ValueError,
-        match=r"unknown gaze device type 'nope' \(known: fake, lsl, pupil, sim, tobii\)",
+        match=r"unknown gaze device type 'nope' \(known: browser, fake, lsl, pupil, sim, tobii\)",
     ):
         DevicesConfig.model_validate({"gaze": {"type": "nope"}})
     with pytest.raises(ValueError, match="rate_hz = 0"):

@@ -204,6 +204,22 @@ class RobotArm(Protocol):
     def read_latest(self, max_age_s: float) -> RobotState: ...
 
 
+@runtime_checkable
+class OperatorInputSink(Protocol):
+    """A device fed by a person at the operator page (the ``browser`` types): each
+    input the page sends is handed to every such device. ``gaze_px`` is the mouse over
+    the camera image (image px), ``stylus_delta_device_m`` a keyboard / drag / gamepad
+    step (device m), ``close`` the stylus button; None means not part of this input.
+    Raises ``ValueError`` on a malformed value."""
+
+    def take_operator_input(
+        self,
+        gaze_px: tuple[float, float] | None,
+        stylus_delta_device_m: tuple[float, float, float] | None,
+        close: bool | None,
+    ) -> None: ...
+
+
 @dataclass
 class DeviceSet:
     """The devices one runtime drives. ``sim`` is what a simulated (or fake) set adds
@@ -219,3 +235,7 @@ class DeviceSet:
 
     def all(self) -> tuple:
         return (self.haptic, self.gaze, self.camera, self.robot)
+
+    def operator_input_sinks(self) -> tuple[OperatorInputSink, ...]:
+        """The devices a person at the operator page feeds (``browser`` types)."""
+        return tuple(d for d in self.all() if isinstance(d, OperatorInputSink))

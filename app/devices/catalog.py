@@ -10,10 +10,19 @@ from __future__ import annotations
 from app.devices.depth.config import OpenCvCameraConfig, RealSenseDepthConfig
 from app.devices.depth.fake import FakeDepthConfig
 from app.devices.depth.sim import SimDepthConfig
-from app.devices.gaze.config import LslGazeConfig, PupilGazeConfig, TobiiGazeConfig
+from app.devices.gaze.config import (
+    BrowserGazeConfig,
+    LslGazeConfig,
+    PupilGazeConfig,
+    TobiiGazeConfig,
+)
 from app.devices.gaze.fake import FakeGazeConfig
 from app.devices.gaze.sim import SimGazeConfig
-from app.devices.haptic.config import SpaceMouseHapticConfig, TouchHapticConfig
+from app.devices.haptic.config import (
+    BrowserStylusConfig,
+    SpaceMouseHapticConfig,
+    TouchHapticConfig,
+)
 from app.devices.haptic.fake import FakeHapticConfig
 from app.devices.haptic.sim import SimHapticConfig
 from app.devices.registry import register
@@ -146,4 +155,20 @@ register(
     factory="app.devices.robot.kortex:build",
     system_libs=("Kortex API wheel from Kinova (manual install, docs/devices.md)",),
     summary="Kinova Gen3 / Gen3 lite, Kortex API (in the device process)",
+)
+
+# ---- a person at the operator page (no SDK; host clock) ------------------------------
+register(
+    "gaze",
+    "browser",
+    config_model=BrowserGazeConfig,
+    factory="app.devices.gaze.browser:build",
+    summary="the operator page's mouse over the camera image (not eye gaze)",
+)
+register(
+    "haptic",
+    "browser",
+    config_model=BrowserStylusConfig,
+    factory="app.devices.haptic.browser:build",
+    summary="the operator page's keyboard / drag / gamepad: position only, NO force",
 )

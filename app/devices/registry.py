@@ -62,6 +62,7 @@ class DeviceContext:
     sim_world: Any = None
     controller: Any = None  # ControllerConfig: the haptic device's force limits
     runtime: Any = None  # RuntimeConfig: the arm's speed limit, the robot timeout
+    gaze_pane: Any = None  # the gaze pipeline's VideoPane: browser gaze maps image px by it
     built: dict[str, Any] = field(default_factory=dict)  # kind -> device built so far
 
 

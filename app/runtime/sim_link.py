@@ -39,6 +39,7 @@ class SimLink:
         self.world = sim.world if sim is not None else None
         self.monitor = sim.trial_monitor if sim is not None else None
         self._operator = sim.operator_input if sim is not None else None
+        self._sinks = devices.operator_input_sinks()  # browser-fed devices
         self._event = event
         self._warn_once = warn_once
 
@@ -50,6 +51,8 @@ class SimLink:
         k = self._operator.kind if self._operator is not None else None
         if k in ("simulated", "person"):
             return k
+        if self._sinks:
+            return "person"  # a person at the operator page feeds the browser devices
         return "simulated" if self._simulated else "person"
 
     @property
@@ -86,10 +89,19 @@ class SimLink:
         return self.monitor.update(now_s)
 
     def operator_input(self, cmd: OperatorInput) -> None:
-        if self._operator is None:
+        """The operator page's input: to the simulated person (when a world has one) and
+        to every browser-fed device."""
+        if self._operator is None and not self._sinks:
             self._warn_once("operator", "these devices take no browser operator input")
-        else:
+            return
+        if self._operator is not None:
             self._operator.apply(cmd)
+        if self._sinks:
+            gaze = None
+            if cmd.gaze_x_px is not None and cmd.gaze_y_px is not None:
+                gaze = (cmd.gaze_x_px, cmd.gaze_y_px)
+            for device in self._sinks:
+                device.take_operator_input(gaze, cmd.stylus_delta_device_m, cmd.close)
 
     def set_operator(self, cmd: SetOperator, now_s: float) -> None:
         if self._operator is None:

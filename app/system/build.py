@@ -63,7 +63,11 @@ def build_devices(
     world = build_sim_world(cfg, task=task, seed=seed) if cfg.devices.any_sim else None
     clock = (lambda: float(world.t_s)) if world is not None else time.monotonic
     context = DeviceContext(
-        clock=clock, sim_world=world, controller=cfg.controller, runtime=cfg.runtime
+        clock=clock,
+        sim_world=world,
+        controller=cfg.controller,
+        runtime=cfg.runtime,
+        gaze_pane=cfg.gaze.video_pane.to_pane(),
     )
     built = device_process_devices(cfg, clock)
     for kind in KINDS:
@@ -88,7 +92,8 @@ def build_devices(
         gaze=built["gaze"],
         camera=built["depth"],
         robot=built["robot"],
-        simulated=sim is not None,
+        # a fake is no real device either: any sim or fake part labels the data simulated
+        simulated=sim is not None or any(t in ("sim", "fake") for t in types.values()),
         sim=sim,
     )
     if connect:

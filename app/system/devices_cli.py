@@ -144,6 +144,13 @@ def cmd_check(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
+        if cfg.type == "browser":
+            print(
+                f"devices check: {kind} 'browser' is fed by the operator page: start "
+                "`gazeguide serve` with it and open /operator to use it",
+                file=sys.stderr,
+            )
+            return 2
     context = DeviceContext(
         clock=time.monotonic, controller=system.controller, runtime=system.runtime
     )

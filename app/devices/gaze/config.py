@@ -73,3 +73,13 @@ class PupilGazeConfig(ScreenSettings):
         if h is not None and (len(h) != 3 or any(len(r) != 3 for r in h)):
             raise ValueError("scene_to_screen must be a 3x3 matrix")
         return self
+
+
+class BrowserGazeConfig(ScreenSettings):
+    """The operator page's mouse as the eye tracker (screen = the operator's screen the
+    video pane is placed on, as for a real tracker)."""
+
+    type: Literal["browser"] = "browser"
+    rate_hz: float = Field(60.0, ge=1.0, le=1000.0)
+    gaze_timeout_s: float = Field(0.25, gt=0.0, le=10.0)
+    max_samples_per_read: int = Field(2000, ge=1, le=100_000)  # a long pause emits no flood

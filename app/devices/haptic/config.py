@@ -39,3 +39,12 @@ class SpaceMouseHapticConfig(ConfigModel):
     deadband: float = Field(0.05, ge=0.0, lt=1.0)
     close_button: int = Field(0, ge=0, le=31)
     rate_hz: float = Field(200.0, gt=0.0, le=1000.0)  # integration / poll rate
+
+
+class BrowserStylusConfig(ConfigModel):
+    """The operator page's keyboard / drag / gamepad as the stylus (position only)."""
+
+    type: Literal["browser"] = "browser"
+    half_extent_m: tuple[float, float, float] = (0.08, 0.06, 0.035)
+    velocity_tau_s: float = Field(0.03, gt=0.0, le=1.0)
+    max_step_m: float = Field(0.02, gt=0.0, le=0.2)  # one input moves at most this far
