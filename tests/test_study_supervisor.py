@@ -6,14 +6,17 @@ land in the trial's planned row."""
 from __future__ import annotations
 
 import time
+from types import SimpleNamespace
 
 import pytest
+from gui_stub import StubGui
 
 from app.runtime.local import InProcessRuntime
 from app.runtime.recorder import ThreadRecorder, read_trial
 from app.runtime.study_index import StudyIndex
 from app.study.config import StudyConfig
-from app.study.supervisor import StudySession
+from app.study.protocol import Condition
+from app.study.supervisor import StudyPanel, StudySession
 from app.system.build import build_core, build_devices, initial_params
 from app.system.config import SystemConfig
 
@@ -94,6 +97,21 @@ def test_supervisor_runs_the_planned_trials_into_their_rows(setup):
     assert "the study is complete" in session.status_markdown(rt.snapshot())
     with pytest.raises(RuntimeError, match="complete"):
         session.start_next("supervisor")
+    # the console's study panel writes the report and shows the same figures
+    client = SimpleNamespace(client_id=1, gui=StubGui())
+    supervisor = {"yes": False}
+    panel = StudyPanel(client, session, lambda: supervisor["yes"])
+    button = client.gui.by_label["Write and show report"]
+    button.user_sets(True, client)
+    assert "supervisor only" in panel.message.content and panel.report.content == ""
+    supervisor["yes"] = True
+    button.user_sets(True, client)
+    assert (folder / "report" / "report.html").exists()
+    assert "report written" in panel.message.content
+    shown = panel.report.content
+    assert shown.startswith("**SIMULATION**") and "1 trials analysed" in shown
+    done = Condition("cutting", first["assistance"], False).label  # the trial not aborted
+    assert f"| cutting | {done} | 1 |" in shown and "1 aborted" in shown
 
 
 def test_next_trial_of_another_task_is_refused_with_a_hint(tmp_path):

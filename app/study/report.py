@@ -224,3 +224,26 @@ def report_text(report: dict[str, Any]) -> str:
     if report["label"]:
         lines += ["", f"{report['label']}: simulated operators, not people."]
     return "\n".join(lines)
+
+
+def report_markdown(report: dict[str, Any]) -> str:
+    """The report's condition table as markdown, for the console's study panel (the same
+    figures as :func:`report_text` and the HTML report)."""
+    c = report["counts"]
+    label = f"**{report['label']}** · " if report["label"] else ""
+    lines = [
+        f"{label}study **{report['study']}**: {c['analysed']} trials analysed from "
+        f"{c['participants']} participant(s); {c['aborted']} aborted (left out), "
+        f"{c['incomplete']} incomplete, {c['not_run']} not run",
+        "",
+        "| task | condition | n | success % [95% CI] | time s (geo) [95% CI] | attempts |",
+        "| --- | --- | ---: | --- | --- | --- |",
+    ]
+    for r in report["conditions"]:
+        lines.append(
+            f"| {r['task']} | {r['label']} | {r['n']} | {fmt_interval(r['success'], 1, 100.0)} "
+            f"| {fmt_interval(r['time_s'])} | {fmt_interval(r['attempts'])} |"
+        )
+    if report["label"]:
+        lines += ["", f"{report['label']}: simulated operators, not people."]
+    return "\n".join(lines)

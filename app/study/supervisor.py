@@ -134,13 +134,14 @@ class StudyPanel:
         with gui.add_folder("Study"):
             self.status = gui.add_markdown("study: ...")
             self.message = gui.add_markdown("")
+            self.report = gui.add_markdown("")  # the study's report, once written
             for label, fn in (
                 ("Start next trial", lambda: session.start_next(self._who)),
                 ("Mark success", lambda: session.mark(True, self._who)),
                 ("Mark failure", lambda: session.mark(False, self._who)),
                 ("Count attempt", lambda: session.count_attempt(self._who)),
                 ("Abort trial", lambda: session.abort(self._who)),
-                ("Write report", self._write_report),
+                ("Write and show report", self._write_report),
             ):
                 b = gui.add_button(label, disabled=True)
                 b.on_click(lambda ev, fn=fn: self._act(fn))
@@ -150,19 +151,21 @@ class StudyPanel:
         if not self._is_supervisor():
             self.message.content = "supervisor only: enter the token below"
             return
+        self.message.content = ""  # before: what the action says stays shown
         try:
             fn()
-            self.message.content = ""
         except (RuntimeError, ValueError) as exc:
             self.message.content = f"**{exc}**"
 
     def _write_report(self) -> None:
         from app.study.html_report import write_html_report
-        from app.study.report import build_report
+        from app.study.report import build_report, report_markdown
 
         out = self.session.folder / "report" / "report.html"
-        write_html_report(build_report(self.session.folder), out, folder=self.session.folder)
-        self.message.content = f"report written: `{out}`"
+        report = build_report(self.session.folder)
+        write_html_report(report, out, folder=self.session.folder)
+        self.report.content = report_markdown(report)
+        self.message.content = f"report written: `{out}` (with its interval plots)"
 
     def refresh(self, snap) -> None:
         text = self.session.status_markdown(snap)
