@@ -21,7 +21,14 @@ import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from app.config.base import ConfigModel
-from app.controller.adjust import BoundaryAdjust, BoundaryRanges, BoundaryRates
+from app.controller.adjust import (
+    PAPER_MAX_ADJUST,
+    PAPER_RANGES,
+    PAPER_RATES,
+    BoundaryAdjust,
+    BoundaryRanges,
+    BoundaryRates,
+)
 from app.controller.assist import AssistSettings
 from app.controller.boundary import BoundaryParams
 from app.controller.force_limits import ForceLimitSettings
@@ -29,9 +36,11 @@ from app.controller.workspace import WorkspaceMapping
 
 Float3 = Annotated[tuple[float, float, float], Field()]
 
-S_RANGE_M = (0.01, 0.07)
-H_RANGE_M = (0.0, 0.15)
-THETA_RANGE_DEG = (5.0, 85.0)
+# the paper's numbers live once, in the controller's defaults (app.controller.adjust);
+# the config's defaults are those
+S_RANGE_M = PAPER_RANGES.bottom_radius_m
+H_RANGE_M = PAPER_RANGES.height_m
+THETA_RANGE_DEG = PAPER_RANGES.wall_angle_deg
 
 
 class BoundarySet(ConfigModel):
@@ -122,17 +131,17 @@ class Ranges(ConfigModel):
 class MaxAdjust(ConfigModel):
     """Signed adjustment of each parameter at sci = 1 (SPEC 7)."""
 
-    bottom_radius_m: float = Field(-0.02, ge=-0.06, le=0.06)
-    height_m: float = Field(0.05, ge=-0.15, le=0.15)
-    wall_angle_deg: float = Field(25.0, ge=-80.0, le=80.0)
+    bottom_radius_m: float = Field(PAPER_MAX_ADJUST.bottom_radius_m, ge=-0.06, le=0.06)
+    height_m: float = Field(PAPER_MAX_ADJUST.height_m, ge=-0.15, le=0.15)
+    wall_angle_deg: float = Field(PAPER_MAX_ADJUST.wall_angle_deg, ge=-80.0, le=80.0)
 
 
 class RateLimits(ConfigModel):
     """How fast what is rendered may follow what is set (per second)."""
 
-    bottom_radius_m_per_s: float = Field(0.05, gt=0.0, le=1.0)
-    height_m_per_s: float = Field(0.05, gt=0.0, le=1.0)
-    wall_angle_deg_per_s: float = Field(50.0, gt=0.0, le=1000.0)
+    bottom_radius_m_per_s: float = Field(PAPER_RATES.bottom_radius_m_per_s, gt=0.0, le=1.0)
+    height_m_per_s: float = Field(PAPER_RATES.height_m_per_s, gt=0.0, le=1.0)
+    wall_angle_deg_per_s: float = Field(PAPER_RATES.wall_angle_deg_per_s, gt=0.0, le=1000.0)
     guidance_gain_per_s: float = Field(2.0, gt=0.0, le=1000.0)
     target_m_per_s: float = Field(0.1, gt=0.0, le=10.0)
     new_target_distance_m: float = Field(0.03, gt=0.0, le=1.0)
