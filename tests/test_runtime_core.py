@@ -434,13 +434,17 @@ def test_trial_monitor_closes_trial():
     assert s.trial_state == "failed" and s.failure_reason == "obstacle disturbed"
 
 
-def test_bad_command_does_not_stop_the_loop():
+def test_bad_command_does_not_stop_the_loop_and_latches_a_fault():
     clock, dev, assist, core = make()
     core.submit("not a command")
     run(core, clock, 0.01)
     s = core.snapshot()
-    assert not s.faults and any("not a command" in w for w in s.extra["warnings"])
-    assert assist.steps == 10
+    assert "command str refused: unknown command type str" in s.faults
+    assert s.force_device_n == (0.0, 0.0, 0.0) and s.extra["holding"]
+    assert assist.steps == 10  # the loop ran on
+    core.submit(Rearm(who="sup"))
+    run(core, clock, 0.01)
+    assert not core.snapshot().faults
 
 
 def test_runtime_config_rejects_out_of_range():

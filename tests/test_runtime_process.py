@@ -173,7 +173,13 @@ def test_core_process_death_shows_fault_and_close_stays_bounded():
         wait_for(lambda: h.ticks() > 50)
         os.kill(h.core_pid, signal.SIGKILL)
         s = wait_for(lambda: (x := h.snapshot()).estop and x)
-        assert "core process is not running" in s.faults
+        assert "core process died: killed by SIGKILL" in s.faults
+        assert s.extra["core"] == {
+            "alive": False,
+            "exit_code": -9,
+            "restarts": 0,
+            "reason": "killed by SIGKILL",
+        }
     finally:
         closer = threading.Thread(target=h.close, daemon=True)
         closer.start()

@@ -26,6 +26,7 @@ from app.runtime.params import (
 
 __all__ = [
     "AssistMode",
+    "CoreUnavailable",
     "ParamSchema",
     "ParamsOutOfRange",
     "ParamsUpdate",
@@ -152,6 +153,15 @@ Command = (
 )
 
 
+class CoreUnavailable(RuntimeError):
+    """The core is not running (its process died, or it is being restarted): the command
+    was not queued. ``reason`` says why (what the console answers, 503)."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
 # ---- snapshot (core -> console) ------------------------------------------------------
 
 
@@ -208,13 +218,20 @@ class Snapshot:
 
 
 class RuntimeHandle(Protocol):
-    """What the console holds. All methods are thread-safe and never block the core."""
+    """What the console holds. All methods are thread-safe and never block the core.
+
+    ``snapshot().extra["core"]`` is ``{"alive": bool, "exit_code": int | None,
+    "restarts": int, "reason": str | None}``; while the core is dead the snapshot shows
+    trial_state ``aborted``, zero force and the fault ``core process died: <reason>``,
+    ``submit()`` raises :class:`CoreUnavailable`, and ``restart()`` starts a fresh core
+    (e-stopped: a supervisor re-arms it)."""
 
     def snapshot(self) -> Snapshot: ...
     def params(self) -> TunableParams: ...
     def param_schema(self) -> ParamSchema: ...  # ranges and presets of the running config
     def submit(self, command: Command) -> None: ...
     def camera_frame(self) -> tuple[float, np.ndarray] | None: ...  # (t_s, HxWx3 uint8)
+    def restart(self) -> None: ...  # a fresh core, e-stopped
     def close(self) -> None: ...
 
 

@@ -83,3 +83,33 @@ def section_times(clocks) -> dict[str, dict[str, float]]:
         "section_us": {c.name: c.last_section_us for c in clocks},
         "section_max_us": {c.name: c.max_section_us for c in clocks},
     }
+
+
+class RollingPeriods:
+    """The last ``capacity`` periods (s) in a ring: the live rate and p99 always
+    describe the latest window, however long the loop has run."""
+
+    def __init__(self, capacity: int = 2000) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity = {capacity}: at least 1")
+        self.capacity = capacity
+        self._ring = array("d")
+        self._i = 0
+
+    def __len__(self) -> int:
+        return len(self._ring)
+
+    def add(self, period_s: float) -> None:
+        if len(self._ring) < self.capacity:
+            self._ring.append(period_s)
+        else:
+            self._ring[self._i] = period_s
+            self._i = (self._i + 1) % self.capacity
+
+    def rate_and_p99(self) -> tuple[float, float]:
+        """(mean rate in Hz, p99 period in ms) of the window; (0, 0) when empty."""
+        if not self._ring:
+            return 0.0, 0.0
+        ps = sorted(self._ring)
+        mean = sum(ps) / len(ps)
+        return (1.0 / mean if mean > 0 else 0.0), ps[int(0.99 * (len(ps) - 1))] * 1e3

@@ -9,7 +9,6 @@ simulation link, tasks) and calls :meth:`CoreCommands.drain` first in every tick
 
 from __future__ import annotations
 
-import logging
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -38,12 +37,22 @@ from app.runtime.safety import SafeState
 from app.runtime.sim_link import SimLink
 from app.runtime.trial_book import TrialBook
 
-log = logging.getLogger("app.runtime.core")
-
 MAX_QUEUED_COMMANDS = 1000
+SEED_LIMIT = 2**31  # scene seeds: 0 <= seed < 2**31 (the API's range, checked again here)
 
 EventFn = Callable[[float, str, str, str], None]
 WarnFn = Callable[[str, str], None]
+
+
+def check_seed(seed: object) -> None:
+    """Raise ValueError unless ``seed`` is None or an int in ``[0, SEED_LIMIT)``."""
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ValueError(f"seed must be an integer, not {type(seed).__name__}")
+    if not 0 <= seed < SEED_LIMIT:
+        shown = str(seed) if seed.bit_length() < 64 else f"an integer of {seed.bit_length()} bits"
+        raise ValueError(f"seed must be in [0, 2**31), got {shown}")
 
 
 class CoreCommands:
@@ -94,8 +103,9 @@ class CoreCommands:
             try:
                 self._apply(cmd, now_s)
             except Exception as exc:  # noqa: BLE001 - a bad command must not stop the loop
-                self._warn_once(f"cmd:{type(cmd).__name__}", f"command {cmd!r} failed: {exc!r}")
-                log.warning("command %r failed: %r", cmd, exc)
+                # It may have half-applied: the safe state until a person re-arms.
+                name = type(cmd).__name__
+                self._safety.latch(f"command:{name}", f"command {name} refused: {exc}", now_s)
 
     def _apply(self, cmd: Any, now_s: float) -> None:
         if isinstance(cmd, EStop):
@@ -123,6 +133,7 @@ class CoreCommands:
             self.params = new
             self._event(now_s, "params", cmd.who, repr(changes))
         elif isinstance(cmd, StartTrial):
+            check_seed(cmd.seed)  # before anything changes: the trial stays as it is
             self._trial.close_if_open(now_s, "stopped", "restarted", who=cmd.who)
             self._start_trial(now_s, cmd.who, cmd.seed, study_trial_id=cmd.study_trial_id)
         elif isinstance(cmd, StopTrial):

@@ -4,7 +4,10 @@ the tick, then spin), drain commands at tick edges, publish snapshots into share
 memory, and report the loop's periods when stopped. Also the recorder process's main.
 
 Everything here runs in a child process started with ``spawn``; the parent's handle
-talks to it only through the queues, the status block and the snapshot block.
+talks to it only through the queues, the status block and the snapshot block. Each
+child watches its parent (:func:`watch_parent`): when the console process dies, the
+core stops (zero force, robot holds, recording drained) and the recorder closes after
+it, so no orphan keeps the shared memory.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import logging
 import os
 import queue
 import signal
+import threading
 import time
 import traceback
 import warnings
@@ -25,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from app.runtime.api import LoopStats, TunableParams
+from app.runtime.api import EStop, LoopStats, TunableParams
+from app.runtime.clock import RollingPeriods
 from app.runtime.config import RealtimeConfig, RuntimeConfig
 from app.runtime.recorder import BatchingSink, queue_sender, writer_loop
 from app.runtime.shm import SnapshotWriter
@@ -37,6 +42,35 @@ log = logging.getLogger("app.runtime.process")
 READY, FIFO, ERROR, TICKS, LATE, PID, RESET, PUBS = range(8)
 STATUS_SLOTS = 8
 MAX_PERIODS = 600_000  # 10 min at 1 kHz kept for the final report
+MAX_PUBLISH_FAILURES = 100  # in a row (~1 s of a stale console): then the core stops
+WALL_WINDOW = 2000  # periods behind the live haptic_wall rate and p99 (~2 s at 1 kHz)
+CORE_GRACE_S = 5.0  # a core whose parent died and that did not stop by then is ended
+RECORDER_GRACE_S = 3.0  # the recorder waits this for the core's last rows, then closes
+
+
+def watch_parent(on_death: Callable[[], None], *, hard_exit_after_s: float) -> threading.Thread:
+    """In a spawned child: call ``on_death()`` as soon as the parent process is gone (its
+    sentinel, a pipe, closes; also on ``kill -9``), then end this process with
+    ``os._exit`` if it is still running ``hard_exit_after_s`` later. A thread, not
+    PR_SET_PDEATHSIG: that signal follows the parent *thread* that started the child,
+    and a restart may start a core from a short-lived request thread."""
+    import multiprocessing
+
+    parent = multiprocessing.parent_process()
+
+    def watch() -> None:
+        if parent is None:
+            return
+        parent.join()  # returns once the parent's end of the pipe is closed
+        log.error("parent process gone: stopping")
+        with contextlib.suppress(Exception):
+            on_death()
+        time.sleep(hard_exit_after_s)
+        os._exit(3)
+
+    t = threading.Thread(target=watch, name="gazeguide-parent-watch", daemon=True)
+    t.start()
+    return t
 
 
 def drain_commands(cmd_q: Any, submit: Callable[[Any], None], *, seen: int, announced: int) -> int:
@@ -124,12 +158,18 @@ def core_main(
     rec_q,
     result_q,
     keep_periods: bool,
+    start_estopped: bool = False,
 ) -> None:
     # Ctrl-C goes to the whole process group: the parent decides when the core stops.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.basicConfig(level=logging.INFO, format="[core %(levelname)s] %(message)s")
     status[PID] = os.getpid()
     parent_pid = os.getppid()
+
+    def parent_died() -> None:
+        stop_flag.value = 1  # the loop ends at the next tick: zero force, robot holds
+
+    watch_parent(parent_died, hard_exit_after_s=CORE_GRACE_S)
     granted, msg = try_realtime(cfg.realtime)
     status[FIFO] = 1.0 if granted else 0.0
     if granted:
@@ -154,6 +194,10 @@ def core_main(
             )
         core = core_factory(devices, runtime_config=cfg, params=params, recorder=sink)
         clock = device_clock(devices)
+        if start_estopped:
+            # a restarted core: its first tick engages the e-stop, before any force
+            core.submit(EStop(who="core restart"))
+            core.tick(clock())
         writer = SnapshotWriter(name=shm_name, max_nq=max_nq)
         writer.write(core.snapshot())
         # Everything built so far (MuJoCo model, modules) is long-lived: move it out of
@@ -177,6 +221,8 @@ def core_main(
         next_pub = next_t
         last = None
         wall_stats = LoopStats("haptic_wall", cfg.haptic_rate_hz, 0.0, 0.0, 0)
+        wall = RollingPeriods(WALL_WINDOW)  # the live figures: always the latest window
+        publish_failures = 0  # in a row
         next_stats = next_t + 0.5
         while not stop_flag.value:
             delay = next_t - mono() - spin
@@ -187,6 +233,7 @@ def core_main(
             t = mono()
             if last is not None:
                 p = t - last
+                wall.add(p)
                 if len(periods) < MAX_PERIODS:
                     periods.append(p)
                 if p > 2.0 * period:
@@ -211,22 +258,24 @@ def core_main(
             gaze_new = on_gaze and core.gaze_samples_processed != gaze_seen
             if gaze_new or t >= next_pub:
                 gaze_seen = core.gaze_samples_processed
-                if t >= next_stats and len(periods) > 10:
-                    recent = sorted(periods[-2000:])
-                    mean = sum(recent) / len(recent)
-                    wall_stats = LoopStats(
-                        "haptic_wall",
-                        cfg.haptic_rate_hz,
-                        1.0 / mean,
-                        recent[int(0.99 * (len(recent) - 1))] * 1e3,
-                        late,
-                    )
+                if t >= next_stats and len(wall) > 10:
+                    hz, p99_ms = wall.rate_and_p99()
+                    wall_stats = LoopStats("haptic_wall", cfg.haptic_rate_hz, hz, p99_ms, late)
                     next_stats = t + 0.5
                 t0 = mono()
-                snap = core.snapshot()
-                snap = dataclasses.replace(snap, loops=(*snap.loops, wall_stats))
-                t1 = mono()
-                writer.write(snap)
+                try:
+                    snap = core.snapshot()
+                    snap = dataclasses.replace(snap, loops=(*snap.loops, wall_stats))
+                    t1 = mono()
+                    writer.write(snap)
+                    publish_failures = 0
+                except Exception as exc:  # noqa: BLE001 - the e-stop must keep working
+                    publish_failures += 1
+                    if publish_failures == 1:
+                        log.error("snapshot publish failed: %r", exc)
+                    if publish_failures >= MAX_PUBLISH_FAILURES:
+                        raise  # the console shows a dead core with this reason
+                    t1 = mono()
                 pubs += 1
                 if len(pub_build_s) < MAX_PERIODS:
                     pub_build_s.append(t1 - t0)
@@ -282,6 +331,12 @@ def core_main(
 
 def recorder_main(rec_q, root: str, study: str) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped by a "close" message
+
+    def parent_died() -> None:
+        time.sleep(RECORDER_GRACE_S)  # the core drains its last rows into the queue first
+        rec_q.put(("close",), timeout=1.0)
+
+    watch_parent(parent_died, hard_exit_after_s=10.0)
     with contextlib.suppress(OSError):
         os.nice(5)  # below the core and the console
     logging.basicConfig(level=logging.INFO, format="[recorder %(levelname)s] %(message)s")

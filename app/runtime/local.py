@@ -20,8 +20,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-from app.runtime.api import Command, ParamSchema, SetParams, Snapshot, TunableParams
+from app.runtime.api import (
+    Command,
+    CoreUnavailable,
+    EStop,
+    ParamSchema,
+    SetParams,
+    Snapshot,
+    TunableParams,
+)
 from app.runtime.core import Core
+from app.runtime.core_health import CoreHealth, exit_reason, with_core_info
 from app.runtime.sim_link import device_clock
 
 log = logging.getLogger("app.runtime.local")
@@ -54,6 +63,8 @@ class InProcessRuntime:
         self._snapshot: Snapshot | None = None
         self._thread: threading.Thread | None = None
         self._closed = False
+        self._health = CoreHealth()
+        self._decorated: tuple[Snapshot, bool, int, Snapshot] | None = None
         self.ticks = 0
         self.error: BaseException | None = None
         with self._lock:
@@ -98,6 +109,7 @@ class InProcessRuntime:
             self.error = exc
             log.exception("core thread died")
             self._core.safe_stop()
+            self._health.died(None, exit_reason(None, f"{type(exc).__name__}: {exc}"))
 
     @property
     def core(self) -> Core:
@@ -112,9 +124,15 @@ class InProcessRuntime:
         return self._thread is not None and self._thread.is_alive()
 
     def snapshot(self) -> Snapshot:
+        """The latest snapshot with ``extra["core"]`` (a dead core thread's says so)."""
         snap = self._snapshot
         assert snap is not None
-        return snap
+        h = self._health
+        d = self._decorated
+        if d is None or d[0] is not snap or d[1] != h.alive or d[2] != h.restarts:
+            d = (snap, h.alive, h.restarts, with_core_info(snap, h))
+            self._decorated = d  # the same object again while nothing changed
+        return d[3]
 
     def params(self) -> TunableParams:
         return self._core.params()
@@ -127,6 +145,8 @@ class InProcessRuntime:
         :class:`~app.runtime.api.ParamsOutOfRange` and nothing is queued."""
         if self._closed:
             raise RuntimeError("runtime is closed")
+        if not self._health.alive:
+            raise CoreUnavailable(f"core process died: {self._health.reason}")
         if isinstance(command, SetParams):
             self._core.param_schema.apply(self._core.params(), command.update)
         self._core.submit(command)
@@ -154,6 +174,25 @@ class InProcessRuntime:
             time.sleep(0.001)
         with self._lock:
             self._snapshot = self._core.snapshot()
+
+    def restart(self) -> None:
+        """A fresh tick thread for the same core, e-stopped (a supervisor re-arms)."""
+        if self._closed:
+            raise RuntimeError("runtime is closed")
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+            if self._thread.is_alive():
+                raise RuntimeError("core thread did not stop for the restart")
+        self._core.submit(EStop(who="core restart"))
+        with self._lock:
+            self._core.tick(self._clock())  # the e-stop lands before any force
+            self._snapshot = self._core.snapshot()
+        self.error = None
+        self._stop = threading.Event()
+        self._thread = None
+        self._health.restarted()
+        self.start()
 
     def close(self) -> None:
         """Stop the loop (bounded: at most ~1 s), zero the force, hold the robot.

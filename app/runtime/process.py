@@ -25,15 +25,21 @@ Factories cross the process boundary (``spawn``): ``device_factory`` and
 ``core_factory`` must be picklable (module-level functions or ``functools.partial``).
 This module is the parent's side (the handle and the starters); the loop that runs in
 the core process is :mod:`app.runtime.core_process`.
+
+A core process that dies is noticed at once (a watch thread waits on its sentinel, and
+every ``snapshot()`` asks): the snapshot then shows it dead (see
+:func:`app.runtime.core_health.with_core_info`), ``submit()`` raises
+:class:`~app.runtime.api.CoreUnavailable`, the trial it left open is marked aborted in
+the study index, and ``restart()`` starts a fresh core, e-stopped. The children watch
+this process in turn and stop when it dies (:func:`app.runtime.core_process.watch_parent`).
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import logging
 import multiprocessing as mp
-import queue
+import multiprocessing.connection
 import threading
 import time
 from collections.abc import Callable
@@ -45,6 +51,7 @@ from app.devices.base import DeviceSet
 from app.runtime import core_process
 from app.runtime.api import (
     Command,
+    CoreUnavailable,
     CountAttempt,
     EStop,
     MarkOutcome,
@@ -61,6 +68,14 @@ from app.runtime.api import (
 )
 from app.runtime.config import RuntimeConfig
 from app.runtime.core import Core
+from app.runtime.core_health import (
+    OPEN_TRIAL_STATES,
+    CoreHealth,
+    exit_reason,
+    mark_trial_aborted,
+    with_core_info,
+)
+from app.runtime.core_launch import CoreProcess, RecorderProcess
 from app.runtime.params import ParamSchema, default_schema
 from app.runtime.shm import SnapshotReader, create_block
 
@@ -91,58 +106,71 @@ def default_core_factory(
 class RuntimeProcessHandle:
     """:class:`~app.runtime.api.RuntimeHandle` of a core running in its own process.
 
-    Thread-safe; nothing here waits on the core process except ``close()``.
+    Thread-safe; nothing here waits on the core process except ``close()`` and
+    ``restart()``.
     """
 
     def __init__(self) -> None:  # use start_runtime()
         self._closed = False
+        self._health = CoreHealth()
+        self._restarting = False
+        self._restart_lock = threading.Lock()  # one restart at a time
+        self._decorated: tuple[Snapshot, bool, int, Snapshot] | None = None
         self._lock = threading.Lock()
         self._frame_lock = threading.Lock()
         self._renderer = None
         self._frame_cache: tuple[float, np.ndarray] | None = None
+        self._watch: threading.Thread | None = None
+        self._rec: RecorderProcess | None = None
+        self._recording_dir = ""
+        self._study = "default"
+        self._last: Snapshot | None = None
         self.report: dict[str, Any] | None = None
 
     # filled by start_runtime
-    _proc: Any
-    _rec_proc: Any
+    _ctx: Any
+    _core: CoreProcess
+    _launch: dict[str, Any]  # what a (re)started core process is given
     _reader: SnapshotReader
     _block: Any
-    _cmd_q: Any
-    _cmd_count: Any
-    _stop: Any
-    _status: Any
-    _rec_q: Any
-    _result_q: Any
     _params: TunableParams
     _schema: ParamSchema
     _frame_renderer_factory: Callable[[], Any] | None
-    _last: Snapshot | None = None
-    _dead_snap: tuple[Snapshot, Snapshot] | None = None
 
     recording_queue_max_batches: int | None = None  # None: not recording
 
     @property
     def recording(self) -> bool:
         """True when a recorder process writes this runtime's traces."""
-        return self._rec_proc is not None
+        return self._rec is not None
 
     @property
     def sched_fifo_granted(self) -> bool:
-        return bool(self._status[core_process.FIFO])
+        return bool(self._core.status[core_process.FIFO])
 
     @property
     def core_pid(self) -> int:
-        return int(self._status[core_process.PID])
+        return int(self._core.status[core_process.PID])
+
+    @property
+    def recorder_pid(self) -> int | None:
+        return None if self._rec is None else self._rec.proc.pid
 
     @property
     def core_alive(self) -> bool:
         """Whether the core process is running."""
-        return self._proc.is_alive()
+        return self._core.proc.is_alive()
+
+    def core_info(self) -> dict:
+        """``{"alive", "exit_code", "restarts", "reason"}`` (``extra["core"]``)."""
+        self._check_core()
+        with self._lock:
+            return self._health.info()
 
     @property
     def recorder_alive(self) -> bool:
         """Whether the recorder process is running (False when not recording)."""
-        return self._rec_proc is not None and self._rec_proc.is_alive()
+        return self._rec is not None and self._rec.proc.is_alive()
 
     @property
     def shm_name(self) -> str:
@@ -150,32 +178,33 @@ class RuntimeProcessHandle:
         return self._block.name
 
     def ticks(self) -> int:
-        return int(self._status[core_process.TICKS])
+        return int(self._core.status[core_process.TICKS])
 
     def snapshots_published(self) -> int:
         """Snapshots the core process has written to shared memory so far."""
-        return int(self._status[core_process.PUBS])
+        return int(self._core.status[core_process.PUBS])
 
     def reset_loop_stats(self) -> None:
         """Start a fresh measurement window for the report ``close()`` returns (e.g.
         once a benchmark's clients are connected)."""
-        self._status[core_process.RESET] += 1
+        self._core.status[core_process.RESET] += 1
 
     def snapshot(self) -> Snapshot:
+        """The latest snapshot with ``extra["core"]``; a dead core's says so (trial
+        aborted, zero force, the fault ``core process died: <reason>``)."""
+        self._check_core()
         with self._lock:
             snap = self._reader.read() if not self._closed else self._last
             if snap is None:
                 snap = self._last
             self._last = snap
-        assert snap is not None
-        if not self._closed and not self._proc.is_alive():
-            if self._dead_snap is None or self._dead_snap[0] is not snap:
-                dead = dataclasses.replace(
-                    snap, faults=(*snap.faults, "core process is not running"), estop=True
-                )
-                self._dead_snap = (snap, dead)
-            return self._dead_snap[1]
-        return snap
+            assert snap is not None
+            h = self._health
+            d = self._decorated
+            if d is None or d[0] is not snap or d[1] != h.alive or d[2] != h.restarts:
+                d = (snap, h.alive, h.restarts, with_core_info(snap, h))
+                self._decorated = d
+            return d[3]
 
     def params(self) -> TunableParams:
         return self._params
@@ -187,17 +216,23 @@ class RuntimeProcessHandle:
 
     def submit(self, command: Command) -> None:
         """Queue ``command`` for the core. A parameter update out of range raises
-        :class:`~app.runtime.api.ParamsOutOfRange` and nothing is queued."""
+        :class:`~app.runtime.api.ParamsOutOfRange` and nothing is queued; a core that
+        is not running raises :class:`~app.runtime.api.CoreUnavailable`."""
         if not isinstance(command, COMMAND_TYPES):
             raise TypeError(f"not a runtime command: {type(command).__name__}")
+        self._check_core()
         with self._lock:
             if self._closed:
                 raise RuntimeError("runtime is closed")
+            if self._restarting:
+                raise CoreUnavailable("the core is restarting")
+            if not self._health.alive:
+                raise CoreUnavailable(f"core process died: {self._health.reason}")
             if isinstance(command, SetParams):
                 # the core applies the same update with the same schema, in the same order
                 self._params = self._schema.apply(self._params, command.update)
-            self._cmd_q.put(command)
-            self._cmd_count.value += 1
+            self._core.cmd_q.put(command)
+            self._core.cmd_count.value += 1
 
     def camera_frame(self) -> tuple[float, np.ndarray] | None:
         """The camera's colour image for the latest snapshot, rendered in this process."""
@@ -216,6 +251,39 @@ class RuntimeProcessHandle:
             self._frame_cache = (snap.t_s, img)
             return self._frame_cache
 
+    def restart(self, *, timeout_s: float = 60.0) -> None:
+        """Start a fresh core process (and recorder, when recording), e-stopped: a
+        supervisor re-arms it. A running core is stopped first (zero force, robot
+        holds). Raises RuntimeError when the new core does not come up (the snapshot
+        says so too)."""
+        with self._restart_lock:
+            with self._lock:
+                if self._closed:
+                    raise RuntimeError("runtime is closed")
+                self._restarting = True
+                if self._health.alive:
+                    self._health.died(None, "stopped for a restart")
+            try:
+                self._core.stop(timeout_s=3.0)
+                self._core.close_queues()
+                if self._rec is not None:
+                    # the dead core may have left the recorder's queue torn or locked
+                    self._rec.stop(timeout_s=3.0)
+                    self._rec = self._start_recorder()
+                self._core = self._start_core(start_estopped=True)
+                snap = self._core.wait_ready(timeout_s, self._reader)
+            except BaseException as exc:
+                with self._lock:
+                    self._health.died(None, f"restart failed: {exc}")
+                    self._restarting = False
+                log.error("core restart failed: %s", exc)
+                raise RuntimeError(f"core restart failed: {exc}") from exc
+            with self._lock:
+                self._last = snap if snap is not None else self._last
+                self._health.restarted()
+                self._restarting = False
+            log.warning("core process restarted (pid %d), e-stopped", self.core_pid)
+
     def close(self, *, timeout_s: float = 3.0) -> dict[str, Any] | None:
         """Stop the core (zero force, robot holds), then the recorder; release shared
         memory. Bounded (about ``timeout_s`` per process) and idempotent. Returns the
@@ -226,46 +294,18 @@ class RuntimeProcessHandle:
             with contextlib.suppress(Exception):
                 self._last = self._reader.read()
             self._closed = True
-        self._stop.value = 1
-        report = None
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            try:
-                report = self._result_q.get(timeout=0.05)
-                if "error" in report:
-                    err = report["error"]
-                    report = None
-                    log.error("core process error: %s", err)
-                    continue
-                break
-            except queue.Empty:
-                if not self._proc.is_alive():
-                    with contextlib.suppress(queue.Empty):
-                        report = self._result_q.get(timeout=0.2)
-                    break
-        self._proc.join(timeout=max(0.1, end - time.monotonic()))
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout=1.0)
-        if self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join(timeout=1.0)
-        if self._rec_proc is not None:
-            with contextlib.suppress(Exception):
-                self._rec_q.put(("close",), timeout=1.0)
-            self._rec_proc.join(timeout=timeout_s)
-            if self._rec_proc.is_alive():
-                self._rec_proc.terminate()
-                self._rec_proc.join(timeout=1.0)
+        with self._restart_lock:  # a restart in progress finishes first
+            report = self._core.stop(timeout_s=timeout_s)
+            if self._rec is not None:
+                self._rec.stop(timeout_s=timeout_s)
+        if self._watch is not None:
+            self._watch.join(timeout=1.0)
         self._reader.close()
         with contextlib.suppress(Exception):
             self._block.close()
         with contextlib.suppress(FileNotFoundError):
             self._block.unlink()
-        for q in (self._cmd_q, self._rec_q, self._result_q):
-            if q is not None:
-                q.cancel_join_thread()
-                q.close()
+        self._core.close_queues()
         self.report = report
         return report
 
@@ -274,6 +314,75 @@ class RuntimeProcessHandle:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    # ---- the core's life ---------------------------------------------------------------
+
+    def _start_core(self, *, start_estopped: bool) -> CoreProcess:
+        rec_q = self._rec.queue if self._rec is not None else None
+        return CoreProcess(
+            self._ctx,
+            self._launch,
+            self._params,
+            self._block.name,
+            rec_q,
+            start_estopped=start_estopped,
+        )
+
+    def _start_recorder(self) -> RecorderProcess:
+        assert self.recording_queue_max_batches is not None
+        return RecorderProcess(
+            self._ctx, self.recording_queue_max_batches, self._recording_dir, self._study
+        )
+
+    def _check_core(self) -> None:
+        """Notice a dead core now (the watch thread does too, within ~50 ms)."""
+        core = self._core
+        if self._closed or self._restarting or not self._health.alive:
+            return
+        if not core.proc.is_alive():
+            self._core_died(core)
+
+    def _core_died(self, core: CoreProcess) -> None:
+        """Record the death of ``core`` (once), log it, mark its open trial aborted."""
+        error = core.error()
+        with self._lock:
+            if core is not self._core or not self._health.alive or self._closed:
+                return
+            if self._restarting:
+                return
+            reason = exit_reason(core.proc.exitcode, error)
+            self._health.died(core.proc.exitcode, reason)
+            last = self._reader.read() or self._last
+            rec = self._rec
+        log.error("core process died: %s (zero force; restart it to go on)", reason)
+        if rec is not None and last is not None and last.trial_state in OPEN_TRIAL_STATES:
+            threading.Thread(
+                target=self._abort_in_index,
+                args=(rec, last.trial_number, last.t_s, f"core process died: {reason}"),
+                name="gazeguide-abort-trial",
+                daemon=True,
+            ).start()
+
+    def _abort_in_index(self, rec: RecorderProcess, number: int, t_s: float, why: str) -> None:
+        try:
+            trial_id = mark_trial_aborted(
+                self._recording_dir, self._study, number, why, t_s=t_s, settled=rec.settled
+            )
+        except Exception as exc:  # noqa: BLE001 - the snapshot says it; the log says this
+            log.error("could not mark trial %d aborted in the study index: %r", number, exc)
+            return
+        if trial_id is None:
+            log.error("trial %d: no open row in the study index to mark aborted", number)
+
+    def _watch_core(self) -> None:
+        """Wait on the core process's sentinel: its death is noticed within ~50 ms."""
+        while not self._closed:
+            proc = self._core.proc
+            with contextlib.suppress(OSError, ValueError):
+                mp.connection.wait([proc.sentinel], timeout=0.05)
+            if not proc.is_alive():
+                self._check_core()
+                time.sleep(0.05)  # dead (or restarting): nothing to wait on until then
 
 
 def start_runtime(
@@ -307,63 +416,31 @@ def start_runtime(
     schema = param_schema if param_schema is not None else default_schema()
     params = params if params is not None else schema.initial(cfg.task)
     record = cfg.recording.enabled if record is None else record
-    ctx = mp.get_context("spawn")
     h = RuntimeProcessHandle()
+    h._ctx = mp.get_context("spawn")
     h._params = params
     h._schema = schema
     h._frame_renderer_factory = frame_renderer_factory
+    h._launch = {
+        "device_factory": device_factory,
+        "core_factory": core_factory,
+        "cfg": cfg,
+        "max_nq": max_nq,
+        "keep_periods": keep_periods,
+    }
     h._block = create_block(max_nq=max_nq)
-    h._cmd_q = ctx.Queue()
-    h._cmd_count = ctx.RawValue("q", 0)
-    h._stop = ctx.RawValue("b", 0)
-    h._status = ctx.RawArray("d", core_process.STATUS_SLOTS)
-    h._result_q = ctx.Queue()
-    # the recorder's bounded queue: a batch that finds it full is dropped and counted
-    h.recording_queue_max_batches = cfg.recording.queue_max_batches if record else None
-    h._rec_q = ctx.Queue(maxsize=h.recording_queue_max_batches) if record else None
-    h._rec_proc = None
-    if record:
-        root = recording_dir or cfg.recording.dir
-        h._rec_proc = ctx.Process(
-            target=core_process.recorder_main,
-            args=(h._rec_q, root, study),
-            name="gazeguide-recorder",
-        )
-        h._rec_proc.daemon = True
-        h._rec_proc.start()
-    h._proc = ctx.Process(
-        target=core_process.core_main,
-        args=(
-            device_factory,
-            core_factory,
-            cfg,
-            params,
-            h._block.name,
-            max_nq,
-            h._cmd_q,
-            h._cmd_count,
-            h._stop,
-            h._status,
-            h._rec_q,
-            h._result_q,
-            keep_periods,
-        ),
-        name="gazeguide-core",
-    )
-    h._proc.daemon = True
-    h._proc.start()
     h._reader = SnapshotReader(h._block.name, max_nq=max_nq)
-    end = time.monotonic() + start_timeout_s
-    while not h._status[core_process.READY]:
-        if h._status[core_process.ERROR] or not h._proc.is_alive():
-            err = None
-            with contextlib.suppress(queue.Empty):
-                err = h._result_q.get(timeout=1.0)
-            h.close(timeout_s=1.0)
-            raise RuntimeError(f"core process failed to start: {err and err.get('error')}")
-        if time.monotonic() > end:
-            h.close(timeout_s=1.0)
-            raise TimeoutError(f"core process not ready within {start_timeout_s} s")
-        time.sleep(0.01)
-    h._last = h._reader.read()
+    if record:
+        h.recording_queue_max_batches = cfg.recording.queue_max_batches
+        h._recording_dir = recording_dir or cfg.recording.dir
+        h._study = study
+        h._rec = h._start_recorder()
+    h._core = h._start_core(start_estopped=False)
+    try:
+        h._last = h._core.wait_ready(start_timeout_s, h._reader)
+    except BaseException:
+        h.close(timeout_s=1.0)
+        raise
+    h._watch = threading.Thread(target=h._watch_core, name="gazeguide-core-watch", daemon=True)
+    h._watch.start()
     return h

@@ -18,6 +18,7 @@ log = logging.getLogger("app.runtime.core")
 
 EventFn = Callable[[float, str, str, str], None]
 WarnFn = Callable[[str, str], None]
+MAX_FAULT_CHARS = 500  # one fault's text in the snapshot and the log
 
 
 class SafeState:
@@ -86,7 +87,12 @@ class SafeState:
         self._latched.clear()
 
     def fault(self, source: str, exc: BaseException, now_s: float) -> None:
-        msg = f"{source}: {type(exc).__name__}: {exc}"
+        self.latch(source, f"{source}: {type(exc).__name__}: {exc}", now_s)
+
+    def latch(self, source: str, msg: str, now_s: float) -> None:
+        """Latch the fault ``msg`` of ``source`` until Rearm: zero force, robot holds."""
+        if len(msg) > MAX_FAULT_CHARS:  # an exception may quote a whole request
+            msg = msg[: MAX_FAULT_CHARS - 3] + "..."
         if source not in self._latched:
             # Once per source while latched: a message that changes every tick (a time,
             # a value) must not log and record at 1 kHz. The shown text stays current.

@@ -4,15 +4,24 @@ of readers (console, bench readers), a seqlock, a fixed layout of float64s.
 Layout of the block: ``seq`` (uint64; odd while the writer is inside), then
 ``N_FIXED`` float64 fields, then the loop stats (``MAX_LOOPS`` x 5), then ``qpos``
 (``max_nq`` float64, the first ``nq`` used), then a small UTF-8 text area (JSON of the
-strings: faults, warnings, failure reason, loop names) that is rewritten only when it
-changes. Readers copy the whole block and retry when ``seq`` changed under them, so
-nothing is pickled per frame and no reader can stall the writer.
+strings and exact integers: faults, warnings, failure reason, loop names, the scene
+seed) that is rewritten only when it changes. Readers copy the whole block and retry
+when ``seq`` changed under them, so nothing is pickled per frame and no reader can stall
+the writer.
+
+Fixed sizes never overflow: a text that does not fit in ``TEXT_BYTES`` is shortened
+(long strings cut, the last entries of long lists left out and counted) and stays valid
+JSON; an integer too large for a float64 travels in the text, never as a float. A reader
+that cannot get a consistent copy within its budget (the writer preempted mid-write, or
+killed there) skips that frame: it returns the last snapshot it decoded, counted in
+``skipped``, and never raises.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import math
 import time
 from multiprocessing import shared_memory
@@ -27,6 +36,10 @@ TRIAL_STATES = ("idle", "running", "succeeded", "failed", "stopped", "paused", "
 OPERATORS = ("simulated", "person")
 MAX_LOOPS = 6
 TEXT_BYTES = 8192
+MAX_TEXT_ITEM_CHARS = 300  # one fault or warning, when the text must be shortened
+READ_BUDGET_S = 0.02  # a reader's time for one consistent copy before it skips the frame
+
+log = logging.getLogger("app.runtime.shm")
 
 # (name, width) of the fixed float fields, in order.
 _FIELDS = (
@@ -63,7 +76,6 @@ _FIELDS = (
     ("holding", 1),
     ("gaze_samples", 1),  # extra["gaze_samples"]: processed so far
     ("operator", 1),  # extra["operator"]: index in OPERATORS
-    ("scene_seed", 1),  # extra["scene_seed"], NaN when the devices have none
 )
 _OFF: dict[str, slice] = {}
 _o = 0
@@ -82,6 +94,42 @@ def _vec(v, n):
     if v is None:
         return [math.nan] * n
     return [float(x) for x in v]
+
+
+def _short(text: object, n: int) -> object:
+    if isinstance(text, str) and len(text) > n:
+        return text[: n - 3] + "..."
+    return text
+
+
+def _fit_text(meta: dict, limit: int = TEXT_BYTES) -> bytes:
+    """``meta`` as JSON of at most ``limit`` bytes, shortened when needed: strings cut,
+    then the tails of the fault and warning lists left out (one entry says how many),
+    then the intent model's details. Always valid JSON that keeps the loop names."""
+    text = json.dumps(meta).encode()
+    if len(text) <= limit:
+        return text
+    m = dict(meta)
+    for k in ("faults", "warnings"):
+        m[k] = [_short(x, MAX_TEXT_ITEM_CHARS) for x in m.get(k, [])]
+    m["failure_reason"] = _short(m.get("failure_reason"), MAX_TEXT_ITEM_CHARS)
+    text = json.dumps(m).encode()
+    for k in ("warnings", "faults"):
+        items = list(m[k])
+        kept = len(items)
+        while len(text) > limit and kept > 0:
+            kept -= 1
+            m[k] = [*items[:kept], f"... {len(items) - kept} more (snapshot text full)"]
+            text = json.dumps(m).encode()
+    if len(text) > limit:
+        im = m.get("intent_model")
+        m["intent_model"] = {"name": _short(im.get("name"), 100)} if isinstance(im, dict) else None
+        text = json.dumps(m).encode()
+    if len(text) > limit:  # only the loop names left: the frame must still decode
+        m = {"faults": ["snapshot text full"], "loops": m.get("loops", [])[:MAX_LOOPS]}
+        m["loops"] = [_short(x, 40) for x in m["loops"]]
+        text = json.dumps(m).encode()
+    return text
 
 
 def _attach(name: str) -> shared_memory.SharedMemory:
@@ -119,6 +167,10 @@ class SnapshotWriter:
         self.name = self.shm.name
         buf = self.shm.buf
         self._seq = np.ndarray((1,), dtype=np.uint64, buffer=buf, offset=0)
+        if int(self._seq[0]) % 2:
+            # A writer died mid-write (one writer per block: it is gone); even again, or
+            # every frame of this writer would look mid-write to the readers.
+            self._seq[0] += 1
         nf = N_FIXED + MAX_LOOPS * 5 + max_nq
         self._f = np.ndarray((nf,), dtype=np.float64, buffer=buf, offset=8)
         self._text_off = 8 + 8 * nf
@@ -163,8 +215,6 @@ class SnapshotWriter:
         f[o["gaze_samples"]] = ex.get("gaze_samples", 0)
         op = ex.get("operator", "simulated")
         f[o["operator"]] = OPERATORS.index(op) if op in OPERATORS else 0
-        seed = ex.get("scene_seed")
-        f[o["scene_seed"]] = math.nan if seed is None else seed
         loops = s.loops[:MAX_LOOPS]
         f[o["n_loops"]] = len(loops)
         for i, lp in enumerate(loops):
@@ -176,15 +226,18 @@ class SnapshotWriter:
             qb = N_FIXED + 5 * MAX_LOOPS
             f[qb : qb + nq] = s.qpos[:nq]
         f[o["nq"]] = nq
-        text = json.dumps(
+        seed = ex.get("scene_seed")
+        text = _fit_text(
             {
                 "faults": list(s.faults),
                 "warnings": list(s.extra.get("warnings", ())),
                 "failure_reason": s.failure_reason,
                 "loops": [lp.name for lp in loops],
                 "intent_model": s.extra.get("intent_model"),
+                # in the text, exact: a float64 holds integers exactly only up to 2**53
+                "scene_seed": None if seed is None else int(seed),
             }
-        ).encode()[:TEXT_BYTES]
+        )
         f[o["text_len"]] = len(text)
         # seqlock: odd while writing
         self._seq[0] += 1
@@ -216,35 +269,50 @@ class SnapshotReader:
         self._f = np.ndarray((nf,), dtype=np.float64, buffer=buf, offset=8)
         self._text_off = 8 + 8 * nf
         self.retries = 0
+        self.skipped = 0  # frames left out (no consistent copy within the budget)
         self._last_seq = -1
         self._last_snap: Snapshot | None = None
 
-    def read_raw(self, *, timeout_s: float = 0.1) -> tuple[int, np.ndarray, bytes] | None:
+    def read_raw(self, *, timeout_s: float = READ_BUDGET_S) -> tuple[int, np.ndarray, bytes] | None:
+        """``(seq, floats, text)`` of one consistent copy; None before the first write.
+        Raises TimeoutError when no consistent copy came within ``timeout_s``
+        (:meth:`read` skips the frame then)."""
         end = time.monotonic() + timeout_s
+        tries = 0
         while True:
             s1 = int(self._seq[0])
             if s1 == 0:
                 return None
             if s1 % 2 == 0:
                 f = self._f.copy()
-                n = int(f[_OFF["text_len"]][0])
+                n = min(max(int(f[_OFF["text_len"]][0]), 0), TEXT_BYTES)
                 text = bytes(self.shm.buf[self._text_off : self._text_off + n])
                 if int(self._seq[0]) == s1:
                     return s1, f, text
             self.retries += 1
+            tries += 1
             if time.monotonic() > end:
                 raise TimeoutError("snapshot writer stuck mid-write")
+            if tries % 16 == 0:
+                time.sleep(0)  # on a busy machine the writer may need this core
 
     def read(self) -> Snapshot | None:
         """The latest snapshot; the same object again while nothing new was written (so
         ``snap is last`` tells a poller that nothing changed)."""
         if self._last_snap is not None and int(self._seq[0]) == self._last_seq:
             return self._last_snap
-        raw = self.read_raw()
-        if raw is None:
-            return None
-        seq, f, text = raw
-        snap = self._decode(f, text)
+        try:
+            raw = self.read_raw()
+            if raw is None:
+                return None
+            seq, f, text = raw
+            snap = self._decode(f, text)
+        except (TimeoutError, ValueError, IndexError, KeyError, TypeError) as exc:
+            # mid-write too long, or a frame that does not decode: skip it, never raise
+            self.skipped += 1
+            if self.skipped == 1 or self.skipped % 1000 == 0:
+                log.warning("snapshot frame skipped (%d so far): %r", self.skipped, exc)
+            return self._last_snap
         self._last_seq, self._last_snap = seq, snap
         return snap
 
@@ -312,9 +380,9 @@ class SnapshotReader:
             "gaze_samples": int(one("gaze_samples")),
             "operator": OPERATORS[int(one("operator"))],
         }
-        seed = one("scene_seed")
-        if not math.isnan(seed):
-            ex["scene_seed"] = int(seed)
+        seed = meta.get("scene_seed")
+        if isinstance(seed, int):
+            ex["scene_seed"] = seed
         if isinstance(meta.get("intent_model"), dict):
             ex["intent_model"] = meta["intent_model"]
         return ex

@@ -354,6 +354,9 @@ class Console:
             from app.server.scene_mirror import SceneMirror
 
             if self.mirror is not None:
+                # no job may touch the old mirror's handles once reset removed them (nor
+                # after a failed rebuild): the camera image found a removed frustum
+                self.mirror = None
                 self.viser_server.scene.reset()
             self.mirror = SceneMirror(self.viser_server, model, camera_size_px=size)
             self._set_initial_view()

@@ -21,6 +21,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from app.runtime.api import (
+    CoreUnavailable,
     CountAttempt,
     EStop,
     MarkOutcome,
@@ -249,6 +250,12 @@ class ClientPanel:
             )
             self._inputs.append(self.estop_trial)
             self.estop_trial.disabled = True
+            # shown only while the core process is dead (extra["core"]["alive"] False)
+            self.restart_core = gui.add_button(
+                "Restart core (comes back e-stopped)", disabled=True, color="orange", visible=False
+            )
+            self.restart_core.on_click(self._cb(lambda ev: self._restart_core()))
+            self._inputs.append(self.restart_core)
         with gui.add_folder("Supervisor"):
             # a form: Enter in the token field submits it (viser has no password input;
             # the field is masked by the console page's style, see console_style_html)
@@ -385,7 +392,26 @@ class ClientPanel:
     def _send(self, command) -> None:
         if not self.supervisor:  # disabled controls can still be spoofed by a client
             return
-        self._rt.submit(command)
+        try:
+            self._rt.submit(command)
+        except CoreUnavailable as exc:  # the status already says the core is dead
+            self.login_msg.content = f"**not sent**: {exc.reason}"
+
+    def _restart_core(self) -> None:
+        if not self.supervisor:
+            return
+        self.restart_core.disabled = True  # one restart at a time from this panel
+
+        def run() -> None:  # seconds (a new process): not on the GUI's thread
+            try:
+                self._rt.restart()
+                msg = "core restarted: **e-stopped**, re-arm to go on"
+            except RuntimeError as exc:
+                msg = f"**core restart failed**: {exc}"
+            self._post(lambda: setattr(self.login_msg, "content", msg))
+            self._post(lambda: setattr(self.restart_core, "disabled", not self.supervisor))
+
+        threading.Thread(target=run, name="gazeguide-core-restart", daemon=True).start()
 
     def _set(self, ev, **changes) -> None:
         if ev.client is None:  # our own programmatic sync, not a user action
@@ -448,6 +474,8 @@ class ClientPanel:
         kind = operator_kind(snap)
         self.take_control.visible = kind == "simulated"
         self.hand_back.visible = kind == "person"
+        core = (snap.extra or {}).get("core")
+        self.restart_core.visible = isinstance(core, dict) and core.get("alive") is False
         self._sync(self._rt.params())
         h = self._history.arrays()
         if len(h) >= 2:

@@ -17,6 +17,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import logging  # noqa: E402
 import math  # noqa: E402
 import threading  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
@@ -28,6 +29,8 @@ from app.gaze.target import project_world_to_image  # noqa: E402
 from app.runtime.api import Snapshot  # noqa: E402
 from app.server.boundary_mesh import boundary_mesh  # noqa: E402
 from app.server.mjcf_to_viser import model_to_meshes  # noqa: E402
+
+log = logging.getLogger(__name__)
 
 BOUNDARY_RGB = (255, 120, 0)
 TARGET_RGB = (255, 59, 48)
@@ -283,8 +286,14 @@ class SceneMirror:
                 )
 
     def set_camera_image(self, image_rgb: np.ndarray) -> None:
-        if self.frustum is not None:
-            self.frustum.image = image_rgb
+        frustum = self.frustum
+        if frustum is None:
+            return
+        try:
+            frustum.image = image_rgb
+        except RuntimeError as exc:  # removed under us (a scene reset): stop using it
+            self.frustum = None
+            log.warning("camera frustum gone; the image stays in the panels: %s", exc)
 
 
 def _safe(name: str) -> str:

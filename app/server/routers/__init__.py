@@ -5,7 +5,7 @@ and one line in :data:`ROUTERS`."""
 
 from __future__ import annotations
 
-from app.server.routers import intent, operator, params, safety, status, stream, trial
+from app.server.routers import core, intent, operator, params, safety, status, stream, trial
 
 ROUTERS = (
     status.router,
@@ -15,4 +15,5 @@ ROUTERS = (
     operator.router,
     stream.router,
     intent.router,
+    core.router,
 )
