@@ -27,12 +27,11 @@ def start_runtime(
     :func:`app.runtime.process.start_runtime` (``keep_periods``, ``start_timeout_s``)."""
     rec = cfg.runtime.recording
     record = rec.enabled if record is None else record
-    first = 1
+    factory = functools.partial(core_factory, cfg, first_trial_number=1)
     if record:
-        from app.runtime.recorder import last_trial_number
-
-        # a recorded study's trial numbers continue across runs
-        first = last_trial_number(recording_dir or rec.dir, cfg.runtime.study) + 1
+        # a recorded study's trial numbers continue across runs and core restarts: the
+        # core process reads the last one from the index each time it starts
+        factory = functools.partial(_recorded_core_factory, cfg, recording_dir or rec.dir)
     frames = None
     if cfg.devices.any_sim:
         from app.sim.frames import SimFrameRenderer
@@ -40,7 +39,7 @@ def start_runtime(
         frames = functools.partial(SimFrameRenderer, cfg.runtime.task, cfg.sim.seed)
     return start_core_process(
         device_factory=functools.partial(build_devices, cfg, trial_monitor=trial_monitor),
-        core_factory=functools.partial(core_factory, cfg, first_trial_number=first),
+        core_factory=factory,
         runtime_config=cfg.runtime,
         params=initial_params(cfg),
         param_schema=param_schema(cfg),
@@ -50,6 +49,14 @@ def start_runtime(
         frame_renderer_factory=frames,
         **kw,
     )
+
+
+def _recorded_core_factory(cfg: SystemConfig, runs_dir: str, devices, **kw: Any):
+    """:func:`core_factory` whose first trial follows the study's last recorded one."""
+    from app.runtime.recorder import last_trial_number
+
+    first = last_trial_number(runs_dir, cfg.runtime.study) + 1
+    return core_factory(cfg, devices, first_trial_number=first, **kw)
 
 
 def console_scene(cfg: SystemConfig) -> tuple[str, int] | None:
