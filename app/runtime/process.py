@@ -168,6 +168,11 @@ class RuntimeProcessHandle:
             return self._health.info()
 
     @property
+    def core_death_noticed_at_s(self) -> float | None:
+        """``time.monotonic()`` when this handle noticed the core's death (None: alive)."""
+        return self._health.died_at_s
+
+    @property
     def recorder_alive(self) -> bool:
         """Whether the recorder process is running (False when not recording)."""
         return self._rec is not None and self._rec.proc.is_alive()
@@ -266,10 +271,18 @@ class RuntimeProcessHandle:
             try:
                 self._core.stop(timeout_s=3.0)
                 self._core.close_queues()
-                if self._rec is not None:
-                    # the dead core may have left the recorder's queue torn or locked
-                    self._rec.stop(timeout_s=3.0)
+                old_rec = self._rec
+                if old_rec is not None:
+                    # The dead core may have left the recorder's queue torn or locked: a
+                    # new recorder and queue; the old one closes beside the new start
+                    # (the trial it holds open stays aborted, complete = 0).
                     self._rec = self._start_recorder()
+                    threading.Thread(
+                        target=old_rec.stop,
+                        kwargs={"timeout_s": 3.0},
+                        name="gazeguide-old-recorder-stop",
+                        daemon=True,
+                    ).start()
                 self._core = self._start_core(start_estopped=True)
                 snap = self._core.wait_ready(timeout_s, self._reader)
             except BaseException as exc:
