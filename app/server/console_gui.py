@@ -252,8 +252,9 @@ class ClientPanel:
             self.estop_trial.disabled = True
             # shown only while the core process is dead (extra["core"]["alive"] False)
             self.restart_core = gui.add_button(
-                "Restart core (comes back e-stopped)", disabled=True, color="orange", visible=False
+                "Restart core (comes back e-stopped)", disabled=True, color="orange"
             )
+            self.restart_core.visible = False
             self.restart_core.on_click(self._cb(lambda ev: self._restart_core()))
             self._inputs.append(self.restart_core)
         with gui.add_folder("Supervisor"):
