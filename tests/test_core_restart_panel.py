@@ -71,3 +71,25 @@ def test_restart_button_shows_for_a_dead_core_and_restarts_it():
         assert not h[RESTART].visible
     finally:
         rt.close()
+
+
+def test_the_demo_loop_survives_a_core_that_died_since_its_snapshot():
+    from app.runtime.api import CoreUnavailable
+    from app.system.demo_loop import TrialLoop
+
+    class DiesOnSubmit:
+        def __init__(self, snap):
+            self.snap, self.tries = snap, 0
+
+        def snapshot(self):
+            return self.snap
+
+        def submit(self, cmd):
+            self.tries += 1
+            raise CoreUnavailable("core process died: killed by SIGKILL")
+
+    clock = DyingClock()
+    core = Core(make_fake_devices(clock), assist=FakeAssist(), gaze_pipeline=FakeGazePipeline())
+    rt = DiesOnSubmit(core.snapshot())  # idle, no e-stop: the loop starts a trial
+    TrialLoop(rt).poll()
+    assert rt.tries == 1

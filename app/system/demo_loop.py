@@ -3,9 +3,10 @@ like any other client."""
 
 from __future__ import annotations
 
+import contextlib
 import time
 
-from app.runtime.api import StartTrial
+from app.runtime.api import CoreUnavailable, StartTrial
 
 
 class TrialLoop:
@@ -37,7 +38,7 @@ class TrialLoop:
             return
         if snap.trial_state == "idle" and not self._started_once:
             self._started_once = True
-            self._rt.submit(StartTrial(who="demo-loop"))
+            self._start(StartTrial(who="demo-loop"))
             return
         if snap.trial_state in ("succeeded", "failed"):
             now = time.monotonic()
@@ -45,4 +46,9 @@ class TrialLoop:
                 self._ended_at = now
             elif now - self._ended_at >= self._pause_s:
                 self._ended_at = None
-                self._rt.submit(StartTrial(who="demo-loop", seed=self._next_trial_seed()))
+                self._start(StartTrial(who="demo-loop", seed=self._next_trial_seed()))
+
+    def _start(self, command: StartTrial) -> None:
+        # died since the snapshot: the next one shows it (e-stopped), nothing to do here
+        with contextlib.suppress(CoreUnavailable):
+            self._rt.submit(command)
