@@ -79,6 +79,9 @@ def test_killed_core_is_shown_dead_refuses_writes_aborts_the_trial_and_restarts(
         old_pid = h.core_pid
         os.kill(old_pid, signal.SIGKILL)
         s = wait_for(lambda: (x := h.snapshot()).extra["core"]["alive"] is False and x)
+        assert s.trial_state == "aborted" and s.estop and s.force_device_n == ZERO3
+        # seen as soon as Linux begins ending it; the exit code once it is reaped
+        s = wait_for(lambda: (x := h.snapshot()).extra["core"]["exit_code"] is not None and x)
         assert s.extra["core"] == {
             "alive": False,
             "exit_code": -9,
@@ -235,3 +238,18 @@ def test_restart_endpoint_needs_the_supervisor_and_brings_a_dead_core_back():
             wait_for(lambda: not rt.snapshot().estop, what="re-armed")
     finally:
         rt.close()
+
+
+def test_process_ending_sees_a_killed_process_before_it_is_reaped():
+    from app.runtime.core_health import process_ending
+
+    p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        assert not process_ending(p.pid)
+        p.send_signal(signal.SIGKILL)
+        wait_for(lambda: process_ending(p.pid), what="ending seen")
+        assert p.poll() is not None or process_ending(p.pid)
+    finally:
+        p.kill()
+        p.wait(timeout=30)
+    assert not process_ending(p.pid) and not process_ending(None)

@@ -172,8 +172,8 @@ def test_core_process_death_shows_fault_and_close_stays_bounded():
     try:
         wait_for(lambda: h.ticks() > 50)
         os.kill(h.core_pid, signal.SIGKILL)
-        s = wait_for(lambda: (x := h.snapshot()).estop and x)
-        assert "core process died: killed by SIGKILL" in s.faults
+        s = wait_for(lambda: (x := h.snapshot()).extra["core"]["exit_code"] is not None and x)
+        assert "core process died: killed by SIGKILL" in s.faults and s.estop
         assert s.extra["core"] == {
             "alive": False,
             "exit_code": -9,

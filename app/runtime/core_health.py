@@ -24,6 +24,23 @@ log = logging.getLogger("app.runtime.process")
 ZERO3 = (0.0, 0.0, 0.0)
 OPEN_TRIAL_STATES = ("running", "paused")
 DIED = "core process died"
+ENDING = "ending (exit code pending)"
+PF_EXITING = 0x4  # Linux task flag: the process has begun to exit
+
+
+def process_ending(pid: int | None) -> bool:
+    """True once Linux has begun ending ``pid`` (``kill -9``, or any exit): its task
+    flags say PF_EXITING, or it is a zombie. That is tens to hundreds of ms before its
+    parent can reap it, while the kernel frees a large process's memory (the MuJoCo
+    core's, on a loaded machine). False when unknown (no /proc, no such process)."""
+    if pid is None:
+        return False
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_bytes()
+        fields = stat.rsplit(b")", 1)[1].split()
+        return fields[0] in (b"Z", b"X") or bool(int(fields[6]) & PF_EXITING)
+    except (OSError, IndexError, ValueError):
+        return False
 
 
 def exit_reason(exit_code: int | None, error: str | None = None) -> str:
@@ -65,6 +82,10 @@ class CoreHealth:
     def died(self, exit_code: int | None, reason: str) -> None:
         self.alive, self.exit_code, self.reason = False, exit_code, reason
         self.died_at_s = time.monotonic()
+
+    def exited(self, exit_code: int | None, reason: str) -> None:
+        """The exit code (and its reason) of a death first noticed while it was ending."""
+        self.exit_code, self.reason = exit_code, reason
 
     def restarted(self) -> None:
         self.alive, self.exit_code, self.reason, self.died_at_s = True, None, None, None

@@ -69,10 +69,12 @@ from app.runtime.api import (
 from app.runtime.config import RuntimeConfig
 from app.runtime.core import Core
 from app.runtime.core_health import (
+    ENDING,
     OPEN_TRIAL_STATES,
     CoreHealth,
     exit_reason,
     mark_trial_aborted,
+    process_ending,
     with_core_info,
 )
 from app.runtime.core_launch import CoreProcess, RecorderProcess
@@ -115,7 +117,7 @@ class RuntimeProcessHandle:
         self._health = CoreHealth()
         self._restarting = False
         self._restart_lock = threading.Lock()  # one restart at a time
-        self._decorated: tuple[Snapshot, bool, int, Snapshot] | None = None
+        self._decorated: tuple[Snapshot, tuple, Snapshot] | None = None
         self._lock = threading.Lock()
         self._frame_lock = threading.Lock()
         self._renderer = None
@@ -206,10 +208,11 @@ class RuntimeProcessHandle:
             assert snap is not None
             h = self._health
             d = self._decorated
-            if d is None or d[0] is not snap or d[1] != h.alive or d[2] != h.restarts:
-                d = (snap, h.alive, h.restarts, with_core_info(snap, h))
+            key = (h.alive, h.restarts, h.reason)
+            if d is None or d[0] is not snap or d[1] != key:
+                d = (snap, key, with_core_info(snap, h))
                 self._decorated = d
-            return d[3]
+            return d[2]
 
     def params(self) -> TunableParams:
         return self._params
@@ -352,7 +355,7 @@ class RuntimeProcessHandle:
         core = self._core
         if self._closed or self._restarting or not self._health.alive:
             return
-        if not core.proc.is_alive():
+        if not core.proc.is_alive() or process_ending(core.proc.pid):
             self._core_died(core)
 
     def _core_died(self, core: CoreProcess) -> None:
@@ -363,20 +366,26 @@ class RuntimeProcessHandle:
                 return
             if self._restarting:
                 return
-            reason = exit_reason(core.proc.exitcode, error)
-            self._health.died(core.proc.exitcode, reason)
+            code = core.proc.exitcode  # None while the kernel still ends it
+            reason = exit_reason(code, error) if code is not None or error else ENDING
+            self._health.died(code, reason)
             last = self._reader.read() or self._last
             rec = self._rec
         log.error("core process died: %s (zero force; restart it to go on)", reason)
         if rec is not None and last is not None and last.trial_state in OPEN_TRIAL_STATES:
             threading.Thread(
                 target=self._abort_in_index,
-                args=(rec, last.trial_number, last.t_s, f"core process died: {reason}"),
+                args=(rec, core, last.trial_number, last.t_s),
                 name="gazeguide-abort-trial",
                 daemon=True,
             ).start()
 
-    def _abort_in_index(self, rec: RecorderProcess, number: int, t_s: float, why: str) -> None:
+    def _abort_in_index(
+        self, rec: RecorderProcess, core: CoreProcess, number: int, t_s: float
+    ) -> None:
+        core.proc.join(timeout=5.0)  # reaped: its exit code gives the reason
+        code = core.proc.exitcode
+        why = f"core process died: {exit_reason(code) if code is not None else ENDING}"
         try:
             trial_id = mark_trial_aborted(
                 self._recording_dir, self._study, number, why, t_s=t_s, settled=rec.settled
@@ -390,12 +399,18 @@ class RuntimeProcessHandle:
     def _watch_core(self) -> None:
         """Wait on the core process's sentinel: its death is noticed within ~50 ms."""
         while not self._closed:
-            proc = self._core.proc
+            core = self._core
             with contextlib.suppress(OSError, ValueError):
-                mp.connection.wait([proc.sentinel], timeout=0.05)
-            if not proc.is_alive():
-                self._check_core()
-                time.sleep(0.05)  # dead (or restarting): nothing to wait on until then
+                mp.connection.wait([core.proc.sentinel], timeout=0.02)
+            self._check_core()  # reaped, or already ending (PF_EXITING)
+            h = self._health
+            if not h.alive and h.reason == ENDING and not core.proc.is_alive():
+                with self._lock:  # reaped now: the real exit code and reason
+                    if core is self._core and h.reason == ENDING:
+                        h.exited(core.proc.exitcode, exit_reason(core.proc.exitcode))
+                log.error("core process ended: %s", h.reason)
+            if not h.alive:
+                time.sleep(0.02)  # dead (or restarting): nothing to wait on until then
 
 
 def start_runtime(
