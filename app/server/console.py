@@ -354,6 +354,9 @@ class Console:
             from app.server.scene_mirror import SceneMirror
 
             if self.mirror is not None:
+                # no job may touch the old mirror's handles once reset removed them (nor
+                # after a failed rebuild): the camera image found a removed frustum
+                self.mirror = None
                 self.viser_server.scene.reset()
             self.mirror = SceneMirror(self.viser_server, model, camera_size_px=size)
             self._set_initial_view()
@@ -381,33 +384,38 @@ class Console:
         next_frame = next_panel = time.monotonic()
         gaze_s = 1.0 / cfg.gaze_scene_hz if cfg.gaze_scene_hz > 0 else float("inf")
         last = None
+        # the newest snapshot not yet drawn as a full frame / shown in the panels: when
+        # the runtime stops producing (a paused replay, a frozen core) the last one
+        # must still be shown once its turn comes, not dropped by the rate limit
+        unframed = unpanelled = None
         last_gaze = None
         last_scene = 0.0
         post = self.dispatch.post
         while not self._stop.wait(poll_s):
             try:
                 snap = self.runtime.snapshot()
-                if snap is last:
-                    continue
-                last = snap
-                self._poke_stream()
-                if self._scene_key(snap) != self._mirror_key:
-                    self._ensure_mirror(snap)
                 now = time.monotonic()
-                gaze = (snap.gaze_px, snap.gaze_valid)
-                if now >= next_frame:
+                if snap is not last:
+                    last = unframed = unpanelled = snap
+                    self._poke_stream()
+                    if self._scene_key(snap) != self._mirror_key:
+                        self._ensure_mirror(snap)
+                    gaze = (snap.gaze_px, snap.gaze_valid)
+                    if now < next_frame and gaze != last_gaze and now - last_scene >= gaze_s:
+                        # every scene batch costs each browser a render (software WebGL:
+                        # most of a core), so gaze-only batches are capped at gaze_scene_hz
+                        post(lambda snap=snap: self._gaze_job(snap), key="gaze")
+                        last_gaze, last_scene = gaze, now
+                if unframed is not None and now >= next_frame:
                     next_frame = max(next_frame + frame_s, now)
-                    post(lambda snap=snap: self._frame_job(snap), key="frame")
-                    self.history.add(snap)
-                    last_gaze, last_scene = gaze, now
-                elif gaze != last_gaze and now - last_scene >= gaze_s:
-                    # every scene batch costs each browser a render (software WebGL:
-                    # most of a core), so gaze-only batches are capped at gaze_scene_hz
-                    post(lambda snap=snap: self._gaze_job(snap), key="gaze")
-                    last_gaze, last_scene = gaze, now
-                if now >= next_panel:
+                    post(lambda snap=unframed: self._frame_job(snap), key="frame")
+                    self.history.add(unframed)
+                    last_gaze, last_scene = (unframed.gaze_px, unframed.gaze_valid), now
+                    unframed = None
+                if unpanelled is not None and now >= next_panel:
                     next_panel = max(next_panel + panel_s, now)
-                    post(lambda snap=snap: self._refresh_panels(snap), key="panels")
+                    post(lambda snap=unpanelled: self._refresh_panels(snap), key="panels")
+                    unpanelled = None
             except Exception:  # keep mirroring; a bad frame is logged, not fatal
                 log.exception("publish loop frame failed")
                 self._stop.wait(0.1)
@@ -446,30 +454,18 @@ class Console:
             return self._camera_frame
 
     def _camera_loop(self) -> None:
-        import mujoco
-
+        from app.server.mirror_camera import MirrorCameraRenderer
         from app.server.scene_mirror import draw_gaze_overlay
 
-        renderer = None
-        render_data = None
-        model = None
+        renderer = MirrorCameraRenderer(self.config.camera_render_size_px)
         period = 1.0 / self.config.camera_hz
         while not self._stop.wait(period):
             try:
                 frame = self.runtime.camera_frame()
                 mirror = self.mirror
                 if frame is None and mirror is not None and mirror.model.ncam > 0:
-                    if model is not mirror.model:
-                        if renderer is not None:
-                            renderer.close()
-                        model = mirror.model
-                        w, h = self.config.camera_render_size_px
-                        renderer = mujoco.Renderer(model, h, w)
-                        render_data = mujoco.MjData(model)
-                    render_data.qpos[:] = mirror.qpos_copy()
-                    mujoco.mj_forward(model, render_data)
-                    renderer.update_scene(render_data, camera=0)
-                    frame = (time.monotonic(), renderer.render().copy())
+                    image = renderer.render(mirror.model, mirror.qpos_copy())
+                    frame = (time.monotonic(), image)
                 if frame is None:
                     continue
                 with self._camera_lock:
@@ -484,10 +480,9 @@ class Console:
                     self.dispatch.post(lambda i=shown: self._show_camera(i), key="cam")
             except Exception:
                 log.exception("camera loop failed; retrying")
-                renderer, model = None, None
+                renderer.close()
                 self._stop.wait(1.0)
-        if renderer is not None:
-            renderer.close()
+        renderer.close()
 
 
 def _url_host(host: str) -> str:
