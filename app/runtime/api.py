@@ -10,8 +10,10 @@ config) before anything is queued, so an out-of-range value is refused whole.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol, get_args
 
 import numpy as np
 
@@ -26,6 +28,7 @@ from app.runtime.params import (
 
 __all__ = [
     "AssistMode",
+    "CoreUnavailable",
     "ParamSchema",
     "ParamsOutOfRange",
     "ParamsUpdate",
@@ -41,13 +44,89 @@ EStopTrialAction = Literal["pause", "abort"]
 RearmTrialAction = Literal["resume", "restart"]
 
 
+class CoreUnavailable(RuntimeError):
+    """:meth:`RuntimeHandle.submit` when the core is not running (it died, or is being
+    restarted): nothing was queued. ``reason`` says why, in words (the API answers 503
+    with it)."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = str(reason)
+        super().__init__(self.reason)
+
+
 # ---- commands (console -> core), applied at a tick boundary -------------------------
+#
+# Every command checks its own fields when it is made (``__post_init__``: a ValueError
+# naming the field), so whatever builds one -- the HTTP API, the console's panel, a
+# study script -- cannot hand the core a value it would choke on (a seed that overflows
+# the snapshot, a NaN gaze, a megabyte of "reason"). The API checks the same ranges
+# first, to answer 422 naming the field.
+
+SEED_LIMIT = 2**31  # scene seeds and ids: 0 <= value < 2**31 (the simulation's seeds)
+WHO_MAX_CHARS = 200
+REASON_MAX_CHARS = 200
+MODEL_NAME_MAX_CHARS = 200
+MODEL_JSON_MAX_CHARS = 1_000_000  # app.server.intent_models.MAX_MODEL_BYTES
+GAZE_PX_LIMIT = 10_000.0  # |gaze_x_px|, |gaze_y_px| on the camera image
+STYLUS_DELTA_LIMIT_M = 0.05  # per axis, per message
+
+
+def _check_text(owner: str, name: str, value: Any, max_chars: int, *, optional=False) -> None:
+    if value is None and optional:
+        return
+    if not isinstance(value, str):
+        raise ValueError(f"{owner}.{name}: must be text, got {type(value).__name__}")
+    if len(value) > max_chars:
+        raise ValueError(f"{owner}.{name}: at most {max_chars} characters, got {len(value)}")
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError:
+        raise ValueError(f"{owner}.{name}: not valid Unicode text (lone surrogate)") from None
+
+
+def _check_id(owner: str, name: str, value: Any) -> None:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{owner}.{name}: must be a whole number, got {type(value).__name__}")
+    if not 0 <= value < SEED_LIMIT:
+        raise ValueError(f"{owner}.{name}: must be in 0..{SEED_LIMIT - 1}, got {value}")
+
+
+def _check_choice(owner: str, name: str, value: Any, allowed: tuple) -> None:
+    if value not in allowed:
+        raise ValueError(f"{owner}.{name}: must be one of {', '.join(allowed)}; got {value!r}")
+
+
+def _check_number(owner: str, name: str, value: Any, limit: float) -> None:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{owner}.{name}: must be a number, got {type(value).__name__}")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v) or abs(v) > limit:
+        raise ValueError(f"{owner}.{name}: must be finite and within +-{limit:g}")
+
+
+def _check_bool(owner: str, name: str, value: Any, *, optional=False) -> None:
+    if value is None and optional:
+        return
+    if not isinstance(value, bool):
+        raise ValueError(f"{owner}.{name}: must be true or false, got {type(value).__name__}")
 
 
 @dataclass(frozen=True)
 class SetParams:
     update: ParamsUpdate
     who: str = "unknown"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.update, ParamsUpdate):
+            raise ValueError(f"SetParams.update: must be a ParamsUpdate, got {self.update!r:.80}")
+        _check_text("SetParams", "who", self.who, WHO_MAX_CHARS)
 
 
 @dataclass(frozen=True)
@@ -59,15 +138,26 @@ class StartTrial:
     seed: int | None = None
     study_trial_id: int | None = None
 
+    def __post_init__(self) -> None:
+        _check_text("StartTrial", "who", self.who, WHO_MAX_CHARS)
+        _check_id("StartTrial", "seed", self.seed)
+        _check_id("StartTrial", "study_trial_id", self.study_trial_id)
+
 
 @dataclass(frozen=True)
 class StopTrial:
     who: str = "unknown"
 
+    def __post_init__(self) -> None:
+        _check_text("StopTrial", "who", self.who, WHO_MAX_CHARS)
+
 
 @dataclass(frozen=True)
 class ResetTrial:
     who: str = "unknown"
+
+    def __post_init__(self) -> None:
+        _check_text("ResetTrial", "who", self.who, WHO_MAX_CHARS)
 
 
 @dataclass(frozen=True)
@@ -76,10 +166,18 @@ class MarkOutcome:
     who: str = "unknown"
     reason: str | None = None
 
+    def __post_init__(self) -> None:
+        _check_bool("MarkOutcome", "success", self.success)
+        _check_text("MarkOutcome", "who", self.who, WHO_MAX_CHARS)
+        _check_text("MarkOutcome", "reason", self.reason, REASON_MAX_CHARS, optional=True)
+
 
 @dataclass(frozen=True)
 class CountAttempt:
     who: str = "unknown"
+
+    def __post_init__(self) -> None:
+        _check_text("CountAttempt", "who", self.who, WHO_MAX_CHARS)
 
 
 @dataclass(frozen=True)
@@ -89,6 +187,10 @@ class EStop:
 
     who: str = "unknown"
     trial: EStopTrialAction = "pause"
+
+    def __post_init__(self) -> None:
+        _check_text("EStop", "who", self.who, WHO_MAX_CHARS)
+        _check_choice("EStop", "trial", self.trial, get_args(EStopTrialAction))
 
 
 @dataclass(frozen=True)
@@ -100,6 +202,10 @@ class Rearm:
     who: str = "unknown"
     trial: RearmTrialAction = "resume"
 
+    def __post_init__(self) -> None:
+        _check_text("Rearm", "who", self.who, WHO_MAX_CHARS)
+        _check_choice("Rearm", "trial", self.trial, get_args(RearmTrialAction))
+
 
 @dataclass(frozen=True)
 class OperatorInput:
@@ -110,6 +216,17 @@ class OperatorInput:
     gaze_y_px: float | None = None
     stylus_delta_device_m: tuple[float, float, float] | None = None
     close: bool | None = None
+
+    def __post_init__(self) -> None:
+        _check_number("OperatorInput", "gaze_x_px", self.gaze_x_px, GAZE_PX_LIMIT)
+        _check_number("OperatorInput", "gaze_y_px", self.gaze_y_px, GAZE_PX_LIMIT)
+        d = self.stylus_delta_device_m
+        if d is not None:
+            if not isinstance(d, tuple | list) or len(d) != 3:
+                raise ValueError("OperatorInput.stylus_delta_device_m: must be 3 numbers")
+            for v in d:
+                _check_number("OperatorInput", "stylus_delta_device_m", v, STYLUS_DELTA_LIMIT_M)
+        _check_bool("OperatorInput", "close", self.close, optional=True)
 
 
 OperatorKind = Literal["simulated", "person"]
@@ -124,6 +241,10 @@ class SetOperator:
     kind: OperatorKind
     who: str = "unknown"
 
+    def __post_init__(self) -> None:
+        _check_choice("SetOperator", "kind", self.kind, get_args(OperatorKind))
+        _check_text("SetOperator", "who", self.who, WHO_MAX_CHARS)
+
 
 @dataclass(frozen=True)
 class SetIntentModel:
@@ -135,6 +256,11 @@ class SetIntentModel:
     model_json: str
     name: str = "uploaded model"
     who: str = "unknown"
+
+    def __post_init__(self) -> None:
+        _check_text("SetIntentModel", "model_json", self.model_json, MODEL_JSON_MAX_CHARS)
+        _check_text("SetIntentModel", "name", self.name, MODEL_NAME_MAX_CHARS)
+        _check_text("SetIntentModel", "who", self.who, WHO_MAX_CHARS)
 
 
 Command = (
@@ -213,7 +339,7 @@ class RuntimeHandle(Protocol):
     def snapshot(self) -> Snapshot: ...
     def params(self) -> TunableParams: ...
     def param_schema(self) -> ParamSchema: ...  # ranges and presets of the running config
-    def submit(self, command: Command) -> None: ...
+    def submit(self, command: Command) -> None: ...  # CoreUnavailable: core not running
     def camera_frame(self) -> tuple[float, np.ndarray] | None: ...  # (t_s, HxWx3 uint8)
     def close(self) -> None: ...
 

@@ -12,7 +12,6 @@ stream) need no token."""
 
 from __future__ import annotations
 
-import secrets
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated, Literal
@@ -22,6 +21,7 @@ from fastapi import Depends, Header, HTTPException, Request
 
 from app.runtime.api import RuntimeHandle
 from app.server.broadcast import TelemetryBroadcaster
+from app.server.guard import bearer_token, tokens_match
 
 CameraSource = Callable[[], "tuple[float, np.ndarray] | None"]
 
@@ -36,7 +36,9 @@ class ApiState:
     operator_token: str | None = None  # None: no operator role (supervisor only)
 
 
-def get_state(request: Request) -> ApiState:
+async def get_state(request: Request) -> ApiState:
+    # async, like every dependency here: FastAPI runs a plain one in the shared thread
+    # pool, where the e-stop would queue behind every other request
     return request.app.state.api
 
 
@@ -44,13 +46,13 @@ Role = Literal["supervisor", "operator"]
 
 
 def role_of(state: ApiState, presented: str | None) -> Role | None:
-    """The role a presented token grants (compared in constant time), or None."""
-    if not presented:
+    """The role a presented token grants (compared in constant time), or None (also for
+    a token that is not text, e.g. from a WebSocket message)."""
+    if not presented or not isinstance(presented, str):
         return None
-    p = str(presented)
-    if secrets.compare_digest(p, state.token):
+    if tokens_match(presented, state.token):
         return "supervisor"
-    if state.operator_token and secrets.compare_digest(p, state.operator_token):
+    if tokens_match(presented, state.operator_token):
         return "operator"
     return None
 
@@ -61,9 +63,10 @@ def token_ok(state: ApiState, presented: str | None) -> bool:
 
 
 def _bearer(authorization: str | None) -> str | None:
-    if authorization and authorization.lower().startswith("bearer "):
-        return authorization[7:].strip()
-    return None
+    # the header as Starlette decoded it (latin-1): back to its bytes for the one parser
+    if not authorization:
+        return None
+    return bearer_token(authorization.encode("latin-1", "replace"))
 
 
 def _who(request: Request, role: Role) -> str:
@@ -71,12 +74,12 @@ def _who(request: Request, role: Role) -> str:
     return f"api:{client}" if role == "supervisor" else f"operator:{client}"
 
 
-def require_supervisor(
+async def require_supervisor(
     request: Request, authorization: Annotated[str | None, Header()] = None
 ) -> str:
     """Dependency of every supervisor write: the supervisor's bearer token, else 401
     (403 for the operator's token: it is known, but not allowed this)."""
-    role = role_of(get_state(request), _bearer(authorization))
+    role = role_of(request.app.state.api, _bearer(authorization))
     if role == "operator":
         raise HTTPException(
             status_code=403, detail="the operator token may not do this: supervisor only"
@@ -90,11 +93,11 @@ def require_supervisor(
     return _who(request, role)
 
 
-def require_operator(
+async def require_operator(
     request: Request, authorization: Annotated[str | None, Header()] = None
 ) -> str:
     """Dependency of the operator's writes: the operator's or the supervisor's token."""
-    role = role_of(get_state(request), _bearer(authorization))
+    role = role_of(request.app.state.api, _bearer(authorization))
     if role is None:
         raise HTTPException(
             status_code=401,

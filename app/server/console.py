@@ -35,6 +35,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
+from app.server.guard import token_problem  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +66,12 @@ class ConsoleConfig:
                 f"host {self.host!r} is not a loopback address: binding it requires a "
                 "supervisor token (--token)"
             )
+        for name in ("token", "operator_token"):
+            value = getattr(self, name)
+            problem = None if value is None else token_problem(value)
+            if problem is not None:
+                flag = "--" + name.replace("_", "-")
+                raise ValueError(f"{flag} refused: {problem}")
         for name in ("viser_port", "api_port"):
             port = getattr(self, name)
             if not (0 <= port <= 65535):
@@ -187,6 +194,7 @@ class Console:
             camera=self.camera_frame,
             project=self._project,
             stream_poll_s=0.05,  # a fallback: the poller pokes on every new snapshot
+            host=self.config.host,
         )
         self._app = app
         config = uvicorn.Config(

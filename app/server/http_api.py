@@ -10,6 +10,13 @@ runtime's queue, applied at a tick boundary. Writes need ``Authorization: Bearer
 operator's (:mod:`app.server.auth`). A parameter value out of range is answered 422 naming the
 field, the value and the allowed range, and nothing of that request is queued.
 
+Before any of that, :mod:`app.server.guard` checks every write's token and content type
+and every WebSocket's Origin without reading a byte of the body; bodies are limited to
+:data:`MAX_BODY_BYTES` (64 KiB; routes that need more say so) and refused with 413 from
+their Content-Length, or as soon as a chunked one passes the limit. The e-stop and
+every auth dependency are ``async``: they run on the event loop, never queued in the
+thread pool behind other requests.
+
 OpenAPI docs at ``/docs`` (Swagger UI from local files, no CDN). The operator page
 (``web/``) is served at ``/operator``.
 """
@@ -28,10 +35,12 @@ from app.runtime.api import RuntimeHandle
 from app.server.auth import ApiState, CameraSource
 from app.server.broadcast import Projector, TelemetryBroadcaster
 from app.server.errors import install_error_handlers
+from app.server.guard import GuessLimiter, RequestGuard
 from app.server.offline_docs import add_offline_docs
 from app.server.routers import ROUTERS
 
 WEB_DIR = Path(__file__).resolve().parents[2] / "web"
+MAX_BODY_BYTES = 64 * 1024
 
 
 def _index_html(viser_url: str | None) -> str:
@@ -56,6 +65,8 @@ def create_app(
     stream_min_period_s: float = 0.002,
     stream_max_period_s: float = 1 / 30,
     stream_poll_s: float = 0.004,
+    host: str = "127.0.0.1",
+    guess_limiter: GuessLimiter | None = None,
 ) -> FastAPI:
     """The console's FastAPI app.
 
@@ -64,7 +75,9 @@ def create_app(
     ``camera`` gives the latest (t_s, HxWx3 RGB) image (default: the runtime's);
     ``project`` maps a world point (m) to camera-image px for the overlays.
     ``operator_token``: the operator role's token (operator input and hand-over only,
-    :mod:`app.server.auth`); None: no operator role.
+    :mod:`app.server.auth`); None: no operator role. ``host``: the address the
+    console is served on, which a WebSocket's Origin must name (:mod:`app.server.guard`);
+    ``guess_limiter``: how many wrong tokens lock an address out (default 10 a minute).
     """
     if (runtime is None) == (runtime_factory is None):
         raise ValueError("give exactly one of runtime= or runtime_factory=")
@@ -105,9 +118,17 @@ def create_app(
         description="Status, tunable parameters, trial control and e-stop of the "
         "gaze-guided haptic teleoperation runtime. Writes need a supervisor bearer token.",
         lifespan=lifespan,
+        max_body_size=MAX_BODY_BYTES,
     )
 
     install_error_handlers(app)
+    app.add_middleware(
+        RequestGuard,
+        token=token,
+        operator_token=operator_token,
+        host=host,
+        limiter=guess_limiter,
+    )
     for r in ROUTERS:
         app.include_router(r)
 

@@ -40,11 +40,16 @@ from app.intent.recording import (
 )
 from app.runtime.api import SetIntentModel, intent_model_info
 from app.server.auth import State, Supervisor
-from app.server.intent_models import ModelRefused, check_model_for_runtime
+from app.server.errors import command
+from app.server.intent_models import MAX_MODEL_BYTES, ModelRefused, check_model_for_runtime
 
 router = APIRouter(prefix="/api/intent", tags=["intent"])
 
 MAX_SAMPLES = 500_000  # ~2.3 h at 60 Hz
+# a whole run's JSON (t, x, y, valid per sample, ~70 bytes each at most) -- the one body
+# bigger than the API's 64 KiB default; only the supervisor's is ever read
+MAX_RECORDING_BODY_BYTES = 48 * 1024 * 1024
+MAX_MODEL_BODY_BYTES = MAX_MODEL_BYTES
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
@@ -149,7 +154,7 @@ def _save_run(
     }
 
 
-@router.post("/recordings", status_code=201)
+@router.post("/recordings", status_code=201, max_body_size=MAX_RECORDING_BODY_BYTES)
 def save_recording(body: CollectionRun, request: Request, who: Supervisor) -> dict:
     """Save a run the page recorded itself (gaze source 'browser')."""
     n = len(body.t_s)
@@ -243,7 +248,7 @@ def active_model(state: State) -> dict:
     return intent_model_info(state.runtime.snapshot())
 
 
-@router.put("/model")
+@router.put("/model", max_body_size=MAX_MODEL_BODY_BYTES)
 async def load_model(
     request: Request,
     state: State,
@@ -252,13 +257,17 @@ async def load_model(
     resample: Annotated[bool, Query()] = False,
 ) -> dict:
     """Make a model file the active intent model (JSON body: the file's content)."""
-    text = await request.body()
+    raw = await request.body()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise HTTPException(422, f"the model file is not UTF-8 text (byte {exc.start})") from None
     before = intent_model_info(state.runtime.snapshot())
     try:
-        check_model_for_runtime(text, before, resample=resample)
+        check_model_for_runtime(raw, before, resample=resample)
     except ModelRefused as exc:
         raise HTTPException(exc.status, str(exc)) from None
-    state.runtime.submit(SetIntentModel(model_json=text.decode("utf-8"), name=name, who=who))
+    state.runtime.submit(command(SetIntentModel, model_json=text, name=name, who=who))
     for _ in range(100):  # the core swaps it at its next tick; wait for the snapshot to say so
         info = intent_model_info(state.runtime.snapshot())
         if info.get("generation", 0) != before.get("generation", 0):

@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.runtime.api import OperatorInput, OperatorKind, SetOperator
 from app.server.auth import Operator, State
+from app.server.errors import command
 
 router = APIRouter(prefix="/api", tags=["operator"])
 
@@ -30,7 +31,8 @@ class OperatorInputBody(BaseModel):
 
     def to_command(self) -> OperatorInput:
         d = self.stylus_delta_device_m
-        return OperatorInput(
+        return command(
+            OperatorInput,
             gaze_x_px=self.gaze_x_px,
             gaze_y_px=self.gaze_y_px,
             stylus_delta_device_m=None if d is None else (d[0], d[1], d[2]),
@@ -50,7 +52,7 @@ class OperatorBody(BaseModel):
 def set_operator(body: OperatorBody, state: State, who: Operator) -> dict:
     """Who operates the simulation (hand-over; operator or supervisor token); the
     current kind is ``operator`` in the status."""
-    state.runtime.submit(SetOperator(kind=body.kind, who=who))
+    state.runtime.submit(command(SetOperator, kind=body.kind, who=who))
     return {"queued": "operator", "kind": body.kind}
 
 

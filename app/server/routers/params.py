@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 
 from app.runtime.api import ParamsOutOfRange, ParamsUpdate, SetParams, TunableParams
 from app.server.auth import State, Supervisor
+from app.server.errors import command, json_safe
 
 router = APIRouter(prefix="/api", tags=["params"])
 
@@ -38,6 +39,6 @@ def put_params(update: ParamsUpdate, state: State, who: Supervisor):
     try:
         predicted = state.runtime.param_schema().apply(current, update)
     except ParamsOutOfRange as exc:
-        return JSONResponse(status_code=422, content={"detail": exc.problems})
-    state.runtime.submit(SetParams(update=update, who=who))
+        return JSONResponse(status_code=422, content={"detail": json_safe(exc.problems)})
+    state.runtime.submit(command(SetParams, update=update, who=who))
     return {"queued": True, "params": predicted.model_dump()}

@@ -1,5 +1,10 @@
 """Safety: ``POST /api/estop`` (force to zero, robot holds, until re-armed) and
-``POST /api/rearm``. Both take an optional body saying what happens to the trial."""
+``POST /api/rearm``. Both take an optional body saying what happens to the trial.
+
+The e-stop is an ``async`` endpoint with ``async`` dependencies: it runs on the event
+loop and hands the command to the runtime at once, never waiting for a worker of the
+thread pool that every other (plain) endpoint shares, so a flood of other requests
+cannot delay it (``bench/estop.py`` measures it)."""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.runtime.api import EStop, EStopTrialAction, Rearm, RearmTrialAction
 from app.server.auth import State, Supervisor
+from app.server.errors import command
 
 router = APIRouter(prefix="/api", tags=["safety"])
 
@@ -31,10 +37,10 @@ class RearmBody(BaseModel):
 
 
 @router.post("/estop")
-def estop(state: State, who: Supervisor, body: EStopBody | None = None) -> dict:
+async def estop(state: State, who: Supervisor, body: EStopBody | None = None) -> dict:
     """Emergency stop: force to zero, robot holds, until re-armed."""
     action = (body or EStopBody()).trial
-    state.runtime.submit(EStop(who=who, trial=action))
+    state.runtime.submit(command(EStop, who=who, trial=action))  # thread-safe, non-blocking
     return {"queued": "estop", "trial": action}
 
 
@@ -42,5 +48,5 @@ def estop(state: State, who: Supervisor, body: EStopBody | None = None) -> dict:
 def rearm(state: State, who: Supervisor, body: RearmBody | None = None) -> dict:
     """Clear the e-stop and latched faults; a paused trial resumes or restarts."""
     action = (body or RearmBody()).trial
-    state.runtime.submit(Rearm(who=who, trial=action))
+    state.runtime.submit(command(Rearm, who=who, trial=action))
     return {"queued": "rearm", "trial": action}

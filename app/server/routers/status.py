@@ -13,9 +13,10 @@ router = APIRouter(prefix="/api", tags=["status"])
 
 
 @router.get("/status")
-def get_status(state: State) -> dict:
+async def get_status(state: State) -> dict:
     """Latest state: mode, condition, trial, confidence, rendered boundary, force, faults,
-    e-stop. ``simulated`` is true whenever any device is simulated."""
+    e-stop. ``simulated`` is true whenever any device is simulated. (On the event loop,
+    like the e-stop: a supervisor watching status is never queued behind a flood.)"""
     return snapshot_to_json(state.runtime.snapshot())
 
 

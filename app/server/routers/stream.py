@@ -1,28 +1,71 @@
 """The telemetry WebSocket ``/api/stream``: telemetry JSON out (~30 Hz, faster while the
-gaze moves); ``auth``, ``ping`` and ``operator_input`` messages in."""
+gaze moves); ``auth``, ``ping`` and ``operator_input`` messages in.
+
+Messages in are rate-limited per connection (:data:`MESSAGES_PER_S`, bursts of
+:data:`MESSAGE_BURST`): beyond that they are dropped, with one error a second saying so,
+so one browser cannot flood the core's queue or the server's loop. Each message is at
+most :data:`MAX_MESSAGE_CHARS` long. The Origin is checked before the connection is
+accepted (:mod:`app.server.guard`)."""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import json
+import time
 
-from fastapi import APIRouter, WebSocket
+from fastapi import APIRouter, HTTPException, WebSocket
 from pydantic import ValidationError
 from starlette.websockets import WebSocketDisconnect
 
+from app.runtime.api import CoreUnavailable
 from app.server.auth import ApiState, role_of
-from app.server.errors import describe_validation_errors
+from app.server.errors import describe_validation_errors, json_safe
 from app.server.routers.operator import OperatorInputBody
 
 router = APIRouter(prefix="/api", tags=["stream"])
+
+MESSAGES_PER_S = 250.0  # a gamepad or mouse at 120 Hz plus pings, with room
+MESSAGE_BURST = 250
+MAX_MESSAGE_CHARS = 4096
+
+
+class _Bucket:
+    """A token bucket: ``take()`` is False once the rate is spent."""
+
+    def __init__(self, rate: float, burst: int) -> None:
+        self.rate, self.burst = rate, float(burst)
+        self.tokens, self.t = float(burst), time.monotonic()
+        self.warned_at = -1e9
+
+    def take(self) -> bool:
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self.t) * self.rate)
+        self.t = now
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
 
 
 async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None:
     """Messages from a browser. Anything malformed is answered with an error; only a
     connection authenticated as operator or supervisor may send operator input."""
+    bucket = _Bucket(MESSAGES_PER_S, MESSAGE_BURST)
     while True:
         raw = await ws.receive_text()
+        if not bucket.take():
+            if bucket.t - bucket.warned_at >= 1.0:
+                bucket.warned_at = bucket.t
+                await ws.send_text(
+                    json.dumps({"type": "error", "detail": "too many messages: dropped"})
+                )
+            continue
+        if len(raw) > MAX_MESSAGE_CHARS:
+            await ws.send_text(
+                json.dumps({"type": "error", "detail": f"message over {MAX_MESSAGE_CHARS} chars"})
+            )
+            continue
         try:
             msg = json.loads(raw)
             if not isinstance(msg, dict):
@@ -33,7 +76,7 @@ async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None
                 authed[0] = role is not None
                 await ws.send_text(json.dumps({"type": "auth", "ok": authed[0], "role": role}))
             elif kind == "ping":
-                await ws.send_text(json.dumps({"type": "pong", "t": msg.get("t")}))
+                await ws.send_text(json.dumps({"type": "pong", "t": json_safe(msg.get("t"))}))
             elif kind == "operator_input":
                 if not authed[0]:
                     await ws.send_text(
@@ -51,8 +94,12 @@ async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None
         except ValidationError as exc:
             detail = describe_validation_errors(exc.errors(include_url=False))
             await ws.send_text(json.dumps({"type": "error", "detail": detail}, default=str))
+        except HTTPException as exc:  # a command's own check (app.server.errors.command)
+            await ws.send_text(json.dumps({"type": "error", "detail": json_safe(exc.detail)}))
+        except CoreUnavailable as exc:
+            await ws.send_text(json.dumps({"type": "error", "detail": json_safe(exc.reason)}))
         except (ValueError, TypeError) as exc:
-            await ws.send_text(json.dumps({"type": "error", "detail": str(exc)[:200]}))
+            await ws.send_text(json.dumps({"type": "error", "detail": json_safe(str(exc))}))
 
 
 @router.websocket("/stream")

@@ -1,0 +1,242 @@
+"""The API's front door: what every request passes before any of it is read.
+
+An ASGI middleware (:class:`RequestGuard`, outermost after FastAPI's own error handling),
+so a request that will be refused costs the server a header check and nothing else --
+above all, never its body, which is what let a 300 MB unauthenticated upload delay a
+supervisor's e-stop by seconds (issue #12):
+
+- **writes** (POST/PUT/PATCH/DELETE under ``/api/``) must present a known token
+  (supervisor's or operator's; the route's dependency then checks which role it needs)
+  before the body is touched: 401 otherwise. A header that is not ASCII is a wrong
+  token, never a server error;
+- **token guesses**: a client address whose wrong tokens reach ``max_failures`` within
+  ``window_s`` is answered 429 at once (``Retry-After``) for the rest of the window --
+  no token compared, no connection held. A *missing* token is not a guess and is not
+  counted. The one exception is ``POST /api/estop`` with the *right* supervisor token:
+  the safe direction is never locked out, even when the guesser shares the
+  supervisor's address (all of loopback is one address);
+- **content type**: a write with a body must say it is JSON (``application/json`` or
+  ``+json``): 415 otherwise (FastAPI would otherwise hand the raw bytes to validation);
+- **WebSockets** (``/api/stream``): a browser's ``Origin`` must name the configured host
+  (any loopback name when that is loopback): 403 otherwise, so no other web page the
+  operator has open can drive or read the console (cross-site WebSocket hijacking).
+
+Body sizes are FastAPI's own limit (``max_body_size``: 64 KiB app-wide, more on the
+routes that need it), which answers 413 from the Content-Length before reading and caps
+a chunked body as it streams in.
+"""
+
+from __future__ import annotations
+
+import email.message
+import json
+import secrets
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from urllib.parse import urlsplit
+
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+ESTOP_PATH = "/api/estop"
+LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
+
+
+def bearer_token(raw: bytes | None) -> str | None:
+    """The token of an ``Authorization: Bearer <token>`` header (raw bytes), or None for
+    no header, another scheme, or bytes that are not ASCII (which no token we issue or
+    accept contains: :func:`token_problem`)."""
+    if not raw:
+        return None
+    try:
+        text = raw.decode("ascii")
+    except UnicodeDecodeError:
+        return None
+    if text[:7].lower() != "bearer ":
+        return None
+    return text[7:].strip() or None
+
+
+def token_problem(token: str) -> str | None:
+    """Why ``token`` cannot be a bearer token (it must travel in an HTTP header as
+    itself: visible ASCII, no spaces), or None when it can."""
+    if not token:
+        return "it is empty"
+    bad = sorted({c for c in token if not (0x21 <= ord(c) <= 0x7E)})
+    if bad:
+        shown = ", ".join(repr(c) for c in bad[:5])
+        return (
+            f"it contains {shown}: a token must be visible ASCII characters without "
+            "spaces, to travel in an HTTP Authorization header"
+        )
+    return None
+
+
+def tokens_match(presented: str | None, expected: str | None) -> bool:
+    """Constant-time comparison on bytes (``compare_digest`` refuses non-ASCII str)."""
+    if not presented or not expected:
+        return False
+    return secrets.compare_digest(
+        presented.encode("utf-8", "surrogatepass"), expected.encode("utf-8", "surrogatepass")
+    )
+
+
+@dataclass
+class GuessLimiter:
+    """Wrong tokens per client address: ``max_failures`` within ``window_s`` locks the
+    address out until the window ends. Used on the event loop thread only."""
+
+    max_failures: int = 10
+    window_s: float = 60.0
+    _failures: dict[str, list[float]] = field(default_factory=dict)
+    _max_clients: int = 4096  # bounded memory, whatever the number of addresses
+
+    def retry_after_s(self, client: str, now: float) -> float:
+        """Seconds the client is still locked out (0: not locked)."""
+        times = self._recent(client, now)
+        if len(times) < self.max_failures:
+            return 0.0
+        return max(0.0, times[0] + self.window_s - now)
+
+    def failed(self, client: str, now: float) -> None:
+        if client not in self._failures and len(self._failures) >= self._max_clients:
+            self._failures.pop(next(iter(self._failures)))
+        times = self._recent(client, now)
+        times.append(now)
+        del times[: max(0, len(times) - self.max_failures)]
+        self._failures[client] = times
+
+    def _recent(self, client: str, now: float) -> list[float]:
+        times = [t for t in self._failures.get(client, ()) if now - t < self.window_s]
+        if times:
+            self._failures[client] = times
+        else:
+            self._failures.pop(client, None)
+        return times
+
+
+def origin_allowed(origin: str | None, configured_host: str, host_header: str | None) -> bool:
+    """A WebSocket's ``Origin`` is allowed when absent (not a browser), or when its host
+    is the configured host (any loopback name for a loopback host; for a wildcard bind,
+    the host the request was sent to)."""
+    if origin is None:
+        return True
+    try:
+        origin_host = urlsplit(origin).hostname
+    except ValueError:
+        return False
+    if not origin_host:
+        return False
+    if configured_host in LOOPBACK_NAMES or configured_host.startswith("127."):
+        return origin_host in LOOPBACK_NAMES or origin_host.startswith("127.")
+    if configured_host in ("0.0.0.0", "::", ""):
+        if not host_header:
+            return False
+        try:
+            return origin_host == urlsplit(f"//{host_header}").hostname
+        except ValueError:
+            return False
+    return origin_host == configured_host.strip("[]").lower()
+
+
+def _is_json(content_type: str) -> bool:
+    msg = email.message.Message()
+    msg["content-type"] = content_type
+    if msg.get_content_maintype() != "application":
+        return False
+    sub = msg.get_content_subtype()
+    return sub == "json" or sub.endswith("+json")
+
+
+async def _answer(send: Send, status: int, detail: str, headers: Iterable = ()) -> None:
+    body = json.dumps({"detail": detail}).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(body)).encode()),
+                (b"connection", b"close"),  # the unread body, if any, is not waited for
+                *headers,
+            ],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})
+
+
+class RequestGuard:
+    """ASGI middleware: the checks of this module's docstring, in that order."""
+
+    def __init__(
+        self,
+        app: ASGIApp,
+        *,
+        token: str,
+        operator_token: str | None,
+        host: str = "127.0.0.1",
+        limiter: GuessLimiter | None = None,
+    ) -> None:
+        self.app = app
+        self.token = token
+        self.operator_token = operator_token
+        self.host = host
+        self.limiter = limiter if limiter is not None else GuessLimiter()
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "websocket":
+            headers = dict(scope.get("headers") or ())
+            origin = _latin1(headers.get(b"origin"))
+            if not origin_allowed(origin, self.host, _latin1(headers.get(b"host"))):
+                await send({"type": "websocket.close", "code": 1008, "reason": "origin"})
+                return
+        elif scope["type"] == "http" and scope["method"] in WRITE_METHODS:
+            refused = self._refusal(scope)
+            if refused is not None:
+                await _answer(send, *refused)
+                return
+        await self.app(scope, receive, send)
+
+    def _refusal(self, scope: Scope) -> tuple | None:
+        if not scope["path"].startswith("/api/"):
+            return None
+        headers: dict[bytes, bytes] = {}
+        for k, v in scope.get("headers") or ():
+            headers.setdefault(k, v)
+        client = scope["client"][0] if scope.get("client") else "?"
+        now = time.monotonic()
+        presented = bearer_token(headers.get(b"authorization"))
+        has_header = b"authorization" in headers
+        is_supervisor = tokens_match(presented, self.token)
+        is_estop = scope["path"] == ESTOP_PATH and scope["method"] == "POST"
+        wait_s = self.limiter.retry_after_s(client, now)
+        if has_header and wait_s > 0 and not (is_estop and is_supervisor):
+            return (
+                429,
+                f"too many wrong tokens from {client}: try again in {wait_s:.0f} s",
+                [(b"retry-after", str(max(1, round(wait_s))).encode())],
+            )
+        if not (is_supervisor or tokens_match(presented, self.operator_token)):
+            if has_header:
+                self.limiter.failed(client, now)
+            return (
+                401,
+                "token required: send 'Authorization: Bearer <token>'",
+                [(b"www-authenticate", b"Bearer")],
+            )
+        content_type = _latin1(headers.get(b"content-type"))
+        if _has_body(headers) and not (content_type and _is_json(content_type)):
+            return (415, "the body must be JSON: send 'Content-Type: application/json'")
+        return None
+
+
+def _has_body(headers: dict[bytes, bytes]) -> bool:
+    if b"transfer-encoding" in headers:
+        return True
+    length = headers.get(b"content-length")
+    return length is not None and length.strip() not in (b"0", b"")
+
+
+def _latin1(raw: bytes | None) -> str | None:
+    return None if raw is None else raw.decode("latin-1")
