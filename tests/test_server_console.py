@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import inspect
 import os
 import signal
 import socket
@@ -70,10 +71,15 @@ class _Handle:
     on_click = on_upload = on_update
 
     def user_sets(self, value, client):
-        """What viser does when a browser changes the control."""
+        """What viser does when a browser changes the control (a coroutine callback is
+        awaited, on viser's loop; a plain one runs in viser's thread pool)."""
         self.value = value
         for cb in self.cbs:
-            cb(SimpleNamespace(client=client, target=self))
+            ev = SimpleNamespace(client=client, target=self)
+            if inspect.iscoroutinefunction(cb):
+                asyncio.run(cb(ev))
+            else:
+                cb(ev)
 
 
 class _Gui:
@@ -441,3 +447,22 @@ def test_preset_menu_sends_the_paper_set(panel):
     a, b = (c.update for c in rt.sent)
     assert (a.task, a.bottom_radius_m, a.height_m, a.wall_angle_deg) == ("cutting", 0.05, 0.05, 30)
     assert (b.task, b.bottom_radius_m, b.height_m, b.wall_angle_deg) == (None, 0.03, 0.1, 60)
+
+
+def test_a_gui_flood_is_rate_limited_but_the_estop_is_not(recorded_runtime):
+    """An observer's crafted flood (issue #12: 3-8 k messages/s) costs a bounded number
+    of jobs; the supervisor's E-STOP after it is not dropped."""
+    rt = recorded_runtime
+    client = SimpleNamespace(client_id=8, gui=_Gui())
+    posted = []  # what reaches the GUI thread
+    p = ClientPanel(client, runtime=rt, token="sekret", history=History(), post=posted.append)
+    h = client.gui.by_label
+    slider = h["S bottom radius (cm)"]
+    for i in range(2000):
+        slider.user_sets(3.0 + (i % 2) * 0.5, client)
+    assert 0 < len(posted) <= 200, len(posted)  # the burst, plus a little refill
+    p.set_supervisor(True)
+    for _ in range(2000):
+        h["Start trial"].user_sets(True, client)
+    h["E-STOP"].user_sets(True, client)
+    assert isinstance(rt.sent[-1], EStop)

@@ -204,6 +204,7 @@ class Console:
             log_level="warning",
             lifespan="on",
             ws_ping_interval=None,
+            ws_max_size=64 * 1024,  # what /api/stream accepts; a bigger frame closes it
         )
         self._uvicorn = uvicorn.Server(config)
         t = threading.Thread(target=self._uvicorn.run, name="console-api", daemon=True)

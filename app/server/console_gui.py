@@ -8,6 +8,10 @@ state. Controls show the parameters as *set*; the status shows what is *rendered
 
 viser runs GUI callbacks in its thread pool; a panel's callbacks only ``post`` their
 work to the thread that owns the GUI (viser's loop, see :mod:`app.server.viser_dispatch`).
+Each browser's GUI events are rate-limited (:data:`GUI_EVENTS_PER_S`; beyond it they are
+dropped), so an observer's flood cannot queue work for every panel. The E-STOP button
+is the exception to both: its callback is a coroutine, which viser runs on its loop at
+once, and it submits the e-stop itself -- no thread pool, no queue, no limit.
 """
 
 from __future__ import annotations
@@ -38,7 +42,11 @@ from app.runtime.api import (
     TunableParams,
 )
 from app.server.intent_panel import IntentModelPanel
+from app.server.rate_limit import TokenBucket
 from app.server.telemetry import plain_fault
+
+GUI_EVENTS_PER_S = 30.0  # a person drags a slider at the display's rate at most
+GUI_EVENT_BURST = 60
 
 
 @dataclass(frozen=True)
@@ -219,6 +227,7 @@ class ClientPanel:
         self._sliders: dict[str, tuple[SliderSpec, object]] = {}
         self._last_params = runtime.params()
         self._schema = runtime.param_schema()
+        self._events = TokenBucket(GUI_EVENTS_PER_S, GUI_EVENT_BURST)
         self._build()
 
     # ---- build ----------------------------------------------------------------------
@@ -238,11 +247,9 @@ class ClientPanel:
             self.estop_trial = gui.add_dropdown(
                 "e-stop then", ("pause trial", "abort trial"), initial_value="pause trial"
             )
-            self._button(
-                "E-STOP",
-                lambda who: EStop(who=who, trial=self.estop_trial.value.split()[0]),
-                color="red",
-            )
+            self.estop_button = b = gui.add_button("E-STOP", disabled=True, color="red")
+            b.on_click(self._estop_clicked)
+            self._inputs.append(b)
             self._button("Re-arm (trial resumes)", lambda who: Rearm(who=who), color="green")
             self._button(
                 "Re-arm and restart the trial", lambda who: Rearm(who=who, trial="restart")
@@ -351,8 +358,20 @@ class ClientPanel:
             )
 
     def _cb(self, fn: Callable[[object], None]) -> Callable[[object], None]:
-        """A viser callback that hands its work to the GUI's own thread."""
-        return lambda ev: self._post(lambda: fn(ev))
+        """A viser callback that hands its work to the GUI's own thread (dropped when this
+        browser is over its rate of GUI events)."""
+
+        def callback(ev) -> None:
+            if self._events.take():
+                self._post(lambda: fn(ev))
+
+        return callback
+
+    async def _estop_clicked(self, ev) -> None:
+        # a coroutine: viser awaits it on its loop, never queued behind the thread pool
+        if self.supervisor:
+            trial = self.estop_trial.value.split()[0]
+            self._rt.submit(EStop(who=self._who(), trial=trial))
 
     def _button(self, label: str, make, color: str | None = None):
         b = self.client.gui.add_button(label, disabled=True, color=color)

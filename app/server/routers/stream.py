@@ -2,7 +2,7 @@
 gaze moves); ``auth``, ``ping`` and ``operator_input`` messages in.
 
 Messages in are rate-limited per connection (:data:`MESSAGES_PER_S`, bursts of
-:data:`MESSAGE_BURST`): beyond that they are dropped, with one error a second saying so,
+:data:`MESSAGE_BURST`): beyond that they are dropped, with an error now and then saying so,
 so one browser cannot flood the core's queue or the server's loop. Each message is at
 most :data:`MAX_MESSAGE_CHARS` long. The Origin is checked before the connection is
 accepted (:mod:`app.server.guard`)."""
@@ -12,7 +12,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import time
 
 from fastapi import APIRouter, HTTPException, WebSocket
 from pydantic import ValidationError
@@ -21,6 +20,7 @@ from starlette.websockets import WebSocketDisconnect
 from app.runtime.api import CoreUnavailable
 from app.server.auth import ApiState, role_of
 from app.server.errors import describe_validation_errors, json_safe
+from app.server.rate_limit import TokenBucket
 from app.server.routers.operator import OperatorInputBody
 
 router = APIRouter(prefix="/api", tags=["stream"])
@@ -30,33 +30,16 @@ MESSAGE_BURST = 250
 MAX_MESSAGE_CHARS = 4096
 
 
-class _Bucket:
-    """A token bucket: ``take()`` is False once the rate is spent."""
-
-    def __init__(self, rate: float, burst: int) -> None:
-        self.rate, self.burst = rate, float(burst)
-        self.tokens, self.t = float(burst), time.monotonic()
-        self.warned_at = -1e9
-
-    def take(self) -> bool:
-        now = time.monotonic()
-        self.tokens = min(self.burst, self.tokens + (now - self.t) * self.rate)
-        self.t = now
-        if self.tokens < 1.0:
-            return False
-        self.tokens -= 1.0
-        return True
-
-
 async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None:
     """Messages from a browser. Anything malformed is answered with an error; only a
     connection authenticated as operator or supervisor may send operator input."""
-    bucket = _Bucket(MESSAGES_PER_S, MESSAGE_BURST)
+    bucket = TokenBucket(MESSAGES_PER_S, MESSAGE_BURST)
+    warned_at_drops = 0
     while True:
         raw = await ws.receive_text()
         if not bucket.take():
-            if bucket.t - bucket.warned_at >= 1.0:
-                bucket.warned_at = bucket.t
+            if bucket.dropped >= warned_at_drops:  # one error per MESSAGES_PER_S dropped
+                warned_at_drops = bucket.dropped + int(MESSAGES_PER_S)
                 await ws.send_text(
                     json.dumps({"type": "error", "detail": "too many messages: dropped"})
                 )

@@ -1,0 +1,33 @@
+"""A token bucket: at most ``rate_per_s`` events a second on average, bursts of
+``burst``. Shared by the telemetry WebSocket (messages in per connection) and the
+console's panels (GUI events per browser), so no one client can flood the core's queue
+or the server's loop (issue #12). Thread-safe (viser runs GUI callbacks in a pool)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+
+class TokenBucket:
+    def __init__(self, rate_per_s: float, burst: int) -> None:
+        if rate_per_s <= 0 or burst < 1:
+            raise ValueError(f"rate_per_s and burst must be positive: {rate_per_s}, {burst}")
+        self.rate_per_s = float(rate_per_s)
+        self.burst = float(burst)
+        self._tokens = float(burst)
+        self._t = time.monotonic()
+        self._lock = threading.Lock()
+        self.dropped = 0
+
+    def take(self) -> bool:
+        """True: the event may go on; False: over the rate, drop it (counted)."""
+        with self._lock:
+            now = time.monotonic()
+            self._tokens = min(self.burst, self._tokens + (now - self._t) * self.rate_per_s)
+            self._t = now
+            if self._tokens < 1.0:
+                self.dropped += 1
+                return False
+            self._tokens -= 1.0
+            return True
