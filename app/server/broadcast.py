@@ -55,7 +55,8 @@ class TelemetryBroadcaster:
     the console's poller pokes on every new snapshot) or every ``poll_s`` otherwise, and
     publishes when the snapshot changed and either the gaze moved (at once, at most
     every ``min_period_s``: the gaze marker is what a person watches) or ``max_period_s``
-    passed (the ~30 Hz telemetry rate).
+    passed (the ~30 Hz telemetry rate). With no client waiting it serialises nothing:
+    the event loop it shares with the e-stop and the status endpoint stays free.
     """
 
     def __init__(
@@ -74,6 +75,7 @@ class TelemetryBroadcaster:
         self.version = 0
         self.text = "{}"
         self._cond = asyncio.Condition()
+        self._waiting = 0  # clients inside wait_newer (on the loop thread only)
         self._wake = asyncio.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._task: asyncio.Task | None = None
@@ -109,7 +111,7 @@ class TelemetryBroadcaster:
             except Exception:  # a dying runtime must not kill the stream task
                 continue
             now = time.monotonic()
-            if snap is last_snap:
+            if snap is last_snap or self._waiting == 0:
                 continue
             due = now - last_sent >= self._max
             gaze_moved = snap.gaze_px != last_gaze and now - last_sent >= self._min
@@ -126,6 +128,11 @@ class TelemetryBroadcaster:
                 self._cond.notify_all()
 
     async def wait_newer(self, version: int) -> tuple[int, str]:
-        async with self._cond:
-            await self._cond.wait_for(lambda: self.version > version)
-            return self.version, self.text
+        self._waiting += 1
+        self._wake.set()  # a first client gets a frame now, not after a poll
+        try:
+            async with self._cond:
+                await self._cond.wait_for(lambda: self.version > version)
+                return self.version, self.text
+        finally:
+            self._waiting -= 1
