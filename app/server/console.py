@@ -36,6 +36,7 @@ import numpy as np  # noqa: E402
 
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
 from app.server.guard import token_problem  # noqa: E402
+from app.server.viser_origin import viser_origin_ok  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -66,11 +67,8 @@ class ConsoleConfig:
                 f"host {self.host!r} is not a loopback address: binding it requires a "
                 "supervisor token (--token)"
             )
-        for name in ("token", "operator_token"):
-            value = getattr(self, name)
-            problem = None if value is None else token_problem(value)
-            if problem is not None:
-                flag = "--" + name.replace("_", "-")
+        for flag, value in (("--token", self.token), ("--operator-token", self.operator_token)):
+            if value is not None and (problem := token_problem(value)):
                 raise ValueError(f"{flag} refused: {problem}")
         for name in ("viser_port", "api_port"):
             port = getattr(self, name)
@@ -281,7 +279,8 @@ class Console:
 
     def _client_connected(self, client) -> None:
         # viser calls this in its thread pool: the panel is built on the loop thread
-        self.dispatch.post(lambda: self._add_panel(client))
+        if viser_origin_ok(self.viser_server, client.client_id, self.config.host):
+            self.dispatch.post(lambda: self._add_panel(client))
 
     def _add_panel(self, client) -> None:
         from app.server.console_gui import ClientPanel
