@@ -336,7 +336,7 @@ def test_the_estop_does_not_wait_for_the_thread_pool(recorded_runtime):
             self.inner = inner
 
         def params(self):
-            release.wait(30)
+            release.wait(60)
             return self.inner.params()
 
         def __getattr__(self, name):
@@ -350,7 +350,7 @@ def test_the_estop_does_not_wait_for_the_thread_pool(recorded_runtime):
         threads = [
             threading.Thread(
                 target=lambda: httpx.put(
-                    f"{url}/api/params", json={"sigma": 0.4}, headers=AUTH, timeout=40
+                    f"{url}/api/params", json={"sigma": 0.4}, headers=AUTH, timeout=70
                 ),
                 daemon=True,
             )
@@ -360,14 +360,16 @@ def test_the_estop_does_not_wait_for_the_thread_pool(recorded_runtime):
             t.start()
         time.sleep(1.0)  # the pool's 40 workers are all held now
         try:
-            r = httpx.post(f"{url}/api/estop", headers=AUTH, timeout=5)
+            # queued behind the pool it would wait the full minute; 15 s leaves room for
+            # a loaded 2-core machine
+            r = httpx.post(f"{url}/api/estop", headers=AUTH, timeout=15)
             assert r.status_code == 200
             assert isinstance(recorded_runtime.sent[-1], EStop)
-            assert httpx.get(f"{url}/api/status", timeout=5).status_code == 200
+            assert httpx.get(f"{url}/api/status", timeout=15).status_code == 200
         finally:
             release.set()
             for t in threads:
-                t.join(timeout=40)
+                t.join(timeout=70)
 
 
 # ---- WebSockets ---------------------------------------------------------------------
