@@ -44,16 +44,6 @@ EStopTrialAction = Literal["pause", "abort"]
 RearmTrialAction = Literal["resume", "restart"]
 
 
-class CoreUnavailable(RuntimeError):
-    """:meth:`RuntimeHandle.submit` when the core is not running (it died, or is being
-    restarted): nothing was queued. ``reason`` says why, in words (the API answers 503
-    with it)."""
-
-    def __init__(self, reason: str) -> None:
-        self.reason = str(reason)
-        super().__init__(self.reason)
-
-
 # ---- commands (console -> core), applied at a tick boundary -------------------------
 #
 # Every command checks its own fields when it is made (``__post_init__``: a ValueError

@@ -368,12 +368,7 @@ class ClientPanel:
     def _cb(self, fn: Callable[[object], None]) -> Callable[[object], None]:
         """A viser callback that hands its work to the GUI's own thread (dropped when this
         browser is over its rate of GUI events)."""
-
-        def callback(ev) -> None:
-            if self._events.take():
-                self._post(lambda: fn(ev))
-
-        return callback
+        return lambda ev: self._post(lambda: fn(ev)) if self._events.take() else None
 
     async def _estop_clicked(self, ev) -> None:
         # a coroutine: viser awaits it on its loop, never queued behind the thread pool
