@@ -35,6 +35,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
+from app.server.guard import token_problem  # noqa: E402
+from app.server.viser_origin import viser_origin_ok  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +67,9 @@ class ConsoleConfig:
                 f"host {self.host!r} is not a loopback address: binding it requires a "
                 "supervisor token (--token)"
             )
+        for flag, value in (("--token", self.token), ("--operator-token", self.operator_token)):
+            if value is not None and (problem := token_problem(value)):
+                raise ValueError(f"{flag} refused: {problem}")
         for name in ("viser_port", "api_port"):
             port = getattr(self, name)
             if not (0 <= port <= 65535):
@@ -187,6 +192,7 @@ class Console:
             camera=self.camera_frame,
             project=self._project,
             stream_poll_s=0.05,  # a fallback: the poller pokes on every new snapshot
+            host=self.config.host,
         )
         self._app = app
         config = uvicorn.Config(
@@ -196,6 +202,7 @@ class Console:
             log_level="warning",
             lifespan="on",
             ws_ping_interval=None,
+            ws_max_size=64 * 1024,  # what /api/stream accepts; a bigger frame closes it
         )
         self._uvicorn = uvicorn.Server(config)
         t = threading.Thread(target=self._uvicorn.run, name="console-api", daemon=True)
@@ -272,7 +279,8 @@ class Console:
 
     def _client_connected(self, client) -> None:
         # viser calls this in its thread pool: the panel is built on the loop thread
-        self.dispatch.post(lambda: self._add_panel(client))
+        if viser_origin_ok(self.viser_server, client.client_id, self.config.host):
+            self.dispatch.post(lambda: self._add_panel(client))
 
     def _add_panel(self, client) -> None:
         from app.server.console_gui import ClientPanel
