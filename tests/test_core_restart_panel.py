@@ -4,6 +4,7 @@ dead says so instead of raising. In-process runtime over fakes, a stand-in GUI."
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from types import SimpleNamespace
 
@@ -93,3 +94,30 @@ def test_the_demo_loop_survives_a_core_that_died_since_its_snapshot():
     rt = DiesOnSubmit(core.snapshot())  # idle, no e-stop: the loop starts a trial
     TrialLoop(rt).poll()
     assert rt.tries == 1
+
+
+def test_the_demo_loop_seeds_wrap_inside_the_seed_range():
+    from app.runtime.api import SEED_LIMIT, StartTrial
+    from app.system.demo_loop import TrialLoop
+
+    class Records:
+        def __init__(self, snap):
+            self.snap, self.sent = snap, []
+
+        def snapshot(self):
+            return self.snap
+
+        def submit(self, cmd):
+            self.sent.append(cmd)
+
+    clock = DyingClock()
+    core = Core(make_fake_devices(clock), assist=FakeAssist(), gaze_pipeline=FakeGazePipeline())
+    # a trial of the last valid seed ended: the next trial's seed wraps to 0
+    rt = Records(dataclasses.replace(core.snapshot(), trial_state="succeeded"))
+    loop = TrialLoop(rt, pause_s=0.0, first_seed=SEED_LIMIT - 2)
+    loop.poll()  # the end is seen
+    loop.poll()  # the pause is over: seed SEED_LIMIT - 1
+    loop.poll()
+    loop.poll()  # and the next one
+    seeds = [c.seed for c in rt.sent if isinstance(c, StartTrial)]
+    assert seeds == [SEED_LIMIT - 1, 0]

@@ -374,7 +374,10 @@ class ClientPanel:
         # a coroutine: viser awaits it on its loop, never queued behind the thread pool
         if self.supervisor:
             trial = self.estop_trial.value.split()[0]
-            self._rt.submit(EStop(who=self._who(), trial=trial))
+            try:
+                self._rt.submit(EStop(who=self._who(), trial=trial))
+            except CoreUnavailable as exc:  # a dead core renders no force already
+                self.login_msg.content = f"**not sent**: {exc.reason}"
 
     def _button(self, label: str, make, color: str | None = None):
         b = self.client.gui.add_button(label, disabled=True, color=color)

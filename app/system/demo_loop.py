@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 import time
 
-from app.runtime.api import CoreUnavailable, StartTrial
+from app.runtime.api import SEED_LIMIT, CoreUnavailable, StartTrial
 
 
 class TrialLoop:
@@ -23,12 +23,12 @@ class TrialLoop:
         self._pause_s = pause_s
         self._ended_at: float | None = None
         self._started_once = False
-        self._next_seed = None if first_seed is None else first_seed + 1
+        self._next_seed = None if first_seed is None else (first_seed + 1) % SEED_LIMIT
 
     def _next_trial_seed(self) -> int | None:
         seed = self._next_seed
         if seed is not None:
-            self._next_seed = seed + 1
+            self._next_seed = (seed + 1) % SEED_LIMIT  # seeds stay in 0..2**31-1
         return seed
 
     def poll(self) -> None:
