@@ -7,6 +7,8 @@ import argparse
 import importlib
 import sys
 
+from app.config.logs import configure_logging
+
 # Each module has ``register(subparsers)`` adding its subcommands, each of which sets
 # ``func`` (called with the parsed args; returns an exit code).
 SUBCOMMAND_MODULES = (
@@ -24,6 +26,18 @@ def build_parser() -> argparse.ArgumentParser:
         prog="gazeguide",
         description="Gaze-guided haptic teleoperation: console, simulation and tools.",
     )
+    parser.add_argument(
+        "--log-level",
+        default=None,
+        choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+        help="log level (default INFO); logs go to stderr",
+    )
+    parser.add_argument(
+        "--log-file",
+        default=None,
+        metavar="PATH",
+        help="also append the logs of every gazeguide process to PATH (default: no file)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(name).register(sub)
@@ -33,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging(level=args.log_level, file=args.log_file, process="main")
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

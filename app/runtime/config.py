@@ -8,9 +8,10 @@ the controller's (``controller.intent.tracking_loss_s``); which devices run is t
 
 from __future__ import annotations
 
+import os
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from app.config.base import ConfigModel
 
@@ -21,9 +22,26 @@ class RecordingConfig(ConfigModel):
     ``--set runtime.recording.enabled=true``): a run without it writes no file."""
 
     enabled: bool = False
-    dir: str = "runs"  # the runs folder; relative paths are relative to the working directory
+    # the recordings root (the runs folder): absolute, or relative to the working
+    # directory and inside it; every study folder and trace lies inside it (a study is a
+    # folder name, never a path), and the recorder checks that again before writing
+    dir: str = Field("runs", min_length=1)
     flush_interval_s: float = Field(0.05, gt=0.0, le=0.1)  # crash window is <= this
     queue_max_batches: int = Field(256, ge=4, le=100_000)
+
+    @field_validator("dir")
+    @classmethod
+    def _inside_working_dir(cls, v: str) -> str:
+        if "\x00" in v:
+            raise ValueError("the recordings folder's path holds a NUL character")
+        if not os.path.isabs(v):
+            norm = os.path.normpath(v)
+            if norm == ".." or norm.startswith(".." + os.sep):
+                raise ValueError(
+                    f"recordings folder {v!r} leaves the working directory (it resolves to "
+                    f"{norm!r}): give a folder inside it, or an absolute path"
+                )
+        return v
 
 
 class RealtimeConfig(ConfigModel):

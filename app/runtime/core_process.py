@@ -1,7 +1,8 @@
 """The core process's side of :mod:`app.runtime.process`: build the devices and the
 core, ask for real-time priority, run the paced 1 kHz loop (sleep until ~0.3 ms before
 the tick, then spin), drain commands at tick edges, publish snapshots into shared
-memory, and report the loop's periods when stopped. Also the recorder process's main.
+memory, and report the loop's periods when stopped. (The recorder process's main is
+:mod:`app.runtime.recorder_process`.)
 
 Everything here runs in a child process started with ``spawn``; the parent's handle
 talks to it only through the queues, the status block and the snapshot block.
@@ -25,9 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from app.config.logs import configure_logging
 from app.runtime.api import LoopStats, TunableParams
 from app.runtime.config import RealtimeConfig, RuntimeConfig
-from app.runtime.recorder import BatchingSink, queue_sender, writer_loop
+from app.runtime.recorder import BatchingSink, queue_sender
 from app.runtime.shm import SnapshotWriter
 from app.runtime.sim_link import device_clock
 
@@ -127,7 +129,7 @@ def core_main(
 ) -> None:
     # Ctrl-C goes to the whole process group: the parent decides when the core stops.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    logging.basicConfig(level=logging.INFO, format="[core %(levelname)s] %(message)s")
+    configure_logging(process="core")
     status[PID] = os.getpid()
     parent_pid = os.getppid()
     granted, msg = try_realtime(cfg.realtime)
@@ -278,11 +280,3 @@ def core_main(
             summary["periods_s"] = periods.tobytes()
         with contextlib.suppress(Exception):
             result_q.put(summary, timeout=2.0)
-
-
-def recorder_main(rec_q, root: str, study: str) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped by a "close" message
-    with contextlib.suppress(OSError):
-        os.nice(5)  # below the core and the console
-    logging.basicConfig(level=logging.INFO, format="[recorder %(levelname)s] %(message)s")
-    writer_loop(rec_q, root, study)

@@ -33,6 +33,7 @@ import contextlib
 import dataclasses
 import logging
 import multiprocessing as mp
+import os
 import queue
 import threading
 import time
@@ -60,11 +61,16 @@ from app.runtime.api import (
     TunableParams,
 )
 from app.runtime.config import RuntimeConfig
-from app.runtime.core import Core
+from app.runtime.core import SCENE_RECORD_PERIOD_S, Core
 from app.runtime.params import ParamSchema, default_schema
+from app.runtime.recorder_process import RECORDER_SLOTS, RecorderWatch, recorder_main
 from app.runtime.shm import SnapshotReader, create_block
 
 log = logging.getLogger("app.runtime.process")
+
+NOT_RECORDING = {"alive": False, "recording": False, "dropped_rows": 0, "lag_s": 0.0, "pid": None}
+
+RECORDER_DEAD_FAULT = "recorder process died: trials from now on are NOT recorded"
 
 COMMAND_TYPES = (
     SetParams,
@@ -112,6 +118,7 @@ class RuntimeProcessHandle:
     _stop: Any
     _status: Any
     _rec_q: Any
+    _rec_watch: RecorderWatch | None = None
     _result_q: Any
     _params: TunableParams
     _schema: ParamSchema
@@ -142,7 +149,18 @@ class RuntimeProcessHandle:
     @property
     def recorder_alive(self) -> bool:
         """Whether the recorder process is running (False when not recording)."""
-        return self._rec_proc is not None and self._rec_proc.is_alive()
+        return self._rec_watch is not None and self._rec_watch.alive
+
+    @property
+    def recorder_pid(self) -> int | None:
+        return None if self._rec_proc is None else self._rec_proc.pid
+
+    def recorder_health(self, core_t_s: float | None = None) -> dict[str, Any]:
+        """``Snapshot.extra["recorder"]``: ``alive``, ``recording``, ``dropped_rows``,
+        ``lag_s``, ``pid`` (see :class:`~app.runtime.recorder_process.RecorderWatch`)."""
+        if self._rec_watch is None:
+            return dict(NOT_RECORDING)
+        return self._rec_watch.health(core_t_s)
 
     @property
     def shm_name(self) -> str:
@@ -162,6 +180,15 @@ class RuntimeProcessHandle:
         self._status[core_process.RESET] += 1
 
     def snapshot(self) -> Snapshot:
+        snap = self._core_snapshot()
+        extra = dict(snap.extra or {})
+        health = extra["recorder"] = self.recorder_health(snap.t_s)
+        faults = snap.faults
+        if self._rec_watch is not None and not health["alive"] and not self._closed:
+            faults = (*faults, RECORDER_DEAD_FAULT)
+        return dataclasses.replace(snap, extra=extra, faults=faults)
+
+    def _core_snapshot(self) -> Snapshot:
         with self._lock:
             snap = self._reader.read() if not self._closed else self._last
             if snap is None:
@@ -226,6 +253,8 @@ class RuntimeProcessHandle:
             with contextlib.suppress(Exception):
                 self._last = self._reader.read()
             self._closed = True
+        if self._rec_watch is not None:
+            self._rec_watch.stop()
         self._stop.value = 1
         report = None
         end = time.monotonic() + timeout_s
@@ -324,13 +353,29 @@ def start_runtime(
     h._rec_proc = None
     if record:
         root = recording_dir or cfg.recording.dir
+        health = ctx.RawArray("d", RECORDER_SLOTS)
+        rates_hz = {
+            "haptic": cfg.haptic_rate_hz,
+            "robot": cfg.robot_rate_hz,
+            "gaze": cfg.gaze_rate_hz,  # None: judged by its own spacing (the tracker's rate)
+            "scene": 1.0 / SCENE_RECORD_PERIOD_S,
+        }
         h._rec_proc = ctx.Process(
-            target=core_process.recorder_main,
-            args=(h._rec_q, root, study),
+            target=recorder_main,
+            args=(h._rec_q, health, root, study, rates_hz, os.getpid()),
             name="gazeguide-recorder",
         )
         h._rec_proc.daemon = True
         h._rec_proc.start()
+        h._rec_watch = RecorderWatch(
+            h._rec_proc,
+            h._rec_q,
+            health,
+            root=root,
+            study=study,
+            snapshot=h._core_snapshot,
+            core_alive=lambda: h.core_alive,
+        )
     h._proc = ctx.Process(
         target=core_process.core_main,
         args=(
@@ -366,4 +411,6 @@ def start_runtime(
             raise TimeoutError(f"core process not ready within {start_timeout_s} s")
         time.sleep(0.01)
     h._last = h._reader.read()
+    if h._rec_watch is not None:
+        h._rec_watch.start()
     return h

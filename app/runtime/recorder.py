@@ -26,7 +26,6 @@ from __future__ import annotations
 import json
 import logging
 import queue
-import sqlite3
 import threading
 import time
 from collections import deque
@@ -34,43 +33,32 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import pyarrow as pa
-import pyarrow.ipc as ipc
+from app.runtime.recording_loss import StreamLoss, StreamLossTracker
+from app.runtime.study_index import LOSS_STREAMS, StudyIndex, study_dir, trace_dir_name, utc_now_iso
+from app.runtime.trace_files import (
+    SCHEMAS,
+    STREAMS,
+    TraceStream,
+    last_trial_number,
+    read_stream,
+    read_trial,
+    to_parquet,
+    warm_up,
+)
 
-from app.runtime.columns import GAZE_COLUMNS, HAPTIC_COLUMNS, ROBOT_COLUMNS
-from app.runtime.study_index import StudyIndex, study_dir, trace_dir_name, utc_now_iso
+__all__ = [
+    "BatchingSink",
+    "RecordingWriter",
+    "ThreadRecorder",
+    "last_trial_number",
+    "queue_sender",
+    "read_stream",
+    "read_trial",
+    "to_parquet",
+    "writer_loop",
+]
 
 log = logging.getLogger("app.runtime.recorder")
-
-_BOOL = {"hold", "button_close", "valid", "fixating", "gripper_cmd_closed", "gripper_closed"}
-_BOOL |= {"holding"}
-_STR = {"mode", "kind", "who", "detail"}
-_LIST = {"qpos"}
-EVENT_COLUMNS = ("t_s", "kind", "who", "detail")
-SCENE_COLUMNS = ("t_s", "qpos")  # the simulation's joint state (arm, ball, strip), ~30 Hz
-STREAMS: dict[str, tuple[str, ...]] = {
-    "haptic": HAPTIC_COLUMNS,
-    "gaze": GAZE_COLUMNS,
-    "robot": ROBOT_COLUMNS,
-    "scene": SCENE_COLUMNS,
-    "events": EVENT_COLUMNS,
-}
-
-
-def _schema(columns: tuple[str, ...]) -> pa.Schema:
-    def typ(c: str) -> pa.DataType:
-        if c in _BOOL:
-            return pa.bool_()
-        if c in _STR:
-            return pa.string()
-        if c in _LIST:
-            return pa.list_(pa.float64())
-        return pa.float64()
-
-    return pa.schema([(c, typ(c)) for c in columns])
-
-
-SCHEMAS = {k: _schema(v) for k, v in STREAMS.items()}
 
 
 # ---- core side ------------------------------------------------------------------------
@@ -83,12 +71,18 @@ class BatchingSink:
     Row batches are dropped (and counted) when the writer is behind; control messages
     (trial start/close, events) are never dropped: they wait, in order, in a small
     backlog that is retried on every poll, and row batches are not sent past them.
+
+    Every row handed on gets a sequence number per stream (``("rows", stream, rows,
+    first_seq)``; a dropped batch's numbers are used up too), and trial start and close
+    carry the counters (``seqs``): the writer finds any missing row from the numbers
+    alone (:mod:`app.runtime.recording_loss`), whatever this side counted.
     """
 
     def __init__(self, send: Callable[[tuple], bool], *, flush_interval_s: float = 0.05):
         self._send = send
         self._interval = flush_interval_s
         self._buf: dict[str, list] = {k: [] for k in STREAMS}
+        self._seq: dict[str, int] = dict.fromkeys(STREAMS, 0)  # rows handed on (or dropped)
         self._last_flush_s: float | None = None
         self._backlog: deque = deque()
         self.dropped_batches = 0
@@ -114,11 +108,12 @@ class BatchingSink:
 
     def trial_started(self, t_s: float, trial_number: int, info: dict) -> None:
         self.flush()  # rows before the start belong to no trial
-        self._control(("trial_start", t_s, trial_number, json.dumps(info, default=str)))
+        info_json = json.dumps(info, default=str)
+        self._control(("trial_start", t_s, trial_number, info_json, dict(self._seq)))
 
     def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None:
         self.flush()
-        self._control(("trial_close", t_s, trial_number, outcome))
+        self._control(("trial_close", t_s, trial_number, outcome, dict(self._seq)))
 
     def poll(self, now_s: float) -> None:
         if self._last_flush_s is None:
@@ -132,15 +127,20 @@ class BatchingSink:
         for name, rows in self._buf.items():
             if rows:
                 self._buf[name] = []
+                msg = ("rows", name, rows, self._seq[name])
+                self._seq[name] += len(rows)
                 if self._backlog:
                     # a control message is waiting: keep order, keep the rows with it
-                    self._backlog.append(("rows", name, rows))
-                elif self._send(("rows", name, rows)):
+                    self._backlog.append(msg)
+                elif self._send(msg):
                     self.sent_batches += 1
                 else:
-                    self.dropped_batches += 1
-                    self.dropped_rows += len(rows)
-                    self.dropped_rows_by_stream[name] += len(rows)
+                    self._count_dropped(msg)
+
+    def _count_dropped(self, msg: tuple) -> None:
+        self.dropped_batches += 1
+        self.dropped_rows += len(msg[2])
+        self.dropped_rows_by_stream[msg[1]] += len(msg[2])
 
     def drain(self, timeout_s: float = 2.0) -> bool:
         """Flush and wait (up to ``timeout_s``) until the backlog is taken; for shutdown,
@@ -165,8 +165,12 @@ class BatchingSink:
         while b:
             if not self._send(b[0]):
                 if len(b) > 10_000:  # writer gone for good: shed rows, never controls
-                    kept = deque(m for m in b if m[0] != "rows")
-                    self.dropped_batches += len(b) - len(kept)
+                    kept = deque()
+                    for m in b:
+                        if m[0] == "rows":
+                            self._count_dropped(m)
+                        else:
+                            kept.append(m)
                     self._backlog = b = kept
                 return
             b.popleft()
@@ -202,23 +206,6 @@ def _blocking_sender(q: Any, timeout_s: float = 30.0) -> Callable[[tuple], bool]
 # ---- writer side ----------------------------------------------------------------------
 
 
-class _Stream:
-    def __init__(self, path: Path, schema: pa.Schema) -> None:
-        self.path = path
-        self.schema = schema
-        self.file = pa.OSFile(str(path), "wb")  # unbuffered: each batch reaches the OS
-        self.writer = ipc.new_stream(self.file, schema)
-
-    def write(self, rows: list[tuple]) -> None:
-        cols = list(zip(*rows, strict=True))
-        arrays = [pa.array(c, type=f.type) for c, f in zip(cols, self.schema, strict=True)]
-        self.writer.write_batch(pa.record_batch(arrays, schema=self.schema))
-
-    def close(self) -> None:
-        self.writer.close()
-        self.file.close()
-
-
 class RecordingWriter:
     """Applies BatchingSink messages to trace files and the study's index. Not
     thread-safe: one owner.
@@ -231,6 +218,14 @@ class RecordingWriter:
     other trial (the demo, a live session) gets a new row from its start info:
     ``participant`` (default ``"live"``), the task, assistance and intent adjustment of
     its parameters, ``seed``, ``simulated``.
+
+    Loss: each trial's rows are checked against the sink's sequence numbers and the
+    streams' nominal rates (``rates_hz``, per stream; a stream without one is judged by
+    its own median spacing). A trial missing anything is not ``complete``; its row gets
+    ``<stream>_rows_missing`` / ``<stream>_seconds_missing`` and ``recording_error``.
+    ``dropped_rows`` counts every row the numbers show missing, in trials or not;
+    ``last_t_s`` is the newest haptic row's time (the recorder's lag is the core's time
+    minus this).
     """
 
     def __init__(
@@ -241,27 +236,49 @@ class RecordingWriter:
         parquet: bool = True,
         index: bool = True,
         planned_trial_id: int | None = None,
+        rates_hz: dict[str, float | None] | None = None,
     ):
         self.root = Path(root)
         self.planned_trial_id = planned_trial_id
         self.study = study
         self.folder = study_dir(self.root, study)
+        inside = self.folder.resolve()
+        if inside == self.root.resolve() or not inside.is_relative_to(self.root.resolve()):
+            raise ValueError(f"study {study!r}: its folder {inside} is not inside {self.root}")
         self.parquet = parquet
+        self.rates_hz = dict(rates_hz or {})
         self.index = StudyIndex(self.folder, study=study) if index else None
+        warm_up()
         self._trial_id: int | None = None
         self._started_t_s: float | None = None
         self._attempts = 0
-        self._streams: dict[str, _Stream] = {}
+        self._streams: dict[str, TraceStream] = {}
+        self._loss: dict[str, StreamLossTracker] = {}
+        self._next_seq: dict[str, int] = {}
         self.trial_dir: Path | None = None
         self.rows_written = 0
+        self.dropped_rows = 0
+        self.last_t_s: float | None = None
+        self.last_trial_loss: dict[str, StreamLoss] | None = None
+        self.trials_lossy = 0
+
+    @property
+    def trial_open(self) -> bool:
+        return self._trial_id is not None
 
     def handle(self, msg: tuple) -> None:
         kind = msg[0]
         if kind == "rows":
-            _, name, rows = msg
+            _, name, rows, first_seq = msg
+            self._count_sequence(name, first_seq, len(rows))
+            if name == "haptic":
+                self.last_t_s = rows[-1][0]
             if self._trial_id is not None and name in self._streams:
                 self._streams[name].write(rows)
                 self.rows_written += len(rows)
+                tracker = self._loss.get(name)
+                if tracker is not None:
+                    tracker.add(first_seq, [r[0] for r in rows])
         elif kind == "event":
             _, t_s, ek, who, detail = msg
             if ek == "attempt" and self._trial_id is not None:
@@ -269,18 +286,33 @@ class RecordingWriter:
             if self.index is not None:
                 self.index.add_event(self._trial_id, t_s, ek, who, detail)
         elif kind == "trial_start":
-            _, t_s, number, info = msg
+            _, t_s, number, info, seqs = msg
             if self._trial_id is not None:
-                self._close_trial(None, None, complete=False)
-            self._open_trial(t_s, number, info)
+                self._close_trial(None, None, clean=False, error="a new trial started first")
+            self._open_trial(t_s, number, info, seqs)
         elif kind == "trial_close":
-            _, t_s, number, outcome = msg
+            _, t_s, number, outcome, seqs = msg
             if self._trial_id is not None:
-                self._close_trial(t_s, outcome, complete=True)
+                self._close_trial(t_s, outcome, clean=True, end_seqs=seqs, end_t=t_s)
+        elif kind == "core_died":
+            # from the parent: the core process is gone; what it ran after its last
+            # recorded row (up to its last snapshot, ``t_s``) is lost
+            _, t_s, reason = msg
+            if self._trial_id is not None:
+                self._close_trial(
+                    None, None, clean=False, end_t=t_s, error=f"core process died: {reason}"
+                )
+            self._next_seq.clear()  # a restarted core numbers its rows from 0 again
         else:
             raise ValueError(f"unknown recorder message {kind!r}")
 
-    def _open_trial(self, t_s: float, number: int, info: str) -> None:
+    def _count_sequence(self, name: str, first_seq: int, n: int) -> None:
+        expected = self._next_seq.get(name)
+        if expected is not None and first_seq > expected:
+            self.dropped_rows += first_seq - expected
+        self._next_seq[name] = first_seq + n
+
+    def _open_trial(self, t_s: float, number: int, info: str, seqs: dict[str, int]) -> None:
         data = json.loads(info)
         trial_id = data.get("trial_id", self.planned_trial_id)
         if trial_id is None:
@@ -316,22 +348,58 @@ class RecordingWriter:
                 started_at=utc_now_iso(),
                 # a planned trial run again: its earlier result goes with the new start
                 **dict.fromkeys(("outcome", "success", "time_s", "attempts"), None),
-                **dict.fromkeys(("failure_reason", "finished_at"), None),
+                **dict.fromkeys(("failure_reason", "finished_at", "recording_error"), None),
+                **{f"{s}_rows_missing": None for s in LOSS_STREAMS},
+                **{f"{s}_seconds_missing": None for s in LOSS_STREAMS},
                 trace_dir=rel,
                 trial_number=int(number),
                 started_t_s=t_s,
                 info=info,
+                recorded=1,
                 complete=0,
             )
         self.trial_dir = d
-        self._streams = {k: _Stream(d / f"{k}.arrows", SCHEMAS[k]) for k in STREAMS}
+        self._streams = {k: TraceStream(d / f"{k}.arrows", SCHEMAS[k]) for k in STREAMS}
+        self._loss = {
+            s: StreamLossTracker(seqs.get(s), self._period_s(s), start_t=t_s) for s in LOSS_STREAMS
+        }
 
-    def _close_trial(self, t_s: float | None, state: str | None, *, complete: bool) -> None:
+    def _period_s(self, stream: str) -> float | None:
+        rate = self.rates_hz.get(stream)
+        return 1.0 / rate if rate else None
+
+    def _close_trial(
+        self,
+        t_s: float | None,
+        state: str | None,
+        *,
+        clean: bool,
+        end_seqs: dict[str, int] | None = None,
+        end_t: float | None = None,
+        error: str | None = None,
+    ) -> None:
         for s in self._streams.values():
             s.close()
+        loss = {k: t.finish((end_seqs or {}).get(k), end_t) for k, t in self._loss.items()}
+        self.last_trial_loss = loss
+        lost = {k: v for k, v in loss.items() if v.rows_missing or v.seconds_missing}
+        if lost:
+            self.trials_lossy += 1
+            what = ", ".join(
+                f"{k} {v.rows_missing} rows ({v.seconds_missing:.3f} s)" for k, v in lost.items()
+            )
+            error = "; ".join(e for e in (error, f"recording lost {what}") if e)
+            log.warning("trial %s: %s", self._trial_id, error)
+        elif error:
+            log.warning("trial %s: %s", self._trial_id, error)
+        complete = clean and not lost
         if self.index is not None:
             cols: dict[str, Any] = {"closed_t_s": t_s, "complete": int(complete)}
-            if complete:
+            cols["recording_error"] = error
+            for k, v in loss.items():
+                cols[f"{k}_rows_missing"] = v.rows_missing
+                cols[f"{k}_seconds_missing"] = v.seconds_missing
+            if clean:
                 # a trial the runtime ran: its result is the runtime's (the supervisor's
                 # marks, the attempts counted); a headless runner writes its own (index off)
                 outcome = {"succeeded": "success", "failed": "failure"}.get(state, "aborted")
@@ -344,35 +412,30 @@ class RecordingWriter:
                     finished_at=utc_now_iso(),
                 )
             self.index.update_trial(self._trial_id, **cols)
-        if complete and self.parquet and self.trial_dir is not None:
+        if clean and self.parquet and self.trial_dir is not None:
             try:
                 to_parquet(self.trial_dir)
             except Exception as exc:  # noqa: BLE001 - the Arrow streams stay the record
                 log.warning("parquet conversion failed for %s: %r", self.trial_dir, exc)
-        self._streams, self._trial_id = {}, None
+        self._streams, self._loss, self._trial_id = {}, {}, None
 
     def close(self) -> None:
         """Close files; an open trial stays ``complete = 0`` (not closed cleanly)."""
         if self._trial_id is not None:
-            self._close_trial(None, None, complete=False)
+            self._close_trial(None, None, clean=False, error="recorder stopped mid-trial")
         if self.index is not None:
             self.index.close()
 
 
 def writer_loop(
     q: Any,
-    root: str,
-    study: str,
+    writer: RecordingWriter,
     stop: Callable[[], bool] | None = None,
-    *,
-    index: bool = True,
-    parquet: bool = True,
-    planned_trial_id: int | None = None,
+    after: Callable[[RecordingWriter], None] | None = None,
 ) -> None:
-    """Drain ``q`` into a RecordingWriter until a ``("close",)`` message."""
-    w = RecordingWriter(
-        root, study=study, index=index, parquet=parquet, planned_trial_id=planned_trial_id
-    )
+    """Drain ``q`` into ``writer`` until a ``("close",)`` message (or ``stop()``), then
+    close it; ``after(writer)`` runs after each message (the recorder process publishes
+    its health there)."""
     try:
         while True:
             try:
@@ -384,11 +447,13 @@ def writer_loop(
             if msg[0] == "close":
                 break
             try:
-                w.handle(msg)
+                writer.handle(msg)
             except Exception:  # noqa: BLE001 - keep recording the rest
                 log.exception("recorder failed on %r", msg[:2])
+            if after is not None:
+                after(writer)
     finally:
-        w.close()
+        writer.close()
 
 
 class ThreadRecorder:
@@ -396,8 +461,9 @@ class ThreadRecorder:
 
     Use ``recorder.sink`` as the Core's ``recorder=``; ``close()`` flushes and joins.
     ``lossless``: the sink waits for the writer instead of dropping a batch (for a
-    simulated clock, where waiting costs no real time); ``index``/``parquet``: see
-    :class:`RecordingWriter`."""
+    simulated clock, where waiting costs no real time); ``index``/``parquet``/
+    ``rates_hz``: see :class:`RecordingWriter` (``recorder.writer``, to read its loss
+    counts once closed)."""
 
     def __init__(
         self,
@@ -410,17 +476,22 @@ class ThreadRecorder:
         index: bool = True,
         parquet: bool = True,
         planned_trial_id: int | None = None,
+        rates_hz: dict[str, float | None] | None = None,
     ) -> None:
         self.root = Path(root)
         self._q: queue.Queue = queue.Queue(maxsize=max_batches)
         send = _blocking_sender(self._q) if lossless else queue_sender(self._q)
         self.sink = BatchingSink(send, flush_interval_s=flush_interval_s)
+        self.writer = RecordingWriter(
+            root,
+            study=study,
+            index=index,
+            parquet=parquet,
+            planned_trial_id=planned_trial_id,
+            rates_hz=rates_hz,
+        )
         self._thread = threading.Thread(
-            target=writer_loop,
-            args=(self._q, str(root), study),
-            kwargs={"index": index, "parquet": parquet, "planned_trial_id": planned_trial_id},
-            name="recorder",
-            daemon=True,
+            target=writer_loop, args=(self._q, self.writer), name="recorder", daemon=True
         )
         self._thread.start()
         self._closed = False
@@ -432,77 +503,3 @@ class ThreadRecorder:
         self.sink.drain(timeout_s)
         self._q.put(("close",), timeout=timeout_s)
         self._thread.join(timeout=timeout_s)
-
-
-# ---- reading --------------------------------------------------------------------------
-
-
-def read_stream(path: str | Path) -> pa.Table:
-    """Every complete batch of an Arrow IPC stream file, also one cut off by a crash."""
-    batches = []
-    schema = None
-    with pa.memory_map(str(path), "r") as src:
-        try:
-            reader = ipc.open_stream(src)
-        except pa.ArrowInvalid:
-            return pa.table({})
-        schema = reader.schema
-        while True:
-            try:
-                batches.append(reader.read_next_batch())
-            except StopIteration:
-                break
-            except (pa.ArrowInvalid, OSError):  # torn tail after kill -9
-                break
-    return pa.Table.from_batches(batches, schema=schema)
-
-
-def read_trial(trial_dir: str | Path) -> dict[str, Any]:
-    """pandas DataFrames of a trial's streams (from Parquet if converted)."""
-    d = Path(trial_dir)
-    out = {}
-    for k in STREAMS:
-        pq_path, st_path = d / f"{k}.parquet", d / f"{k}.arrows"
-        if pq_path.exists():
-            import pyarrow.parquet as pq
-
-            out[k] = pq.read_table(pq_path).to_pandas()
-        elif st_path.exists():
-            out[k] = read_stream(st_path).to_pandas()
-    return out
-
-
-def to_parquet(trial_dir: str | Path) -> list[Path]:
-    """Convert a closed trial's Arrow streams to Parquet, each replacing its stream: a
-    stream is kept once (the Parquet file is complete on disk before the stream goes)."""
-    import pyarrow.parquet as pq
-
-    d = Path(trial_dir)
-    out = []
-    for k in STREAMS:
-        src = d / f"{k}.arrows"
-        if src.exists():
-            dst = d / f"{k}.parquet"
-            part = d / f"{k}.parquet.part"
-            pq.write_table(read_stream(src), part)
-            part.replace(dst)
-            src.unlink()
-            out.append(dst)
-    return out
-
-
-def last_trial_number(root: str | Path, study: str) -> int:
-    """The highest trial number recorded for ``study`` in the runs folder ``root`` (0 if
-    none); reads the study's index without creating it (no file appears where nothing
-    was recorded)."""
-    path = study_dir(root, study) / "study.sqlite"
-    if not path.exists():
-        return 0
-    db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5.0)
-    try:
-        row = db.execute("SELECT MAX(trial_number) FROM trials").fetchone()
-    except sqlite3.OperationalError:  # an index without the trials table yet
-        return 0
-    finally:
-        db.close()
-    return int(row[0] or 0)

@@ -19,7 +19,10 @@ whole; a trial that was running when its process died stays 0):
   failure_reason``; ``simulated (0/1), started_at, finished_at`` (ISO 8601 UTC),
   ``sim_time_s, wall_s``;
 - recording loss, per stream (haptic, gaze, robot, scene): ``<stream>_rows_missing``
-  and ``<stream>_seconds_missing`` (NULL: not measured);
+  and ``<stream>_seconds_missing`` (NULL: not measured); ``recorded`` (1: traces were
+  written, 0: the trial ran while the recorder was dead, NULL: not said) and
+  ``recording_error`` (what was lost and why, NULL when nothing); a trial missing any
+  row is never ``complete``;
 - the live recorder's: ``trial_number, started_t_s, closed_t_s, info`` (JSON).
 """
 
@@ -69,7 +72,9 @@ CREATE TABLE IF NOT EXISTS trials (
     sim_time_s REAL,
     wall_s REAL,
     trace_dir TEXT,
-{_LOSS_COLUMNS}    trial_number INTEGER, started_t_s REAL, closed_t_s REAL, info TEXT,
+{_LOSS_COLUMNS}    recorded INTEGER CHECK (recorded IS NULL OR recorded IN (0, 1)),
+    recording_error TEXT,
+    trial_number INTEGER, started_t_s REAL, closed_t_s REAL, info TEXT,
     CHECK (assistance <> 'none' OR intent_adjusted = 0)
 );
 CREATE UNIQUE INDEX IF NOT EXISTS trials_key ON trials
@@ -79,6 +84,13 @@ CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT, trial_id INTEGER REFERENCES trials(id),
     t_s REAL, unix_s REAL, kind TEXT, who TEXT, detail TEXT);
 """
+# columns added after the first layout: (name -> declaration) for older index files
+ADDED_COLUMNS = {
+    **{f"{s}_rows_missing": "INTEGER" for s in LOSS_STREAMS},
+    **{f"{s}_seconds_missing": "REAL" for s in LOSS_STREAMS},
+    "recorded": "INTEGER",
+    "recording_error": "TEXT",
+}
 KEY_COLUMNS = (
     "participant",
     "task",
@@ -128,6 +140,7 @@ class StudyIndex:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(SCHEMA)
+        self._add_missing_columns()
         self.db.execute(
             "INSERT OR IGNORE INTO meta(key, value) VALUES ('schema_version', ?)",
             (SCHEMA_VERSION,),
@@ -137,6 +150,13 @@ class StudyIndex:
             "INSERT OR IGNORE INTO meta(key, value) VALUES ('created_at', ?)", (utc_now_iso(),)
         )
         self.db.commit()
+
+    def _add_missing_columns(self) -> None:
+        """An index made by an older version gets the columns added since (NULL)."""
+        have = {r[1] for r in self.db.execute("PRAGMA table_info(trials)")}
+        for name, decl in ADDED_COLUMNS.items():
+            if name not in have:
+                self.db.execute(f"ALTER TABLE trials ADD COLUMN {name} {decl}")
 
     # ---- meta ---------------------------------------------------------------------------
     def set_meta(self, key: str, value: Any) -> None:

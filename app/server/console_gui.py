@@ -37,6 +37,7 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
+from app.runtime.recorder_process import recorder_status
 from app.server.intent_panel import IntentModelPanel
 from app.server.telemetry import plain_fault
 
@@ -160,8 +161,17 @@ def status_markdown(snap: Snapshot, *, supervisor: bool) -> str:
         f"boundary rendered: S {100 * b.get('bottom_radius_m', 0):.1f} cm, "
         f"H {100 * b.get('height_m', 0):.1f} cm, theta {b.get('wall_angle_deg', 0):.0f} deg  \n"
         f"force {force:.2f} N, guidance gain {snap.guidance_gain:.2f}  \n"
-        f"loops: {loops}  \n**faults**: {faults}"
+        f"loops: {loops}  \n{recorder_markdown(snap)}**faults**: {faults}"
     )
+
+
+def recorder_markdown(snap: Snapshot) -> str:
+    """The recorder's line (red when it is dead or dropping rows); '' when not recording."""
+    line = recorder_status((snap.extra or {}).get("recorder"))
+    if line is None:
+        return ""
+    text, alarm = line
+    return f'<span style="color:#e03131">**{text}**</span>  \n' if alarm else f"{text}  \n"
 
 
 def operator_kind(snap: Snapshot) -> str | None:

@@ -74,4 +74,6 @@ def snapshot_to_json(snap: Snapshot) -> dict:
     out["holding"] = bool(extra.get("holding", snap.estop or bool(snap.faults)))
     out["faults_plain"] = [plain_fault(m) for m in snap.faults]
     out["warnings"] = [str(w) for w in extra.get("warnings", ())]
+    # the recorder's health (alive, recording, dropped_rows, lag_s, pid); None: none
+    out["recorder"] = _clean(extra.get("recorder"))
     return out
