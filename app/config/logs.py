@@ -23,6 +23,7 @@ from pathlib import Path
 
 LOG_FILE_ENV = "GAZEGUIDE_LOG_FILE"
 LOG_LEVEL_ENV = "GAZEGUIDE_LOG_LEVEL"
+_VERDICT = "gazeguide_repeat_verdict"  # set on a record once judged
 _MAX_KINDS = 2000  # kinds remembered (bounded memory whatever the messages)
 
 
@@ -38,7 +39,6 @@ class RepeatFilter(logging.Filter):
         self._lock = threading.Lock()
         self._kinds: dict[tuple, list] = {}  # kind -> [window start, held back]
         self._traced: set[tuple] = set()
-        self._last: tuple[int, bool] | None = None  # (id of the last record, verdict)
 
     @staticmethod
     def _kind(record: logging.LogRecord) -> tuple:
@@ -46,12 +46,13 @@ class RepeatFilter(logging.Filter):
         return (record.name, record.levelno, record.getMessage(), exc)
 
     def filter(self, record: logging.LogRecord) -> bool:
+        seen = getattr(record, _VERDICT, None)
+        if seen is not None:  # another handler of ours judged this record already
+            return seen
         with self._lock:
-            if self._last is not None and self._last[0] == id(record):
-                return self._last[1]
             verdict = self._judge(record)
-            self._last = (id(record), verdict)
-            return verdict
+        setattr(record, _VERDICT, verdict)
+        return verdict
 
     def _judge(self, record: logging.LogRecord) -> bool:
         kind = self._kind(record)

@@ -380,7 +380,11 @@ class RecordingWriter:
     ) -> None:
         for s in self._streams.values():
             s.close()
-        loss = {k: t.finish((end_seqs or {}).get(k), end_t) for k, t in self._loss.items()}
+        loss = {
+            # a stream that never sent a row (no simulation: no scene) lost no tail
+            k: t.finish((end_seqs or {}).get(k), end_t if k in self._next_seq else None)
+            for k, t in self._loss.items()
+        }
         self.last_trial_loss = loss
         lost = {k: v for k, v in loss.items() if v.rows_missing or v.seconds_missing}
         if lost:

@@ -204,6 +204,7 @@ class RecorderWatch:
 
     def poll(self) -> None:
         """One look (the thread calls this; tests may call it directly)."""
+        core_alive = self._core_alive()  # first: a snapshot read after a death is its last
         snap = self._snapshot()
         dropped = int(self._health[DROPPED])
         now = time.monotonic()
@@ -215,7 +216,6 @@ class RecorderWatch:
                 dropped,
             )
             self._warned_dropped, self._last_drop_warning = dropped, now
-        core_alive = self._core_alive()
         if core_alive:
             self._core_death_sent = False  # a restarted core
         elif not self._core_death_sent and self.alive:
