@@ -70,6 +70,7 @@ log = logging.getLogger("app.runtime.process")
 
 NOT_RECORDING = {"alive": False, "recording": False, "dropped_rows": 0, "lag_s": 0.0, "pid": None}
 
+RECORDER_CLOSE_S = 15.0  # how long close() lets the recorder finish its backlog
 RECORDER_DEAD_FAULT = "recorder process died: trials from now on are NOT recorded"
 
 COMMAND_TYPES = (
@@ -282,8 +283,10 @@ class RuntimeProcessHandle:
         if self._rec_proc is not None:
             with contextlib.suppress(Exception):
                 self._rec_q.put(("close",), timeout=1.0)
-            self._rec_proc.join(timeout=timeout_s)
+            # the recorder writes what is queued before it goes (bounded: its backlog)
+            self._rec_proc.join(timeout=max(timeout_s, RECORDER_CLOSE_S))
             if self._rec_proc.is_alive():
+                log.error("recorder still writing after %.0f s: stopped", RECORDER_CLOSE_S)
                 self._rec_proc.terminate()
                 self._rec_proc.join(timeout=1.0)
         self._reader.close()
@@ -376,6 +379,19 @@ def start_runtime(
             snapshot=h._core_snapshot,
             core_alive=lambda: h.core_alive,
         )
+        # recording was asked for: the core starts once the recorder takes batches, so
+        # no row is dropped while the recorder is still importing (seconds under load)
+        end = time.monotonic() + start_timeout_s
+        while not h._rec_watch.ready:
+            if not h._rec_proc.is_alive() or time.monotonic() > end:
+                code = h._rec_proc.exitcode
+                if h._rec_proc.is_alive():
+                    h._rec_proc.kill()
+                h._rec_proc.join(timeout=1.0)
+                h._block.close()
+                h._block.unlink()
+                raise RuntimeError(f"recorder process failed to start (exit code {code})")
+            time.sleep(0.01)
     h._proc = ctx.Process(
         target=core_process.core_main,
         args=(

@@ -378,12 +378,20 @@ class RecordingWriter:
         end_t: float | None = None,
         error: str | None = None,
     ) -> None:
-        for s in self._streams.values():
-            s.close()
+        # the trial is closed from here on, whatever fails below (a signal included)
+        streams, trackers, trial_id, trial_dir = (
+            self._streams,
+            self._loss,
+            self._trial_id,
+            self.trial_dir,
+        )
+        self._streams, self._loss, self._trial_id = {}, {}, None
+        for st in streams.values():
+            st.close()
         loss = {
             # a stream that never sent a row (no simulation: no scene) lost no tail
             k: t.finish((end_seqs or {}).get(k), end_t if k in self._next_seq else None)
-            for k, t in self._loss.items()
+            for k, t in trackers.items()
         }
         self.last_trial_loss = loss
         lost = {k: v for k, v in loss.items() if v.rows_missing or v.seconds_missing}
@@ -393,9 +401,9 @@ class RecordingWriter:
                 f"{k} {v.rows_missing} rows ({v.seconds_missing:.3f} s)" for k, v in lost.items()
             )
             error = "; ".join(e for e in (error, f"recording lost {what}") if e)
-            log.warning("trial %s: %s", self._trial_id, error)
+            log.warning("trial %s: %s", trial_id, error)
         elif error:
-            log.warning("trial %s: %s", self._trial_id, error)
+            log.warning("trial %s: %s", trial_id, error)
         complete = clean and not lost
         if self.index is not None:
             cols: dict[str, Any] = {"closed_t_s": t_s, "complete": int(complete)}
@@ -415,13 +423,12 @@ class RecordingWriter:
                     attempts=self._attempts,
                     finished_at=utc_now_iso(),
                 )
-            self.index.update_trial(self._trial_id, **cols)
-        if clean and self.parquet and self.trial_dir is not None:
+            self.index.update_trial(trial_id, **cols)
+        if clean and self.parquet and trial_dir is not None:
             try:
-                to_parquet(self.trial_dir)
+                to_parquet(trial_dir)
             except Exception as exc:  # noqa: BLE001 - the Arrow streams stay the record
-                log.warning("parquet conversion failed for %s: %r", self.trial_dir, exc)
-        self._streams, self._loss, self._trial_id = {}, {}, None
+                log.warning("parquet conversion failed for %s: %r", trial_dir, exc)
 
     def close(self) -> None:
         """Close files; an open trial stays ``complete = 0`` (not closed cleanly)."""

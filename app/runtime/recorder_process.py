@@ -77,10 +77,11 @@ def recorder_main(
     signal.signal(signal.SIGTERM, _exit_on_signal)
     if os.getppid() != parent_pid:  # the parent died before the signal was armed
         return
-    with contextlib.suppress(OSError):
-        os.nice(5)  # below the core and the console
+    # No nice: the recorder needs a few % of a core, but beside three browsers on two
+    # cores a lowered priority left it seconds behind (and a kill of the core would lose
+    # what waited in the core's queue); the core runs SCHED_FIFO when granted anyway.
     configure_logging(process="recorder")
-    health[PID] = os.getpid()
+    writer = RecordingWriter(root, study=study, rates_hz=rates_hz)
     local: queue.Queue = queue.Queue(maxsize=LOCAL_QUEUE_MAX)
     lost_here = [0]
 
@@ -103,6 +104,7 @@ def recorder_main(
                 return
 
     threading.Thread(target=receive, name="recorder-receive", daemon=True).start()
+    health[PID] = os.getpid()  # ready: the parent waits for this before it returns
 
     def publish(w: RecordingWriter) -> None:
         health[BEAT] = time.monotonic()
@@ -117,7 +119,6 @@ def recorder_main(
         health[BEAT] = time.monotonic()
         return os.getppid() != parent_pid
 
-    writer = RecordingWriter(root, study=study, rates_hz=rates_hz)
     try:
         writer_loop(local, writer, stop=parent_gone, after=publish)
     finally:
@@ -163,7 +164,13 @@ class RecorderWatch:
         self._death_reported = False
         self._core_death_sent = False
         self._last_trial_seen: int | None = None
+        self._start_t_s: float | None = None  # the core's time when the watch started
         self.not_recorded_trials: list[int] = []
+
+    @property
+    def ready(self) -> bool:
+        """The recorder process has built its writer and takes batches."""
+        return bool(self._health[PID])
 
     @property
     def alive(self) -> bool:
@@ -172,8 +179,11 @@ class RecorderWatch:
     def health(self, core_t_s: float | None) -> dict[str, Any]:
         h = self._health
         lag = 0.0
-        if h[HAS_T] and core_t_s is not None:
-            lag = max(0.0, float(core_t_s) - float(h[LAST_T]))
+        # behind by the core's time since the newest row handled (or since the start,
+        # before any row came: a recorder that receives nothing must not look current)
+        since = float(h[LAST_T]) if h[HAS_T] else self._start_t_s
+        if since is not None and core_t_s is not None:
+            lag = max(0.0, float(core_t_s) - since)
         alive = self.alive
         return {
             "alive": alive,
@@ -187,6 +197,7 @@ class RecorderWatch:
         }
 
     def start(self) -> None:
+        self._start_t_s = self._snapshot().t_s
         self._thread = threading.Thread(target=self._run, name="recorder-watch", daemon=True)
         self._thread.start()
 

@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 HOLE_PERIODS = 3.0  # a gap longer than this many nominal periods is a hole
 HOLE_MIN_S = 0.02  # and longer than this (one late tick of a busy loop is not a hole)
 
@@ -76,10 +78,16 @@ class StreamLossTracker:
                 self.seq_seconds += missed * (self._period() or 0.0)
         else:
             self._time_gap(self.last_t, times[0])
-        for a, b in zip(times, times[1:], strict=False):
-            if len(self._spacings) < 200 and b > a:
-                self._spacings.append(b - a)
-            self._time_gap(a, b)
+        if len(times) > 1:
+            t = np.asarray(times, dtype=np.float64)
+            d = np.diff(t)
+            if len(self._spacings) < 200:
+                self._spacings.extend(float(x) for x in d[d > 0][:50])
+            period = self._period()
+            if period is not None:
+                # only the few spacings past the hole threshold are looked at one by one
+                for i in np.flatnonzero(d > max(HOLE_PERIODS * period, HOLE_MIN_S)):
+                    self._time_gap(float(t[i]), float(t[i + 1]))
         if first_seq is not None:
             self.next_seq = first_seq + len(times)
         self.rows += len(times)
