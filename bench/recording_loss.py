@@ -7,8 +7,10 @@
    complete, and the recorder's dropped-row counter and largest lag seen.
 2. ``--kills`` (5) runs where the core process is killed with SIGKILL mid-trial. These
    use the fake devices on the wall clock (``time.monotonic``, the same clock in every
-   process), so the lost tail is exact: the kill's time minus the newest haptic row on
-   disk. Reports the tail per run (ms) and the worst; the issue's bound is 100 ms.
+   process), so the lost tail is measured on one clock: the later of the kill's time and
+   the core's last snapshot, minus the newest haptic row on disk (a lower bound by at
+   most the signal's delivery, microseconds). Reports the tail per run (ms), the worst,
+   and what the study index states for each; the issue's bound is 100 ms.
 
     .venv/bin/python bench/recording_loss.py --json
     .venv/bin/python bench/recording_loss.py --json --trials 5 --kills 2 --trial-s 1
@@ -125,12 +127,15 @@ def kill_runs(n: int, root: str) -> dict:
             t_kill = time.monotonic()
             os.kill(h.core_pid, signal.SIGKILL)
             _wait(lambda h=h: not h.core_alive)
+            final_t = h.snapshot().t_s  # the core's last published time (after t_kill, may be)
             with StudyIndex(folder / "default") as idx:
                 row = _wait(lambda i=idx: (t := i.trials()) and t[0]["recording_error"] and t[0])
         finally:
             h.close()
         haptic = read_trial(folder / "default" / row["trace_dir"])["haptic"]
-        lost_ms.append(round((t_kill - float(haptic["t_s"].max())) * 1e3, 2))
+        # the core ran at least until t_kill and until its last snapshot: from the later
+        # of the two, back to the newest row on disk, is lost for sure
+        lost_ms.append(round((max(t_kill, final_t) - float(haptic["t_s"].max())) * 1e3, 2))
         stated_ms.append(round((row["haptic_seconds_missing"] or 0.0) * 1e3, 2))
     return {
         "kills": n,

@@ -18,6 +18,7 @@ recording:
   dir: runs                   # the runs folder (relative to the working directory)
   flush_interval_s: 0.05      # a kill -9 loses at most this much (<= 0.1)
   queue_max_batches: 256
+  priority: 10                # recorder's SCHED_FIFO priority (below the core's), when granted
 realtime:
   priority_enabled: true      # SCHED_FIFO when granted; warns and carries on if not
   priority: 50

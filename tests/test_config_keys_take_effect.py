@@ -35,6 +35,7 @@ PROCESS_KEYS = {
     "runtime.recording.dir",
     "runtime.recording.flush_interval_s",
     "runtime.recording.queue_max_batches",
+    "runtime.recording.priority",
     "runtime.realtime.priority_enabled",
     "runtime.realtime.priority",
     "runtime.realtime.cpu_affinity",
@@ -269,6 +270,7 @@ def test_process_keys_reach_the_real_time_process(tmp_path):
             f"runtime.recording.dir={rec}",
             "runtime.recording.flush_interval_s=0.02",
             "runtime.recording.queue_max_batches=64",
+            "runtime.recording.priority=20",
             "runtime.study=walk-study",
             "runtime.publish_rate_hz=50",
             "runtime.publish_on_gaze=false",
@@ -280,6 +282,8 @@ def test_process_keys_reach_the_real_time_process(tmp_path):
     h = start_runtime(cfg)
     try:
         assert h.recording and h.recording_queue_max_batches == 64
+        if h.sched_fifo_granted:  # the recorder runs SCHED_FIFO at its own, lower priority
+            assert os.sched_getparam(h.recorder_pid).sched_priority == 20
         h.submit(StartTrial(who="walk"))
         end = time.monotonic() + 30.0
         while h.ticks() < 300 and time.monotonic() < end:

@@ -28,6 +28,11 @@ class RecordingConfig(ConfigModel):
     dir: str = Field("runs", min_length=1)
     flush_interval_s: float = Field(0.05, gt=0.0, le=0.1)  # crash window is <= this
     queue_max_batches: int = Field(256, ge=4, le=100_000)
+    # SCHED_FIFO priority of the recorder process when the core asks for real-time
+    # priority (runtime.realtime.priority_enabled), below the core's: beside three
+    # software-rendering browsers on two cores, a normal-priority recorder fell seconds
+    # behind and dropped rows; it needs a few % of a core, in bursts at trial close
+    priority: int = Field(10, ge=1, le=98)
 
     @field_validator("dir")
     @classmethod
@@ -79,6 +84,11 @@ class RuntimeConfig(ConfigModel):
 
     @model_validator(mode="after")
     def _check_rates(self) -> RuntimeConfig:
+        if self.recording.priority >= self.realtime.priority:
+            raise ValueError(
+                f"recording.priority {self.recording.priority} must be below "
+                f"realtime.priority {self.realtime.priority} (the haptic loop comes first)"
+            )
         if self.robot_rate_hz > self.haptic_rate_hz:
             raise ValueError(
                 f"robot_rate_hz {self.robot_rate_hz} must not exceed haptic_rate_hz "

@@ -363,9 +363,10 @@ def start_runtime(
             "gaze": cfg.gaze_rate_hz,  # None: judged by its own spacing (the tracker's rate)
             "scene": 1.0 / SCENE_RECORD_PERIOD_S,
         }
+        fifo = cfg.recording.priority if cfg.realtime.priority_enabled else None
         h._rec_proc = ctx.Process(
             target=recorder_main,
-            args=(h._rec_q, health, root, study, rates_hz, os.getpid()),
+            args=(h._rec_q, health, root, study, rates_hz, os.getpid(), fifo),
             name="gazeguide-recorder",
         )
         h._rec_proc.daemon = True

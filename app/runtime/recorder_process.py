@@ -68,6 +68,7 @@ def recorder_main(
     study: str,
     rates_hz: dict[str, float | None],
     parent_pid: int,
+    fifo_priority: int | None = None,
 ) -> None:
     """The recorder process: receive, write, publish health, until ``("close",)``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped by a "close" message
@@ -81,6 +82,12 @@ def recorder_main(
     # cores a lowered priority left it seconds behind (and a kill of the core would lose
     # what waited in the core's queue); the core runs SCHED_FIFO when granted anyway.
     configure_logging(process="recorder")
+    if fifo_priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo_priority))
+            log.info("recorder: SCHED_FIFO %d granted", fifo_priority)
+        except (PermissionError, OSError, AttributeError) as exc:
+            log.warning("recorder: SCHED_FIFO %d refused (%s): normal priority", fifo_priority, exc)
     writer = RecordingWriter(root, study=study, rates_hz=rates_hz)
     local: queue.Queue = queue.Queue(maxsize=LOCAL_QUEUE_MAX)
     lost_here = [0]

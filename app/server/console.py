@@ -194,6 +194,9 @@ class Console:
             host=self.config.host,
             port=self.config.api_port,
             log_level="warning",
+            # uvicorn's own handlers would bypass the process's (stderr, --log-file, the
+            # repeat filter that keeps a flood of one traceback out of the log)
+            log_config=None,
             lifespan="on",
             ws_ping_interval=None,
         )

@@ -1,0 +1,376 @@
+"""Soak benchmark (SIMULATION): the demo runs for ``--minutes`` beside three headless
+Chromium browsers on the console, an API fuzzer and an authenticated PUT flood, with
+trials started and stopped all along, recorded.
+
+What runs, all on this machine and loopback only:
+
+- the demo as ``gazeguide demo --record`` builds it (the simulated system: MuJoCo world,
+  simulated eye and operator; the core process, the recorder process; the console, viser
+  and the HTTP API, in this process), logging to a file (``--log-file`` of the CLI);
+- ``--browsers`` (3) headless Chromium (``/usr/bin/chromium`` through Playwright's
+  ``executable_path``) on the console page, each its own process;
+- an API fuzzer (one process, plain httpx): garbage requests (random methods and paths,
+  random bytes, broken JSON, NaN/Infinity/huge numbers, wrong content types, odd
+  Authorization headers), half with the token, at most ``--fuzz-rps`` a second;
+- a PUT flood (one process): valid ``PUT /api/params`` with the token, as fast as the
+  server answers (bounded by the run's end);
+- this process: a new trial every ``--trial-s`` (re-arm, start, stop), and /api/status
+  polled every second.
+
+Reports: ``crash`` (any of core, recorder, console gone, or status unreadable at the
+end), the traceback count in the log, RSS (MB) per process at the start of the measured
+window and at the end and its growth, the recorder's dropped rows and every trial's
+missing rows from the study index, the requests by status code.
+
+    .venv/bin/python bench/soak.py --json --minutes 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import multiprocessing as mp
+import os
+import random
+import shutil
+import socket
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+TOKEN = "soak-token"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def rss_mb(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except (FileNotFoundError, ProcessLookupError):
+        return None
+    return None
+
+
+def descendants(pid: int) -> list[int]:
+    """``pid`` and every process below it (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(d.name))
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        todo.extend(children.get(p, []))
+    return out
+
+
+def tree_rss_mb(pid: int) -> float:
+    return round(sum(rss_mb(p) or 0.0 for p in descendants(pid)), 1)
+
+
+def _browser(url: str, stop, out, ready) -> None:
+    """One headless Chromium (software WebGL) on the console page, reloading it now and
+    then (a reconnect is part of a long session)."""
+    try:
+        from playwright.sync_api import sync_playwright
+
+        with sync_playwright() as p:
+            b = p.chromium.launch(
+                executable_path="/usr/bin/chromium",
+                args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"],
+            )
+            page = b.new_page(viewport={"width": 1024, "height": 700})
+            page.goto(url, wait_until="load", timeout=90_000)
+            ready.put("browser")
+            reloads = 0
+            next_reload = time.monotonic() + 60.0
+            while not stop.is_set():
+                time.sleep(0.5)
+                if time.monotonic() > next_reload:
+                    page.reload(wait_until="load", timeout=90_000)
+                    reloads += 1
+                    next_reload = time.monotonic() + 60.0
+            b.close()
+        out.put({"browser": "ok", "reloads": reloads})
+    except Exception as exc:  # noqa: BLE001 - reported, never raised into the soak
+        ready.put("browser-failed")
+        out.put({"browser": "failed", "error": repr(exc)[:300]})
+
+
+PATHS = [
+    "/api/status",
+    "/api/params",
+    "/api/params/schema",
+    "/api/trial/start",
+    "/api/trial/stop",
+    "/api/trial/reset",
+    "/api/trial/outcome",
+    "/api/trial/attempt",
+    "/api/operator",
+    "/api/operator_input",
+    "/api/intent/model",
+    "/api/intent/collection/start",
+    "/api/camera.jpg",
+]
+BODIES = [
+    b"",
+    b"{",
+    b"null",
+    b'{"seed": 1e400}',
+    b'{"seed": NaN}',
+    b'{"seed": -1}',
+    b'{"seed": 9007199254740993}',
+    b'{"height_m": Infinity}',
+    b'{"mode": "\\ud800"}',
+    b'{"participant": "' + b"x" * 5000 + b'"}',
+    b"[1, 2, 3]",
+    b'{"guidance_gain": "high"}',
+]
+
+
+def _fuzz(port: int, stop, out, rps: float) -> None:
+    """Garbage at the API, at most ``rps`` requests a second, until ``stop``."""
+    import httpx
+
+    rng = random.Random(12)
+    codes: Counter = Counter()
+    errors = 0
+    base = f"http://127.0.0.1:{port}"
+    with httpx.Client(base_url=base, timeout=10.0) as c:
+        while not stop.is_set():
+            t0 = time.monotonic()
+            path = rng.choice(PATHS) if rng.random() < 0.8 else "/api/" + "x" * rng.randint(1, 300)
+            method = rng.choice(["GET", "POST", "PUT", "DELETE", "PATCH"])
+            body = rng.choice(BODIES) if rng.random() < 0.8 else rng.randbytes(rng.randint(1, 4096))
+            headers = {"content-type": rng.choice(["application/json", "text/plain", "x/y"])}
+            r = rng.random()
+            if r < 0.5:
+                headers["authorization"] = f"Bearer {TOKEN}"
+            elif r < 0.7:
+                headers["authorization"] = "Bearer wrong"
+            try:
+                resp = c.request(method, path, content=body, headers=headers)
+                codes[resp.status_code] += 1
+            except httpx.HTTPError:
+                errors += 1
+            time.sleep(max(0.0, 1.0 / rps - (time.monotonic() - t0)))
+    out.put(
+        {"fuzz": {"by_status": {str(k): v for k, v in sorted(codes.items())}, "errors": errors}}
+    )
+
+
+def _put_flood(port: int, stop, out) -> None:
+    """Valid authenticated parameter updates, back to back, until ``stop``."""
+    import httpx
+
+    codes: Counter = Counter()
+    errors = 0
+    gains = [0.2, 0.3, 0.4]  # within the cap's range
+    i = 0
+    with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as c:
+        while not stop.is_set():
+            i += 1
+            try:
+                resp = c.put(
+                    "/api/params",
+                    json={"guidance_force_cap_n": gains[i % 3]},
+                    headers={"authorization": f"Bearer {TOKEN}"},
+                )
+                codes[resp.status_code] += 1
+            except httpx.HTTPError:
+                errors += 1
+    by_status = {str(k): v for k, v in sorted(codes.items())}
+    out.put({"put_flood": {"by_status": by_status, "errors": errors}})
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--browsers", type=int, default=3)
+    ap.add_argument("--fuzz-rps", type=float, default=20.0)
+    ap.add_argument("--trial-s", type=float, default=20.0)
+    args = ap.parse_args()
+
+    from app.config.logs import configure_logging
+    from app.runtime.api import Rearm, StartTrial, StopTrial
+    from app.runtime.study_index import LOSS_STREAMS, StudyIndex
+    from app.server.console import ConsoleConfig
+    from app.system.config import load_system_config
+    from app.system.runtime import build_console, start_runtime
+
+    work = Path(tempfile.mkdtemp(prefix="gazeguide-soak-"))
+    log_file = work / "soak.log"
+    configure_logging(file=log_file, process="console")  # the children append here too
+    logging.getLogger("httpx").setLevel(logging.WARNING)  # the soak's own status polls
+    runs = work / "runs"
+    cfg = load_system_config(
+        None, ["runtime.recording.enabled=true", f"runtime.recording.dir={runs}"]
+    )
+    result: dict = {"simulation": True, "label": "SIMULATION", "minutes": args.minutes}
+    ctx = mp.get_context("spawn")
+    stop, out, ready = ctx.Event(), ctx.Queue(), ctx.Queue()
+    procs: list = []
+    handle = console = None
+    status_fail = 0
+    status_ok = 0
+    trials_started = 0
+    rss: dict[str, dict[str, float | None]] = {}
+    try:
+        handle = start_runtime(cfg, trial_monitor=False)
+        ccfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token=TOKEN)
+        with contextlib.redirect_stdout(sys.stderr):  # viser's banner: stdout is the JSON's
+            console = build_console(cfg, handle, ccfg, owns_runtime=False).start()
+        port = console.api_port
+        # cv2 (imported by the console) puts its folder on sys.path, which a spawned child
+        # inherits: there cv2/typing would shadow the stdlib's typing
+        saved = list(sys.path)
+        sys.path[:] = [x for x in sys.path if not x.rstrip("/").endswith("cv2")]
+        try:
+            if os.path.exists("/usr/bin/chromium"):
+                for i in range(args.browsers):
+                    procs.append(
+                        ctx.Process(
+                            target=_browser,
+                            args=(console.viser_url, stop, out, ready),
+                            name=f"browser{i}",
+                        )
+                    )
+            else:
+                result["browsers"] = "not run: no /usr/bin/chromium"
+            procs.append(
+                ctx.Process(target=_fuzz, args=(port, stop, out, args.fuzz_rps), name="fuzz")
+            )
+            procs.append(ctx.Process(target=_put_flood, args=(port, stop, out), name="put"))
+            for p in procs:
+                p.start()
+        finally:
+            sys.path[:] = saved
+        joined = []
+        end = time.monotonic() + 120.0
+        n_browsers = sum(p.name.startswith("browser") for p in procs)
+        while len(joined) < n_browsers and time.monotonic() < end:
+            with contextlib.suppress(Exception):
+                joined.append(ready.get(timeout=0.5))
+        result["browsers_joined"] = joined
+
+        import httpx
+
+        def sample_rss() -> dict[str, float | None]:
+            r = {
+                "console_mb": rss_mb(os.getpid()),
+                "core_mb": rss_mb(handle.core_pid),
+                "recorder_mb": rss_mb(handle.recorder_pid) if handle.recorder_pid else None,
+            }
+            for p in procs:
+                r[f"{p.name}_mb"] = tree_rss_mb(p.pid) if p.is_alive() else None
+            return {k: None if v is None else round(v, 1) for k, v in r.items()}
+
+        t_start = time.monotonic()
+        t_end = t_start + 60.0 * args.minutes
+        next_trial = t_start
+        warm_sampled = False
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as c:
+            while time.monotonic() < t_end:
+                now = time.monotonic()
+                if not warm_sampled and now - t_start >= min(30.0, 0.2 * 60 * args.minutes):
+                    rss["start"] = sample_rss()  # after start-up and the browsers' first load
+                    warm_sampled = True
+                if now >= next_trial:
+                    if trials_started:
+                        handle.submit(StopTrial(who="soak"))
+                    handle.submit(Rearm(who="soak"))  # the fuzzer may have e-stopped it
+                    handle.submit(StartTrial(who="soak"))
+                    trials_started += 1
+                    next_trial = now + args.trial_s
+                try:
+                    c.get("/api/status").json()["recorder"]
+                    status_ok += 1
+                except (httpx.HTTPError, ValueError, KeyError, TypeError):
+                    status_fail += 1
+                time.sleep(1.0)
+        handle.submit(StopTrial(who="soak"))
+        rss["end"] = sample_rss()
+        snap = handle.snapshot()
+        result["core_alive"] = handle.core_alive
+        result["recorder"] = snap.extra.get("recorder")
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as c:
+            try:
+                c.get("/api/status").raise_for_status()
+                result["status_readable_at_end"] = True
+            except httpx.HTTPError:
+                result["status_readable_at_end"] = False
+        stop.set()
+        clients = []
+        end = time.monotonic() + 60.0
+        while len(clients) < len(procs) and time.monotonic() < end:
+            with contextlib.suppress(Exception):
+                clients.append(out.get(timeout=0.5))
+        result["clients"] = clients
+    finally:
+        stop.set()
+        for p in procs:
+            p.join(timeout=15)
+            if p.is_alive():
+                p.terminate()
+        if console is not None:
+            with contextlib.suppress(Exception):
+                console.close()
+        if handle is not None:
+            time.sleep(0.5)
+            handle.close()
+    with StudyIndex(runs / cfg.runtime.study) as idx:
+        rows = idx.trials()
+    result["trials"] = len(rows)
+    result["trials_complete"] = sum(r["complete"] for r in rows)
+    result["recording_rows_missing"] = {
+        s: sum(r[f"{s}_rows_missing"] or 0 for r in rows) for s in LOSS_STREAMS
+    }
+    result["recording_dropped_rows"] = (result.get("recorder") or {}).get("dropped_rows")
+    text = log_file.read_text(errors="replace") if log_file.exists() else ""
+    result["log_tracebacks"] = text.count("Traceback (most recent call last)")
+    result["log_errors"] = sum(1 for line in text.splitlines() if "ERROR" in line)
+    result["log_lines"] = len(text.splitlines())
+    result["status_polls_ok"], result["status_polls_failed"] = status_ok, status_fail
+    result["rss"] = rss
+    if "start" in rss and "end" in rss:
+        result["rss_growth_mb"] = {
+            k: None if rss["start"][k] is None or rss["end"].get(k) is None
+            else round(rss["end"][k] - rss["start"][k], 1)
+            for k in rss["start"]
+        }  # fmt: skip
+    result["crash"] = not (
+        result.get("core_alive")
+        and (result.get("recorder") or {}).get("alive")
+        and result.get("status_readable_at_end")
+    )
+    result["load_1min_at_end"] = round(os.getloadavg()[0], 2)
+    result["log_file"] = str(log_file) if os.environ.get("SOAK_KEEP") else None
+    if not os.environ.get("SOAK_KEEP"):
+        shutil.rmtree(work, ignore_errors=True)
+    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
