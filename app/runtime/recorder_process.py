@@ -18,14 +18,13 @@ one probe). Emptying the pipe at once keeps them in this process; the loss after
 kill is then the sink's unflushed buffer (<= ``flush_interval_s``) plus what was in
 flight.
 
-The process dies with its parent (``PR_SET_PDEATHSIG``, and a parent-pid check as a
-second line), so it never outlives the console holding files open.
+The process ends with its parent (:func:`app.runtime.core_process.watch_parent`, and a
+parent-pid check as a second line): it never outlives the console holding files open.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import logging
 import os
 import queue
@@ -36,25 +35,30 @@ from collections.abc import Callable
 from typing import Any
 
 from app.config.logs import configure_logging
+from app.runtime.core_process import RECORDER_GRACE_S, watch_parent
 from app.runtime.recorder import RecordingWriter, writer_loop
 from app.runtime.study_index import StudyIndex, study_dir, utc_now_iso
 
 log = logging.getLogger("app.runtime.recorder")
 
+NOT_RECORDING = {"alive": False, "recording": False, "dropped_rows": 0, "lag_s": 0.0, "pid": None}
+RECORDER_DEAD_FAULT = "recorder process died: trials from now on are NOT recorded"
+
 # Slots of the recorder's health block (a RawArray of RECORDER_SLOTS doubles).
 PID, BEAT, DROPPED, LAST_T, HAS_T, BACKLOG, LOSSY, STOPPED = range(8)
 RECORDER_SLOTS = 8
 LOCAL_QUEUE_MAX = 20_000  # batches held in the recorder process (~3 min of batches)
-PR_SET_PDEATHSIG = 1
 
 
-def die_with_parent(sig: int = signal.SIGTERM) -> bool:
-    """Ask Linux to send ``sig`` to this process when its parent exits (True if set)."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
+def recorder_rates(cfg: Any, *, scene_hz: float) -> dict[str, float | None]:
+    """The streams' nominal rates for the hole search, from the runtime config (the
+    gaze: None, judged by its own spacing, when the tracker sets the rate)."""
+    return {
+        "haptic": cfg.haptic_rate_hz,
+        "robot": cfg.robot_rate_hz,
+        "gaze": cfg.gaze_rate_hz,
+        "scene": scene_hz,
+    }
 
 
 def _exit_on_signal(signum: int, frame: object) -> None:
@@ -70,14 +74,19 @@ def recorder_main(
     parent_pid: int,
     fifo_priority: int | None = None,
 ) -> None:
-    """The recorder process: receive, write, publish health, until ``("close",)``."""
+    """The recorder process: receive, write, publish health, until ``("close",)``.
+    ``fifo_priority``: ask for SCHED_FIFO at this priority (None: normal priority)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped by a "close" message
-    die_with_parent(signal.SIGTERM)
-    # SIGTERM (parent gone, or terminate()): leave through the writer's close, which
-    # marks an open trial incomplete; the batches written so far are on disk already
+    # SIGTERM (terminate()): leave through the writer's close, which marks an open
+    # trial incomplete; the batches written so far are on disk already
     signal.signal(signal.SIGTERM, _exit_on_signal)
-    if os.getppid() != parent_pid:  # the parent died before the signal was armed
-        return
+    local: queue.Queue = queue.Queue(maxsize=LOCAL_QUEUE_MAX)
+
+    def parent_died() -> None:
+        time.sleep(RECORDER_GRACE_S)  # the core drains its last rows into the queue first
+        local.put(("close",), timeout=5.0)
+
+    watch_parent(parent_died, hard_exit_after_s=10.0 + RECORDER_GRACE_S)
     # No nice: the recorder needs a few % of a core, but beside three browsers on two
     # cores a lowered priority left it seconds behind (and a kill of the core would lose
     # what waited in the core's queue); the core runs SCHED_FIFO when granted anyway.
@@ -89,7 +98,6 @@ def recorder_main(
         except (PermissionError, OSError, AttributeError) as exc:
             log.warning("recorder: SCHED_FIFO %d refused (%s): normal priority", fifo_priority, exc)
     writer = RecordingWriter(root, study=study, rates_hz=rates_hz)
-    local: queue.Queue = queue.Queue(maxsize=LOCAL_QUEUE_MAX)
     lost_here = [0]
 
     def receive() -> None:
@@ -143,6 +151,13 @@ class RecorderWatch:
     the recorder is dead, and tells the recorder when the core died (the open trial is
     then closed as incomplete, its lost tail measured up to the core's last snapshot).
     """
+
+    close_s = 15.0  # how long the handle's close() lets the recorder finish its backlog
+
+    @staticmethod
+    def not_recording() -> dict[str, Any]:
+        """``extra["recorder"]`` of a runtime that does not record."""
+        return dict(NOT_RECORDING)
 
     def __init__(
         self,
@@ -203,6 +218,16 @@ class RecorderWatch:
             "not_recorded_trials": len(self.not_recorded_trials),
         }
 
+    def tell_core_died(self, t_s: float) -> None:
+        """Tell the recorder the core died at (or after) core time ``t_s``, once: it
+        closes the open trial as incomplete with its lost tail (a restart calls this
+        before the old recorder is stopped; the watch thread does it on its own)."""
+        if self._core_death_sent or not self.alive:
+            return
+        self._core_death_sent = True
+        with contextlib.suppress(Exception):
+            self._q.put(("core_died", t_s, "the core process is not running"), timeout=1.0)
+
     def start(self) -> None:
         self._start_t_s = self._snapshot().t_s
         self._thread = threading.Thread(target=self._run, name="recorder-watch", daemon=True)
@@ -234,12 +259,8 @@ class RecorderWatch:
                 dropped,
             )
             self._warned_dropped, self._last_drop_warning = dropped, now
-        if core_alive:
-            self._core_death_sent = False  # a restarted core
-        elif not self._core_death_sent and self.alive:
-            self._core_death_sent = True
-            with contextlib.suppress(Exception):
-                self._q.put(("core_died", snap.t_s, "the core process is not running"))
+        if not core_alive:
+            self.tell_core_died(snap.t_s)
         if self.alive:
             self._last_trial_seen = snap.trial_number
             return
