@@ -10,7 +10,8 @@
    process), so the lost tail is measured on one clock: the later of the kill's time and
    the core's last snapshot, minus the newest haptic row on disk (a lower bound by at
    most the signal's delivery, microseconds). Reports the tail per run (ms), the worst,
-   and what the study index states for each; the issue's bound is 100 ms.
+   and what the study index states for each; the issue's bound is 100 ms. The core and
+   the recorder run as shipped (SCHED_FIFO when granted, the recorder below the core).
 
     .venv/bin/python bench/recording_loss.py --json
     .venv/bin/python bench/recording_loss.py --json --trials 5 --kills 2 --trial-s 1
@@ -115,7 +116,7 @@ def kill_runs(n: int, root: str) -> dict:
         h = start_runtime(
             device_factory=fake_device_factory,
             core_factory=fake_core_factory,
-            runtime_config=RuntimeConfig(realtime={"priority_enabled": False}),
+            runtime_config=RuntimeConfig(),  # as shipped: SCHED_FIFO core and recorder
             record=True,
             recording_dir=str(folder),
         )
@@ -141,7 +142,9 @@ def kill_runs(n: int, root: str) -> dict:
         "kills": n,
         "lost_tail_ms_per_run": lost_ms,
         "lost_tail_ms_worst": max(lost_ms) if lost_ms else None,
-        "lost_tail_stated_in_index_ms_per_run": stated_ms,
+        # what the trial's row says is missing: the tail up to the last snapshot plus
+        # any batch dropped earlier in the trial
+        "haptic_missing_stated_in_index_ms_per_run": stated_ms,
         "bound_ms": 100.0,
         "within_bound": all(v <= 100.0 for v in lost_ms),
         "clock": "fake devices on time.monotonic (exact tail)",
@@ -159,7 +162,8 @@ def main() -> int:
     t0 = time.monotonic()
     try:
         out = {"simulation": True, "label": "SIMULATION"}
-        out["recorded_trials"] = simulated_trials(args.trials, args.trial_s, root)
+        if args.trials:
+            out["recorded_trials"] = simulated_trials(args.trials, args.trial_s, root)
         out["core_kill"] = kill_runs(args.kills, root)
         out["wall_s"] = round(time.monotonic() - t0, 1)
         out["load_1min"] = round(os.getloadavg()[0], 2)
