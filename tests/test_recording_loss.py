@@ -186,3 +186,15 @@ def test_start_message_carries_sink_counters():
     sink.trial_started(0.001, 1, {})
     start = next(m for m in got if m[0] == "trial_start")
     assert start[4]["haptic"] == 1 and json.loads(start[3]) == {}
+
+
+def test_console_recorder_line_is_an_alarm_when_dead_or_dropping():
+    from app.runtime.recorder_process import recorder_status
+
+    ok = {"alive": True, "recording": True, "dropped_rows": 0, "lag_s": 0.05, "pid": 7}
+    assert recorder_status(ok) == ("recorder ok (pid 7), lag 0.05 s, 0 rows dropped", False)
+    text, alarm = recorder_status({**ok, "dropped_rows": 12})
+    assert alarm and "12" in text and "DROPPING" in text
+    text, alarm = recorder_status({**ok, "alive": False, "recording": False})
+    assert alarm and "NOT recorded" in text
+    assert recorder_status({"alive": False, "pid": None}) is None  # not recording: no line
