@@ -235,7 +235,7 @@ def main() -> int:
     status_fail = 0
     status_ok = 0
     trials_started = 0
-    rss: dict[str, dict[str, float | None]] = {}
+    rss: dict = {}  # "start", "end": MB per process; "start_after_s"
     try:
         handle = start_runtime(cfg, trial_monitor=False)
         ccfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token=TOKEN)
@@ -272,7 +272,7 @@ def main() -> int:
         while len(joined) < n_browsers and time.monotonic() < end:
             with contextlib.suppress(Exception):
                 joined.append(ready.get(timeout=0.5))
-        result["browsers_joined"] = joined
+        all_joined_at = time.monotonic() if len(joined) >= n_browsers else None
 
         import httpx
 
@@ -293,8 +293,18 @@ def main() -> int:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as c:
             while time.monotonic() < t_end:
                 now = time.monotonic()
-                if not warm_sampled and now - t_start >= min(30.0, 0.2 * 60 * args.minutes):
-                    rss["start"] = sample_rss()  # after start-up and the browsers' first load
+                while all_joined_at is None and not ready.empty():  # a browser that was slow
+                    with contextlib.suppress(Exception):
+                        joined.append(ready.get_nowait())
+                    if len(joined) >= n_browsers:
+                        all_joined_at = now
+                # the measured window starts 30 s after every browser loaded its page (or,
+                # if one never does, a fifth into the run): start-up is not growth
+                settled = all_joined_at is not None and now - all_joined_at >= 30.0
+                late = now - t_start >= 0.2 * 60 * args.minutes
+                if not warm_sampled and (settled or (all_joined_at is None and late)):
+                    rss["start"] = sample_rss()
+                    rss["start_after_s"] = round(now - t_start, 1)
                     warm_sampled = True
                 if now >= next_trial:
                     if trials_started:
@@ -311,6 +321,7 @@ def main() -> int:
                 time.sleep(1.0)
         handle.submit(StopTrial(who="soak"))
         rss["end"] = sample_rss()
+        result["browsers_joined"] = joined
         snap = handle.snapshot()
         result["core_alive"] = handle.core_alive
         result["recorder"] = snap.extra.get("recorder")
@@ -358,6 +369,7 @@ def main() -> int:
             k: None if rss["start"][k] is None or rss["end"].get(k) is None
             else round(rss["end"][k] - rss["start"][k], 1)
             for k in rss["start"]
+            if k.endswith("_mb")
         }  # fmt: skip
     result["crash"] = not (
         result.get("core_alive")

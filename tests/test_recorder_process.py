@@ -129,10 +129,11 @@ def test_core_killed_mid_trial_leaves_an_incomplete_trial_with_its_lost_tail(tmp
         assert row["complete"] == 0 and "core process died" in row["recording_error"]
         haptic = read_trial(study / "default" / row["trace_dir"])["haptic"]
         assert len(haptic) > 300
-        # the row states the tail the traces miss up to the core's last snapshot (the
-        # last recorded row may be one tick past it: then nothing is claimed)
+        # the row states at least the tail the traces miss up to the core's last
+        # snapshot (plus any batch dropped earlier under load; the last recorded row may
+        # be one tick past the snapshot: then no tail is claimed)
         lost_s = last_core_t - float(haptic["t_s"].max())
-        assert row["haptic_seconds_missing"] == pytest.approx(max(0.0, lost_s), abs=0.0011)
+        assert row["haptic_seconds_missing"] >= max(0.0, lost_s) - 0.0011
 
 
 CONSOLE = textwrap.dedent(

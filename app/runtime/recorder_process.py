@@ -289,6 +289,8 @@ class RecorderWatch:
 
     def _mark_not_recorded(self, snap: Any) -> None:
         with self._index() as index:
+            if index.trials("trial_number = ? AND recorded = 1", (int(snap.trial_number),)):
+                return  # the recorder opened it before it died (the open trial's mark)
             trial_id = index.insert_trial(
                 participant="live",
                 task=snap.task,
