@@ -154,3 +154,21 @@ def mark_trial_aborted(
             time.sleep(0.1)
     finally:
         index.close()
+
+
+def abort_trial_of_dead_core(
+    proc, recording_dir, study: str, number: int, *, t_s: float, settled: Callable
+) -> None:
+    """Mark trial ``number``, left open by the dead core process ``proc``, aborted in the
+    study index, once the process is reaped (its exit code gives the reason). Runs on a
+    thread of its own; a failure is logged (the snapshot already says the core died)."""
+    proc.join(timeout=5.0)
+    code = proc.exitcode
+    why = f"core process died: {exit_reason(code) if code is not None else ENDING}"
+    try:
+        trial_id = mark_trial_aborted(recording_dir, study, number, why, t_s=t_s, settled=settled)
+    except Exception as exc:  # noqa: BLE001 - the snapshot says it; the log says this
+        log.error("could not mark trial %d aborted in the study index: %r", number, exc)
+        return
+    if trial_id is None:
+        log.error("trial %d: no open row in the study index to mark aborted", number)

@@ -55,18 +55,8 @@ from app.runtime import core_process
 from app.runtime.api import (
     Command,
     CoreUnavailable,
-    CountAttempt,
-    EStop,
-    MarkOutcome,
-    OperatorInput,
-    Rearm,
-    ResetTrial,
-    SetIntentModel,
-    SetOperator,
     SetParams,
     Snapshot,
-    StartTrial,
-    StopTrial,
     TunableParams,
 )
 from app.runtime.config import RuntimeConfig
@@ -75,8 +65,8 @@ from app.runtime.core_health import (
     ENDING,
     OPEN_TRIAL_STATES,
     CoreHealth,
+    abort_trial_of_dead_core,
     exit_reason,
-    mark_trial_aborted,
     process_ending,
     with_core_info,
 )
@@ -86,20 +76,6 @@ from app.runtime.recorder_process import RECORDER_DEAD_FAULT, RecorderWatch, rec
 from app.runtime.shm import SnapshotReader, create_block
 
 log = logging.getLogger("app.runtime.process")
-
-COMMAND_TYPES = (
-    SetParams,
-    StartTrial,
-    StopTrial,
-    ResetTrial,
-    MarkOutcome,
-    CountAttempt,
-    EStop,
-    Rearm,
-    OperatorInput,
-    SetOperator,
-    SetIntentModel,
-)
 
 
 def default_core_factory(
@@ -247,7 +223,7 @@ class RuntimeProcessHandle:
         """Queue ``command`` for the core. A parameter update out of range raises
         :class:`~app.runtime.api.ParamsOutOfRange` and nothing is queued; a core that
         is not running raises :class:`~app.runtime.api.CoreUnavailable`."""
-        if not isinstance(command, COMMAND_TYPES):
+        if not isinstance(command, Command):  # the union of the command types
             raise TypeError(f"not a runtime command: {type(command).__name__}")
         self._check_core()
         with self._lock:
@@ -424,27 +400,12 @@ class RuntimeProcessHandle:
         log.error("core process died: %s (zero force; restart it to go on)", reason)
         if rec is not None and last is not None and last.trial_state in OPEN_TRIAL_STATES:
             threading.Thread(
-                target=self._abort_in_index,
-                args=(rec, core, last.trial_number, last.t_s),
+                target=abort_trial_of_dead_core,
+                args=(core.proc, self._recording_dir, self._study, last.trial_number),
+                kwargs={"t_s": last.t_s, "settled": rec.settled},
                 name="gazeguide-abort-trial",
                 daemon=True,
             ).start()
-
-    def _abort_in_index(
-        self, rec: RecorderProcess, core: CoreProcess, number: int, t_s: float
-    ) -> None:
-        core.proc.join(timeout=5.0)  # reaped: its exit code gives the reason
-        code = core.proc.exitcode
-        why = f"core process died: {exit_reason(code) if code is not None else ENDING}"
-        try:
-            trial_id = mark_trial_aborted(
-                self._recording_dir, self._study, number, why, t_s=t_s, settled=rec.settled
-            )
-        except Exception as exc:  # noqa: BLE001 - the snapshot says it; the log says this
-            log.error("could not mark trial %d aborted in the study index: %r", number, exc)
-            return
-        if trial_id is None:
-            log.error("trial %d: no open row in the study index to mark aborted", number)
 
     def _watch_core(self) -> None:
         """Wait on the core process's sentinel: its death is noticed within ~50 ms."""
