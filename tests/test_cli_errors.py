@@ -108,6 +108,5 @@ def test_every_option_of_the_session_commands_has_help():
     assert [m for m in _options_without_help() if m.startswith(session)] == []
 
 
-@pytest.mark.xfail(strict=True, reason="study/devices/calibrate options still lack help")
 def test_every_option_of_every_subcommand_has_help():
     assert _options_without_help() == []

@@ -60,10 +60,14 @@ def register(subparsers) -> None:
     )
     replay.add_argument("dir", metavar="DIR", help="the study's folder (runs/<study>)")
     replay.add_argument("--trial", type=int, default=None, help="trial id to start with")
-    replay.add_argument("--host", default="127.0.0.1")
+    replay.add_argument(
+        "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)"
+    )
     replay.add_argument("--port", type=int, default=8090, help="viser port (default 8090)")
     replay.add_argument("--api-port", type=int, default=8010, help="API port (default 8010)")
-    replay.add_argument("--token", default=None)
+    replay.add_argument(
+        "--token", default=None, help="supervisor token of the console (default: random)"
+    )
     replay.set_defaults(func=_replay)
 
     sup = sub.add_parser(
@@ -77,10 +81,12 @@ def register(subparsers) -> None:
     _config_args(sup)
     sup.add_argument("--task", choices=("grasping", "cutting"), default=None,
                      help="the task this console runs (default: the next trial's)")  # fmt: skip
-    sup.add_argument("--host", default="127.0.0.1")
-    sup.add_argument("--port", type=int, default=8080)
-    sup.add_argument("--api-port", type=int, default=8000)
-    sup.add_argument("--token", default=None)
+    sup.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    sup.add_argument("--port", type=int, default=8080, help="viser port (default 8080)")
+    sup.add_argument("--api-port", type=int, default=8000, help="API port (default 8000)")
+    sup.add_argument(
+        "--token", default=None, help="supervisor token (default: a random one, printed)"
+    )
     sup.set_defaults(func=_supervise)
 
     from app.study.sweep_cli import register_sweep

@@ -15,16 +15,17 @@ def register_sweep(sub) -> None:
         "same simulated operators on the same scenes and print the failure-rate table "
         "(paper: beside the paper's people; grid: with a recommended set). Resumable.",
     )
-    p.add_argument("--task", choices=("grasping", "cutting"), required=True)
-    p.add_argument("--sets", choices=("paper", "grid"), default="paper")
+    p.add_argument("--task", choices=("grasping", "cutting"), required=True, help="the task swept")
+    p.add_argument("--sets", choices=("paper", "grid"), default="paper",
+                   help="the paper's candidate sets, or a grid around them")  # fmt: skip
     p.add_argument("--operators", type=int, default=20, help="simulated operators per set")
     p.add_argument("--trials", type=int, default=3, help="trials per operator and set")
     p.add_argument("--seed", type=int, default=0, help="scene seeds")
     p.add_argument("--population-seed", type=int, default=0, help="simulated operators")
     p.add_argument("--name", default=None, help="study folder name (default sweep-TASK-SETS)")
-    p.add_argument("--runs-dir", default="runs")
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--ray", default=None, metavar="ADDRESS")
+    p.add_argument("--runs-dir", default="runs", help="folder holding the study folders")
+    p.add_argument("--workers", type=int, default=1, help="trials run in parallel")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="run on this Ray cluster")
     p.add_argument("--max-sim-s", type=float, default=None, help="cap on a trial's sim time")
     p.add_argument(
         "--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -32,7 +33,7 @@ def register_sweep(sub) -> None:
     )  # fmt: skip
     p.add_argument("--config", default=None, help="system config file or folder")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=_sweep)
 
 

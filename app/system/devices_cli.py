@@ -50,8 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     lp.set_defaults(func=cmd_list)
     cp = dsub.add_parser("check", help="connect to the named devices and stream N seconds")
     for kind in KINDS:
-        cp.add_argument(f"--{kind}", metavar="TYPE[:ARG]", default=None)
-    cp.add_argument("--seconds", type=float, default=5.0)
+        cp.add_argument(f"--{kind}", metavar="TYPE[:ARG]", default=None,
+                        help=f"the {kind} device to check (see devices list)")  # fmt: skip
+    cp.add_argument("--seconds", type=float, default=5.0, help="how long to stream (s)")
     add_config_arguments(cp)
     cp.set_defaults(func=cmd_check)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])

@@ -181,8 +181,10 @@ def register(subparsers) -> None:
     fmt = argparse.RawDescriptionHelpFormatter
     t = sub.add_parser("train", help="train on recordings, cross-validated against a dwell "
                        "baseline", description=__doc__, formatter_class=fmt)  # fmt: skip
-    t.add_argument("recordings", nargs="+", metavar="RECORDING.csv")
-    t.add_argument("-o", "--output", required=True, metavar="model.json")
+    t.add_argument("recordings", nargs="+", metavar="RECORDING.csv",
+                   help="collection runs (CSV with a JSON sidecar each)")  # fmt: skip
+    t.add_argument("-o", "--output", required=True, metavar="model.json",
+                   help="the model file to write (the reliability PNG goes beside it)")  # fmt: skip
     t.add_argument("--unit", choices=("px", "deg"), default="px",
                    help="feature unit (deg needs the screen geometry in the sidecars)")  # fmt: skip
     t.add_argument("--resample", type=float, metavar="HZ",
@@ -192,17 +194,18 @@ def register(subparsers) -> None:
     t.set_defaults(func=cmd_train)
     e = sub.add_parser("evaluate", help="score a saved model on other recordings",
                        description=__doc__, formatter_class=fmt)  # fmt: skip
-    e.add_argument("model", metavar="model.json")
-    e.add_argument("recordings", nargs="+", metavar="RECORDING.csv")
+    e.add_argument("model", metavar="model.json", help="a saved model file")
+    e.add_argument("recordings", nargs="+", metavar="RECORDING.csv",
+                   help="collection runs to score it on")  # fmt: skip
     e.add_argument("--resample", action="store_true",
                    help="resample recordings to the model's rate instead of refusing")  # fmt: skip
     e.add_argument("--plot", metavar="OUT.png", help="write a reliability diagram")
     _common(e)
     e.set_defaults(func=cmd_evaluate)
     s = sub.add_parser("simulate", help="write SIMULATED collection recordings (synthetic)")
-    s.add_argument("output_dir", metavar="OUT_DIR")
-    s.add_argument("--sessions", type=int, default=8)
-    s.add_argument("--presses", type=int, default=12)
+    s.add_argument("output_dir", metavar="OUT_DIR", help="folder for the CSV + JSON pairs")
+    s.add_argument("--sessions", type=int, default=8, help="recordings to write")
+    s.add_argument("--presses", type=int, default=12, help="space presses per recording")
     s.add_argument("--participants", type=int, default=4, help="sessions are spread over them")
-    s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--seed", type=int, default=1, help="random seed of the simulated eye")
     s.set_defaults(func=cmd_simulate)
