@@ -104,6 +104,24 @@ def test_save_a_collection_run(client, tmp_path):
     assert int(rec.valid.sum()) == 590
 
 
+def test_the_operator_token_saves_a_run_but_does_not_replace_the_model(runtime, tmp_path):
+    """The collection page is the participant's screen: the operator's token saves a run
+    (and runs a server-side capture); replacing the model stays the supervisor's."""
+    op = {"Authorization": "Bearer intent-operator-token"}
+    app = create_app(token=TOKEN, operator_token="intent-operator-token", runtime=runtime)
+    with TestClient(app) as c:
+        app.state.intent_collection = CollectionSettings(directory=tmp_path / "op")
+        r = c.post("/api/intent/recordings", json=_run_body(), headers=op)
+        assert r.status_code == 201, r.text
+        assert r.json()["saved_by"].startswith("operator:")
+        assert read_recording(r.json()["csv"]).sidecar.participant == "P07"
+        r = c.put("/api/intent/model", content=_model_json(synthetic=False), headers=op)
+        assert r.status_code == 403
+        bad = {"Authorization": "Bearer not-a-token"}
+        assert c.post("/api/intent/recordings", json=_run_body(), headers=bad).status_code == 401
+    assert [p.suffix for p in sorted((tmp_path / "op").iterdir())] == [".csv", ".json"]
+
+
 @pytest.mark.parametrize(
     ("change", "status", "message"),
     [

@@ -10,8 +10,9 @@
   field; 409 on a rate or unit the gaze stream does not have), then handed to the core as
   a :class:`~app.runtime.api.SetIntentModel` command, which swaps it at a tick boundary.
 
-Writes need the supervisor's token (the operator's own token, once it exists, is accepted
-by the same dependency in :mod:`app.server.auth`).
+Saving a collection run (and the server-side capture) needs the operator's or the
+supervisor's token (the collection page is the participant's screen); replacing the model
+needs the supervisor's.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from app.intent.recording import (
     write_recording,
 )
 from app.runtime.api import SetIntentModel, intent_model_info
-from app.server.auth import State, Supervisor
+from app.server.auth import Operator, State, Supervisor
 from app.server.intent_models import ModelRefused, check_model_for_runtime
 
 router = APIRouter(prefix="/api/intent", tags=["intent"])
@@ -150,7 +151,7 @@ def _save_run(
 
 
 @router.post("/recordings", status_code=201)
-def save_recording(body: CollectionRun, request: Request, who: Supervisor) -> dict:
+def save_recording(body: CollectionRun, request: Request, who: Operator) -> dict:
     """Save a run the page recorded itself (gaze source 'browser')."""
     n = len(body.t_s)
     if not (len(body.x_px) == len(body.y_px) == len(body.valid) == n):
@@ -196,7 +197,7 @@ def _active(request: Request) -> _ActiveCapture:
 
 
 @router.post("/collection/start", status_code=201)
-def capture_start(body: CaptureStart, request: Request, who: Supervisor) -> dict:
+def capture_start(body: CaptureStart, request: Request, who: Operator) -> dict:
     s = collection_settings(request)
     if s.gaze_source != "server" or s.gaze_source_factory is None:
         raise HTTPException(409, "the gaze source is the browser: the page records the gaze")
@@ -212,7 +213,7 @@ def capture_start(body: CaptureStart, request: Request, who: Supervisor) -> dict
 
 
 @router.post("/collection/press")
-def capture_press(request: Request, who: Supervisor) -> dict:
+def capture_press(request: Request, who: Operator) -> dict:
     try:
         return {"t_s": _active(request).capture.press()}
     except CaptureError as exc:
@@ -220,7 +221,7 @@ def capture_press(request: Request, who: Supervisor) -> dict:
 
 
 @router.post("/collection/stop", status_code=201)
-def capture_stop(request: Request, who: Supervisor) -> dict:
+def capture_stop(request: Request, who: Operator) -> dict:
     active = _active(request)
     request.app.state.intent_capture = None
     t, x, y, valid, presses = active.capture.stop()
