@@ -3,15 +3,21 @@
 ``sim_runtime``: the real runtime in simulation, started the way ``gazeguide demo``
 starts it (:func:`app.system.runtime.start_runtime` on the system config's embedded
 defaults: every device simulated, the core in its own process, SCHED_FIFO when granted).
-One key differs from the demo: no recording (nothing to keep). Real-time priority stays
-on: the core's clock is the simulation's, and at normal priority on a loaded 2-core
-machine the simulation fell to a quarter of real time, so every wall-clock wait in a
-test would have had to guess the load. One runtime per test module: starting one costs
-a few seconds, and a module's tests put it back as they found it (``live_runtime``).
+Two keys differ from the demo: no recording (nothing to keep), and no busy-wait before
+each tick (``runtime.realtime.spin_s=0``). Real-time priority stays on: the core's clock
+is the simulation's, and at normal priority on a loaded 2-core machine the simulation
+fell to a quarter of real time, so every wall-clock wait in a test would have had to
+guess the load. The spin goes: at real-time priority it is CPU nobody else can have
+(the core took 55 % of a core with it, 35 % without, still 1000 ticks/s and real time,
+measured here), and the browser tests' Chromium and servers need that CPU; no test
+asserts the loop's jitter (bench/ measures it, with the demo's spin). One runtime per
+test module: starting one costs a few seconds, and a module's tests put it back as they
+found it (``live_runtime``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import pytest
@@ -28,7 +34,7 @@ from app.runtime.api import (  # noqa: E402
 from app.system.build import initial_params  # noqa: E402
 from app.system.config import SystemConfig, load_system_config  # noqa: E402
 
-TEST_OVERRIDES = ("runtime.recording.enabled=false",)
+TEST_OVERRIDES = ("runtime.recording.enabled=false", "runtime.realtime.spin_s=0")
 
 
 @pytest.fixture(scope="session")
@@ -85,3 +91,116 @@ class RecordingRuntime:
 def recorded_runtime(live_runtime) -> RecordingRuntime:
     """``live_runtime`` behind a :class:`RecordingRuntime`."""
     return RecordingRuntime(live_runtime)
+
+
+# ---- browser tests (tests/test_browser_*.py, tests/test_study_report_browser.py) -------
+# Headless Debian chromium through Playwright's own package (never `playwright install`),
+# software WebGL. One copy of the launch, the free ports and the offline page here.
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = (
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--enable-unsafe-swiftshader",
+    "--use-gl=swiftshader",
+)
+# the only addresses a page may reach: the console on loopback, and inline data
+LOOPBACK_URL_PREFIXES = ("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:")
+
+
+@pytest.fixture(scope="session")
+def free_port():
+    """``free_port()``: a TCP port on 127.0.0.1 that nothing listens on now."""
+    import socket
+
+    def pick() -> int:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+
+    return pick
+
+
+@pytest.fixture(scope="session")
+def browser_console_config(free_port):
+    """``browser_console_config(token=..., ...)``: a :class:`ConsoleConfig` on free ports
+    for a console that a test's Chromium shows. The browser draws every scene batch with
+    software WebGL (most of a core each time); at the demo's rates (30 frames and up to
+    60 gaze batches a second, the camera at 4 Hz) it wanted more CPU than a loaded 2-core
+    machine has, and a screenshot of the console waited over 180 s at load 35 (measured
+    here). The tests check what is drawn and that it follows the runtime, not how often:
+    10 frames/s with the gaze in them, the camera at 2 Hz."""
+    from app.server.console import ConsoleConfig
+
+    def make(**kw) -> ConsoleConfig:
+        rates = {"publish_hz": 10.0, "gaze_scene_hz": 0.0, "camera_hz": 2.0}
+        return ConsoleConfig(viser_port=free_port(), api_port=free_port(), **(rates | kw))
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def screenshot_dir():
+    """Where browser tests write their screenshots: $GAZEGUIDE_SCREENSHOT_DIR (CI: a temp
+    dir; ``GAZEGUIDE_SCREENSHOT_DIR=docs/screenshots`` refreshes the README's)."""
+    import tempfile
+    from pathlib import Path
+
+    default = Path(tempfile.gettempdir()) / "gazeguide-screenshots"
+    d = Path(os.environ.get("GAZEGUIDE_SCREENSHOT_DIR", str(default)))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Headless Debian chromium, one per test module (skips when it is not installed)."""
+    import shutil
+    from pathlib import Path
+
+    if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
+        pytest.skip("Debian chromium (/usr/bin/chromium) not installed")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
+        yield b
+        b.close()
+
+
+@pytest.fixture()
+def offline_page(browser):
+    """``offline_page(external, viewport=(w, h))``: a new page that may only reach
+    loopback (and inline data); any other request is appended to ``external`` and refused.
+    Every page opened is closed after the test, also when it fails: a page left open (a
+    console with software WebGL) would keep eating the CPU the next tests need."""
+    from playwright.sync_api import Error
+
+    contexts = []
+
+    def open_page(external: list[str], viewport: tuple[int, int] = (1024, 720)):
+        ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
+        contexts.append(ctx)
+        page = ctx.new_page()
+        # software WebGL on 2 shared (busy) cores is slow: a wait is for a state, never a
+        # timing, so the limit only bounds a test that would hang
+        page.set_default_timeout(180_000)
+
+        def route(r):
+            url = r.request.url
+            if url.startswith(LOOPBACK_URL_PREFIXES):
+                r.continue_()
+            else:
+                external.append(url)
+                r.abort()
+
+        page.route("**/*", route)
+        return page
+
+    yield open_page
+    for ctx in contexts:
+        with contextlib.suppress(Error):  # closed by the test already
+            ctx.close()

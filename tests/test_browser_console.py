@@ -8,61 +8,32 @@ Screenshots go to $GAZEGUIDE_SCREENSHOT_DIR (default: a temp dir).
 from __future__ import annotations
 
 import contextlib
-import os
-import shutil
-import socket
-import tempfile
 import threading
 import time
-from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
+from playwright.sync_api import Error as PlaywrightError
 
-from app.server.console import ConsoleConfig
 from app.server.offline_docs import swagger_assets_dir
 from app.system.runtime import build_console
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--enable-unsafe-swiftshader",
-    "--use-gl=swiftshader",
-]
 TOKEN = "browser-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
-# CI writes them to a temp dir; GAZEGUIDE_SCREENSHOT_DIR=docs/screenshots refreshes the repo's
-SHOTS = Path(
-    os.environ.get(
-        "GAZEGUIDE_SCREENSHOT_DIR", str(Path(tempfile.gettempdir()) / "gazeguide-screenshots")
-    )
-)
-
-if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
-    pytest.skip("Debian chromium not installed", allow_module_level=True)
-sync_api = pytest.importorskip("playwright.sync_api")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+# a state the runtime reaches in well under a second when idle; the limit only bounds a
+# test on a starved machine (CI and 6 helpers on 2 cores), it is not a timing check
+STATE_TIMEOUT_S = 60.0
 
 
 @pytest.fixture(scope="module")
-def console(sim_runtime, sim_system_config):
+def console(sim_runtime, sim_system_config, browser_console_config):
     c = build_console(
         sim_system_config,
         sim_runtime,
-        ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=TOKEN),
+        browser_console_config(token=TOKEN),
         owns_runtime=False,
     ).start()
     yield c
@@ -73,32 +44,6 @@ def console(sim_runtime, sim_system_config):
 def _runtime_put_back(live_runtime):
     """Each test leaves the module's runtime as it found it (see conftest.py)."""
     yield
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
-
-
-def offline_page(browser, external: list[str]):
-    """A page that may only talk to 127.0.0.1: anything else is recorded and refused."""
-    ctx = browser.new_context(viewport={"width": 1024, "height": 720})
-    page = ctx.new_page()
-    page.set_default_timeout(180_000)  # software WebGL on 2 shared (busy) cores is slow
-
-    def route(r):
-        url = r.request.url
-        if url.startswith(("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:")):
-            r.continue_()
-        else:
-            external.append(url)
-            r.abort()
-
-    page.route("**/*", route)
-    return page
 
 
 def api(console, method, path, **kw):
@@ -121,14 +66,15 @@ def status(console):
     return api(console, "GET", "/api/status").json()
 
 
-def wait_status(console, pred, timeout_s=5.0):
+def wait_status(console, pred, timeout_s=STATE_TIMEOUT_S):
     t_end = time.monotonic() + timeout_s
+    s = None
     while time.monotonic() < t_end:
         s = status(console)
         if pred(s):
             return s
         time.sleep(0.02)
-    raise AssertionError("status condition not met")
+    raise AssertionError(f"status condition not met in {timeout_s} s; last status: {s}")
 
 
 def slider_thumb(page, label: str):
@@ -136,14 +82,20 @@ def slider_thumb(page, label: str):
     return page.locator(f'[id="{target}"] [role="slider"]')
 
 
-def login(page, token: str) -> None:
+def login(page, token: str, *, submit: str) -> None:
+    """Enter ``token`` in the panel's token field and submit it with ``submit``:
+    ``"enter"`` (the field is a form) or ``"click"`` (the Become supervisor button).
+    Only one of the two: a token accepted by Enter hides the token row, button included,
+    so a click after it waits for a button that is gone."""
     row = page.get_by_text("token", exact=True).locator(
         "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
     )
     box = row.locator("input")
     box.fill(token)
-    box.press("Enter")
-    page.get_by_role("button", name="Become supervisor").click()
+    if submit == "enter":
+        box.press("Enter")
+    else:
+        page.get_by_role("button", name="Become supervisor").click()
 
 
 def dismiss_notifications(page) -> None:
@@ -151,7 +103,7 @@ def dismiss_notifications(page) -> None:
     page.wait_for_timeout(500)
     for b in page.locator(".mantine-Notification-closeButton").all():
         # cosmetic only: a page starved of CPU may not take the click in time
-        with contextlib.suppress(sync_api.Error):
+        with contextlib.suppress(PlaywrightError):
             b.click(timeout=10_000)
 
 
@@ -182,32 +134,25 @@ def set_operator(console, kind: str) -> None:
     wait_status(console, lambda s: s["operator"] == kind)
 
 
-@pytest.mark.xfail(
-    reason="open defect: a Locator.click times out (180 s) on main after the merges of the "
-    "console (#13) and intent-panel (#14) branches, also alone on an idle machine; cause "
-    "not found yet (see the closing note)",
-    strict=False,
-)
-def test_supervisor_console_offline_cone_slider_estop(console, browser):
+def test_supervisor_console_offline_cone_slider_estop(console, offline_page, screenshot_dir):
     # the simulated eye finds a target first; then a person operates, so the simulated
     # hand and eye hold still and only the cone changes the view
-    wait_status(console, lambda s: s["target_world_m"] is not None, 60.0)
+    wait_status(console, lambda s: s["target_world_m"] is not None)
     set_operator(console, "person")
     put_params(console, mode="boundary", intent_adjusted=False, height_m=0.1, wall_angle_deg=45.0)
     external: list[str] = []
-    page = offline_page(browser, external)
+    page = offline_page(external)
     page.goto(console.viser_url)
-    page.get_by_text("SIMULATION").first.wait_for(timeout=90_000)
+    page.get_by_text("SIMULATION").first.wait_for()
     dismiss_notifications(page)
     assert external == [], f"the console fetched from the network: {external}"
 
     # the scene shows the cone: it tints the view orange where it is, and stops when off
-    wait_status(console, lambda s: s["boundary_rendered"]["height_m"] > 0.05, 20.0)
+    wait_status(console, lambda s: s["boundary_rendered"]["height_m"] > 0.05)
     look_at_target(console)
     page.wait_for_timeout(2500)
     with_cone = page.screenshot()
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    (SHOTS / "browser_cone.png").write_bytes(with_cone)
+    (screenshot_dir / "browser_cone.png").write_bytes(with_cone)
     again_with_cone = page.screenshot()
     put_params(console, mode="none")
     page.wait_for_timeout(1500)
@@ -222,7 +167,7 @@ def test_supervisor_console_offline_cone_slider_estop(console, browser):
     # observer until the token is entered
     thumb = slider_thumb(page, "S bottom radius (cm)")
     assert thumb.get_attribute("aria-disabled") == "true"
-    login(page, TOKEN)
+    login(page, TOKEN, submit="enter")
     page.wait_for_function(
         "el => el.getAttribute('aria-disabled') !== 'true'", arg=thumb.element_handle()
     )
@@ -250,7 +195,7 @@ def test_supervisor_console_offline_cone_slider_estop(console, browser):
         assert time.monotonic() - t0 < 20.0, "the slider did not reach /api/params"
         time.sleep(0.005)
     print(f"slider -> /api/params: {1000 * (time.monotonic() - t0):.0f} ms (under load)")
-    wait_status(console, lambda s: s["boundary_rendered"]["bottom_radius_m"] >= 0.07 - 1e-9, 10)
+    wait_status(console, lambda s: s["boundary_rendered"]["bottom_radius_m"] >= 0.07 - 1e-9)
     sampling.clear()
     sampler.join()
     # the rendered S ramps from 3 to 7 cm at the 5 cm/s rate limit (runtime time), never
@@ -272,26 +217,27 @@ def test_supervisor_console_offline_cone_slider_estop(console, browser):
     s = wait_status(console, lambda s: s["estop"])
     assert s["force_norm_n"] == 0.0
     page.wait_for_timeout(600)
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SHOTS / "browser_estop.png"))
-    page.get_by_role("button", name="Re-arm").click()
+    page.screenshot(path=str(screenshot_dir / "browser_estop.png"))
+    page.get_by_role("button", name="Re-arm (trial resumes)").click()
     wait_status(console, lambda s: not s["estop"])
     page.context.close()
 
 
-def test_observer_cannot_change_parameters(console, browser):
+def test_observer_cannot_change_parameters(console, offline_page):
     put_params(console, mode="boundary", bottom_radius_m=0.03)
     before = api(console, "GET", "/api/params").json()
     external: list[str] = []
-    page = offline_page(browser, external)
+    page = offline_page(external)
     page.goto(console.viser_url)
-    page.get_by_text("observer (read-only)").first.wait_for(timeout=90_000)
+    page.get_by_text("observer (read-only)").first.wait_for()
     thumb = slider_thumb(page, "S bottom radius (cm)")
     assert thumb.get_attribute("aria-disabled") == "true"
     thumb.focus()
     page.keyboard.press("End")
-    page.get_by_role("button", name="E-STOP").click(force=True)
-    login(page, "wrong-token")
+    # a click on the disabled button (dispatched: a forced mouse click waits for a frame
+    # that a starved software-WebGL page may not draw for minutes) changes nothing
+    page.get_by_role("button", name="E-STOP").dispatch_event("click")
+    login(page, "wrong-token", submit="click")
     page.get_by_text("token refused").wait_for()
     thumb.focus()
     page.keyboard.press("End")
@@ -301,11 +247,11 @@ def test_observer_cannot_change_parameters(console, browser):
     page.context.close()
 
 
-def test_operator_screen_mouse_is_gaze(console, browser):
+def test_operator_screen_mouse_is_gaze(console, offline_page, screenshot_dir):
     external: list[str] = []
-    page = offline_page(browser, external)
+    page = offline_page(external)
     page.goto(f"{console.api_url}/operator?token={TOKEN}")
-    page.wait_for_function("window.__gg && window.__gg.authed === true", timeout=10_000)
+    page.wait_for_function("window.__gg && window.__gg.authed === true")
     page.wait_for_function("window.__gg.telemetry && window.__gg.telemetry.simulated")
     assert page.locator("#sim").is_visible()
     box = page.locator("#view").bounding_box()
@@ -324,22 +270,28 @@ def test_operator_screen_mouse_is_gaze(console, browser):
         g = s["gaze_px"]
         return bool(g) and abs(g[0] - 320) < 2 and abs(g[1] - 240) < 2
 
-    for attempt in range(3):  # a browser gaze lapses 0.5 s after its last sample
-        page.mouse.move(cx - 5 + 5 * attempt, cy)
-        page.mouse.move(cx, cy)
-        try:
-            wait_status(console, at_centre, 5.0)
-            break
-        except AssertionError:
-            if attempt == 2:
-                raise
-    # a mouse held still stays the gaze: the page re-sends its last position
+    page.mouse.move(cx - 5, cy)
+    page.mouse.move(cx, cy)
+    wait_status(console, at_centre)
+    # A mouse held still stays the gaze: the runtime counts a gaze as lost 0.5 s after its
+    # last sample, and a still mouse sends no pointermove, so the page re-sends its last
+    # position. Held 2.5 s (five lapse times), then the still mouse must be the gaze.
+    # Without the re-send the gaze is lost after 0.5 s and stays lost (as it does when the
+    # pointer leaves the image, below), so the wait fails; a browser starved of CPU for
+    # over 0.5 s may lose the gaze for a moment and the re-send brings it back, which is
+    # load, not a defect (a timing is not asserted here; bench/console_latency.py).
     page.wait_for_timeout(2500)
-    assert at_centre(status(console))
+    held = wait_status(console, at_centre)
+    print(f"held-still gaze {held['gaze_px']} px after 2.5 s")
     page.mouse.move(box["x"] + box["width"] * 0.4, box["y"] + box["height"] * 0.45)
+    wait_status(console, lambda s: s["gaze_px"] is not None and abs(s["gaze_px"][0] - 320) > 20)
     page.wait_for_timeout(500)
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SHOTS / "browser_operator.png"))
+    page.screenshot(path=str(screenshot_dir / "browser_operator.png"))
+    # the pointer off the image (the letterbox left of it): no gaze, and it stays lost
+    page.mouse.move(box["x"] + 5, cy)
+    wait_status(console, lambda s: s["gaze_px"] is None)
+    page.wait_for_timeout(1000)
+    assert status(console)["gaze_px"] is None
     take.click()
     wait_status(console, lambda s: s["operator"] == "simulated")
     page.get_by_text("Take control").wait_for()
@@ -348,9 +300,9 @@ def test_operator_screen_mouse_is_gaze(console, browser):
     page.context.close()
 
 
-def test_api_docs_render_offline(console, browser):
+def test_api_docs_render_offline(console, offline_page):
     external: list[str] = []
-    page = offline_page(browser, external)
+    page = offline_page(external)
     page.goto(f"{console.api_url}/docs")
     if swagger_assets_dir() is None:  # without fastapi-offline: the plain endpoint list
         page.get_by_text("/api/params").first.wait_for()

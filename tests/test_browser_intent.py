@@ -1,49 +1,26 @@
 """Browser test of the intent workflow against the real console over the real
 (simulated) runtime process: the collection page with the mouse as gaze and space
-presses, and the saved CSV matching the presses. (The console loading a model is tested
-over the real core in tests/test_intent_api.py: PUT /api/intent/model and the panel.)
+presses, and the saved CSV matching the presses; the supervisor loading a trained model
+file from the console's panel (PUT /api/intent/model over the real core is tested in
+tests/test_intent_api.py).
 
 Screenshots go to $GAZEGUIDE_SCREENSHOT_DIR (default: a temp dir).
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import socket
-import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from app.intent.recording import read_recording
-from app.server.console import ConsoleConfig
-from app.system.config import shipped_config
-from app.system.runtime import build_console, start_runtime
+from app.system.runtime import build_console
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run",
-        "--enable-unsafe-swiftshader", "--use-gl=swiftshader"]  # fmt: skip
 TOKEN = "intent-browser-token"
-SHOTS = Path(
-    os.environ.get(
-        "GAZEGUIDE_SCREENSHOT_DIR", str(Path(tempfile.gettempdir()) / "gazeguide-screenshots")
-    )
-)
-
-if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
-    pytest.skip("Debian chromium not installed", allow_module_level=True)
-sync_api = pytest.importorskip("playwright.sync_api")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -57,45 +34,20 @@ def workdir(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def console(workdir):
-    cfg = shipped_config()  # the demo: every device simulated, the shipped intent model
-    c = build_console(
-        cfg,
-        start_runtime(cfg),
-        ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=TOKEN),
-    ).start()
+def console(workdir, sim_runtime, sim_system_config, browser_console_config):
+    """The console over the runtime as the demo starts them (conftest.py): every device
+    simulated, the shipped intent model."""
+    cc = browser_console_config(token=TOKEN)
+    c = build_console(sim_system_config, sim_runtime, cc, owns_runtime=False).start()
     yield c
     c.close()
 
 
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
-
-
-def new_page(browser, external: list[str], size=(1280, 720)):
-    ctx = browser.new_context(viewport={"width": size[0], "height": size[1]})
-    page = ctx.new_page()
-    page.set_default_timeout(60_000)
-
-    def route(r):
-        url = r.request.url
-        if url.startswith(("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:")):
-            r.continue_()
-        else:
-            external.append(url)
-            r.abort()
-
-    page.route("**/*", route)
-    return page
-
-
-def test_collection_page_records_mouse_gaze_and_presses(console, browser, workdir):
+def test_collection_page_records_mouse_gaze_and_presses(
+    console, offline_page, screenshot_dir, workdir
+):
     external: list[str] = []
-    page = new_page(browser, external)
+    page = offline_page(external, (1280, 720))
     page.goto(f"{console.api_url}/web/collect.html?token={TOKEN}")
     page.get_by_text("gaze source: browser mouse").wait_for()
     page.fill("#participant", "P42")
@@ -103,8 +55,7 @@ def test_collection_page_records_mouse_gaze_and_presses(console, browser, workdi
     page.fill("#height-cm", "19.1")
     page.fill("#distance-cm", "60")
     page.fill("#presses", "3")
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SHOTS / "collect_setup.png"))
+    page.screenshot(path=str(screenshot_dir / "collect_setup.png"))
     page.click("#start")
     page.locator(".num").first.wait_for()
     chosen = []
@@ -116,14 +67,14 @@ def test_collection_page_records_mouse_gaze_and_presses(console, browser, workdi
         page.mouse.move(x, y, steps=8)  # a saccade to the number, then a fixation
         page.wait_for_timeout(2300)
         if k == 0:
-            page.screenshot(path=str(SHOTS / "collect_looking.png"))
+            page.screenshot(path=str(screenshot_dir / "collect_looking.png"))
         page.keyboard.press("Space")
         chosen.append((x, y))
         page.wait_for_timeout(300)
         if k == 0:
-            page.screenshot(path=str(SHOTS / "collect_moved.png"))
+            page.screenshot(path=str(screenshot_dir / "collect_moved.png"))
     page.wait_for_function("window.ggCollect.saved !== undefined || window.ggCollect.error")
-    page.screenshot(path=str(SHOTS / "collect_saved.png"))
+    page.screenshot(path=str(screenshot_dir / "collect_saved.png"))
     run = page.evaluate("window.ggCollect")
     assert run.get("error") is None, run.get("error")
     assert external == [], f"the page fetched from the network: {external}"
@@ -149,3 +100,72 @@ def test_collection_page_records_mouse_gaze_and_presses(console, browser, workdi
     assert 30 < 1.0 / np.median(np.diff(rec.t_s)) < 70
     # and the recording trains (labels: 2 s of valid samples before each press)
     assert not any("first 2 s" in w for w in saved["warnings"]), saved["warnings"]
+
+
+def test_console_loads_an_intent_model_from_the_panel(
+    console, offline_page, screenshot_dir, tmp_path
+):
+    """The supervisor loads a model file trained by ``gazeguide intent train`` through
+    the panel's upload: the core swaps it in, the status and the panel say which model is
+    active with its rate, unit and cross-validated AUC; a broken file is refused by name
+    and the active model stays."""
+    import json
+
+    import httpx
+
+    from app.cli import main as gazeguide
+
+    recs = tmp_path / "recs"
+    assert gazeguide(["intent", "simulate", str(recs), "--sessions", "4", "--seed", "3"]) == 0
+    model = tmp_path / "lab_model.json"
+    assert gazeguide(["intent", "train", *map(str, sorted(recs.glob("*.csv"))),
+                      "-o", str(model)]) == 0  # fmt: skip
+    trained = json.loads(model.read_text())
+    broken = tmp_path / "broken.json"
+    broken.write_text(json.dumps({k: v for k, v in trained.items() if k != "var"}))
+
+    def active() -> dict:
+        return httpx.get(console.api_url + "/api/intent/model", timeout=5).json()
+
+    before = active()
+    assert before["synthetic"] is True and before["name"] != "lab_model.json"
+    external: list[str] = []
+    page = offline_page(external, (1280, 800))
+    page.goto(console.viser_url)
+    page.get_by_text("Become supervisor").wait_for()
+    box = page.locator("form input.mantine-TextInput-input")
+    box.fill(TOKEN)
+    box.press("Enter")
+    page.get_by_text("supervisor", exact=True).first.wait_for()
+    upload = page.get_by_role("button", name="Load model file (.json)")
+    page.wait_for_function("el => !el.disabled", arg=upload.element_handle())
+
+    def load(path: Path) -> None:
+        with page.expect_file_chooser() as chooser:
+            upload.click()
+        chooser.value.set_files(str(path))
+
+    # a file with a field missing: refused in plain words, nothing swapped
+    load(broken)
+    page.get_by_text("broken.json refused").wait_for()
+    page.get_by_text("field 'var' is missing").wait_for()
+    assert active()["name"] == before["name"]
+    # the trained file: through the core's queue, reported back from its snapshot
+    load(model)
+    deadline = time.monotonic() + 60
+    while active()["name"] != "lab_model.json":
+        assert time.monotonic() < deadline, active()
+        time.sleep(0.1)
+    info = active()
+    assert info["rate_hz"] == 60.0 and info["unit"] == "px"
+    assert info["cv_auc"] == pytest.approx(trained["training"]["cv"]["auc"])
+    panel = page.get_by_text("intent model: lab_model.json")
+    panel.wait_for()
+    shown = page.get_by_text(f"CV AUC {info['cv_auc']:.3f}")
+    shown.wait_for()
+    # the simulated recordings say they are synthetic, and so does the panel
+    assert info["synthetic"] is True
+    assert "SYNTHETIC" in shown.text_content()
+    page.screenshot(path=str(screenshot_dir / "console_intent_model_loaded.png"))
+    assert external == [], f"the console fetched from the network: {external}"
+    page.context.close()

@@ -7,73 +7,47 @@ Screenshots go to $GAZEGUIDE_SCREENSHOT_DIR (default: a temp dir).
 
 from __future__ import annotations
 
-import os
-import shutil
-import socket
-import tempfile
 import time
-from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import httpx
+import numpy as np
+import pytest
 
-import httpx  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from app.runtime.api import StartTrial  # noqa: E402
-from app.runtime.local import InProcessRuntime  # noqa: E402
-from app.server.console import ConsoleConfig  # noqa: E402
-from app.system.build import build_core, build_devices  # noqa: E402
-from app.system.config import load_system_config  # noqa: E402
-from app.system.runtime import build_console  # noqa: E402
+from app.runtime.api import StartTrial
+from app.system.runtime import build_console
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-gl=swiftshader"]
 SUP, OP = "study-supervisor", "study-operator"
 AS_SUP = {"Authorization": f"Bearer {SUP}"}
-SHOTS = Path(
-    os.environ.get(
-        "GAZEGUIDE_SCREENSHOT_DIR", str(Path(tempfile.gettempdir()) / "gazeguide-screenshots")
-    )
-)
-
-if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
-    pytest.skip("Debian chromium not installed", allow_module_level=True)
-sync_api = pytest.importorskip("playwright.sync_api")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+# a state the runtime reaches in well under a second when idle; the limit only bounds a
+# test on a starved machine, it is not a timing check
+STATE_TIMEOUT_S = 60.0
 
 
 @pytest.fixture(scope="module")
-def console():
-    cfg = load_system_config(None)  # the demo's: everything simulated
-    rt = InProcessRuntime(build_core(build_devices(cfg), cfg))
-    cc = ConsoleConfig(viser_port=free_port(), api_port=free_port(), token=SUP, operator_token=OP)
-    c = build_console(cfg, rt, cc).start()
+def console(sim_runtime, sim_system_config, browser_console_config):
+    """The console in front of the runtime as ``gazeguide demo`` starts them (its own
+    core process, conftest.py), with separate supervisor and operator tokens."""
+    cc = browser_console_config(token=SUP, operator_token=OP)
+    c = build_console(sim_system_config, sim_runtime, cc, owns_runtime=False).start()
     yield c
     c.close()
 
 
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
+@pytest.fixture(autouse=True)
+def _runtime_put_back(live_runtime):
+    """Each test leaves the module's runtime as it found it (see conftest.py)."""
+    yield
 
 
 def status(console) -> dict:
     return httpx.get(console.api_url + "/api/status", timeout=5.0).json()
 
 
-def wait_status(console, pred, timeout_s=15.0) -> dict:
+def wait_status(console, pred, timeout_s=STATE_TIMEOUT_S) -> dict:
     t_end = time.monotonic() + timeout_s
+    s = None
     while time.monotonic() < t_end:
         s = status(console)
         if pred(s):
@@ -82,21 +56,18 @@ def wait_status(console, pred, timeout_s=15.0) -> dict:
     raise AssertionError(f"status never matched; last: {s}")
 
 
-def new_page(browser):
-    page = browser.new_context(viewport={"width": 1280, "height": 800}).new_page()
-    page.set_default_timeout(60_000)  # software WebGL on shared cores is slow
-    return page
+def fresh_running_trial(console) -> None:
+    """A trial that has just started (StartTrial restarts a running one): it has its
+    whole time limit ahead, so it cannot end (timeout, success) during the next steps."""
+    before = status(console)["trial_number"]
+    console.runtime.submit(StartTrial(who="test"))
+    wait_status(console, lambda s: s["trial_state"] == "running" and s["trial_number"] > before)
 
 
-def running_trial(console) -> None:
-    if status(console)["trial_state"] != "running":
-        console.runtime.submit(StartTrial(who="test"))
-        wait_status(console, lambda s: s["trial_state"] == "running")
-
-
-def test_console_camera_panel_token_field_and_estop_pause(console, browser):
-    running_trial(console)
-    page = new_page(browser)
+def test_console_camera_panel_token_field_and_estop_pause(console, offline_page, screenshot_dir):
+    fresh_running_trial(console)
+    external: list[str] = []
+    page = offline_page(external, (1280, 800))
     page.goto(console.viser_url)
     page.get_by_text("Become supervisor").wait_for()
     # the token field is masked and Enter submits it (no click on the button)
@@ -130,19 +101,20 @@ def test_console_camera_panel_token_field_and_estop_pause(console, browser):
     page.wait_for_timeout(1500)
     assert status(console)["trial_elapsed_s"] == pytest.approx(t_paused)
     page.get_by_text("E-stop pressed").first.wait_for()  # the fault in plain words
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SHOTS / "console_estop_paused.png"))
+    page.screenshot(path=str(screenshot_dir / "console_estop_paused.png"))
     page.get_by_role("button", name="Re-arm (trial resumes)").click()
     s = wait_status(console, lambda s: not s["estop"] and s["trial_state"] == "running")
     assert s["trial_elapsed_s"] >= t_paused
+    assert external == [], f"the console fetched from the network: {external}"
     page.context.close()
 
 
-def test_operator_page_role_state_and_twenty_handovers(console, browser):
-    running_trial(console)
-    page = new_page(browser)
+def test_operator_page_role_state_and_twenty_handovers(console, offline_page, screenshot_dir):
+    fresh_running_trial(console)
+    external: list[str] = []
+    page = offline_page(external, (1280, 800))
     page.goto(f"{console.api_url}/operator?token={OP}")
-    page.wait_for_function("window.__gg && window.__gg.authed === true", timeout=20_000)
+    page.wait_for_function("window.__gg && window.__gg.authed === true")
     assert "(operator)" in page.locator("#role").text_content()
     page.locator("#trial-state").filter(has_text="running").wait_for()
     assert "space" in page.locator("#help").text_content()
@@ -169,14 +141,17 @@ def test_operator_page_role_state_and_twenty_handovers(console, browser):
         assert s["operator"] == want, (i, s["operator"])
         assert s["faults"] == [], (i, s["faults"])
     page.locator("#trial-state").wait_for()
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SHOTS / "operator_page.png"))
-    # an e-stop shows on the operator page: paused, in plain words
+    page.screenshot(path=str(screenshot_dir / "operator_page.png"))
+    # an e-stop shows on the operator page: paused, in plain words (on a fresh trial: the
+    # 20 hand-overs' presses count as attempts and may have ended the one before)
+    fresh_running_trial(console)
+    page.locator("#trial-state").filter(has_text="running").wait_for()
     httpx.post(console.api_url + "/api/estop", headers=AS_SUP, timeout=5)
     page.locator("#trial-state").filter(has_text="paused").wait_for()
     page.locator("#faults li").filter(has_text="E-stop pressed").wait_for()
-    page.screenshot(path=str(SHOTS / "operator_page_estop.png"))
+    page.screenshot(path=str(screenshot_dir / "operator_page_estop.png"))
     httpx.post(console.api_url + "/api/rearm", headers=AS_SUP, timeout=5)
     wait_status(console, lambda s: not s["estop"])
     assert page.evaluate("window.__gg.errors") == []
+    assert external == [], f"the operator page fetched from the network: {external}"
     page.context.close()
