@@ -26,6 +26,8 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 # a state the runtime reaches in well under a second when idle; the limit only bounds a
 # test on a starved machine (CI and 6 helpers on 2 cores), it is not a timing check
 STATE_TIMEOUT_S = 60.0
+# one request to the console in the test process: at load 35 one took over 5 s
+HTTP_TIMEOUT_S = 30.0
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +49,7 @@ def _runtime_put_back(live_runtime):
 
 
 def api(console, method, path, **kw):
-    return httpx.request(method, console.api_url + path, timeout=5.0, **kw)
+    return httpx.request(method, console.api_url + path, timeout=HTTP_TIMEOUT_S, **kw)
 
 
 def put_params(console, **changes):

@@ -21,6 +21,8 @@ from app.system.runtime import build_console
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 TOKEN = "intent-browser-token"
+# one request to the console in the test process: at load 35 one took over 5 s
+HTTP_TIMEOUT_S = 30.0
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +127,7 @@ def test_console_loads_an_intent_model_from_the_panel(
     broken.write_text(json.dumps({k: v for k, v in trained.items() if k != "var"}))
 
     def active() -> dict:
-        return httpx.get(console.api_url + "/api/intent/model", timeout=5).json()
+        return httpx.get(console.api_url + "/api/intent/model", timeout=HTTP_TIMEOUT_S).json()
 
     before = active()
     assert before["synthetic"] is True and before["name"] != "lab_model.json"

@@ -23,6 +23,8 @@ AS_SUP = {"Authorization": f"Bearer {SUP}"}
 # a state the runtime reaches in well under a second when idle; the limit only bounds a
 # test on a starved machine, it is not a timing check
 STATE_TIMEOUT_S = 60.0
+# one request to the console in the test process: at load 35 one took over 5 s
+HTTP_TIMEOUT_S = 30.0
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +44,7 @@ def _runtime_put_back(live_runtime):
 
 
 def status(console) -> dict:
-    return httpx.get(console.api_url + "/api/status", timeout=5.0).json()
+    return httpx.get(console.api_url + "/api/status", timeout=HTTP_TIMEOUT_S).json()
 
 
 def wait_status(console, pred, timeout_s=STATE_TIMEOUT_S) -> dict:
@@ -120,7 +122,9 @@ def test_operator_page_role_state_and_twenty_handovers(console, offline_page, sc
     assert "space" in page.locator("#help").text_content()
     # the operator token may not e-stop or start trials
     r = httpx.post(
-        console.api_url + "/api/estop", headers={"Authorization": f"Bearer {OP}"}, timeout=5
+        console.api_url + "/api/estop",
+        headers={"Authorization": f"Bearer {OP}"},
+        timeout=HTTP_TIMEOUT_S,
     )
     assert r.status_code == 403
     take = page.locator("#take")
@@ -146,11 +150,11 @@ def test_operator_page_role_state_and_twenty_handovers(console, offline_page, sc
     # 20 hand-overs' presses count as attempts and may have ended the one before)
     fresh_running_trial(console)
     page.locator("#trial-state").filter(has_text="running").wait_for()
-    httpx.post(console.api_url + "/api/estop", headers=AS_SUP, timeout=5)
+    httpx.post(console.api_url + "/api/estop", headers=AS_SUP, timeout=HTTP_TIMEOUT_S)
     page.locator("#trial-state").filter(has_text="paused").wait_for()
     page.locator("#faults li").filter(has_text="E-stop pressed").wait_for()
     page.screenshot(path=str(screenshot_dir / "operator_page_estop.png"))
-    httpx.post(console.api_url + "/api/rearm", headers=AS_SUP, timeout=5)
+    httpx.post(console.api_url + "/api/rearm", headers=AS_SUP, timeout=HTTP_TIMEOUT_S)
     wait_status(console, lambda s: not s["estop"])
     assert page.evaluate("window.__gg.errors") == []
     assert external == [], f"the operator page fetched from the network: {external}"
