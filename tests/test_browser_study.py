@@ -83,7 +83,7 @@ def test_console_camera_panel_token_field_and_estop_pause(console, offline_page,
     import cv2
 
     page.get_by_text("Camera (gaze: green ring, target: red cross)").wait_for()
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 2 * STATE_TIMEOUT_S  # the first rendered frame, under load
     while True:  # the panel's image: the largest <img> on the page
         imgs = [
             (im.bounding_box() or {"width": 0, "height": 0}, im) for im in page.locator("img").all()
