@@ -67,7 +67,6 @@ def fresh_running_trial(console) -> None:
 
 
 def test_console_camera_panel_token_field_and_estop_pause(console, offline_page, screenshot_dir):
-    fresh_running_trial(console)
     external: list[str] = []
     page = offline_page(external, (1280, 800))
     page.goto(console.viser_url)
@@ -95,7 +94,9 @@ def test_console_camera_panel_token_field_and_estop_pause(console, offline_page,
         time.sleep(0.5)
     assert bb["width"] >= 240 and bb["height"] >= 160, bb
     assert pix.std() > 10  # a rendered scene, not the blank placeholder
-    # e-stop from the panel: the trial pauses, its clock stops, the headline says so
+    # e-stop from the panel: the trial pauses, its clock stops, the headline says so (a
+    # fresh trial: the simulated operator may have finished one while the page loaded)
+    fresh_running_trial(console)
     page.get_by_role("button", name="E-STOP").click()
     s = wait_status(console, lambda s: s["estop"] and s["trial_state"] == "paused")
     t_paused = s["trial_elapsed_s"]
@@ -112,11 +113,11 @@ def test_console_camera_panel_token_field_and_estop_pause(console, offline_page,
 
 
 def test_operator_page_role_state_and_twenty_handovers(console, offline_page, screenshot_dir):
-    fresh_running_trial(console)
     external: list[str] = []
     page = offline_page(external, (1280, 800))
     page.goto(f"{console.api_url}/operator?token={OP}")
     page.wait_for_function("window.__gg && window.__gg.authed === true")
+    fresh_running_trial(console)  # after the page loaded: a trial can end meanwhile
     assert "(operator)" in page.locator("#role").text_content()
     page.locator("#trial-state").filter(has_text="running").wait_for()
     assert "space" in page.locator("#help").text_content()
