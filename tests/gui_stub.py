@@ -4,7 +4,9 @@ play what viser does when a browser changes a control (:meth:`StubHandle.user_se
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import inspect
 from types import SimpleNamespace
 
 
@@ -21,10 +23,15 @@ class StubHandle:
     on_click = on_upload = on_update
 
     def user_sets(self, value, client):
-        """What viser does when a browser changes the control."""
+        """What viser does when a browser changes the control (a coroutine callback is
+        awaited, on viser's loop; a plain one runs in viser's thread pool)."""
         self.value = value
         for cb in self.cbs:
-            cb(SimpleNamespace(client=client, target=self))
+            ev = SimpleNamespace(client=client, target=self)
+            if inspect.iscoroutinefunction(cb):
+                asyncio.run(cb(ev))
+            else:
+                cb(ev)
 
 
 class StubForm(contextlib.nullcontext):

@@ -366,3 +366,79 @@ def test_preset_menu_sends_the_paper_set(panel):
     a, b = (c.update for c in rt.sent)
     assert (a.task, a.bottom_radius_m, a.height_m, a.wall_angle_deg) == ("cutting", 0.05, 0.05, 30)
     assert (b.task, b.bottom_radius_m, b.height_m, b.wall_angle_deg) == (None, 0.03, 0.1, 60)
+
+
+def test_a_gui_flood_is_rate_limited_but_the_estop_is_not(recorded_runtime):
+    """An observer's crafted flood (issue #12: 3-8 k messages/s) costs a bounded number
+    of jobs; the supervisor's E-STOP after it is not dropped."""
+    rt = recorded_runtime
+    client = SimpleNamespace(client_id=8, gui=StubGui())
+    posted = []  # what reaches the GUI thread
+    p = ClientPanel(client, runtime=rt, token="sekret", history=History(), post=posted.append)
+    h = client.gui.by_label
+    slider = h["S bottom radius (cm)"]
+    for i in range(2000):
+        slider.user_sets(3.0 + (i % 2) * 0.5, client)
+    assert 0 < len(posted) <= 200, len(posted)  # the burst, plus a little refill
+    p.set_supervisor(True)
+    for _ in range(2000):
+        h["Start trial"].user_sets(True, client)
+    h["E-STOP"].user_sets(True, client)
+    assert isinstance(rt.sent[-1], EStop)
+
+
+def _viser_browser(port: int, origin: str | None):
+    """A viser client as a browser opens it (its version's subprotocol, a first camera
+    message, after which the console builds its panel)."""
+    import msgspec
+    import viser
+    from viser import _messages
+    from websockets.sync.client import connect
+
+    headers = {"Origin": origin} if origin else None
+    ws = connect(
+        f"ws://127.0.0.1:{port}",
+        subprotocols=[f"viser-v{viser.__version__}"],
+        additional_headers=headers,
+        max_size=None,
+    )
+    cam = _messages.ViewerCameraMessage(
+        wxyz=(1.0, 0.0, 0.0, 0.0), position=(1.0, 1.0, 1.0), fov=1.0, near=0.01, far=100.0,
+        image_height=480, image_width=640, look_at=(0.0, 0.0, 0.0), up_direction=(0.0, 0.0, 1.0),
+    )  # fmt: skip
+    ws.send(msgspec.msgpack.encode(cam.as_serializable_dict()))
+    return ws
+
+
+def test_viser_websocket_from_another_site_is_closed_without_a_panel(
+    live_runtime, sim_system_config
+):
+    vp, ap = free_port(), free_port()
+    c = build_console(
+        sim_system_config,
+        live_runtime,
+        ConsoleConfig(viser_port=vp, api_port=ap, token="t"),
+        owns_runtime=False,
+    ).start()
+    try:
+        good = _viser_browser(vp, f"http://127.0.0.1:{vp}")
+        bad = _viser_browser(vp, "http://evil.example")
+        t_end = time.monotonic() + 20
+        while len(c.panels()) < 1 and time.monotonic() < t_end:
+            time.sleep(0.05)
+        time.sleep(0.5)  # a second panel, if the bad one got one, would be built by now
+        assert len(c.panels()) == 1
+        closed = False
+        t_end = time.monotonic() + 10
+        while not closed and time.monotonic() < t_end:
+            try:
+                bad.recv(timeout=1)
+            except TimeoutError:
+                continue
+            except Exception:  # noqa: BLE001 - ConnectionClosed: what we expect
+                closed = True
+        assert closed
+        assert bad.close_code == 1008
+        good.close()
+    finally:
+        c.close()

@@ -8,9 +8,10 @@ the controller's (``controller.intent.tracking_loss_s``); which devices run is t
 
 from __future__ import annotations
 
+import os
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from app.config.base import ConfigModel
 
@@ -21,9 +22,31 @@ class RecordingConfig(ConfigModel):
     ``--set runtime.recording.enabled=true``): a run without it writes no file."""
 
     enabled: bool = False
-    dir: str = "runs"  # the runs folder; relative paths are relative to the working directory
+    # the recordings root (the runs folder): absolute, or relative to the working
+    # directory and inside it; every study folder and trace lies inside it (a study is a
+    # folder name, never a path), and the recorder checks that again before writing
+    dir: str = Field("runs", min_length=1)
     flush_interval_s: float = Field(0.05, gt=0.0, le=0.1)  # crash window is <= this
     queue_max_batches: int = Field(256, ge=4, le=100_000)
+    # SCHED_FIFO priority of the recorder process when the core asks for real-time
+    # priority (runtime.realtime.priority_enabled), below the core's: beside three
+    # software-rendering browsers on two cores, a normal-priority recorder fell seconds
+    # behind and dropped rows; it needs a few % of a core, in bursts at trial close
+    priority: int = Field(10, ge=1, le=98)
+
+    @field_validator("dir")
+    @classmethod
+    def _inside_working_dir(cls, v: str) -> str:
+        if "\x00" in v:
+            raise ValueError("the recordings folder's path holds a NUL character")
+        if not os.path.isabs(v):
+            norm = os.path.normpath(v)
+            if norm == ".." or norm.startswith(".." + os.sep):
+                raise ValueError(
+                    f"recordings folder {v!r} leaves the working directory (it resolves to "
+                    f"{norm!r}): give a folder inside it, or an absolute path"
+                )
+        return v
 
 
 class RealtimeConfig(ConfigModel):
@@ -61,6 +84,11 @@ class RuntimeConfig(ConfigModel):
 
     @model_validator(mode="after")
     def _check_rates(self) -> RuntimeConfig:
+        if self.recording.priority >= self.realtime.priority:
+            raise ValueError(
+                f"recording.priority {self.recording.priority} must be below "
+                f"realtime.priority {self.realtime.priority} (the haptic loop comes first)"
+            )
         if self.robot_rate_hz > self.haptic_rate_hz:
             raise ValueError(
                 f"robot_rate_hz {self.robot_rate_hz} must not exceed haptic_rate_hz "

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import queue
 import time
 from typing import Any
 
-from app.runtime import core_process
+from app.runtime import core_process, recorder_process
 from app.runtime.api import TunableParams
 from app.runtime.shm import SnapshotReader
 
@@ -133,23 +134,47 @@ class CoreProcess:
 
 
 class RecorderProcess:
-    """The recorder process (``nice`` +5) and its bounded queue: a batch that finds it
-    full is dropped and counted by the core's sink."""
+    """The recorder process (:func:`app.runtime.recorder_process.recorder_main`), its
+    bounded queue (a batch that finds it full is dropped, and found missing by its
+    sequence numbers) and its health block (``health``)."""
 
-    def __init__(self, ctx: Any, max_batches: int, root: str, study: str) -> None:
+    def __init__(
+        self,
+        ctx: Any,
+        max_batches: int,
+        root: str,
+        study: str,
+        *,
+        rates_hz: dict[str, float | None] | None = None,
+        fifo_priority: int | None = None,
+    ) -> None:
         self.queue = ctx.Queue(maxsize=max_batches)
+        self.health = ctx.RawArray("d", recorder_process.RECORDER_SLOTS)
         self.proc = ctx.Process(
-            target=core_process.recorder_main,
-            args=(self.queue, root, study),
+            target=recorder_process.recorder_main,
+            args=(self.queue, self.health, root, study, rates_hz or {}, os.getpid()),
+            kwargs={"fifo_priority": fifo_priority},
             name="gazeguide-recorder",
         )
         self.proc.daemon = True
         self.proc.start()
 
+    def wait_ready(self, timeout_s: float) -> None:
+        """Until the recorder takes batches (its writer built: seconds under load); a
+        core started earlier would have its first rows dropped. Raises if it fails."""
+        end = time.monotonic() + timeout_s
+        while not self.health[recorder_process.PID]:
+            if not self.proc.is_alive() or time.monotonic() > end:
+                code = self.proc.exitcode
+                self.stop(timeout_s=1.0)
+                raise RuntimeError(f"recorder process failed to start (exit code {code})")
+            time.sleep(0.01)
+
     def settled(self) -> bool:
         """True once its queue is empty (what the core sent is in the recorder's hands)."""
         try:
-            return self.queue.qsize() == 0
+            # nothing in the queue, nor waiting in the recorder's own hands
+            return self.queue.qsize() == 0 and not self.health[recorder_process.BACKLOG]
         except (NotImplementedError, OSError, ValueError):
             return True
 

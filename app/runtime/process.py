@@ -12,7 +12,9 @@
       camera_frame(): renders HERE       |
         from its own MjModel copy        | BatchingSink: a batch per stream per 50 ms,
         with qpos from the snapshot      v put_nowait (dropped + counted when full)
-                                    recorder process (nice +5): Arrow IPC + SQLite
+                                    recorder process (SCHED_FIFO below the core
+                                    when granted): Arrow IPC + SQLite; its health
+                                    -> extra["recorder"] (RecorderWatch)
 
 Why: a busy Python thread beside a 1 kHz loop in one interpreter gives a p99 period of
 6.1 ms here; in its own process the loop holds ~1.0 ms (ARCHITECTURE.md). The core
@@ -37,6 +39,7 @@ this process in turn and stop when it dies (:func:`app.runtime.core_process.watc
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import multiprocessing as mp
 import multiprocessing.connection
@@ -67,7 +70,7 @@ from app.runtime.api import (
     TunableParams,
 )
 from app.runtime.config import RuntimeConfig
-from app.runtime.core import Core
+from app.runtime.core import SCENE_RECORD_PERIOD_S, Core
 from app.runtime.core_health import (
     ENDING,
     OPEN_TRIAL_STATES,
@@ -79,6 +82,7 @@ from app.runtime.core_health import (
 )
 from app.runtime.core_launch import CoreProcess, RecorderProcess
 from app.runtime.params import ParamSchema, default_schema
+from app.runtime.recorder_process import RECORDER_DEAD_FAULT, RecorderWatch, recorder_rates
 from app.runtime.shm import SnapshotReader, create_block
 
 log = logging.getLogger("app.runtime.process")
@@ -124,6 +128,7 @@ class RuntimeProcessHandle:
         self._frame_cache: tuple[float, np.ndarray] | None = None
         self._watch: threading.Thread | None = None
         self._rec: RecorderProcess | None = None
+        self._rec_watch: RecorderWatch | None = None
         self._recording_dir = ""
         self._study = "default"
         self._last: Snapshot | None = None
@@ -177,7 +182,13 @@ class RuntimeProcessHandle:
     @property
     def recorder_alive(self) -> bool:
         """Whether the recorder process is running (False when not recording)."""
-        return self._rec is not None and self._rec.proc.is_alive()
+        return self._rec_watch is not None and self._rec_watch.alive
+
+    def recorder_health(self, core_t_s: float | None = None) -> dict[str, Any]:
+        """``Snapshot.extra["recorder"]``: ``alive``, ``recording``, ``dropped_rows``,
+        ``lag_s``, ``pid`` (see :class:`~app.runtime.recorder_process.RecorderWatch`)."""
+        watch = self._rec_watch
+        return RecorderWatch.not_recording() if watch is None else watch.health(core_t_s)
 
     @property
     def shm_name(self) -> str:
@@ -198,7 +209,17 @@ class RuntimeProcessHandle:
 
     def snapshot(self) -> Snapshot:
         """The latest snapshot with ``extra["core"]``; a dead core's says so (trial
-        aborted, zero force, the fault ``core process died: <reason>``)."""
+        aborted, zero force, the fault ``core process died: <reason>``). With
+        ``extra["recorder"]`` (:meth:`recorder_health`); a dead recorder is a fault."""
+        snap = self._core_snapshot()
+        extra = dict(snap.extra or {})
+        health = extra["recorder"] = self.recorder_health(snap.t_s)
+        faults = snap.faults
+        if self._rec_watch is not None and not health["alive"] and not self._closed:
+            faults = (*faults, RECORDER_DEAD_FAULT)
+        return dataclasses.replace(snap, extra=extra, faults=faults)
+
+    def _core_snapshot(self) -> Snapshot:
         self._check_core()
         with self._lock:
             snap = self._reader.read() if not self._closed else self._last
@@ -275,6 +296,11 @@ class RuntimeProcessHandle:
                 self._core.stop(timeout_s=3.0)
                 self._core.close_queues()
                 old_rec = self._rec
+                if self._rec_watch is not None:
+                    # the old recorder closes the dead core's trial, its tail measured
+                    if self._last is not None:
+                        self._rec_watch.tell_core_died(self._last.t_s)
+                    self._rec_watch.stop()
                 if old_rec is not None:
                     # The dead core may have left the recorder's queue torn or locked: a
                     # new recorder and queue; the old one closes beside the new start
@@ -288,6 +314,8 @@ class RuntimeProcessHandle:
                     ).start()
                 self._core = self._start_core(start_estopped=True)
                 snap = self._core.wait_ready(timeout_s, self._reader)
+                if self._rec_watch is not None:
+                    self._rec_watch.start()
             except BaseException as exc:
                 with self._lock:
                     self._health.died(None, f"restart failed: {exc}")
@@ -311,9 +339,12 @@ class RuntimeProcessHandle:
                 self._last = self._reader.read()
             self._closed = True
         with self._restart_lock:  # a restart in progress finishes first
+            if self._rec_watch is not None:
+                self._rec_watch.stop()
             report = self._core.stop(timeout_s=timeout_s)
             if self._rec is not None:
-                self._rec.stop(timeout_s=timeout_s)
+                # it writes what is queued before it goes (bounded by its backlog)
+                self._rec.stop(timeout_s=max(timeout_s, RecorderWatch.close_s))
         if self._watch is not None:
             self._watch.join(timeout=1.0)
         self._reader.close()
@@ -345,10 +376,29 @@ class RuntimeProcessHandle:
         )
 
     def _start_recorder(self) -> RecorderProcess:
+        """A recorder taking batches (waited for), and its watch (started once the core
+        is up: :meth:`RecorderWatch.start`)."""
         assert self.recording_queue_max_batches is not None
-        return RecorderProcess(
-            self._ctx, self.recording_queue_max_batches, self._recording_dir, self._study
+        cfg: RuntimeConfig = self._launch["cfg"]
+        rec = RecorderProcess(
+            self._ctx,
+            self.recording_queue_max_batches,
+            self._recording_dir,
+            self._study,
+            rates_hz=recorder_rates(cfg, scene_hz=1.0 / SCENE_RECORD_PERIOD_S),
+            fifo_priority=cfg.recording.priority if cfg.realtime.priority_enabled else None,
         )
+        rec.wait_ready(timeout_s=60.0)
+        self._rec_watch = RecorderWatch(
+            rec.proc,
+            rec.queue,
+            rec.health,
+            root=self._recording_dir,
+            study=self._study,
+            snapshot=self._core_snapshot,
+            core_alive=lambda: self.core_alive,
+        )
+        return rec
 
     def _check_core(self) -> None:
         """Notice a dead core now (the watch thread does too, within ~50 ms)."""
@@ -471,4 +521,6 @@ def start_runtime(
         raise
     h._watch = threading.Thread(target=h._watch_core, name="gazeguide-core-watch", daemon=True)
     h._watch.start()
+    if h._rec_watch is not None:
+        h._rec_watch.start()
     return h
