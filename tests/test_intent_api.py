@@ -115,7 +115,8 @@ def test_the_operator_token_saves_a_run_but_does_not_replace_the_model(runtime, 
         assert r.status_code == 201, r.text
         assert r.json()["saved_by"].startswith("operator:")
         assert read_recording(r.json()["csv"]).sidecar.participant == "P07"
-        r = c.put("/api/intent/model", content=_model_json(synthetic=False), headers=op)
+        as_json = {**op, "Content-Type": "application/json"}
+        r = c.put("/api/intent/model", content=_model_json(synthetic=False), headers=as_json)
         assert r.status_code == 403
         bad = {"Authorization": "Bearer not-a-token"}
         assert c.post("/api/intent/recordings", json=_run_body(), headers=bad).status_code == 401
