@@ -22,7 +22,8 @@ from app.system.build import build_core, build_sim_devices
 from app.system.config import shipped_config
 
 TOKEN = "intent-test-token"
-AUTH = {"Authorization": f"Bearer {TOKEN}"}
+# writes carry JSON (the API refuses other content types with 415 before reading them)
+AUTH = {"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"}
 
 
 def _sim_runtime():

@@ -109,13 +109,15 @@ class Console:
         scene: tuple[str, int] | None = None,
         model_factory: ModelFactory | None = None,
         extra_panel: Callable[[object], object] | None = None,
+        intent_collection: object | None = None,
     ) -> None:
         """``scene`` = (task, seed) of the simulation the runtime runs, for the mirror when
         the snapshots do not say (``extra["scene_seed"]``). ``model_factory(key)``: the
         MjModel of the scene ``key`` = (task, seed) to mirror (the composition root
         passes the simulation's; None: no mirrored scene). ``extra_panel(client)`` adds
         a panel of its own above each browser's console panel (e.g. replay controls),
-        built on viser's loop thread; its ``refresh(snap)``, if any, runs with the others."""
+        built on viser's loop thread; its ``refresh(snap)``, if any, runs with the others.
+        ``intent_collection``: the collection page's settings (see ``create_app``)."""
         self.runtime = runtime
         self.config = config
         self.token = config.token or secrets.token_urlsafe(12)
@@ -129,6 +131,7 @@ class Console:
         self._threads: list[threading.Thread] = []
         self._panels: dict[int, object] = {}
         self._extra_panel = extra_panel
+        self._intent_collection = intent_collection
         self._extra_panels: dict[int, object] = {}
         self._panels_lock = threading.Lock()
         self._camera_lock = threading.Lock()
@@ -193,6 +196,7 @@ class Console:
             project=self._project,
             stream_poll_s=0.05,  # a fallback: the poller pokes on every new snapshot
             host=self.config.host,
+            intent_collection=self._intent_collection,
         )
         self._app = app
         config = uvicorn.Config(

@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
@@ -67,6 +68,7 @@ def create_app(
     stream_poll_s: float = 0.004,
     host: str = "127.0.0.1",
     guess_limiter: GuessLimiter | None = None,
+    intent_collection: Any = None,
 ) -> FastAPI:
     """The console's FastAPI app.
 
@@ -78,6 +80,8 @@ def create_app(
     :mod:`app.server.auth`); None: no operator role. ``host``: the address the
     console is served on, which a WebSocket's Origin must name (:mod:`app.server.guard`);
     ``guess_limiter``: how many wrong tokens lock an address out (default 10 a minute).
+    ``intent_collection``: the collection page's settings
+    (:class:`app.server.routers.intent.CollectionSettings`; None: the built-in defaults).
     """
     if (runtime is None) == (runtime_factory is None):
         raise ValueError("give exactly one of runtime= or runtime_factory=")
@@ -121,6 +125,8 @@ def create_app(
         max_body_size=MAX_BODY_BYTES,
     )
 
+    if intent_collection is not None:
+        app.state.intent_collection = intent_collection
     install_error_handlers(app)
     app.add_middleware(
         RequestGuard,

@@ -90,4 +90,38 @@ def build_console(cfg: SystemConfig, runtime, console_config=None, *, owns_runti
         owns_runtime=owns_runtime,
         scene=console_scene(cfg),
         model_factory=scene_model,
+        intent_collection=intent_collection_settings(cfg),
+    )
+
+
+# gaze types whose samples the collection page cannot take from a tracker: it records
+# the page's own mouse then (the demo's gaze source)
+_PAGE_GAZE_TYPES = ("sim", "fake", "browser")
+
+
+def intent_collection_settings(cfg: SystemConfig):
+    """The collection page's gaze source as the system is configured: the page's mouse
+    with a simulated, fake or browser gaze source; otherwise the configured tracker,
+    which the server records on its own clock (a second connection to it, beside the
+    core's: LSL inlets and SDK subscriptions allow several)."""
+    import time
+
+    from app.devices.registry import DeviceContext, build, entry
+    from app.server.routers.intent import CollectionSettings
+
+    gaze = cfg.devices.gaze
+    if gaze.type in _PAGE_GAZE_TYPES:
+        return CollectionSettings()
+    context = DeviceContext(
+        clock=time.monotonic,
+        controller=cfg.controller,
+        runtime=cfg.runtime,
+        gaze_pane=cfg.gaze.video_pane.to_pane(),
+    )
+    rate = getattr(gaze, "rate_hz", None)
+    return CollectionSettings(
+        gaze_source="server",
+        tracker=f"{gaze.type}: {entry('gaze', gaze.type).summary}",
+        rate_hz=float(rate) if rate else 60.0,
+        gaze_source_factory=functools.partial(build, "gaze", gaze, context),
     )
