@@ -23,7 +23,7 @@ from app.runtime.fakes import fake_core_factory, fake_device_factory
 from app.runtime.process import RECORDER_DEAD_FAULT, start_runtime
 from app.runtime.recorder import read_trial
 from app.runtime.study_index import StudyIndex
-from app.server.console_gui import recorder_markdown
+from app.server.panel_text import recorder_markdown
 from app.server.telemetry import snapshot_to_json
 
 pytestmark = pytest.mark.slow  # spawned processes

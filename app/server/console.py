@@ -21,7 +21,6 @@ Threads (all started by :meth:`Console.start`, all stopped by :meth:`Console.clo
 
 from __future__ import annotations
 
-import ipaddress
 import logging
 import os
 import secrets
@@ -35,7 +34,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
-from app.server.guard import token_problem  # noqa: E402
+from app.server.guard import is_loopback_host, token_problem, url_host  # noqa: E402
 from app.server.viser_origin import viser_origin_ok  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -62,7 +61,7 @@ class ConsoleConfig:
     force_plot_max_n: float = 3.3  # the force plot's top: the haptic device's peak force
 
     def __post_init__(self) -> None:
-        if not _is_loopback(self.host) and not self.token:
+        if not is_loopback_host(self.host) and not self.token:
             raise ValueError(
                 f"host {self.host!r} is not a loopback address: binding it requires a "
                 "supervisor token (--token)"
@@ -82,15 +81,6 @@ class ConsoleConfig:
             raise ValueError(f"publish_hz = {self.publish_hz}: must be in 1..120")
         if not (self.publish_hz <= self.poll_hz <= 1000.0):
             raise ValueError(f"poll_hz = {self.poll_hz}: must be in publish_hz..1000")
-
-
-def _is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 SceneKey = tuple
@@ -267,11 +257,11 @@ class Console:
 
     @property
     def viser_url(self) -> str:
-        return f"http://{_url_host(self.config.host)}:{self.viser_port}"
+        return f"http://{url_host(self.config.host)}:{self.viser_port}"
 
     @property
     def api_url(self) -> str:
-        return f"http://{_url_host(self.config.host)}:{self.api_port}"
+        return f"http://{url_host(self.config.host)}:{self.api_port}"
 
     def urls(self) -> dict[str, str]:
         return {
@@ -498,9 +488,3 @@ class Console:
                 renderer.close()
                 self._stop.wait(1.0)
         renderer.close()
-
-
-def _url_host(host: str) -> str:
-    if host in ("0.0.0.0", "::"):
-        return "127.0.0.1"
-    return f"[{host}]" if ":" in host else host

@@ -29,6 +29,7 @@ a chunked body as it streams in.
 from __future__ import annotations
 
 import email.message
+import ipaddress
 import json
 import secrets
 import time
@@ -114,6 +115,24 @@ class GuessLimiter:
         else:
             self._failures.pop(client, None)
         return times
+
+
+def is_loopback_host(host: str) -> bool:
+    """``localhost`` or a loopback address: a console bound there needs no token."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def url_host(host: str) -> str:
+    """The host part of a URL for a server bound to ``host`` (a wildcard bind is
+    reached on loopback; an IPv6 address goes in brackets)."""
+    if host in ("0.0.0.0", "::"):
+        return "127.0.0.1"
+    return f"[{host}]" if ":" in host else host
 
 
 def origin_allowed(origin: str | None, configured_host: str, host_header: str | None) -> bool:
