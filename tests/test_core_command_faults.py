@@ -128,6 +128,21 @@ def test_an_unknown_command_is_a_latched_fault():
     assert_latched_then_rearmed(core, clock, assist, "object", "unknown command type object")
 
 
+def unchecked_start(who: str, seed) -> StartTrial:
+    """A StartTrial that skipped its own field check, as one unpickled from the command
+    queue does (unpickling never runs ``__post_init__``): the core must check again."""
+    cmd = object.__new__(StartTrial)
+    for name, value in (("who", who), ("seed", seed), ("study_trial_id", None)):
+        object.__setattr__(cmd, name, value)
+    return cmd
+
+
+def test_the_command_checks_its_seed_itself():
+    for bad in (-1, 2**31, True, 1.5):
+        with pytest.raises(ValueError, match="StartTrial.seed"):
+            StartTrial(who="t", seed=bad)
+
+
 @pytest.mark.parametrize(
     "seed", [-1, 2**31, 2**53 + 1, 10**400, True, 1.5], ids=lambda s: str(s)[:12]
 )
@@ -137,7 +152,7 @@ def test_a_seed_out_of_range_is_refused_and_changes_nothing(seed):
     run(core, clock, 0.02)
     before = core.snapshot()
     assert before.trial_state == "running" and before.extra["scene_seed"] == 3
-    core.submit(StartTrial(who="t", seed=seed))
+    core.submit(unchecked_start("t", seed))
     run(core, clock, 0.02)
     s = core.snapshot()
     assert refused(s, "StartTrial") and "seed" in refused(s, "StartTrial")[0]
@@ -166,7 +181,7 @@ def test_a_huge_fault_message_is_cut():
 
 def test_every_other_command_still_applies_after_a_refused_one():
     clock, assist, core = make()
-    core.submit(StartTrial(who="t", seed=-5))
+    core.submit(unchecked_start("t", -5))
     core.submit(EStop(who="t"))  # same tick, after the refused one
     run(core, clock, 0.02)
     s = core.snapshot()
