@@ -169,7 +169,7 @@ def main(argv=None) -> int:
     try:
         # built as gazeguide demo / serve build it; without the trial monitor, so the one
         # trial the bench starts stays open (and recorded) for the whole window
-        handle = start_runtime(system_cfg, recording_dir=rec_dir, trial_monitor=False)
+        handle = start_runtime(system_cfg, record=True, recording_dir=rec_dir, trial_monitor=False)
         result["devices"] = devices
         from app.server.console import ConsoleConfig
         from app.system.runtime import build_console
@@ -242,16 +242,15 @@ def main(argv=None) -> int:
             console.close()
         report = handle.close() if handle is not None else None
     report = report or {}
-    from app.runtime.recorder import RecordingIndex, read_trial
+    from app.runtime.recorder import read_trial
+    from app.runtime.study_index import StudyIndex, study_dir
 
-    rows = None
-    with contextlib.suppress(Exception):
-        idx = RecordingIndex(Path(rec_dir) / "index.sqlite")
+    folder = study_dir(rec_dir, system_cfg.runtime.study)
+    with StudyIndex(folder) as idx:
         trials = idx.trials()
-        rows = sum(len(read_trial(Path(rec_dir) / t["dir"])["haptic"]) for t in trials)
-        result["trials_recorded"] = len(trials)
-        result["trials_complete"] = sum(bool(t["complete"]) for t in trials)
-        idx.close()
+    rows = sum(len(read_trial(folder / t["trace_dir"])["haptic"]) for t in trials)
+    result["trials_recorded"] = len(trials)
+    result["trials_complete"] = sum(bool(t["complete"]) for t in trials)
     shutil.rmtree(rec_dir, ignore_errors=True)
     result.update(
         {
