@@ -9,8 +9,9 @@ import sqlite3
 
 import pytest
 
-from app.runtime.recorder import BatchingSink, RecordingWriter
+from app.runtime.recorder import RecordingWriter
 from app.runtime.recording_loss import StreamLossTracker
+from app.runtime.recording_sink import BatchingSink
 from app.runtime.study_index import LOSS_STREAMS, SCHEMA, StudyIndex
 
 RATES = {"haptic": 1000.0, "robot": 20.0, "gaze": None, "scene": 30.0}

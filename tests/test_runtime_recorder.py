@@ -18,7 +18,8 @@ from app.runtime.api import EStop, ParamsUpdate, SetParams, StartTrial, StopTria
 from app.runtime.columns import HAPTIC_COLUMNS
 from app.runtime.core import Core
 from app.runtime.fakes import FakeAssist, FakeGazePipeline
-from app.runtime.recorder import BatchingSink, ThreadRecorder, read_trial
+from app.runtime.recorder import ThreadRecorder, read_trial
+from app.runtime.recording_sink import BatchingSink
 from app.runtime.study_index import StudyIndex
 
 

@@ -34,7 +34,7 @@ from app.config.logs import configure_logging
 from app.runtime.api import EStop, LoopStats, TunableParams
 from app.runtime.clock import RollingPeriods
 from app.runtime.config import RealtimeConfig, RuntimeConfig
-from app.runtime.recorder import BatchingSink, queue_sender
+from app.runtime.recording_sink import BatchingSink, queue_sender
 from app.runtime.shm import SnapshotWriter
 from app.runtime.sim_link import device_clock
 

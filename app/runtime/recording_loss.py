@@ -2,7 +2,7 @@
 
 Two independent witnesses, so that a loss is found whatever caused it:
 
-- **sequence numbers**: the core's :class:`~app.runtime.recorder.BatchingSink` numbers
+- **sequence numbers**: the core's :class:`~app.runtime.recording_sink.BatchingSink` numbers
   every row it hands on (per stream, counting rows it had to drop), and tells the writer
   its counters at trial start and close. Rows the writer never saw between those two
   counters are missing: batches dropped on a full queue, and a tail lost when the trial
