@@ -224,6 +224,7 @@ def test_restart_endpoint_needs_the_supervisor_and_brings_a_dead_core_back():
             status = c.get("/api/status").json()
             assert status["trial_state"] == "aborted" and status["estop"]
             assert status["faults"][0] == "core process died: RuntimeError: clock gone"
+            assert status["core"]["alive"] is False and status["core"]["restarts"] == 0
             with pytest.raises(CoreUnavailable, match="clock gone"):
                 rt.submit(EStop(who="t"))
             assert c.post("/api/core/restart").status_code == 401

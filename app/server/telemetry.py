@@ -76,4 +76,6 @@ def snapshot_to_json(snap: Snapshot) -> dict:
     out["warnings"] = [str(w) for w in extra.get("warnings", ())]
     # the recorder's health (alive, recording, dropped_rows, lag_s, pid); None: none
     out["recorder"] = _clean(extra.get("recorder"))
+    # the core process's life (alive, exit_code, restarts, reason); None: not reported
+    out["core"] = _clean(extra.get("core"))
     return out
