@@ -20,7 +20,15 @@ from __future__ import annotations
 import contextlib
 import os
 
+import anyio
 import pytest
+
+# anyio imports its submodules lazily, and the first one a server thread needs (the file
+# reading of a static page: anyio.open_file) was then compiled by pytest's assertion
+# rewriter (anyio is a pytest plugin) on that thread, beside another thread's compile:
+# CPython 3.11 raised "SystemError: AST constructor recursion depth mismatch" and the
+# page was never served (CI run of 3839f0c). Imported here, once, on the main thread.
+assert anyio.open_file is not None
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
