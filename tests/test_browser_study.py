@@ -62,7 +62,8 @@ def fresh_running_trial(console) -> None:
     """A trial that has just started (StartTrial restarts a running one): it has its
     whole time limit ahead, so it cannot end (timeout, success) during the next steps."""
     before = status(console)["trial_number"]
-    console.runtime.submit(StartTrial(who="test"))
+    # a new scene seed: the same world after a success would be judged done at once
+    console.runtime.submit(StartTrial(who="test", seed=1000 + before))
     wait_status(console, lambda s: s["trial_state"] == "running" and s["trial_number"] > before)
 
 
