@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import os
 
-import anyio
 import pytest
 
 # anyio imports its submodules lazily, and the first one a server thread needs (the file
@@ -28,7 +27,7 @@ import pytest
 # rewriter (anyio is a pytest plugin) on that thread, beside another thread's compile:
 # CPython 3.11 raised "SystemError: AST constructor recursion depth mismatch" and the
 # page was never served (CI run of 3839f0c). Imported here, once, on the main thread.
-assert anyio.open_file is not None
+from anyio import open_file  # noqa: E402, F401
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

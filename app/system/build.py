@@ -49,6 +49,19 @@ def build_sim_world(cfg: SystemConfig, *, task: str | None = None, seed: int | N
     )
 
 
+def device_context(cfg: SystemConfig, clock, *, sim_world: Any = None) -> DeviceContext:
+    """What the device factories get besides their own config, from the system config:
+    the clock, the simulated world (None: none), the controller's force limits, the
+    runtime's arm limits and the video pane browser gaze maps by."""
+    return DeviceContext(
+        clock=clock,
+        sim_world=sim_world,
+        controller=cfg.controller,
+        runtime=cfg.runtime,
+        gaze_pane=cfg.gaze.video_pane.to_pane(),
+    )
+
+
 def build_devices(
     cfg: SystemConfig,
     *,
@@ -65,13 +78,7 @@ def build_devices(
     types = cfg.devices.types()
     world = build_sim_world(cfg, task=task, seed=seed) if cfg.devices.any_sim else None
     clock = (lambda: float(world.t_s)) if world is not None else time.monotonic
-    context = DeviceContext(
-        clock=clock,
-        sim_world=world,
-        controller=cfg.controller,
-        runtime=cfg.runtime,
-        gaze_pane=cfg.gaze.video_pane.to_pane(),
-    )
+    context = device_context(cfg, clock, sim_world=world)
     built = device_process_devices(cfg, clock)
     for kind in KINDS:
         if kind not in built:

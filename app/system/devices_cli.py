@@ -27,7 +27,8 @@ from typing import Any
 from app.config.base import ConfigError, ConfigModel, apply_overrides
 from app.devices.base import DeviceError, DeviceUnavailable
 from app.devices.diagnostics import discover, sdk_status, stream
-from app.devices.registry import KINDS, DeviceContext, build, config_for, entries
+from app.devices.registry import KINDS, build, config_for, entries
+from app.system.build import device_context
 from app.system.cli_args import add_config_arguments, system_config_from_args
 
 # (kind, type) -> the setting ``TYPE:ARG`` sets
@@ -152,9 +153,7 @@ def cmd_check(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
-    context = DeviceContext(
-        clock=time.monotonic, controller=system.controller, runtime=system.runtime
-    )
+    context = device_context(system, time.monotonic)
     ok = True
     for kind, cfg in configs.items():
         ok &= _check_one(kind, cfg, context, args.seconds)

@@ -106,18 +106,14 @@ def intent_collection_settings(cfg: SystemConfig):
     core's: LSL inlets and SDK subscriptions allow several)."""
     import time
 
-    from app.devices.registry import DeviceContext, build, entry
+    from app.devices.registry import build, entry
     from app.server.routers.intent import CollectionSettings
+    from app.system.build import device_context
 
     gaze = cfg.devices.gaze
     if gaze.type in _PAGE_GAZE_TYPES:
         return CollectionSettings()
-    context = DeviceContext(
-        clock=time.monotonic,
-        controller=cfg.controller,
-        runtime=cfg.runtime,
-        gaze_pane=cfg.gaze.video_pane.to_pane(),
-    )
+    context = device_context(cfg, time.monotonic)
     rate = getattr(gaze, "rate_hz", None)
     return CollectionSettings(
         gaze_source="server",
