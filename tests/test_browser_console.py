@@ -181,9 +181,13 @@ def test_supervisor_console_offline_cone_slider_estop(console, offline_page, scr
     sampling.set()
 
     def sample():
+        # samples until it has seen the set value itself, so its last sample is the end
+        # of the ramp (a wait on another thread could see it between two samples)
         while sampling.is_set():
             st = status(console)
             samples.append((st["t_s"], st["boundary_rendered"]["bottom_radius_m"]))
+            if samples[-1][1] >= 0.07 - 1e-9:
+                return
             time.sleep(0.02)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -197,9 +201,9 @@ def test_supervisor_console_offline_cone_slider_estop(console, offline_page, scr
         assert time.monotonic() - t0 < 20.0, "the slider did not reach /api/params"
         time.sleep(0.005)
     print(f"slider -> /api/params: {1000 * (time.monotonic() - t0):.0f} ms (under load)")
-    wait_status(console, lambda s: s["boundary_rendered"]["bottom_radius_m"] >= 0.07 - 1e-9)
+    sampler.join(timeout=20.0)
     sampling.clear()
-    sampler.join()
+    assert not sampler.is_alive(), "the rendered S never reached the set S"
     # the rendered S ramps from 3 to 7 cm at the 5 cm/s rate limit (runtime time), never
     # jumping, and ends at the set value
     s_values = [v for _, v in samples]
