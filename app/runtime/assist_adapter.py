@@ -36,6 +36,8 @@ class ControllerAssist:
         # the camera the operator watches: the camera-aligned workspace mapping follows it
         self._T_world_camera = T_world_camera
         self._ctl: AssistController | None = None
+        self._bset_obj = self._brend_obj = None  # see step
+        self._bset = self._brend = (0.0, 0.0, 0.0)
         self.set_params(params)
 
     def set_params(self, params: TunableParams) -> None:
@@ -84,6 +86,13 @@ class ControllerAssist:
                 dt_s,
             )
         )
+        # the controller hands back the same BoundaryParams objects while they do not
+        # change (most ticks): their tuples are kept with them
+        bs, br = o.boundary_set, o.boundary_rendered
+        if bs is not self._bset_obj:
+            self._bset_obj, self._bset = bs, _b3(bs)
+        if br is not self._brend_obj:
+            self._brend_obj, self._brend = br, _b3(br)
         return AssistResult(
             force_device_n=o.force_device_n,
             robot_target_world_m=o.robot_target_world_m,
@@ -92,8 +101,8 @@ class ControllerAssist:
             guidance_force_world_n=o.guidance_force_world_n,
             scaled_confidence=o.scaled_confidence,
             guidance_gain=o.guidance_gain,
-            boundary_set=_b3(o.boundary_set),
-            boundary_rendered=_b3(o.boundary_rendered),
+            boundary_set=self._bset,
+            boundary_rendered=self._brend,
             approach_axis_world=self._axis,
             target_rendered_world_m=o.target_rendered_world_m,
             average_force_n=o.average_force_n,

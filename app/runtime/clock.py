@@ -45,11 +45,12 @@ class TaskClock:
         self.last_start_s = now_s
         if self.next_due_s == -math.inf:
             self.next_due_s = now_s
+        period = 1.0 / self.rate_hz
         # Fell a whole period behind: count it and resync instead of bursting to catch up.
-        if now_s - self.next_due_s >= self.period_s:
+        if now_s - self.next_due_s >= period:
             self.overruns += 1
             self.next_due_s = now_s
-        self.next_due_s += self.period_s
+        self.next_due_s += period
 
     def end(self, section_s: float) -> None:
         self.runs += 1

@@ -8,6 +8,7 @@ tick) then sends the nearest allowed point at once.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -30,7 +31,18 @@ def limit_step(frm: tuple, to: tuple, max_step_m: float) -> tuple[float, float, 
 
 def finite3(p: Any) -> bool:
     """A 3-vector whose components are all finite."""
-    return p is not None and len(p) == 3 and all(math.isfinite(float(v)) for v in p)
+    if p is None or len(p) != 3:
+        return False
+    x, y, z = p  # on the haptic path: no generator per call
+    return math.isfinite(float(x)) and math.isfinite(float(y)) and math.isfinite(float(z))
+
+
+@functools.lru_cache(maxsize=64)
+def _boundary_params(rendered: tuple[float, float, float]) -> BoundaryParams:
+    """The (validated) BoundaryParams of a rendered (S, H, theta): the same set is
+    rendered for many ticks, and this is checked on every haptic tick."""
+    s_m, h_m, theta_deg = rendered
+    return BoundaryParams(bottom_radius_m=s_m, height_m=h_m, wall_angle_deg=theta_deg)
 
 
 class RobotTask:
@@ -124,11 +136,12 @@ class RobotTask:
         r = result
         if r is None or mode != "boundary" or r.target_rendered_world_m is None:
             return p
-        s_m, h_m, theta_deg = r.boundary_rendered
-        if h_m <= 0.0:
+        rendered = r.boundary_rendered
+        if rendered[1] <= 0.0:
             return p
-        params = BoundaryParams(bottom_radius_m=s_m, height_m=h_m, wall_angle_deg=theta_deg)
-        q = closest_allowed_point(p, r.target_rendered_world_m, params, r.approach_axis_world)
+        q = closest_allowed_point(
+            p, r.target_rendered_world_m, _boundary_params(rendered), r.approach_axis_world
+        )
         return p if q == tuple(p) else q
 
     def keep_held_command_allowed(self, now_s: float, result: AssistResult, mode: str) -> None:

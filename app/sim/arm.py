@@ -39,6 +39,13 @@ class IKConfig:
     iterations: int = 1
 
 
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice when it is a run of consecutive integers, else itself."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
 def orientation_error(R_cur: np.ndarray, R_des: np.ndarray) -> np.ndarray:
     """Rotation error (axis * sin(angle), world frame) to go from R_cur to R_des: the
     skew part of ``R_des R_cur^T`` (equals ``0.5 sum_i cross(R_cur e_i, R_des e_i)``)."""
@@ -64,6 +71,11 @@ class ArmIK:
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
         self.R_des = R_WORLD_TOOL_DOWN.copy()
+        # the arm's dofs and qpos entries as slices where they are contiguous (they are
+        # in the shipped model): a slice is a view, a fancy index a copy per use
+        self._dofs = _as_slice(self.dadr)
+        self._qpos = _as_slice(self.qadr)
+        self._damping_eye = self.config.damping**2 * np.eye(len(jids))
 
     def forward(self, q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool site position (world, m) and orientation (3x3) at arm joints ``q_arm``."""
@@ -77,26 +89,30 @@ class ArmIK:
         ``p_des_world_m`` with orientation ``R_des``; returns new joint angles (rad)."""
         cfg = self.config
         m, d = self.model, self._data
+        w = cfg.orientation_weight_m
+        dofs, qpos = self._dofs, self._qpos
         q = np.array(q_arm, float)
         for _ in range(cfg.iterations):
-            d.qpos[self.qadr] = q
+            d.qpos[qpos] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             p = d.site_xpos[self.site_id]
             R = d.site_xmat[self.site_id].reshape(3, 3)
-            e = np.concatenate(
-                [p_des_world_m - p, cfg.orientation_weight_m * orientation_error(R, self.R_des)]
-            )
+            e = np.empty(6)
+            np.subtract(p_des_world_m, p, out=e[:3])
+            np.multiply(w, orientation_error(R, self.R_des), out=e[3:])
             mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
-            J = np.vstack(
-                [self._jacp[:, self.dadr], cfg.orientation_weight_m * self._jacr[:, self.dadr]]
-            )
-            lam2 = cfg.damping**2
-            dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e)
-            n = np.max(np.abs(dq))
+            # Fortran order, as np.vstack of these column-gathered blocks gives: the
+            # products below then sum in the same order (bit-identical results)
+            J = np.empty((6, len(self.dadr)), order="F")
+            J[:3] = self._jacp[:, dofs]
+            np.multiply(w, self._jacr[:, dofs], out=J[3:])
+            dq = J.T @ np.linalg.solve(J @ J.T + self._damping_eye, e)
+            n = np.abs(dq).max()
             if n > cfg.max_step_rad:
                 dq *= cfg.max_step_rad / n
-            q = np.clip(q + dq, self.lo, self.hi)
+            # np.clip's semantics (NaN propagates) without its dispatch overhead
+            q = np.minimum(np.maximum(q + dq, self.lo), self.hi)
         return q
 
     def solve(self, q0: np.ndarray, p_des_world_m, *, iterations: int = 200, tol_m: float = 1e-4):

@@ -55,7 +55,9 @@ class SimHaptic(SyncStylusReads, Connection):
     def write_force(self, force_device_n: Vec3) -> None:
         self.check()
         f = force_device_n
-        if len(f) != 3 or not all(math.isfinite(v) for v in f):
+        if len(f) != 3 or not (
+            math.isfinite(f[0]) and math.isfinite(f[1]) and math.isfinite(f[2])
+        ):  # written out: this runs on every haptic tick
             self.world.set_hand_force((0.0, 0.0, 0.0))
             raise ValueError(f"force must be 3 finite numbers, got {force_device_n!r}")
         self.world.set_hand_force((float(f[0]), float(f[1]), float(f[2])))
