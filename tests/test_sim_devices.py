@@ -20,7 +20,7 @@ from app.devices.base import (  # noqa: E402
     RobotArm,
     RobotCommand,
 )
-from app.sim import layout, mjcf_names, scene  # noqa: E402
+from app.sim import layout, mjcf_names, robot_spec, scene  # noqa: E402
 from app.sim.config import DetectorConfig, OperatorPopulation, SimConfig  # noqa: E402
 from app.sim.eye import px_per_deg  # noqa: E402
 from app.sim.operator import AffineMap, OperatorFeedback, SimOperator, draw_participant  # noqa: E402
@@ -113,10 +113,10 @@ def test_arm_follows_20hz_commands_without_overshooting_them():
 
 
 def test_arm_servo_gains_follow_the_inertia_and_refuse_bad_input():
-    kp, kv = scene.arm_servo_gains(4.0, natural_freq_rad_s=50.0, damping_ratio=1.0)
+    kp, kv = robot_spec.arm_servo_gains(4.0, natural_freq_rad_s=50.0, damping_ratio=1.0)
     assert kp == pytest.approx(10000.0) and kv == pytest.approx(400.0)
     with pytest.raises(ValueError, match="must be > 0"):
-        scene.arm_servo_gains(0.0)
+        robot_spec.arm_servo_gains(0.0)
     w = build_sim_devices("grasping", 0).sim.world
     a = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_ACTUATOR, mjcf_names.ARM_JOINTS[0])
     assert w.model.actuator_gainprm[a, 0] == pytest.approx(4.0 * 50.0**2)

@@ -21,7 +21,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.devices.base import GazeSample, RobotCommand, RobotState  # noqa: E402
-from app.sim import layout, mjcf_names, scene  # noqa: E402
+from app.sim import layout, mjcf_names, robot_spec, scene  # noqa: E402
 from app.sim.arm import ArmIK, IKConfig  # noqa: E402
 from app.sim.camera import SimDepthCamera  # noqa: E402
 from app.sim.config import SimConfig  # noqa: E402
@@ -87,7 +87,7 @@ class SimWorld:
         self.layout = layout.object_layout(task, seed=seed)
         self.model = scene.build_model(task, seed=seed)
         self.model.opt.timestep = cfg.physics_timestep_s
-        scene.set_arm_servo_gains(
+        robot_spec.set_arm_servo_gains(
             self.model,
             natural_freq_rad_s=cfg.arm.servo_natural_freq_rad_s,
             damping_ratio=cfg.arm.servo_damping_ratio,
@@ -126,6 +126,8 @@ class SimWorld:
         self._ctrl_arm = d.ctrl[: self.n_arm]  # the arm servos' set points (rad), a view
         d.ctrl[self.gripper_ids] = self._grip_open
         self._ik_every = max(1, round(cfg.arm.ik_period_s / cfg.physics_timestep_s))
+        self._max_tool_speed_m_s = cfg.arm.max_tool_speed_m_s  # read every physics step
+        self._grasping = task == "grasping"
         self._kv_arm = -m.actuator_biasprm[: self.n_arm, 2].copy()  # servo damping (N m s)
         self._step_count = 0
         self.grasp_active = False
@@ -260,7 +262,7 @@ class SimWorld:
             self._physics_debt_s -= ts
             self._arm_control(ts)
             mujoco.mj_step(m, d)
-            if self.task == "grasping":
+            if self._grasping:
                 self._grasp_assist()
             self._step_count += 1
             if self._step_count % CONTACT_CHECK_EVERY == 0:
@@ -277,7 +279,7 @@ class SimWorld:
             sp, tc = self._sp, self._tc
             ex, ey, ez = tc[0] - sp[0], tc[1] - sp[1], tc[2] - sp[2]
             n = math.sqrt(ex * ex + ey * ey + ez * ez)
-            step = self.cfg.arm.max_tool_speed_m_s * ts
+            step = self._max_tool_speed_m_s * ts
             if n <= step:
                 sp[0], sp[1], sp[2] = tc
             else:
@@ -405,6 +407,12 @@ class CurrentMonitor:
 
     def extend_timeout(self, paused_s: float) -> None:
         self._world.monitor.extend_timeout(paused_s)
+
+    @property
+    def success(self) -> bool | None:
+        """The current trial's verdict (None while undecided); read on every tick of a
+        headless trial, so not through ``__getattr__``."""
+        return self._world.monitor.success
 
     def __getattr__(self, name: str):
         return getattr(self._world.monitor, name)
