@@ -278,11 +278,11 @@ class Core:
                 self._safety.fault("world", exc, now_s)
         if self._monitor is not None and self._monitor_clock.due(now_s):
             self._run(self._monitor_clock, "monitor", self._monitor_step, now_s)
-        self._safety.update(now_s)
-        latched = self._safety.latched_faults
-        if latched and self._trial.open:
+        safety = self._safety
+        safety.update(now_s)
+        if safety.any_latched and self._trial.open:
             # a fault ends the trial: recorded as aborted with the reason, not a failure
-            self._trial.abort(now_s, "fault: " + "; ".join(latched), who="core")
+            self._trial.abort(now_s, "fault: " + "; ".join(safety.latched_faults), who="core")
         if self._recorder is not None:
             try:
                 if self._world is not None and now_s >= self._next_scene_record_s:

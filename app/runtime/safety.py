@@ -58,6 +58,11 @@ class SafeState:
         return self._force
 
     @property
+    def any_latched(self) -> bool:
+        """Whether a device or task fault is latched (checked on every tick)."""
+        return bool(self._latched)
+
+    @property
     def latched_faults(self) -> tuple[str, ...]:
         """The device and task faults latched until Rearm (not the e-stop)."""
         return tuple(self._latched.values())
