@@ -190,6 +190,7 @@ def _run_pool(jobs: Iterator[TrialJob], index: StudyIndex, workers: int) -> Iter
             _mark_started(index, job)
             in_flight.add(pool.submit(execute_trial, job))
 
+    finished = False
     try:
         fill()
         while in_flight:
@@ -198,8 +199,11 @@ def _run_pool(jobs: Iterator[TrialJob], index: StudyIndex, workers: int) -> Iter
                 in_flight.discard(f)
                 yield f.result()
             fill()
+        finished = True
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        # all done: the idle workers exit and are reaped before the run returns (their
+        # CPU time is then the caller's children's); stopped early: nothing waits
+        pool.shutdown(wait=finished, cancel_futures=not finished)
 
 
 def _run_ray(
