@@ -2,7 +2,7 @@
 
 As in LeRobot, a device is chosen in config by ``type:`` and built from its own typed
 config. Adding one is one module (the adapter, with its config model) and one
-:func:`register` call in :mod:`app.devices.catalog`. The factory is registered by import
+:func:`device_entry` in :mod:`app.devices.catalog`'s table. The factory is registered by import
 path (``"module.path:function"``), so an optional vendor SDK is imported only when that
 type is actually built; a missing SDK raises :class:`DeviceUnavailable` naming the pip
 extra and the system library to install.
@@ -24,7 +24,6 @@ from __future__ import annotations
 import importlib
 import threading
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 from pydantic import ValidationError
@@ -33,42 +32,24 @@ from app.config.base import ConfigModel, describe_validation_error
 
 # raised when a type's SDK or system library is missing (the adapters raise it too)
 from app.devices.base import DeviceUnavailable
+from app.devices.catalog import BUILT_IN
+from app.devices.entry import KINDS, DeviceContext, DeviceEntry, device_entry
 
-KINDS = ("gaze", "haptic", "depth", "robot")
-
-
-@dataclass(frozen=True)
-class DeviceEntry:
-    """One registered device type."""
-
-    kind: str
-    type_name: str
-    config_model: type[ConfigModel]
-    factory: str  # "module.path:function", imported when built
-    extra: str | None = None  # pip extra with the SDK, e.g. "lsl" -> pip install gazeguide[lsl]
-    system_libs: tuple[str, ...] = ()
-    summary: str = ""
-
-
-@dataclass
-class DeviceContext:
-    """What a factory may use besides its own config.
-
-    ``clock``: the clock every device stamps its samples on. ``sim_world``: the running
-    simulated world (``app.sim.world.SimWorld``) when any device is simulated, else None.
-    """
-
-    clock: Callable[[], float]
-    sim_world: Any = None
-    controller: Any = None  # ControllerConfig: the haptic device's force limits
-    runtime: Any = None  # RuntimeConfig: the arm's speed limit, the robot timeout
-    gaze_pane: Any = None  # the gaze pipeline's VideoPane: browser gaze maps image px by it
-    built: dict[str, Any] = field(default_factory=dict)  # kind -> device built so far
-
+__all__ = [
+    "KINDS",
+    "DeviceContext",
+    "DeviceEntry",
+    "DeviceUnavailable",
+    "build",
+    "config_for",
+    "entries",
+    "entry",
+    "register",
+    "unregister",
+]
 
 _ENTRIES: dict[tuple[str, str], DeviceEntry] = {}
 _LOCK = threading.Lock()
-_CATALOG_LOADED = False
 
 
 def register(
@@ -81,32 +62,32 @@ def register(
     system_libs: tuple[str, ...] | list[str] | None = None,
     summary: str = "",
 ) -> DeviceEntry:
-    """Register ``type_name`` for device ``kind``.
+    """Register ``type_name`` for device ``kind`` (a plug-in's or a test's own type).
 
-    ``config_model`` must have a field ``type: Literal["<type_name>"]``; ``factory`` is
-    ``"module.path:function"``. Registering the same (kind, type) twice with a different
-    entry is refused (two modules claiming one name is a bug)."""
-    if kind not in KINDS:
-        raise ValueError(f"device kind {kind!r}: expected one of {', '.join(KINDS)}")
-    type_field = config_model.model_fields.get("type")
-    if type_field is None or getattr(type_field.annotation, "__args__", (None,)) != (type_name,):
-        raise ValueError(f"{config_model.__name__} must have a field type: Literal[{type_name!r}]")
-    if ":" not in factory:
-        raise ValueError(f"factory {factory!r}: expected 'module.path:function'")
-    entry = DeviceEntry(
-        kind=kind,
-        type_name=type_name,
-        config_model=config_model,
-        factory=factory,
-        extra=extra,
-        system_libs=tuple(system_libs or ()),
-        summary=summary,
+    Checked as :func:`app.devices.entry.device_entry` checks it. Registering the same
+    (kind, type) twice with a different entry is refused (two modules claiming one name
+    is a bug)."""
+    return _add(
+        device_entry(
+            kind,
+            type_name,
+            config_model=config_model,
+            factory=factory,
+            extra=extra,
+            system_libs=system_libs,
+            summary=summary,
+        )
     )
+
+
+def _add(entry: DeviceEntry) -> DeviceEntry:
     with _LOCK:
-        old = _ENTRIES.get((kind, type_name))
+        old = _ENTRIES.get((entry.kind, entry.type_name))
         if old is not None and old != entry:
-            raise ValueError(f"device {kind}/{type_name} is already registered ({old.factory})")
-        _ENTRIES[(kind, type_name)] = entry
+            raise ValueError(
+                f"device {entry.kind}/{entry.type_name} is already registered ({old.factory})"
+            )
+        _ENTRIES[(entry.kind, entry.type_name)] = entry
     return entry
 
 
@@ -116,16 +97,8 @@ def unregister(kind: str, type_name: str) -> None:
         _ENTRIES.pop((kind, type_name), None)
 
 
-def _ensure_catalog() -> None:
-    global _CATALOG_LOADED
-    if not _CATALOG_LOADED:
-        _CATALOG_LOADED = True
-        importlib.import_module("app.devices.catalog")
-
-
 def entries(kind: str | None = None) -> list[DeviceEntry]:
     """Registered types (of ``kind``, or all), sorted by kind then type."""
-    _ensure_catalog()
     if kind is not None and kind not in KINDS:
         raise ValueError(f"device kind {kind!r}: expected one of {', '.join(KINDS)}")
     return sorted(
@@ -135,7 +108,6 @@ def entries(kind: str | None = None) -> list[DeviceEntry]:
 
 
 def entry(kind: str, type_name: str) -> DeviceEntry:
-    _ensure_catalog()
     found = _ENTRIES.get((kind, type_name))
     if found is None:
         known = ", ".join(e.type_name for e in entries(kind)) or "none"
@@ -184,16 +156,6 @@ def _load_factory(e: DeviceEntry) -> Callable[[ConfigModel, DeviceContext], Any]
     return getattr(module, attr)
 
 
-def require_sim_world(kind: str, context: DeviceContext) -> Any:
-    """The simulated world a ``sim`` device runs on; a clear error without one."""
-    if context.sim_world is None:
-        raise DeviceUnavailable(
-            f"the simulated {kind} device needs the simulated world: build the devices "
-            "with app.system.build.build_devices (it starts the world for any sim device)"
-        )
-    return context.sim_world
-
-
 def build(kind: str, cfg: ConfigModel | Mapping[str, Any], context: DeviceContext) -> Any:
     """Build the ``kind`` device ``cfg`` describes (not connected yet)."""
     model = config_for(kind, cfg)
@@ -201,3 +163,7 @@ def build(kind: str, cfg: ConfigModel | Mapping[str, Any], context: DeviceContex
     device = _load_factory(e)(model, context)
     context.built[kind] = device
     return device
+
+
+for _built_in in BUILT_IN:
+    _add(_built_in)

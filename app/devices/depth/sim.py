@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Literal
 
 from app.config.base import ConfigModel
-from app.devices.registry import require_sim_world
+from app.devices.entry import require_sim_world
 
 
 class SimDepthConfig(ConfigModel):

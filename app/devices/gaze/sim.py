@@ -8,8 +8,8 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import GazeSample
 from app.devices.connection import Connection
+from app.devices.entry import require_sim_world
 from app.devices.reads import SyncGazeReads
-from app.devices.registry import require_sim_world
 
 
 class SimGazeConfig(ConfigModel):

@@ -9,8 +9,8 @@ from typing import Literal, Protocol
 from app.config.base import ConfigModel
 from app.devices.base import StylusSample
 from app.devices.connection import Connection
+from app.devices.entry import require_sim_world
 from app.devices.reads import SyncStylusReads
-from app.devices.registry import require_sim_world
 
 Vec3 = tuple[float, float, float]
 
