@@ -129,14 +129,18 @@ def _is_running(pid: int) -> bool:
 
 def _start_core(log: Path):
     env = dict(os.environ)
-    proc = subprocess.Popen(
-        [sys.executable, str(CORE_SCRIPT), str(log)],
-        stdout=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
+    err_path = log.with_suffix(".stderr")
+    with err_path.open("w") as err:  # the child keeps its own copy of the descriptor
+        proc = subprocess.Popen(
+            [sys.executable, str(CORE_SCRIPT), str(log)],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+            env=env,
+        )
     line = proc.stdout.readline()
-    assert line.startswith("device_pid "), line
+    # a core that died at start says why (its stderr), instead of an empty line
+    assert line.startswith("device_pid "), f"{line!r}; stderr: {err_path.read_text()[-2000:]}"
     dev_pid = int(line.split()[1])
     _wait_for(lambda: log.exists() and _forces_after(log, 0.0, nonzero=True), "force output")
     return proc, dev_pid
