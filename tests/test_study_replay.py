@@ -75,9 +75,16 @@ def test_replay_snapshots_are_the_recorded_state(recorded):
     assert rt.snapshot().trial_state in ("succeeded", "failed")
     rt.seek(0.0)
     rt.set_speed(4.0)
+    start_s, end_s = rt.trial.start_s, rt.trial.end_s
+    t0 = time.monotonic()
     rt.play()
     time.sleep(0.3)
-    assert 0.5 < rt.position_s() < 4.0 and rt.playing
+    pos, playing = rt.position_s(), rt.playing
+    elapsed_max = time.monotonic() - t0
+    # 4x the wall time that passed (at least the 0.3 s slept, at most what the clock says,
+    # however long a loaded machine stretched the sleep), stopped at the trial's end
+    assert min(end_s, start_s + 4.0 * 0.3) - 1e-6 <= pos <= min(end_s, start_s + 4.0 * elapsed_max)
+    assert playing == (pos < end_s)
     rt.pause()
     p = rt.position_s()
     time.sleep(0.1)
