@@ -67,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             with StudyIndex(summary.folder) as idx:
                 rows += idx.trials()
+            if summary.interrupted:  # Ctrl-C: no figures from a part of the sweep
+                print("bench/study.py: interrupted", file=sys.stderr)
+                return 130
         wall = time.perf_counter() - t0
         workers_cpu = _cpu_s(args.workers) - cpu0
     sim_total = sum(r["sim_time_s"] or 0.0 for r in rows)
