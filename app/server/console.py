@@ -27,60 +27,17 @@ import secrets
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
-from app.server.guard import is_loopback_host, token_problem, url_host  # noqa: E402
-from app.server.viser_origin import viser_origin_ok  # noqa: E402
+from app.server.console_config import ConsoleConfig  # noqa: E402
+from app.server.guard import url_host  # noqa: E402
+from app.server.viser_gate import ViserGates  # noqa: E402
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class ConsoleConfig:
-    """Where the console listens and how often it refreshes.
-
-    ``host`` is 127.0.0.1 by default; any other address needs an explicit ``token``.
-    """
-
-    host: str = "127.0.0.1"
-    viser_port: int = 8080
-    api_port: int = 8000
-    token: str | None = None
-    operator_token: str | None = None  # the operator screen's (default: random)
-    publish_hz: float = 30.0
-    poll_hz: float = 250.0
-    gaze_scene_hz: float = 60.0  # gaze-only scene batches between frames; 0: with frames
-    panel_hz: float = 5.0
-    camera_hz: float = 4.0
-    camera_render_size_px: tuple[int, int] = (320, 240)
-    force_plot_max_n: float = 3.3  # the force plot's top: the haptic device's peak force
-
-    def __post_init__(self) -> None:
-        if not is_loopback_host(self.host) and not self.token:
-            raise ValueError(
-                f"host {self.host!r} is not a loopback address: binding it requires a "
-                "supervisor token (--token)"
-            )
-        for flag, value in (("--token", self.token), ("--operator-token", self.operator_token)):
-            if value is not None and (problem := token_problem(value)):
-                raise ValueError(f"{flag} refused: {problem}")
-        for name in ("viser_port", "api_port"):
-            port = getattr(self, name)
-            if not (0 <= port <= 65535):
-                raise ValueError(f"{name} = {port}: must be in 0..65535")
-        if self.token and self.operator_token == self.token:
-            raise ValueError("the operator token must differ from the supervisor token")
-        if self.viser_port == self.api_port and self.viser_port != 0:
-            raise ValueError(f"viser_port and api_port must differ (both {self.api_port})")
-        if not (1.0 <= self.publish_hz <= 120.0):
-            raise ValueError(f"publish_hz = {self.publish_hz}: must be in 1..120")
-        if not (self.publish_hz <= self.poll_hz <= 1000.0):
-            raise ValueError(f"poll_hz = {self.poll_hz}: must be in publish_hz..1000")
 
 
 SceneKey = tuple
@@ -94,7 +51,7 @@ class Console:
         self,
         runtime: RuntimeHandle,
         *,
-        config: ConsoleConfig = ConsoleConfig(),
+        config: ConsoleConfig | None = None,
         owns_runtime: bool = True,
         scene: tuple[str, int] | None = None,
         model_factory: ModelFactory | None = None,
@@ -109,7 +66,7 @@ class Console:
         built on viser's loop thread; its ``refresh(snap)``, if any, runs with the others.
         ``intent_collection``: the collection page's settings (see ``create_app``)."""
         self.runtime = runtime
-        self.config = config
+        self.config = config = config if config is not None else ConsoleConfig()
         self.token = config.token or secrets.token_urlsafe(12)
         self.operator_token = config.operator_token or secrets.token_urlsafe(12)
         self._owns_runtime = owns_runtime
@@ -128,6 +85,7 @@ class Console:
         self._camera_frame: tuple[float, np.ndarray] | None = None
         self.viser_server = None
         self.dispatch = None  # ViserDispatcher, once viser runs
+        self.gates = None  # ViserGates: each browser's connection, before viser reads it
         self._app = None
         self._uvicorn = None
         self.mirror = None
@@ -159,6 +117,13 @@ class Console:
                 f"{got}): stop what listens there or choose another port"
             )
         self.dispatch = ViserDispatcher(self.viser_server.get_event_loop())
+        self.gates = ViserGates(
+            self.viser_server,
+            cfg.host,
+            messages_per_s=cfg.viser_messages_per_s,
+            burst=cfg.viser_message_burst,
+        )
+        self.gates.install()
         self.viser_server.on_client_connect(self._client_connected)
         self.viser_server.on_client_disconnect(self._client_disconnected)
         self._ensure_mirror(self.runtime.snapshot(), wait=True)
@@ -276,7 +241,7 @@ class Console:
 
     def _client_connected(self, client) -> None:
         # viser calls this in its thread pool: the panel is built on the loop thread
-        if viser_origin_ok(self.viser_server, client.client_id, self.config.host):
+        if self.gates.allowed(client.client_id):  # else: closed for its Origin
             self.dispatch.post(lambda: self._add_panel(client))
 
     def _add_panel(self, client) -> None:
@@ -293,10 +258,19 @@ class Console:
             history=self.history,
             post=self.dispatch.post,
             force_plot_max_n=self.config.force_plot_max_n,
+            on_role_change=self._role_changed,
         )
         with self._panels_lock:
             self._panels[client.client_id] = panel
         panel.refresh(self.runtime.snapshot())
+
+    def _role_changed(self, client_id: int, supervisor: bool) -> None:
+        # a supervisor's E-STOP click is run by its connection's gate as it is read
+        panel = self.panels().get(client_id)
+        if supervisor and panel is not None:
+            self.gates.watch_button(client_id, panel.estop_button, panel.estop_now)
+        else:
+            self.gates.unwatch(client_id)
 
     def _set_initial_view(self) -> None:
         """Start every browser's view on the workspace the scene camera watches, from

@@ -11,7 +11,10 @@ work to the thread that owns the GUI (viser's loop, see :mod:`app.server.viser_d
 Each browser's GUI events are rate-limited (:data:`GUI_EVENTS_PER_S`; beyond it they are
 dropped), so an observer's flood cannot queue work for every panel. The E-STOP button
 is the exception to both: its callback is a coroutine, which viser runs on its loop at
-once, and it submits the e-stop itself -- no thread pool, no queue, no limit.
+once, and it submits the e-stop itself -- no thread pool, no queue, no limit. In the
+console, a supervisor's E-STOP click does not even reach viser's queue: the browser's
+connection gate runs :meth:`ClientPanel.estop_now` as the frame is read
+(:mod:`app.server.viser_gate`).
 """
 
 from __future__ import annotations
@@ -318,6 +321,12 @@ class ClientPanel:
 
     async def _estop_clicked(self, ev) -> None:
         # a coroutine: viser awaits it on its loop, never queued behind the thread pool
+        # (the path when the console's connection gate does not run the click itself)
+        self.estop_now()
+
+    def estop_now(self) -> None:
+        """The E-STOP click, as the supervisor (on the GUI's thread): submitted at once.
+        The console's connection gate calls it as the click's frame is read."""
         if self.supervisor:
             trial = self.estop_trial.value.split()[0]
             try:

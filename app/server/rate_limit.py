@@ -1,7 +1,8 @@
 """A token bucket: at most ``rate_per_s`` events a second on average, bursts of
-``burst``. Shared by the telemetry WebSocket (messages in per connection) and the
-console's panels (GUI events per browser), so no one client can flood the core's queue
-or the server's loop (issue #12). Thread-safe (viser runs GUI callbacks in a pool)."""
+``burst``. Shared by the telemetry WebSocket (messages in per connection), the viser
+connection gate (frames in per browser, :mod:`app.server.viser_gate`) and the console's
+panels (GUI events per browser), so no one client can flood the core's queue or the
+server's loop (issue #12). Thread-safe (viser runs GUI callbacks in a pool)."""
 
 from __future__ import annotations
 
@@ -20,13 +21,21 @@ class TokenBucket:
         self._lock = threading.Lock()
         self.dropped = 0
 
+    def _refill(self) -> float:
+        now = time.monotonic()
+        self._tokens = min(self.burst, self._tokens + (now - self._t) * self.rate_per_s)
+        self._t = now
+        return self._tokens
+
+    def wait_s(self) -> float:
+        """Seconds until :meth:`take` would succeed (0: now). Takes nothing."""
+        with self._lock:
+            return max(0.0, (1.0 - self._refill()) / self.rate_per_s)
+
     def take(self) -> bool:
         """True: the event may go on; False: over the rate, drop it (counted)."""
         with self._lock:
-            now = time.monotonic()
-            self._tokens = min(self.burst, self._tokens + (now - self._t) * self.rate_per_s)
-            self._t = now
-            if self._tokens < 1.0:
+            if self._refill() < 1.0:
                 self.dropped += 1
                 return False
             self._tokens -= 1.0

@@ -1,0 +1,217 @@
+"""What the console does with each viser WebSocket before viser sees any of its
+messages (issue #12). The one module that reaches into viser's internals; should they
+move, :meth:`ViserGates.install` says so in the log and the console runs on viser's own
+path (tests/test_server_viser_gate.py fails at once, so an upgrade cannot hide it).
+
+Why: viser (1.1) reads each connection in a loop that deserializes every frame and
+creates two asyncio tasks for it, with no bound (``infra._infra._message_consumer``),
+and a GUI callback then goes to a 32-thread pool. An observer's flood (thousands of
+frames a second) filled viser's event loop with over 10,000 ready tasks (measured: the
+loop 1-5 s behind, 32 pool threads fighting it for the GIL), and everything else on
+that loop -- a supervisor's E-STOP click, a new browser's handshake, the console's own
+GUI jobs -- waited behind them: the panel e-stop took p50 1.1 s, p99 2.0 s.
+
+So each connection's ``recv`` is replaced, when viser registers the connection and
+before its first frame is read, by a :class:`ConnectionGate`:
+
+- **Origin**: a browser whose page is not on the configured host is closed (1008)
+  before any of its frames reaches viser (:func:`app.server.guard.origin_allowed`);
+- **rate**: at most ``messages_per_s`` frames a second (bursts of ``burst``) reach
+  viser from one connection. viser's own browser sends at most about 120 a second
+  (camera every 20 ms, GUI updates and clicks every 50 ms). Beyond that, a
+  connection is not read until its bucket refills: its frames wait in its own socket
+  (TCP flow control slows the sender), never in a queue other clients share, and are
+  never even parsed;
+- **the E-STOP**: a supervisor's panel registers its E-STOP button
+  (:meth:`ViserGates.watch_button`). That connection is read on when over its rate (its
+  extra frames are dropped unread, so its click is never behind its own backlog), and a
+  frame that is a click of that button runs the e-stop right there, on viser's loop, as
+  the frame is read: no task queue, no thread pool, nothing of another client's in front
+  of it. viser never sees that frame (its click is handled; the button's own coroutine
+  callback stays as the path when the gate is not installed).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import msgspec
+
+from app.server.guard import origin_allowed
+from app.server.rate_limit import TokenBucket
+
+log = logging.getLogger(__name__)
+
+MESSAGES_PER_S = 150.0  # viser's browser: <= ~120 frames/s (its own throttles), with room
+MESSAGE_BURST = 300
+
+
+@dataclass(frozen=True)
+class WatchedButton:
+    uuid: str
+    on_click: Callable[[], None]
+
+
+def _button_uuid(handle) -> str:
+    """The id viser's browser names a button by in its GuiUpdateMessage (private)."""
+    return handle._impl.uuid
+
+
+class ConnectionGate:
+    """One connection's receive, gated as the module docstring says. ``conn`` is a
+    websockets connection (``recv()``, ``close(code, reason)``); ``recv`` is replaced on
+    the instance, which is where viser's reader looks it up."""
+
+    def __init__(
+        self,
+        conn,
+        *,
+        client_id: int,
+        allowed: bool = True,
+        messages_per_s: float = MESSAGES_PER_S,
+        burst: int = MESSAGE_BURST,
+    ) -> None:
+        self.client_id = client_id
+        self.allowed = allowed
+        self._conn = conn
+        self._recv = conn.recv
+        self._bucket = TokenBucket(messages_per_s, burst)
+        self.watched: WatchedButton | None = None
+        self.passed = 0  # frames handed to viser
+        self.dropped = 0  # frames read and dropped unparsed (a watched connection over rate)
+        self.paused = 0  # times reading stopped until the bucket refilled
+        self.clicks = 0  # watched-button clicks handled here
+        self._warned = False
+        conn.recv = self.recv
+
+    async def recv(self, decode: bool | None = None):
+        if not self.allowed:
+            await self._conn.close(1008, "origin not allowed")
+            while True:  # frames already received are dropped; ends in ConnectionClosed
+                await self._recv(decode)
+        while True:
+            if self.watched is None:
+                wait_s = self._bucket.wait_s()
+                if wait_s > 0.0:
+                    self._over_rate("paused")
+                    self.paused += 1
+                    await asyncio.sleep(wait_s)
+                    continue
+            raw = await self._recv(decode)
+            watched = self.watched  # now: the watch may have come while this recv waited
+            if watched is not None and self._is_click(raw, watched):
+                self.clicks += 1
+                try:
+                    watched.on_click()
+                except Exception:  # the frame is not handed on: a failure is logged
+                    log.exception("viser client %s: the watched button failed", self.client_id)
+                continue
+            if self._bucket.take():
+                self.passed += 1
+                return raw
+            self._over_rate("dropping its extra frames")
+            self.dropped += 1
+            await asyncio.sleep(0)  # reading on must not hold viser's loop
+
+    @staticmethod
+    def _is_click(raw, watched: WatchedButton) -> bool:
+        if not isinstance(raw, bytes) or watched.uuid.encode() not in raw:
+            return False  # the cheap test first: a click names the button's id
+        try:
+            msg = msgspec.msgpack.decode(raw)
+        except msgspec.DecodeError:
+            return False
+        return (
+            isinstance(msg, dict)
+            and msg.get("type") == "GuiUpdateMessage"
+            and msg.get("uuid") == watched.uuid
+        )
+
+    def _over_rate(self, action: str) -> None:
+        if not self._warned:  # once per connection: a flood must not flood the log
+            self._warned = True
+            log.warning(
+                "viser client %s sends over %g messages/s: %s",
+                self.client_id,
+                self._bucket.rate_per_s,
+                action,
+            )
+
+
+class ViserGates:
+    """The gates of one viser server's connections, by client id. Every method runs on
+    viser's loop thread (connect callbacks, GUI jobs), except :meth:`gate` (a read)."""
+
+    def __init__(
+        self,
+        viser_server,
+        host: str,
+        *,
+        messages_per_s: float = MESSAGES_PER_S,
+        burst: int = MESSAGE_BURST,
+    ) -> None:
+        self._viser = viser_server
+        self._host = host
+        self._rate = messages_per_s
+        self._burst = burst
+        self._gates: dict[int, ConnectionGate] = {}
+        self.installed = False
+
+    def install(self) -> bool:
+        """Gate every connection from now on; False (logged): viser moved its internals."""
+        ws = getattr(self._viser, "_websock_server", None)
+        if ws is None or not isinstance(getattr(ws, "_live_connections", None), dict):
+            log.error(
+                "cannot gate viser's connections (viser moved its internals): no Origin "
+                "check, no per-browser rate limit, the panel E-STOP goes through viser's queue"
+            )
+            return False
+        ws.on_client_connect(self._connected)
+        ws.on_client_disconnect(self._disconnected)
+        self.installed = True
+        return True
+
+    def gate(self, client_id: int) -> ConnectionGate | None:
+        return self._gates.get(client_id)
+
+    def allowed(self, client_id: int) -> bool:
+        """False when the connection is being closed for its Origin (True ungated)."""
+        gate = self._gates.get(client_id)
+        return gate is None or gate.allowed
+
+    def watch_button(self, client_id: int, button, on_click: Callable[[], None]) -> None:
+        gate = self._gates.get(client_id)
+        if gate is not None:
+            gate.watched = WatchedButton(_button_uuid(button), on_click)
+
+    def unwatch(self, client_id: int) -> None:
+        gate = self._gates.get(client_id)
+        if gate is not None:
+            gate.watched = None
+
+    def _connected(self, client) -> None:
+        # viser's connect callback: on its loop, before the connection's first frame
+        conn = self._viser._websock_server._live_connections.get(client.client_id)
+        request = getattr(conn, "request", None)
+        if conn is None or request is None or not callable(getattr(conn, "recv", None)):
+            log.error("cannot gate viser client %s: viser moved it", client.client_id)
+            return
+        origin = request.headers.get("Origin")
+        allowed = origin_allowed(origin, self._host, request.headers.get("Host"))
+        if not allowed:
+            log.warning(
+                "viser client %s refused: Origin %r is not this host", client.client_id, origin
+            )
+        self._gates[client.client_id] = ConnectionGate(
+            conn,
+            client_id=client.client_id,
+            allowed=allowed,
+            messages_per_s=self._rate,
+            burst=self._burst,
+        )
+
+    def _disconnected(self, client) -> None:
+        self._gates.pop(client.client_id, None)
