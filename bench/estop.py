@@ -13,16 +13,22 @@ GIL would otherwise be part of the figure), all bounded by the measurement's end
 - ``put_flood``: ``--flooders`` clients with the supervisor's token sending valid
   ``PUT /api/params`` back to back (keep-alive);
 - ``gui_flood``: ``--observers`` viser WebSocket clients that never log in, flooding
-  the console with GUI events (slider moves and button clicks) as fast as they can.
+  the console with GUI events (slider moves and button clicks) as fast as they can
+  (one that the console closes connects again, a new browser each time).
   Here the panel's own E-STOP is measured too (``estop_panel_*``): a supervisor's
   viser client logs in and clicks E-STOP, timed the same way.
+
+After the e-stop samples of each load, with the load still running, the measuring
+process polls ``GET /api/status`` back to back for ``--status-s`` seconds:
+``status_<load>_polls_per_s`` (answered polls a second) and ``status_<load>_p99_ms``.
 
 ``--python`` runs the demo with another interpreter (e.g. an environment of an older
 checkout, for before/after figures). Prints one JSON object (``--json``) with units in
 the key names: ``estop_<load>_p50_ms``, ``estop_<load>_p99_ms``, ``estop_<load>_max_ms``,
-``estop_<load>_timeouts``, ``status_<load>_polls_per_s`` (what the measuring poller got
-while waiting), ``<load>_requests_per_s`` (what the load achieved) and responses by
-status code. With 20 samples p99 is the worst but one, in effect the worst.
+``estop_<load>_timeouts``, ``status_<load>_polls_per_s``, ``status_<load>_p99_ms``,
+``<load>_requests_per_s`` (what the load achieved), responses by status code and
+``<load>_load_average_1min`` (the machine's, at the load's end: what else was running).
+With 20 samples p99 is the worst but one, in effect the worst.
 """
 
 from __future__ import annotations
@@ -126,7 +132,11 @@ class ViserClient:
             f"ws://127.0.0.1:{viser_port}",
             subprotocols=[f"viser-v{viser.__version__}"],
             max_size=None,
+            # read on in the background whatever this client does, so the server's
+            # keepalive pings are answered (drain() throws the backlog away)
+            max_queue=None,
             open_timeout=20,
+            close_timeout=2,
         )
         self.gui: dict[str, dict] = {}  # label -> {"uuid", "type"}
         # viser counts a client as connected (and the console builds its panel) on its
@@ -179,12 +189,22 @@ class ViserClient:
 
 
 def _gui_flooder(viser_port: int, stop, counts) -> None:
-    try:
-        c = ViserClient(viser_port)
-        c.collect(20.0, want=("S bottom radius (cm)", "Start trial"))
-    except Exception:  # noqa: BLE001 - a client that cannot connect is counted
-        counts["conn_error"] = counts.get("conn_error", 0) + 1
-        return
+    """Floods until ``stop``; a connection the server closes is replaced by a new one
+    (at most one a second), as a hostile page reloading would."""
+    while not stop.is_set():
+        t_conn = time.monotonic()
+        try:
+            c = ViserClient(viser_port)
+            c.collect(20.0, want=("S bottom radius (cm)", "Start trial"))
+        except Exception:  # noqa: BLE001 - a client that cannot connect is counted
+            counts["conn_error"] = counts.get("conn_error", 0) + 1
+            stop.wait(1.0)
+            continue
+        _flood(c, stop, counts)
+        stop.wait(max(0.0, 1.0 - (time.monotonic() - t_conn)))
+
+
+def _flood(c: ViserClient, stop, counts) -> None:
     targets = [(lb, v) for lb, v in (("S bottom radius (cm)", 4.0), ("Start trial", True))]
     targets = [(lb, v) for lb, v in targets if lb in c.gui]
     i = 0
@@ -199,7 +219,8 @@ def _gui_flooder(viser_port: int, stop, counts) -> None:
     except Exception:  # noqa: BLE001 - the server closed us: counted, not fatal
         counts["closed"] = counts.get("closed", 0) + 1
     finally:
-        c.close()
+        with contextlib.suppress(Exception):
+            c.close()
 
 
 # ---- measuring ----------------------------------------------------------------------
@@ -223,7 +244,7 @@ def _wait_force(status, *, nonzero: bool, timeout_s: float) -> tuple[float | Non
 
 
 def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
-    lat, timeouts, polls, poll_time = [], 0, 0, 0.0
+    lat, timeouts = [], 0
     for _ in range(samples):
         api.post("/api/rearm")
         t_force, _ = _wait_force(status, nonzero=True, timeout_s=15.0)
@@ -231,18 +252,12 @@ def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
             continue  # no force to stop: not a sample
         t0 = time.perf_counter()
         estop()
-        t_zero, n = _wait_force(status, nonzero=False, timeout_s=timeout_s)
-        polls += n
-        poll_time += time.perf_counter() - t0
+        t_zero, _ = _wait_force(status, nonzero=False, timeout_s=timeout_s)
         if t_zero is None:
             timeouts += 1
         else:
             lat.append((t_zero - t0) * 1e3)
-    return {
-        "latencies_ms": lat,
-        "timeouts": timeouts,
-        "polls_per_s": polls / poll_time if poll_time else 0.0,
-    }
+    return {"latencies_ms": lat, "timeouts": timeouts}
 
 
 def _summary(load: str, m: dict, prefix: str = "estop") -> dict:
@@ -252,7 +267,30 @@ def _summary(load: str, m: dict, prefix: str = "estop") -> dict:
         out[f"{prefix}_{load}_p50_ms"] = round(float(np.percentile(lat, 50)), 1)
         out[f"{prefix}_{load}_p99_ms"] = round(float(np.percentile(lat, 99)), 1)
         out[f"{prefix}_{load}_max_ms"] = round(float(lat.max()), 1)
-    out[f"status_{load}_polls_per_s"] = round(m["polls_per_s"], 1)
+    return out
+
+
+def _status_rate(status, load: str, seconds: float) -> dict:
+    """``GET /api/status`` back to back for ``seconds``: answered polls a second, p99."""
+    lat, failed = [], 0
+    t_end = time.perf_counter() + seconds
+    t0 = time.perf_counter()
+    while (t := time.perf_counter()) < t_end:
+        try:
+            ok = status.get("/api/status").status_code == 200
+        except Exception:  # noqa: BLE001 - a refused or slow poll is a failed poll
+            ok = False
+        if ok:
+            lat.append((time.perf_counter() - t) * 1e3)
+        else:
+            failed += 1
+    elapsed = time.perf_counter() - t0
+    out = {
+        f"status_{load}_polls_per_s": round(len(lat) / elapsed, 1),
+        f"status_{load}_failed": failed,
+    }
+    if lat:
+        out[f"status_{load}_p99_ms"] = round(float(np.percentile(lat, 99)), 1)
     return out
 
 
@@ -314,6 +352,8 @@ def run(args) -> dict:
                 result.update(_summary(load, m))
                 if load == "gui_flood":
                     result.update(_panel_estop(viser_port, api, status, args))
+                result.update(_status_rate(status, load, args.status_s))
+                result[f"{load}_load_average_1min"] = round(os.getloadavg()[0], 2)
             finally:
                 elapsed = time.monotonic() - t_load
                 stop.set()
@@ -369,12 +409,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--observers", type=int, default=4)
     p.add_argument("--warmup-s", type=float, default=3.0, help="load running before samples")
     p.add_argument("--timeout-s", type=float, default=10.0, help="per e-stop, then a timeout")
+    p.add_argument("--status-s", type=float, default=5.0, help="status polling per load")
     p.add_argument("--python", default=sys.executable, help="interpreter that runs the demo")
     args = p.parse_args(argv)
     if not 1 <= args.samples <= 1000:
         p.error("--samples must be in 1..1000")
+    if not 0.5 <= args.status_s <= 600:
+        p.error("--status-s must be in 0.5..600")
     t0 = time.monotonic()
+    load_before = round(os.getloadavg()[0], 2)
     result = run(args)
+    result["load_average_1min_at_start"] = load_before
     result["wall_time_s"] = round(time.monotonic() - t0, 1)
     result["cpu_count"] = os.cpu_count()
     result["load_average_1min"] = round(os.getloadavg()[0], 2)

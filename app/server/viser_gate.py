@@ -17,9 +17,11 @@ before its first frame is read, by a :class:`ConnectionGate`:
 - **Origin**: a browser whose page is not on the configured host is closed (1008)
   before any of its frames reaches viser (:func:`app.server.guard.origin_allowed`);
 - **rate**: at most ``messages_per_s`` frames a second (bursts of ``burst``) reach
-  viser from one connection. viser's own browser sends at most about 120 a second
-  (camera every 20 ms, GUI updates and clicks every 50 ms). Beyond that, a
-  connection is not read until its bucket refills: its frames wait in its own socket
+  viser from one connection, and at most ``shared_per_s`` from all connections that
+  are not a supervisor's together (so many observers cannot add up to a flood either).
+  viser's own browser sends at most about 120 a second, and that only while its user
+  drags (camera every 20 ms, GUI updates and clicks every 50 ms). Beyond that, a
+  connection is not read until its buckets refill: its frames wait in its own socket
   (TCP flow control slows the sender), never in a queue other clients share, and are
   never even parsed;
 - **the E-STOP**: a supervisor's panel registers its E-STOP button
@@ -46,7 +48,12 @@ from app.server.rate_limit import TokenBucket
 log = logging.getLogger(__name__)
 
 MESSAGES_PER_S = 150.0  # viser's browser: <= ~120 frames/s (its own throttles), with room
-MESSAGE_BURST = 300
+MESSAGE_BURST = 60
+# all connections but the supervisors' together: each frame costs viser's loop two tasks
+# and a GUI callback in its pool (~0.3-1 ms on this 2-core machine under load), so this
+# keeps that below about a fifth of the loop whatever the number of observers
+SHARED_MESSAGES_PER_S = 200.0
+SHARED_MESSAGE_BURST = 60
 
 
 @dataclass(frozen=True)
@@ -73,12 +80,15 @@ class ConnectionGate:
         allowed: bool = True,
         messages_per_s: float = MESSAGES_PER_S,
         burst: int = MESSAGE_BURST,
+        shared: TokenBucket | None = None,
     ) -> None:
+        """``shared``: the bucket of all unwatched connections together (None: none)."""
         self.client_id = client_id
         self.allowed = allowed
         self._conn = conn
         self._recv = conn.recv
         self._bucket = TokenBucket(messages_per_s, burst)
+        self._shared = shared
         self.watched: WatchedButton | None = None
         self.passed = 0  # frames handed to viser
         self.dropped = 0  # frames read and dropped unparsed (a watched connection over rate)
@@ -95,6 +105,8 @@ class ConnectionGate:
         while True:
             if self.watched is None:
                 wait_s = self._bucket.wait_s()
+                if self._shared is not None:
+                    wait_s = max(wait_s, self._shared.wait_s())
                 if wait_s > 0.0:
                     self._over_rate("paused")
                     self.paused += 1
@@ -110,6 +122,10 @@ class ConnectionGate:
                     log.exception("viser client %s: the watched button failed", self.client_id)
                 continue
             if self._bucket.take():
+                if watched is None and self._shared is not None:
+                    # another gate may have taken the last token meanwhile: this frame
+                    # goes on all the same (it is read), the next waits
+                    self._shared.take()
                 self.passed += 1
                 return raw
             self._over_rate("dropping its extra frames")
@@ -152,11 +168,14 @@ class ViserGates:
         *,
         messages_per_s: float = MESSAGES_PER_S,
         burst: int = MESSAGE_BURST,
+        shared_per_s: float = SHARED_MESSAGES_PER_S,
+        shared_burst: int = SHARED_MESSAGE_BURST,
     ) -> None:
         self._viser = viser_server
         self._host = host
         self._rate = messages_per_s
         self._burst = burst
+        self._shared = TokenBucket(shared_per_s, shared_burst)
         self._gates: dict[int, ConnectionGate] = {}
         self.installed = False
 
@@ -211,6 +230,7 @@ class ViserGates:
             allowed=allowed,
             messages_per_s=self._rate,
             burst=self._burst,
+            shared=self._shared,
         )
 
     def _disconnected(self, client) -> None:
