@@ -205,17 +205,33 @@ def test_wrong_tokens_get_429_at_once_but_missing_tokens_never(recorded_runtime)
         for i in range(5):
             r = c.post("/api/trial/start", headers={"Authorization": f"Bearer guess{i}"})
             assert r.status_code == 401
-        t0 = time.monotonic()
         r = c.post("/api/trial/start", headers={"Authorization": "Bearer guess-again"})
         assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1
-        assert time.monotonic() - t0 < 1.0  # answered at once, nothing held
-        # even the right token waits out the lockout on every route but one ...
-        assert c.post("/api/trial/start", headers=AUTH).status_code == 429
+        assert r.headers["connection"] == "close"  # answered at once, the body never read
         assert c.post("/api/trial/start").status_code == 401  # still not counted
-        # ... the e-stop: the safe direction is never locked out
-        assert c.post("/api/estop", headers=AUTH).status_code == 200
         assert c.post("/api/estop", headers={"Authorization": "Bearer x"}).status_code == 429
-        assert [type(cmd) for cmd in recorded_runtime.sent] == [EStop]
+        # the right token is never locked out (the supervisor shares the guesser's
+        # address: all of loopback is one), on any route: the e-stop and every other
+        assert c.post("/api/estop", headers=AUTH).status_code == 200
+        assert c.post("/api/trial/start", headers=AUTH).status_code == 200
+        r = c.post("/api/trial/start", headers={"Authorization": "Bearer guess-5"})
+        assert r.status_code == 429  # and the lockout goes on for the guesser
+        assert [type(cmd) for cmd in recorded_runtime.sent] == [EStop, StartTrial]
+
+
+def test_the_operator_token_is_never_locked_out_either(recorded_runtime):
+    limiter = GuessLimiter(max_failures=2, window_s=60.0)
+    app = create_app(
+        token=TOKEN, operator_token=OP_TOKEN, runtime=recorded_runtime, guess_limiter=limiter
+    )
+    with TestClient(app) as c:
+        for i in range(3):
+            c.post("/api/operator", headers={"Authorization": f"Bearer g{i}"}, json={})
+        body = {"kind": "simulated"}
+        wrong = c.post("/api/operator", headers={"Authorization": "Bearer g"}, json=body)
+        assert wrong.status_code == 429
+        right = c.post("/api/operator", headers={"Authorization": f"Bearer {OP_TOKEN}"}, json=body)
+        assert right.status_code == 200, right.text
 
 
 def test_guess_limiter_forgets_after_its_window():

@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
 from app.server.console_config import ConsoleConfig  # noqa: E402
-from app.server.guard import url_host  # noqa: E402
+from app.server.guard import STRONG_TOKEN_CHARS, url_host  # noqa: E402
 from app.server.viser_gate import ViserGates  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -102,6 +102,13 @@ class Console:
         from app.server.viser_dispatch import ViserDispatcher
 
         cfg = self.config
+        for flag, chosen in (("--token", cfg.token), ("--operator-token", cfg.operator_token)):
+            if chosen is not None and len(chosen) < STRONG_TOKEN_CHARS:
+                log.warning(
+                    "%s has %d characters: a right token is never locked out, so only its "
+                    "length stops guessing; use %d random characters or more (the default)",
+                    flag, len(chosen), STRONG_TOKEN_CHARS,
+                )  # fmt: skip
         self.history = History(seconds=10.0, rate_hz=cfg.publish_hz)
         self.viser_server = viser.ViserServer(
             host=cfg.host, port=cfg.viser_port, label="gazeguide console", verbose=False

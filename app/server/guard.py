@@ -10,11 +10,19 @@ supervisor's e-stop by seconds (issue #12):
   before the body is touched: 401 otherwise. A header that is not ASCII is a wrong
   token, never a server error;
 - **token guesses**: a client address whose wrong tokens reach ``max_failures`` within
-  ``window_s`` is answered 429 at once (``Retry-After``) for the rest of the window --
-  no token compared, no connection held. A *missing* token is not a guess and is not
-  counted. The one exception is ``POST /api/estop`` with the *right* supervisor token:
-  the safe direction is never locked out, even when the guesser shares the
-  supervisor's address (all of loopback is one address);
+  ``window_s`` has every further wrong token answered 429 at once (``Retry-After``)
+  for the rest of the window -- no connection held, no body read. A *missing* token is
+  not a guess and is not counted. A *right* token (supervisor's or operator's) is never
+  locked out, on any route: the address cannot tell the supervisor from a guesser
+  (all of loopback is one address, so a buggy script or a hostile local process would
+  otherwise lock the supervisor out of the console -- seen in the 30-minute soak), and
+  telling them apart by the token costs one constant-time comparison. What that gives
+  up: during a lockout guesses are still compared, so the lockout no longer slows
+  guessing; it refuses guesses cheaply and says so. Slowing guesses is the token's
+  length's job: the default token has 96 random bits (``secrets.token_urlsafe(12)``),
+  beyond any guessing at the few thousand requests a second this server can answer,
+  and the console warns at start about a chosen token shorter than
+  :data:`STRONG_TOKEN_CHARS`;
 - **content type**: a write with a body must say it is JSON (``application/json`` or
   ``+json``): 415 otherwise (FastAPI would otherwise hand the raw bytes to validation);
 - **WebSockets** (``/api/stream``): a browser's ``Origin`` must name the configured host
@@ -40,8 +48,8 @@ from urllib.parse import urlsplit
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
-ESTOP_PATH = "/api/estop"
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
+STRONG_TOKEN_CHARS = 16  # e.g. secrets.token_urlsafe(12): 96 random bits
 
 
 def bearer_token(raw: bytes | None) -> str | None:
@@ -227,16 +235,15 @@ class RequestGuard:
         now = time.monotonic()
         presented = bearer_token(headers.get(b"authorization"))
         has_header = b"authorization" in headers
-        is_supervisor = tokens_match(presented, self.token)
-        is_estop = scope["path"] == ESTOP_PATH and scope["method"] == "POST"
-        wait_s = self.limiter.retry_after_s(client, now)
-        if has_header and wait_s > 0 and not (is_estop and is_supervisor):
+        known = tokens_match(presented, self.token) or tokens_match(presented, self.operator_token)
+        wait_s = 0.0 if known or not has_header else self.limiter.retry_after_s(client, now)
+        if wait_s > 0:
             return (
                 429,
                 f"too many wrong tokens from {client}: try again in {wait_s:.0f} s",
                 [(b"retry-after", str(max(1, round(wait_s))).encode())],
             )
-        if not (is_supervisor or tokens_match(presented, self.operator_token)):
+        if not known:
             if has_header:
                 self.limiter.failed(client, now)
             return (
