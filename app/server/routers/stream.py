@@ -5,7 +5,14 @@ Messages in are rate-limited per connection (:data:`MESSAGES_PER_S`, bursts of
 :data:`MESSAGE_BURST`): beyond that they are dropped, with an error now and then saying so,
 so one browser cannot flood the core's queue or the server's loop. Each message is at
 most :data:`MAX_MESSAGE_CHARS` long. The Origin is checked before the connection is
-accepted (:mod:`app.server.guard`)."""
+accepted (:mod:`app.server.guard`).
+
+Telemetry out is rate-limited per connection too: at most :data:`TELEMETRY_MAX_HZ`
+frames a second (a display's rate; the broadcaster publishes up to 500 a second while
+the gaze moves), fewer when the client asks (``?max_hz=``, e.g. a dashboard at 2 Hz).
+A frame that comes sooner waits for the connection's next slot and is then replaced by
+the newest, so a client always gets the latest state, never a backlog; a client that
+reads slowly is sent less, in the same way."""
 
 from __future__ import annotations
 
@@ -28,6 +35,24 @@ router = APIRouter(prefix="/api", tags=["stream"])
 MESSAGES_PER_S = 250.0  # a gamepad or mouse at 120 Hz plus pings, with room
 MESSAGE_BURST = 250
 MAX_MESSAGE_CHARS = 4096
+TELEMETRY_MAX_HZ = 60.0
+
+
+def telemetry_hz(asked: str | None) -> tuple[float, str | None]:
+    """The connection's telemetry rate for ``?max_hz=`` (None: the cap), and an error
+    text when the value is refused (the cap is used then)."""
+    if asked is None:
+        return TELEMETRY_MAX_HZ, None
+    try:
+        hz = float(asked)
+    except ValueError:
+        hz = float("nan")
+    if not (0.0 < hz <= TELEMETRY_MAX_HZ):  # NaN fails too
+        return TELEMETRY_MAX_HZ, (
+            f"max_hz={asked!r} refused: must be a number in (0, {TELEMETRY_MAX_HZ:g}]; "
+            f"sending at {TELEMETRY_MAX_HZ:g} Hz"
+        )
+    return hz, None
 
 
 async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None:
@@ -89,19 +114,28 @@ async def _ws_reader(ws: WebSocket, state: ApiState, authed: list[bool]) -> None
 async def stream(ws: WebSocket) -> None:
     """Telemetry JSON (~30 Hz, faster while the gaze moves). Send
     ``{"type": "auth", "token": ...}`` (or connect with ``?token=``; the operator's or the
-    supervisor's) to be allowed to send ``{"type": "operator_input", ...}``."""
+    supervisor's) to be allowed to send ``{"type": "operator_input", ...}``. At most
+    ``max_hz`` frames a second (default and cap: 60)."""
     state: ApiState = ws.app.state.api
     await ws.accept()
+    hz, refused = telemetry_hz(ws.query_params.get("max_hz"))
+    if refused is not None:
+        await ws.send_text(json.dumps({"type": "error", "detail": refused}))
     authed = [role_of(state, ws.query_params.get("token")) is not None]
     reader = asyncio.create_task(_ws_reader(ws, state, authed))
     bc = state.broadcaster
-    version = 0
+    loop = asyncio.get_running_loop()
+    version, next_send = 0, 0.0
     try:
         while not reader.done():
+            if (gap := next_send - loop.time()) > 0:  # this connection's next slot
+                await asyncio.wait({reader}, timeout=gap)
+                continue
             waiter = asyncio.create_task(bc.wait_newer(version))
             done, _ = await asyncio.wait({waiter, reader}, return_when=asyncio.FIRST_COMPLETED)
             if waiter in done:
-                version, text = waiter.result()
+                version, text = waiter.result()  # the newest frame, whatever came between
+                next_send = loop.time() + 1.0 / hz
                 await ws.send_text(text)
             else:
                 waiter.cancel()
