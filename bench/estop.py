@@ -41,6 +41,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -295,13 +296,23 @@ def _status_rate(status, load: str, seconds: float) -> dict:
 
 
 def run(args) -> dict:
+    if args.demo_log is not None:
+        with open(args.demo_log, "w+b") as log_file:
+            return _run(args, log_file)
+    with tempfile.TemporaryFile() as log_file:
+        return _run(args, log_file)
+
+
+def _run(args, log_file) -> dict:
     import httpx
 
     api_port, viser_port = _free_port(), _free_port()
     env = {**os.environ, "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
     cmd = [args.python, "-m", "app.cli", "demo", "--no-loop", "--token", TOKEN]
     cmd += ["--port", str(viser_port), "--api-port", str(api_port)]
-    demo = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    # the demo's output goes to a file: a pipe nobody reads fills up (64 KiB) and then
+    # blocks whichever of the demo's threads logs next -- the figures would be the pipe's
+    demo = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
     result: dict = {"simulated": True, "samples_per_load": args.samples}
     try:
         base = f"http://127.0.0.1:{api_port}"
@@ -313,7 +324,8 @@ def run(args) -> dict:
             except httpx.HTTPError:
                 pass
             if demo.poll() is not None or time.monotonic() > t_end:
-                raise RuntimeError("the demo did not start: " + demo.stdout.read().decode()[-2000:])
+                log_file.seek(0)
+                raise RuntimeError("the demo did not start: " + log_file.read().decode()[-2000:])
             time.sleep(0.5)
         api = httpx.Client(base_url=base, headers=AUTH, timeout=30)
         status = httpx.Client(base_url=base, timeout=30)
@@ -375,6 +387,8 @@ def run(args) -> dict:
         except subprocess.TimeoutExpired:
             demo.kill()
             demo.wait()
+        log_file.seek(0)
+        result["demo_log_tracebacks"] = log_file.read().decode(errors="replace").count("Traceback")
     return result
 
 
@@ -410,6 +424,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup-s", type=float, default=3.0, help="load running before samples")
     p.add_argument("--timeout-s", type=float, default=10.0, help="per e-stop, then a timeout")
     p.add_argument("--status-s", type=float, default=5.0, help="status polling per load")
+    p.add_argument("--demo-log", default=None, help="keep the demo's output in this file")
     p.add_argument("--python", default=sys.executable, help="interpreter that runs the demo")
     args = p.parse_args(argv)
     if not 1 <= args.samples <= 1000:
