@@ -14,7 +14,8 @@ GIL would otherwise be part of the figure), all bounded by the measurement's end
   ``PUT /api/params`` back to back (keep-alive);
 - ``gui_flood``: ``--observers`` viser WebSocket clients that never log in, flooding
   the console with GUI events (slider moves and button clicks) as fast as they can
-  (one that the console closes connects again, a new browser each time).
+  (one that the console closes connects again, a new browser each time). Samples
+  start ``--warmup-s`` after every observer got its panel.
   Here the panel's own E-STOP is measured too (``estop_panel_*``): a supervisor's
   viser client logs in and clicks E-STOP, timed the same way.
 
@@ -155,14 +156,18 @@ class ViserClient:
 
         self.ws.send(msgspec.msgpack.encode(msg.as_serializable_dict()))
 
-    def collect(self, seconds: float, want: tuple[str, ...] = ()) -> None:
+    def collect(self, seconds: float, want: tuple[str, ...] = (), enabled: str = "") -> bool:
+        """Read what the server sends for up to ``seconds``: until every label of
+        ``want`` is known and, with ``enabled``, that control was enabled (an update
+        with ``disabled`` false). True when that happened."""
         t_end = time.monotonic() + seconds
+        seen_enabled = not enabled
         while time.monotonic() < t_end:
+            if want and all(w in self.gui for w in want) and seen_enabled:
+                return True
             try:
                 raw = self.ws.recv(timeout=0.2)
             except TimeoutError:
-                if want and all(w in self.gui for w in want):
-                    return
                 continue
             if not isinstance(raw, bytes):
                 continue
@@ -172,6 +177,11 @@ class ViserClient:
                     label = m["props"].get("label")
                     if label:
                         self.gui.setdefault(label, {"uuid": m["uuid"], "type": kind})
+                if enabled and kind == "GuiUpdateMessage" and enabled in self.gui:
+                    updates = m.get("updates") or {}
+                    if m.get("uuid") == self.gui[enabled]["uuid"]:
+                        seen_enabled = seen_enabled or updates.get("disabled") is False
+        return bool(want and all(w in self.gui for w in want) and seen_enabled)
 
     def drain(self) -> None:
         while True:
@@ -201,6 +211,7 @@ def _gui_flooder(viser_port: int, stop, counts) -> None:
             counts["conn_error"] = counts.get("conn_error", 0) + 1
             stop.wait(1.0)
             continue
+        counts[f"connected_{os.getpid()}"] = 1  # one key per observer: no lost update
         _flood(c, stop, counts)
         stop.wait(max(0.0, 1.0 - (time.monotonic() - t_conn)))
 
@@ -358,6 +369,12 @@ def _run(args, log_file) -> dict:
             t_load = time.monotonic()
             for p in procs:
                 p.start()
+            if load == "gui_flood":  # the flood, not the observers' first scene, is measured
+                t_conn = time.monotonic() + 120.0
+                while time.monotonic() < t_conn:
+                    if sum(k.startswith("connected_") for k in counts) >= len(procs):
+                        break
+                    time.sleep(0.2)
             time.sleep(args.warmup_s if procs else 0.0)
             try:
                 m = _measure(api, status, args.samples, http_estop, args.timeout_s)
@@ -374,7 +391,7 @@ def _run(args, log_file) -> dict:
                     if p.is_alive():
                         p.terminate()
                 if procs:
-                    c = dict(counts)
+                    c = {k: v for k, v in dict(counts).items() if not k.startswith("connected_")}
                     result[f"{load}_responses"] = c
                     n = sum(v for k, v in c.items() if k not in ("closed", "conn_error"))
                     result[f"{load}_requests_per_s"] = round(n / elapsed, 1)
@@ -397,10 +414,16 @@ def _panel_estop(viser_port: int, api, status, args) -> dict:
     the GUI flood)."""
     try:
         sup = ViserClient(viser_port)
-        sup.collect(20.0, want=("token", "Become supervisor", "E-STOP"))
+        sup.collect(60.0, want=("token", "Become supervisor", "E-STOP"))
+        t_login = time.monotonic()
         sup.send_update("token", TOKEN)
         sup.send_update("Become supervisor", True)
-        time.sleep(1.0)
+        # samples start once the panel says so (its E-STOP enabled): a click before the
+        # login is through is an observer's, which does nothing
+        if not sup.collect(60.0, want=("E-STOP",), enabled="E-STOP"):
+            sup.close()
+            return {"estop_panel_error": "the supervisor's login did not come through in 60 s"}
+        login_s = time.monotonic() - t_login
         sup.drain()
     except Exception as exc:  # noqa: BLE001 - reported, the HTTP figures stand
         return {"estop_panel_error": repr(exc)[:200]}
@@ -410,7 +433,10 @@ def _panel_estop(viser_port: int, api, status, args) -> dict:
 
     m = _measure(api, status, args.samples, click, args.timeout_s)
     sup.close()
-    return _summary("gui_flood", m, prefix="estop_panel")
+    return {
+        **_summary("gui_flood", m, prefix="estop_panel"),
+        "estop_panel_login_s": round(login_s, 2),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
