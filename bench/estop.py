@@ -372,7 +372,7 @@ def _run(args, log_file) -> dict:
             if load == "gui_flood":  # the flood, not the observers' first scene, is measured
                 t_conn = time.monotonic() + 120.0
                 while time.monotonic() < t_conn:
-                    if sum(k.startswith("connected_") for k in counts) >= len(procs):
+                    if sum(k.startswith("connected_") for k in dict(counts)) >= len(procs):
                         break
                     time.sleep(0.2)
             time.sleep(args.warmup_s if procs else 0.0)
