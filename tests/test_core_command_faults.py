@@ -58,7 +58,9 @@ class BrokenRecorder:
     def trial_started(self, t_s, number, info):
         pass
 
-    def trial_closed(self, t_s, number, outcome):
+    def trial_relabeled(self, t_s, number, outcome, *, reason=None): ...
+
+    def trial_closed(self, t_s, number, outcome, *, reason=None, elapsed_s=None):
         if self.fail_close:
             raise OSError("disk gone")
 

@@ -155,3 +155,49 @@ def test_kill_9_mid_trial_keeps_all_but_last_100_ms(tmp_path):
         except Exception:  # noqa: BLE001 - torn last batch: read_trial handles that
             pass
     idx.close()
+
+
+def _run(core, clock, seconds):
+    for _ in range(int(round(seconds / 1e-3))):
+        clock.t_s += 1e-3
+        core.tick(clock.t_s)
+
+
+def test_row_has_the_reason_the_paused_free_time_and_a_later_verdict(tmp_path):
+    """The row says what the status says: an e-stop abort's reason (not just
+    ``aborted``), the trial time without the paused time, and a verdict the supervisor
+    gives once the trial has closed (issue #13: the recording agrees)."""
+    from app.runtime.api import MarkOutcome, Rearm
+
+    clock = FakeClock()
+    rec = ThreadRecorder(tmp_path, study="s")
+    core, _ = _core(clock, rec.sink)
+    core.submit(StartTrial(who="sup", seed=1))
+    _run(core, clock, 0.5)
+    core.submit(EStop(who="sup"))  # pauses the trial: its clock stops
+    _run(core, clock, 2.0)
+    core.submit(Rearm(who="sup"))
+    _run(core, clock, 0.3)
+    core.submit(EStop(who="sup", trial="abort"))
+    _run(core, clock, 0.01)
+    core.submit(Rearm(who="sup"))
+    core.submit(StartTrial(who="sup", seed=2))
+    _run(core, clock, 0.2)
+    core.submit(StopTrial(who="sup"))
+    _run(core, clock, 0.01)
+    core.submit(MarkOutcome(success=False, reason="dropped the tool", who="sup"))
+    _run(core, clock, 0.01)
+    status = core.snapshot()
+    rec.close()
+    with StudyIndex(tmp_path / "s") as idx:
+        first, second = idx.trials()
+        events = idx.events()
+    assert first["outcome"] == "aborted" and first["success"] == 0
+    assert first["failure_reason"].startswith("e-stop by sup")
+    assert first["time_s"] == pytest.approx(0.8, abs=0.01)  # 0.5 + 0.3, the 2 s paused out
+    assert status.trial_state == "failed" and status.failure_reason == "dropped the tool"
+    assert second["outcome"] == "failure" and second["failure_reason"] == "dropped the tool"
+    assert second["time_s"] == pytest.approx(0.2, abs=0.01)
+    assert any(e["kind"] == "outcome" and e["trial_id"] == second["id"] for e in events), (
+        "the verdict's event belongs to the trial it judges"
+    )

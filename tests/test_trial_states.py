@@ -36,6 +36,7 @@ class Trials:
 
     def __init__(self):
         self.events, self.started, self.closed = [], [], []
+        self.close_details, self.relabeled = [], []
 
     def event(self, t_s, kind, who, detail):
         self.events.append((kind, who, detail))
@@ -43,8 +44,12 @@ class Trials:
     def trial_started(self, t_s, number, info):
         self.started.append((number, info.get("seed")))
 
-    def trial_closed(self, t_s, number, outcome):
+    def trial_closed(self, t_s, number, outcome, *, reason=None, elapsed_s=None):
         self.closed.append((number, outcome))
+        self.close_details.append((number, reason, elapsed_s))
+
+    def trial_relabeled(self, t_s, number, outcome, *, reason=None):
+        self.relabeled.append((number, outcome, reason))
 
     def haptic(self, row): ...
     def gaze(self, row): ...

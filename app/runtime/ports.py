@@ -145,5 +145,16 @@ class RecordSink(Protocol):
     def scene(self, row: tuple) -> None: ...  # (t_s, qpos list): the simulation's state
     def event(self, t_s: float, kind: str, who: str, detail: str) -> None: ...
     def trial_started(self, t_s: float, trial_number: int, info: dict) -> None: ...
-    def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None: ...
+    def trial_closed(
+        self,
+        t_s: float,
+        trial_number: int,
+        outcome: str,
+        *,
+        reason: str | None = None,
+        elapsed_s: float | None = None,
+    ) -> None: ...  # ``elapsed_s``: the trial's time, paused time left out
+    def trial_relabeled(
+        self, t_s: float, trial_number: int, outcome: str, *, reason: str | None = None
+    ) -> None: ...  # the supervisor's verdict on the closed trial ``trial_number``
     def poll(self, now_s: float) -> None: ...  # called once per tick: flush when due

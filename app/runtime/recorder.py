@@ -29,7 +29,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from app.runtime.recording_loss import StreamLoss, StreamLossTracker
+from app.runtime.recording_loss import StreamLoss, StreamLossTracker, loss_columns, loss_text
 from app.runtime.recording_sink import BatchingSink, blocking_sender, queue_sender
 from app.runtime.study_index import LOSS_STREAMS, StudyIndex, study_dir, trace_dir_name, utc_now_iso
 from app.runtime.trace_files import (
@@ -57,6 +57,22 @@ log = logging.getLogger("app.runtime.recorder")
 
 
 # ---- writer side ----------------------------------------------------------------------
+
+# the runtime's trial states as the study index's outcomes (SPEC 8): an e-stop, a fault
+# or a person's stop is ``aborted``, never the participant's failure
+_OUTCOME_OF_STATE = {"succeeded": "success", "failed": "failure"}
+
+
+def outcome_columns(state: str | None, reason: str | None) -> dict[str, Any]:
+    """A trial row's ``outcome``, ``success`` and ``failure_reason`` for the runtime's
+    final ``state`` and its ``reason`` (the reason, else the state, for what is not a
+    success: ``aborted`` with ``e-stop by sup``, ``stopped`` with ``stopped``)."""
+    outcome = _OUTCOME_OF_STATE.get(state or "", "aborted")
+    return {
+        "outcome": outcome,
+        "success": int(outcome == "success"),
+        "failure_reason": None if outcome == "success" else (reason or state),
+    }
 
 
 class RecordingWriter:
@@ -103,6 +119,8 @@ class RecordingWriter:
         self.index = StudyIndex(self.folder, study=study) if index else None
         warm_up()
         self._trial_id: int | None = None
+        self._trial_number: int | None = None
+        self._last_closed: tuple[int, int | None] | None = None  # (id, number) closed cleanly
         self._started_t_s: float | None = None
         self._attempts = 0
         self._streams: dict[str, TraceStream] = {}
@@ -113,6 +131,7 @@ class RecordingWriter:
         self.dropped_rows = 0
         self.last_t_s: float | None = None
         self.last_trial_loss: dict[str, StreamLoss] | None = None
+        self.last_trial_error: str | None = None  # the last closed trial's recording_error
         self.trials_lossy = 0
 
     @property
@@ -136,17 +155,31 @@ class RecordingWriter:
             _, t_s, ek, who, detail = msg
             if ek == "attempt" and self._trial_id is not None:
                 self._attempts += 1
+            trial_id = self._trial_id
+            if trial_id is None and ek == "outcome" and self._last_closed is not None:
+                trial_id = self._last_closed[0]  # a verdict on the trial just closed
             if self.index is not None:
-                self.index.add_event(self._trial_id, t_s, ek, who, detail)
+                self.index.add_event(trial_id, t_s, ek, who, detail)
         elif kind == "trial_start":
             _, t_s, number, info, seqs = msg
             if self._trial_id is not None:
                 self._close_trial(None, None, clean=False, error="a new trial started first")
             self._open_trial(t_s, number, info, seqs)
         elif kind == "trial_close":
-            _, t_s, number, outcome, seqs = msg
+            _, t_s, number, outcome, seqs, reason, elapsed_s = msg
             if self._trial_id is not None:
-                self._close_trial(t_s, outcome, clean=True, end_seqs=seqs, end_t=t_s)
+                self._close_trial(
+                    t_s,
+                    outcome,
+                    clean=True,
+                    end_seqs=seqs,
+                    end_t=t_s,
+                    reason=reason,
+                    elapsed_s=elapsed_s,
+                )
+        elif kind == "trial_relabel":
+            _, t_s, number, outcome, reason = msg
+            self._relabel(number, outcome, reason)
         elif kind == "core_died":
             # from the parent: the core process is gone; what it ran after its last
             # recorded row (up to its last snapshot, ``t_s``) is lost
@@ -189,6 +222,7 @@ class RecordingWriter:
                 trial_number=int(number),
             )
         self._trial_id = int(trial_id)
+        self._trial_number = int(number)
         self._started_t_s = t_s
         self._attempts = 0
         rel = trace_dir_name(self._trial_id)
@@ -230,6 +264,8 @@ class RecordingWriter:
         end_seqs: dict[str, int] | None = None,
         end_t: float | None = None,
         error: str | None = None,
+        reason: str | None = None,
+        elapsed_s: float | None = None,
     ) -> None:
         # the trial is closed from here on, whatever fails below (a signal included)
         streams, trackers, trial_id, trial_dir = (
@@ -239,6 +275,7 @@ class RecordingWriter:
             self.trial_dir,
         )
         self._streams, self._loss, self._trial_id = {}, {}, None
+        self._last_closed = (trial_id, self._trial_number) if clean else None
         for st in streams.values():
             st.close()
         loss = {
@@ -247,32 +284,26 @@ class RecordingWriter:
             for k, t in trackers.items()
         }
         self.last_trial_loss = loss
-        lost = {k: v for k, v in loss.items() if v.rows_missing or v.seconds_missing}
+        lost = loss_text(loss)
         if lost:
             self.trials_lossy += 1
-            what = ", ".join(
-                f"{k} {v.rows_missing} rows ({v.seconds_missing:.3f} s)" for k, v in lost.items()
-            )
-            error = "; ".join(e for e in (error, f"recording lost {what}") if e)
-            log.warning("trial %s: %s", trial_id, error)
-        elif error:
+        error = "; ".join(e for e in (error, lost) if e) or None
+        self.last_trial_error = error
+        if error:
             log.warning("trial %s: %s", trial_id, error)
         complete = clean and not lost
         if self.index is not None:
             cols: dict[str, Any] = {"closed_t_s": t_s, "complete": int(complete)}
             cols["recording_error"] = error
-            for k, v in loss.items():
-                cols[f"{k}_rows_missing"] = v.rows_missing
-                cols[f"{k}_seconds_missing"] = v.seconds_missing
+            cols.update(loss_columns(loss))
             if clean:
                 # a trial the runtime ran: its result is the runtime's (the supervisor's
                 # marks, the attempts counted); a headless runner writes its own (index off)
-                outcome = {"succeeded": "success", "failed": "failure"}.get(state, "aborted")
+                if elapsed_s is None and self._started_t_s is not None and t_s is not None:
+                    elapsed_s = t_s - self._started_t_s
                 cols.update(
-                    outcome=outcome,
-                    success=int(outcome == "success"),
-                    failure_reason=None if outcome == "success" else state,
-                    time_s=None if self._started_t_s is None else t_s - self._started_t_s,
+                    **outcome_columns(state, reason),
+                    time_s=elapsed_s,
                     attempts=self._attempts,
                     finished_at=utc_now_iso(),
                 )
@@ -282,6 +313,15 @@ class RecordingWriter:
                 to_parquet(trial_dir)
             except Exception as exc:  # noqa: BLE001 - the Arrow streams stay the record
                 log.warning("parquet conversion failed for %s: %r", trial_dir, exc)
+
+    def _relabel(self, number: int, state: str, reason: str | None) -> None:
+        """The supervisor's verdict on the trial closed last (``number``): its row's
+        outcome follows, whatever else it says stays."""
+        if self._last_closed is None or self._last_closed[1] != number:
+            log.warning("verdict on trial %s: not the trial closed last, not recorded", number)
+            return
+        if self.index is not None:
+            self.index.update_trial(self._last_closed[0], **outcome_columns(state, reason))
 
     def close(self) -> None:
         """Close files; an open trial stays ``complete = 0`` (not closed cleanly)."""

@@ -133,3 +133,25 @@ class StreamLossTracker:
             seq_rows_missing=self.seq_rows,
             gap_rows_missing=self.gap_rows,
         )
+
+
+def loss_columns(loss: dict[str, StreamLoss]) -> dict[str, int | float]:
+    """A trial's study-index columns for ``loss``: ``<stream>_rows_missing`` and
+    ``<stream>_seconds_missing`` per stream (the one shape every writer of a row uses)."""
+    cols: dict[str, int | float] = {}
+    for name, v in loss.items():
+        cols[f"{name}_rows_missing"] = v.rows_missing
+        cols[f"{name}_seconds_missing"] = v.seconds_missing
+    return cols
+
+
+def loss_text(loss: dict[str, StreamLoss]) -> str | None:
+    """What ``loss`` is missing in words (``recording lost gaze 3 rows (0.050 s)``), or
+    None when nothing is."""
+    lost = {k: v for k, v in loss.items() if v.rows_missing or v.seconds_missing}
+    if not lost:
+        return None
+    what = ", ".join(
+        f"{k} {v.rows_missing} rows ({v.seconds_missing:.3f} s)" for k, v in lost.items()
+    )
+    return f"recording lost {what}"

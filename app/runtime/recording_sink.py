@@ -64,9 +64,24 @@ class BatchingSink:
         info_json = json.dumps(info, default=str)
         self._control(("trial_start", t_s, trial_number, info_json, dict(self._seq)))
 
-    def trial_closed(self, t_s: float, trial_number: int, outcome: str) -> None:
+    def trial_closed(
+        self,
+        t_s: float,
+        trial_number: int,
+        outcome: str,
+        *,
+        reason: str | None = None,
+        elapsed_s: float | None = None,
+    ) -> None:
         self.flush()
-        self._control(("trial_close", t_s, trial_number, outcome, dict(self._seq)))
+        self._control(
+            ("trial_close", t_s, trial_number, outcome, dict(self._seq), reason, elapsed_s)
+        )
+
+    def trial_relabeled(
+        self, t_s: float, trial_number: int, outcome: str, *, reason: str | None = None
+    ) -> None:
+        self._control(("trial_relabel", t_s, trial_number, outcome, reason))
 
     def poll(self, now_s: float) -> None:
         if self._last_flush_s is None:

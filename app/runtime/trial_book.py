@@ -79,7 +79,9 @@ class TrialBook:
         self._paused_since_s = None
         self._event(now_s, "trial_end", who, f"{state} {reason or ''}".strip())
         if self._recorder is not None:
-            self._recorder.trial_closed(now_s, self.number, state)
+            self._recorder.trial_closed(
+                now_s, self.number, state, reason=reason, elapsed_s=self.elapsed_s(now_s)
+            )
 
     def close_if_open(self, now_s: float, state: TrialState, reason: str | None, *, who: str):
         if self.open:
@@ -115,11 +117,19 @@ class TrialBook:
             self.close(now_s, state, reason, who=who)
         elif self._started_here:
             self.state, self.failure_reason = state, reason
+            if self._recorder is not None:  # the closed trial's row takes the verdict too
+                self._recorder.trial_relabeled(now_s, self.number, state, reason=reason)
             self._event(now_s, "outcome", who, f"{state} {reason or ''}".strip())
 
     def count_attempt(self, now_s: float, who: str, detail: str = "attempt") -> None:
         self.attempts += 1
         self._event(now_s, "attempt", who, f"{detail} {self.attempts}")
+
+    def continue_after(self, number: int) -> None:
+        """Number the next trial after ``number`` at least (a restarted core goes on from
+        the dead core's last trial, recorded or not); an open trial keeps its number."""
+        if not self.open and number > self.number:
+            self.number = int(number)
 
     def reset(self) -> None:
         """Back to idle (the trial number keeps counting)."""
