@@ -134,12 +134,20 @@ def test_restart_of_a_running_core_comes_back_estopped():
         record=False,
     )
     try:
+        h.submit(StartTrial(who="t"))
+        wait_for(lambda: h.snapshot().trial_state == "running", what="trial 1 running")
+        assert h.snapshot().trial_number == 1
         old = h.core_pid
         h.restart()
         s = h.snapshot()
         assert h.core_pid != old and s.estop and s.extra["core"]["restarts"] == 1
         n0 = h.ticks()
         wait_for(lambda: h.ticks() > n0 + 50, what="new core ticks")
+        # not recording: the numbers still go on from the dead core's, never from 1
+        h.submit(Rearm(who="t"))
+        h.submit(StartTrial(who="t"))
+        wait_for(lambda: h.snapshot().trial_state == "running", what="trial 2 running")
+        assert h.snapshot().trial_number == 2
     finally:
         h.close()
     assert not h.core_alive

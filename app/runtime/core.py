@@ -170,6 +170,10 @@ class Core:
 
     # ---- public -----------------------------------------------------------------------
 
+    def continue_trial_numbers_after(self, number: int) -> None:
+        """The next trial's number is above ``number`` (see TrialBook.continue_after)."""
+        self._trial.continue_after(number)
+
     def submit(self, command: Any) -> None:
         """Queue a command; it is applied at the start of the next tick. Thread-safe."""
         self._commands.submit(command)

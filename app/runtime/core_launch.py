@@ -30,6 +30,15 @@ def close_queues(*queues: Any) -> None:
                 q.close()
 
 
+def core_numbered_after(core_factory: Any, last_trial_number: int, devices: Any, **kw: Any):
+    """``core_factory(devices, **kw)`` whose next trial is numbered after
+    ``last_trial_number`` (a restarted core goes on from the dead one's numbers, also
+    when nothing is recorded). Module-level: it crosses the ``spawn`` boundary."""
+    core = core_factory(devices, **kw)
+    core.continue_trial_numbers_after(last_trial_number)
+    return core
+
+
 class CoreProcess:
     """One core process (``spawn``), started at once. ``launch``: ``device_factory``,
     ``core_factory``, ``cfg``, ``max_nq``, ``keep_periods``; ``start_estopped``: its

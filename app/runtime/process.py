@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import logging
 import multiprocessing as mp
 import multiprocessing.connection
@@ -70,7 +71,7 @@ from app.runtime.core_health import (
     process_ending,
     with_core_info,
 )
-from app.runtime.core_launch import CoreProcess, RecorderProcess
+from app.runtime.core_launch import CoreProcess, RecorderProcess, core_numbered_after
 from app.runtime.params import ParamSchema, default_schema
 from app.runtime.recorder_process import RECORDER_DEAD_FAULT, RecorderWatch, recorder_rates
 from app.runtime.shm import SnapshotReader, create_block
@@ -288,7 +289,9 @@ class RuntimeProcessHandle:
                         name="gazeguide-old-recorder-stop",
                         daemon=True,
                     ).start()
-                self._core = self._start_core(start_estopped=True)
+                # the trial numbers go on from the dead core's last one
+                last_number = self._last.trial_number if self._last is not None else 0
+                self._core = self._start_core(start_estopped=True, after_trial=last_number)
                 snap = self._core.wait_ready(timeout_s, self._reader)
                 if self._rec_watch is not None:
                     self._rec_watch.start()
@@ -340,11 +343,15 @@ class RuntimeProcessHandle:
 
     # ---- the core's life ---------------------------------------------------------------
 
-    def _start_core(self, *, start_estopped: bool) -> CoreProcess:
+    def _start_core(self, *, start_estopped: bool, after_trial: int = 0) -> CoreProcess:
         rec_q = self._rec.queue if self._rec is not None else None
+        launch = self._launch
+        if after_trial > 0:
+            factory = functools.partial(core_numbered_after, launch["core_factory"], after_trial)
+            launch = dict(launch, core_factory=factory)
         return CoreProcess(
             self._ctx,
-            self._launch,
+            launch,
             self._params,
             self._block.name,
             rec_q,
