@@ -177,3 +177,59 @@ def test_replay_panel_in_the_browser(recorded):
                 b.close()
     finally:
         console.close()
+
+
+def test_recorded_rows_say_rows_and_seconds_missing_per_stream(recorded):
+    """The study runner's rows say what the recorder's say (issue #12): per stream the
+    rows and the seconds missing (0, not NULL: measured), and no recording error."""
+    from app.runtime.study_index import LOSS_STREAMS
+
+    with StudyIndex(recorded) as idx:
+        rows = idx.trials()
+    assert len(rows) == 2
+    for r in rows:
+        assert r["complete"] == 1 and r["recording_error"] is None, r
+        for s in LOSS_STREAMS:
+            assert r[f"{s}_rows_missing"] == 0, (s, r)
+            assert r[f"{s}_seconds_missing"] == 0.0, (s, r)
+
+
+def test_replay_command_prints_a_token_the_console_takes(recorded):
+    """``gazeguide study replay`` prints the supervisor token (the panel's login); the
+    console's API takes it (a replay is read-only: the e-stop is taken and ignored)."""
+    import contextlib
+    import queue
+    import subprocess
+    import sys
+    import threading
+
+    import httpx
+
+    vp, ap = free_port(), free_port()
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "study", "replay", str(recorded),
+         "--port", str(vp), "--api-port", str(ap)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
+    try:
+        out = ""
+        deadline = time.monotonic() + 120
+        while "Ctrl-C" not in out and time.monotonic() < deadline and proc.poll() is None:
+            with contextlib.suppress(queue.Empty):
+                out += lines.get(timeout=1.0)
+        assert "supervisor token:" in out, out
+        token = out.split("supervisor token:")[1].split()[0]
+        api = f"http://127.0.0.1:{ap}"
+        assert httpx.post(f"{api}/api/estop").status_code == 401
+        r = httpx.post(f"{api}/api/estop", headers={"Authorization": f"Bearer {token}"})
+        assert r.status_code == 200, r.text
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()

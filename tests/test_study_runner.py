@@ -73,7 +73,10 @@ def test_study_rows_are_stored_whole(reference, tmp_path):
         assert r["complete"] == 1 and r["simulated"] == 1 and r["study"] == "small"
         assert 0 <= r["seed"] < 2**31 and r["population_member"] is not None
         assert r["started_at"] <= r["finished_at"]
-        assert r["haptic_rows_missing"] == 0 and r["gaze_rows_missing"] == 0
+        # the recorder's loss columns, rows and seconds per stream (measured: 0, not NULL)
+        for s in ("haptic", "gaze", "robot", "scene"):
+            assert r[f"{s}_rows_missing"] == 0 and r[f"{s}_seconds_missing"] == 0.0, (s, r)
+        assert r["recording_error"] is None
         assert r["trace_dir"] == f"trials/{r['id']:06d}"
         haptic = read_trial(runs / "small" / r["trace_dir"])["haptic"]
         assert 2500 <= len(haptic) <= 3100  # ~1 kHz over the 3 s trial

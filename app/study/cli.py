@@ -233,7 +233,9 @@ def _replay(args) -> int:
     try:
         label = "SIMULATION " if replay.trial.row["simulated"] else ""
         print(f"gazeguide study replay ({label}recorded trials of {folder})", flush=True)
-        print(f"  console: {console.urls()['console']}", flush=True)
+        print(f"  console:          {console.urls()['console']}", flush=True)
+        # the panel's supervisor login (a replay is read-only: it unlocks no writes)
+        print(f"  supervisor token: {console.token}", flush=True)
         print("  Ctrl-C to stop", flush=True)
         stop.wait()
     finally:

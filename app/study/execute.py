@@ -13,6 +13,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 
+from app.runtime.recording_loss import loss_columns
 from app.study.config import SystemRef
 
 
@@ -48,7 +49,10 @@ class TrialOutcome:
     sim_time_s: float | None
     wall_s: float
     trace_dir: str | None = None
-    rows_missing: dict[str, int] = field(default_factory=dict)
+    # the recording's loss as the recorder writes it into a row (per stream
+    # ``<stream>_rows_missing`` and ``<stream>_seconds_missing``; empty: not recorded)
+    loss_columns: dict[str, int | float] = field(default_factory=dict)
+    recording_error: str | None = None
 
 
 @functools.lru_cache(maxsize=8)
@@ -118,10 +122,13 @@ def execute_trial(job: TrialJob) -> TrialOutcome:
             sim_time_s=None,
             wall_s=round(time.perf_counter() - wall0, 3),
         )
-    missing: dict[str, int] = {}
+    loss: dict[str, int | float] = {}
+    recording_error = None
     if recorder is not None:
         recorder.close()
-        missing = {k: int(v) for k, v in recorder.sink.dropped_rows_by_stream.items()}
+        if recorder.writer.last_trial_loss is not None:
+            loss = loss_columns(recorder.writer.last_trial_loss)
+        recording_error = recorder.writer.last_trial_error
     return TrialOutcome(
         trial_id=job.trial_id,
         outcome="success" if result.success else "failure",
@@ -132,14 +139,17 @@ def execute_trial(job: TrialJob) -> TrialOutcome:
         sim_time_s=float(result.sim_time_s),
         wall_s=round(time.perf_counter() - wall0, 3),
         trace_dir=trace_rel,
-        rows_missing=missing,
+        loss_columns=loss,
+        recording_error=recording_error,
     )
 
 
 def _trace_recorder(job: TrialJob):
     """A lossless headless recorder writing this planned trial's traces (not the index:
     the runner owns the row) into a fresh trace folder."""
+    from app.runtime.core import SCENE_RECORD_PERIOD_S
     from app.runtime.recorder import ThreadRecorder
+    from app.runtime.recorder_process import recorder_rates
     from app.runtime.study_index import study_dir, trace_dir_name
 
     runs_dir, study = job.traces
@@ -147,7 +157,14 @@ def _trace_recorder(job: TrialJob):
     folder = study_dir(runs_dir, study) / rel
     if folder.exists():  # a rerun of a trial a kill left incomplete: its old traces go
         shutil.rmtree(folder)
+    # the nominal rates the live recorder checks for holes, so a row says the same here
+    rates = recorder_rates(system_config(job.system).runtime, scene_hz=1.0 / SCENE_RECORD_PERIOD_S)
     rec = ThreadRecorder(
-        runs_dir, study=study, lossless=True, index=False, planned_trial_id=job.trial_id
+        runs_dir,
+        study=study,
+        lossless=True,
+        index=False,
+        planned_trial_id=job.trial_id,
+        rates_hz=rates,
     )
     return rec, rel

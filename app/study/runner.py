@@ -107,13 +107,13 @@ def store_outcome(index: StudyIndex, o: TrialOutcome) -> None:
         "trace_dir": o.trace_dir,
     }
     assert set(cols) == set(_RESULT_COLUMNS)
-    lost = 0
+    # the recorder's words for the trial's loss, per stream rows and seconds (NULL: not
+    # recorded); a trial with lost data is not complete (SPEC 8): a rerun runs it again
     for s in LOSS_STREAMS:
-        if s in o.rows_missing:
-            cols[f"{s}_rows_missing"] = o.rows_missing[s]
-            lost += o.rows_missing[s]
-    # a trial with lost data is not complete (SPEC 8): a rerun runs it again
-    cols["complete"] = int(lost == 0)
+        cols[f"{s}_rows_missing"] = o.loss_columns.get(f"{s}_rows_missing")
+        cols[f"{s}_seconds_missing"] = o.loss_columns.get(f"{s}_seconds_missing")
+    cols["recording_error"] = o.recording_error
+    cols["complete"] = int(o.recording_error is None)
     index.update_trial(o.trial_id, **cols)
 
 

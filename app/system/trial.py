@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from app.controller.boundary import BoundaryParams, penetration_depth
-from app.runtime.api import StartTrial
+from app.runtime.api import MarkOutcome, StartTrial, StopTrial
 from app.sim.trial import ASSIST_MODES, SETTLE_S, TrialResult
 from app.system.build import build_core, build_devices, initial_params
 from app.system.config import SystemConfig
@@ -70,13 +70,22 @@ def run_trial(
                 break
             if stop_after_attempts is not None and op.attempts >= stop_after_attempts:
                 break
+        end_t_s = world.t_s
+        if recorder is not None and core.snapshot().trial_state in ("running", "paused"):
+            # ended here, not by the monitor: the core closes the trial (one more tick,
+            # after the end) so that its recording closes cleanly: complete, in Parquet
+            if monitor.success is None and world.t_s >= limit:
+                core.submit(MarkOutcome(success=False, reason="timeout", who="sim"))
+            else:
+                core.submit(StopTrial(who="sim"))
+            core.tick(world.t_s)
     finally:
         for dev in devices.all():
             dev.close()
     wall = time.perf_counter() - wall0
     success = bool(monitor.success)
     reason = monitor.failure_reason if monitor.success is not None else "timeout"
-    decided = monitor.decided_t_s if monitor.decided_t_s is not None else world.t_s
+    decided = monitor.decided_t_s if monitor.decided_t_s is not None else end_t_s
     return TrialResult(
         task=task,
         assist=assist,
@@ -87,7 +96,7 @@ def run_trial(
         failure_reason=None if success else reason,
         time_s=round(max(0.0, decided - monitor.reach_started_t_s), 6),
         attempts=int(monitor.attempts),
-        sim_time_s=round(world.t_s, 6),
+        sim_time_s=round(end_t_s, 6),
         wall_time_s=round(wall, 3),
         retargets=obs.retargets,
         depth_errors_at_close_m=tuple(op.depth_errors_at_close_m),
