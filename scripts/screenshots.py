@@ -49,16 +49,25 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/screenshots", help="folder for the PNGs")
     ap.add_argument("--settle-s", type=float, default=20.0, help="wait before each shot")
+    ap.add_argument(
+        "--task",
+        choices=("grasping", "cutting"),
+        default="grasping",
+        help="the demo's task; cutting writes console_cutting.png and operator_cutting.png",
+    )
     args = ap.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
     out = Path(args.out)
+    suffix = "" if args.task == "grasping" else f"_{args.task}"
+    console_png, operator_png = out / f"console{suffix}.png", out / f"operator{suffix}.png"
     out.mkdir(parents=True, exist_ok=True)
     viser_port, api_port = free_port(), free_port()
     env = dict(os.environ, MUJOCO_GL="egl", PYOPENGL_PLATFORM="egl")
     demo = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "demo", "--port", str(viser_port), "--api-port",
-         str(api_port), "--token", TOKEN, "--operator-token", OPERATOR_TOKEN],
+         str(api_port), "--token", TOKEN, "--operator-token", OPERATOR_TOKEN,
+         "--task", args.task],
         env=env,
     )  # fmt: skip
     api = f"http://127.0.0.1:{api_port}"
@@ -79,9 +88,14 @@ def main(argv: list[str] | None = None) -> int:
             row.locator("input").press("Enter")
             page.get_by_text("supervisor", exact=True).first.wait_for()
             page.wait_for_timeout(int(args.settle_s * 1000))
-            for b in page.locator(".mantine-Notification-closeButton").all():
-                b.click(timeout=10_000)
-            page.screenshot(path=str(out / "console.png"))
+            # close the toasts (software WebGL ...) from the page itself: under load
+            # Playwright's click timed out waiting for them to stop sliding in
+            page.evaluate(
+                "document.querySelectorAll('.mantine-Notification-closeButton')"
+                ".forEach(b => b.click())"
+            )
+            page.wait_for_timeout(1000)
+            page.screenshot(path=str(console_png))
             op = browser.new_page(viewport={"width": 1280, "height": 800})
             op.set_default_timeout(180_000)
             op.goto(f"{api}/operator?token={OPERATOR_TOKEN}")
@@ -90,12 +104,12 @@ def main(argv: list[str] | None = None) -> int:
             box = op.locator("#view").bounding_box()
             op.mouse.move(box["x"] + box["width"] * 0.55, box["y"] + box["height"] * 0.6)
             op.wait_for_timeout(int(args.settle_s * 1000 / 2))
-            op.screenshot(path=str(out / "operator.png"))
+            op.screenshot(path=str(operator_png))
             browser.close()
     finally:
         demo.terminate()
         demo.wait(timeout=30)
-    print(f"wrote {out / 'console.png'} and {out / 'operator.png'}: look at them")
+    print(f"wrote {console_png} and {operator_png}: look at them")
     return 0
 
 
