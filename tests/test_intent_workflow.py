@@ -261,6 +261,26 @@ def test_training_failure_leaves_nothing_behind(tmp_path, recordings, capsys):
     assert list(out.iterdir()) == []
 
 
+def test_gaze_that_never_moves_is_named_with_the_recordings_warnings(tmp_path, capsys):
+    """A flat-lined tracker (the same point in every sample) is refused naming the
+    features that do not vary, and the recordings' warnings come first (was: "field
+    'var': model variances must be > 0", about a model file nobody had given)."""
+    n = 600
+    t = np.arange(n) / 60.0
+    press = np.zeros(n, bool)
+    press[[30, 300, 330]] = True  # at 0.5 s, and two presses 0.5 s apart
+    p = _write(tmp_path, "flat", t, np.full(n, 100.0), np.full(n, 100.0), np.ones(n, bool),
+               press, rate_hz=60.0)  # fmt: skip
+    out = tmp_path / "out"
+    out.mkdir()
+    rc = gazeguide(["intent", "train", str(p), "-o", str(out / "m.json")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "the same in every" in err and "g1" in err and "variances" not in err, err
+    assert err.index("first 2 s") < err.index("error:"), err
+    assert list(out.iterdir()) == []
+
+
 # ---- model files ---------------------------------------------------------------------------
 
 

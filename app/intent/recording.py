@@ -102,20 +102,23 @@ def check_samples(
         raise RecordingError(f"{source}: no samples")
     bad = np.flatnonzero(~np.isfinite(t_s))
     if bad.size:
-        raise RecordingError(f"{source}: row {bad[0] + 1}: t_s = {t_s[bad[0]]!r} is not finite")
+        raise RecordingError(
+            f"{source}: row {bad[0] + 1}: t_s = {float(t_s[bad[0]])} is not finite"
+        )
     dt = np.diff(t_s)
     back = np.flatnonzero(dt < 0)
     if back.size:
         i = back[0] + 1
         raise RecordingError(
-            f"{source}: row {i + 1}: t_s = {t_s[i]!r} is before row {i}'s {t_s[i - 1]!r}: "
+            f"{source}: row {i + 1}: t_s = {float(t_s[i])} is before row {i}'s "
+            f"{float(t_s[i - 1])}: "
             "timestamps are unsorted"
         )
     same = np.flatnonzero(dt == 0)
     if same.size:
         i = same[0] + 1
         raise RecordingError(
-            f"{source}: row {i + 1}: t_s = {t_s[i]!r} repeats row {i}'s: timestamps must "
+            f"{source}: row {i + 1}: t_s = {float(t_s[i])} repeats row {i}'s: timestamps must "
             "strictly increase"
         )
     lost = np.flatnonzero(valid & ~(np.isfinite(x_px) & np.isfinite(y_px)))

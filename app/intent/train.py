@@ -21,6 +21,7 @@ import numpy as np
 
 from app.config.controller import IntentSettings
 from app.controller.intent_model import (
+    FEATURES,
     CrossValidationSummary,
     IntentModel,
     ScreenGeometryRecord,
@@ -41,7 +42,27 @@ from app.intent.recording import Recording, RecordingError, read_recording
 
 
 class TrainingError(ValueError):
-    """The recordings cannot train a model (the message says why)."""
+    """The recordings cannot train a model (the message says why); ``warnings``: what
+    was found wrong with the recordings before it failed (often the reason)."""
+
+    def __init__(self, message: str, warnings: Sequence[str] = ()) -> None:
+        super().__init__(message)
+        self.warnings = list(warnings)
+
+
+def _check_features_vary(X: np.ndarray, y: np.ndarray) -> None:
+    """A Gaussian needs spread: a feature that is the same in every window of a class
+    (gaze that never moves, a flat-lined tracker) leaves nothing to fit."""
+    for cls, name in ((1, "intent"), (0, "no-intent")):
+        spread = X[y == cls].var(axis=0)
+        flat = [FEATURES[j] for j in np.flatnonzero(~(spread > 0.0))]
+        if flat:
+            raise TrainingError(
+                f"{'feature' if len(flat) == 1 else 'features'} {', '.join(flat)} "
+                f"{'is' if len(flat) == 1 else 'are'} the same in every {name} window (gaze that "
+                "never moves?): nothing to fit; check that the tracker's gaze reaches the "
+                "recording"
+            )
 
 
 @dataclass
@@ -176,6 +197,13 @@ def train_intent_model(
     cfg = gaze_config if gaze_config is not None else GazeConfig()
     isets = intent_settings if intent_settings is not None else IntentSettings()
     recs, warnings = load_recordings(paths, intent_settings=isets, resample_hz=resample_hz)
+    try:
+        return _train(recs, warnings, unit=unit, stride=stride, cfg=cfg, isets=isets)
+    except TrainingError as exc:
+        raise TrainingError(str(exc), warnings) from None
+
+
+def _train(recs, warnings: list[str], *, unit, stride, cfg, isets) -> IntentRun:
     rate = common_rate_hz(recs, window_s=isets.window_s)
     kind, groups = _groups(recs)
     wins = windows_of(recs, unit=unit, stride=stride, gaze_config=cfg, intent_settings=isets,
@@ -184,6 +212,7 @@ def train_intent_model(
     y = np.concatenate([w.y for w in wins])
     if np.unique(y).size < 2:
         raise TrainingError("the windows hold one class only: no intent or no non-intent windows")
+    _check_features_vary(X, y)
     evaluation = None
     if len(set(groups)) >= 2:
         try:

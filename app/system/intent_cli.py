@@ -84,6 +84,7 @@ def cmd_train(args) -> int:
         )  # fmt: skip
         written = write_model_files(run, Path(args.output), overwrite=args.force)
     except (RecordingError, TrainingError, IntentModelError, ConfigError, OSError) as exc:
+        _warn(getattr(exc, "warnings", ()))  # what was wrong with the recordings, first
         print(f"error: {exc}", file=sys.stderr)
         return 2
     _warn(run.warnings)
@@ -131,6 +132,7 @@ def cmd_evaluate(args) -> int:
                 run.evaluation, Path(args.plot), title=plot_title(run, "held-out")
             )  # type: ignore[arg-type]
     except (RecordingError, TrainingError, IntentModelError, ConfigError, OSError) as exc:
+        _warn(getattr(exc, "warnings", ()))  # what was wrong with the recordings, first
         print(f"error: {exc}", file=sys.stderr)
         return 2
     _warn(run.warnings)
