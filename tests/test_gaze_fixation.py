@@ -248,7 +248,40 @@ def test_decision_delay_off_gives_online_labels_in_batch():
     cfg = FixationConfig(decision_delay_samples=0)
     res = filter_recording(t, x, y, v, config=cfg)
     np.testing.assert_array_equal(res.labels, res.labels_online)
-    np.testing.assert_array_equal(res.labels_online, filter_recording(t, x, y, v).labels_online)
+
+
+def _landing_then(f, next_x):
+    """Push a 0.5 s fixation at (100, 100) (60 Hz, 0.3 px noise), a saccade sample at
+    (400, 100), a still-looking landing sample at (400.5, 100), then one at ``next_x``;
+    return the last two estimates."""
+    rng = np.random.default_rng(3)
+    dt = 1 / 60
+    for i in range(30):
+        f.push(i * dt, 100 + rng.normal(0, 0.3), 100 + rng.normal(0, 0.3), True)
+    assert f.push(30 * dt, 400.0, 100.0, True).label == "saccade"
+    landing = f.push(31 * dt, 400.5, 100.0, True)
+    return landing, f.push(32 * dt, next_x, 100.0, True)
+
+
+def test_settling_is_confirmed_by_the_next_sample():
+    # the landing sample is as still as a fixation (online: fixation, 17 ms < settle_time_s)
+    landing, nxt = _landing_then(FixationFilter(), 400.8)
+    assert landing.label == "fixation" and nxt.label == "fixation"
+    assert nxt.prev_label == "fixation"  # the next one is still too: confirmed
+    # the next sample moves on (10 px in 17 ms: above the settle bound, below a saccade)
+    # the landing was in the wobble: finally a saccade; the next one is 33 ms after the
+    # saccade, past settle_time_s, so a fixation
+    landing, nxt = _landing_then(FixationFilter(), 410.0)
+    assert landing.label == "fixation" and nxt.prev_label == "saccade"
+    assert nxt.label == "fixation"
+    with_long_settle = FixationFilter(FixationConfig(settle_time_s=0.1))
+    landing, nxt = _landing_then(with_long_settle, 410.0)
+    assert nxt.prev_label == "saccade" and nxt.label == "saccade"  # not settled
+    # without the decision delay the calm sample settles the window at once
+    landing, nxt = _landing_then(
+        FixationFilter(FixationConfig(decision_delay_samples=0, settle_time_s=0.1)), 410.0
+    )
+    assert nxt.prev_label == "fixation" and nxt.label == "fixation"
 
 
 # ---- online == batch ------------------------------------------------------------------

@@ -38,7 +38,9 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    (nor event) in the ``settle_calm_s`` (1 ms) before it, or once ``settle_time_s``
    (20 ms) passed since the latest event. A window sample is ``fixation`` if its window is settled,
    ``saccade`` otherwise. This is the *online* label, final the moment the sample
-   arrives; a lost sample is ``lost`` (estimate NaN) and leaves the state untouched.
+   arrives; a lost sample is ``lost`` (estimate NaN) and leaves the state untouched. With
+   the decision delay (rule 6), a calm sample settles the window only once the next
+   valid sample confirms it.
 6. **Decision delay** (``decision_delay_samples`` = 1, the default; 0 turns it off). A
    saccade's first sample is often still close when it arrives (the eye has only begun
    to move) and joins the window; only the next sample is fast. So the *final* label of
@@ -48,7 +50,14 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    saccade's direction ``p_k - p_j``, exceeds ``onset_k * q`` (``q`` as used for ``k``;
    ``onset_k`` = -0.5: every such sample is a saccade onset unless it lies clearly
    *behind* the centroid), ``j``'s final label is ``saccade``; otherwise it is its online
-   label. Lost samples' labels are final at once. Latency added: one valid sample period
+   label. *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
+   calm test while its window was not yet settled is a fixation online, but if ``k`` is
+   *restless* (it has a speed and ``v_k > settle_speed_k * s``, or it is a speed event)
+   the wobble went on: ``j``'s final label is ``saccade`` (unless ``settle_time_s`` had
+   passed) and ``j`` does not settle the window; otherwise it does. At 60 Hz a sample in
+   the wobble right after a saccade can look as still as a fixation one; its successor
+   tells them apart. Lost samples' labels are final at once. Latency added: one valid
+   sample period
    (17 ms at 60 Hz, 1 ms at 1000 Hz), up to ``max_gap_s`` while samples are lost.
    ``push()`` still returns the undelayed estimate for the new sample (the runtime's
    fixation point does not wait) and carries the final label of the previous valid

@@ -173,12 +173,19 @@ def filter_recording(
     restless = ~calm  # events and window samples that were not calm
     t_restless = t[np.maximum.accumulate(np.where(restless, idx, 0))]
     calm_long = calm & ((t - t_restless) >= cfg.settle_calm_s)
-    cs_calm = np.cumsum(calm_long)
-    settled = (cs_calm - cs_calm[last_ev]) > 0
-    settled |= (t - t[last_ev]) >= cfg.settle_time_s
-    fix = ~event & settled
+    # rule 6: a calm sample settles the window only if the next valid sample is not
+    # restless (has a speed and is not calm); without the delay, at once
+    confirmed = calm_long.copy()
+    if cfg.decision_delay_samples:
+        confirmed[:-1] &= ~(has_speed[1:] & ~calm[1:])
+    cs_conf = np.cumsum(confirmed)
+    before = (cs_conf - confirmed - cs_conf[last_ev]) > 0  # confirmed earlier in the window
+    timed = (t - t[last_ev]) >= cfg.settle_time_s
+    fix = ~event & (before | calm_long | timed)
     labels[vi] = np.where(fix, FIXATION, SACCADE).astype(np.uint8)
     online = labels.copy()
+    unconfirmed = fix & ~(before | confirmed | timed)
+    labels[vi[unconfirmed]] = SACCADE
     if cfg.decision_delay_samples:
         # rule 6: sample k is a speed event, its predecessor j a fixation sample that
         # joined a window with samples before it

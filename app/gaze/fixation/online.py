@@ -28,7 +28,7 @@ class FixationFilter:
                  "_d2", "_hx", "_hy", "_nvalid", "_sx", "_sy", "_sx0", "_sy0", "_n",
                  "_t_start", "_t_event", "_t_restless", "_settled", "_t_prev", "_t_last", "_x_prev",
                  "_y_prev", "_have_prev", "_ref_t", "_ref_x", "_ref_y", "_nref", "_ox",
-                 "_oy", "_o_ok", "_prev_fix")  # fmt: skip
+                 "_oy", "_o_ok", "_prev_fix", "_pending", "_prev_pending")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -71,6 +71,8 @@ class FixationFilter:
         self._oy = 0.0
         self._o_ok = False  # ... defined (it joined a window that had samples)
         self._prev_fix = False  # the previous valid sample's online label was fixation
+        self._pending = False  # ... it was calm and would settle the window (rule 6) ...
+        self._prev_pending = False  # ... and its fixation label rests on that alone
 
     @property
     def speed_noise(self) -> float:
@@ -154,11 +156,18 @@ class FixationFilter:
             a = (self._ox * dx + self._oy * dy) * scale2  # projection * |step| (unit^2)
             r2 = u.onset_k2 * d2 * step2
             revise = (a > 0.0 and a * a > r2) if u.onset_k >= 0 else (a >= 0.0 or a * a < r2)
+        # rule 6: the previous sample's calm settles the window unless this one is restless
+        restless = has_speed and (event or speed2 > u.settle_k2 * s2)
+        unconfirmed = self._prev_pending and restless
+        if self._pending and not restless:
+            self._settled = True
+        self._pending = False
+        self._prev_pending = False
         prev_label: Label | None = None
         prev_t = math.nan
         if self._have_prev:
             prev_t = self._t_prev
-            prev_label = "saccade" if revise or not self._prev_fix else "fixation"
+            prev_label = "saccade" if revise or unconfirmed or not self._prev_fix else "fixation"
         n = self._n
         if not event and n:  # offset from the window before this sample (rule 6)
             self._ox = x - (self._sx - self._sx0) / n
@@ -184,12 +193,19 @@ class FixationFilter:
         self._o_ok = n > 0
         n += 1
         self._n = n
+        calm_long = False
         if has_speed and speed2 <= u.settle_k2 * s2:
-            if t_s - self._t_restless >= cfg.settle_calm_s:
-                self._settled = True
+            calm_long = t_s - self._t_restless >= cfg.settle_calm_s
         else:
             self._t_restless = t_s
-        fixating = self._settled or t_s - self._t_event >= cfg.settle_time_s
+        timed = t_s - self._t_event >= cfg.settle_time_s
+        if calm_long and not self._settled:
+            if cfg.decision_delay_samples:
+                self._pending = True
+                self._prev_pending = not timed
+            else:
+                self._settled = True
+        fixating = self._settled or calm_long or timed
         self._prev_fix = fixating
         return FixationEstimate(
             (self._sx - self._sx0) / n,
