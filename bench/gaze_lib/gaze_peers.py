@@ -21,12 +21,12 @@ PM_DEFAULTS = {
 PM_GRIDS = {
     "ivt": [
         {"velocity_threshold": v, "minimum_duration": d}
-        for v in (20, 30, 50, 80, 120)
+        for v in (10, 20, 30, 50, 80, 120)
         for d in (40, 100)
     ],
     "idt": [
         {"dispersion_threshold": v, "minimum_duration": d}
-        for v in (0.5, 1.0, 1.5, 2.5)
+        for v in (0.25, 0.5, 1.0, 1.5, 2.5)
         for d in (40, 100)
     ],
     "ihmm": [{"minimum_duration": d} for d in (20, 40, 60, 100)],
