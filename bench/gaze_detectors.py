@@ -13,7 +13,14 @@ peers' tuned settings; the headline figures are pooled over fold A's report reco
 ``--tune`` also shows fold B's choice (tune S4-S6) and what it scores on S1-S2. The rule's
 structure (speed over a time span, the settling rule, the noise window's length) was
 developed while looking at all five scored recordings and the simulation; the grid of
-:mod:`gaze_tune` then fixed the values on fold A's tuning recordings only.
+:mod:`gaze_tune` then fixed the values on fold A's tuning recordings only (with the
+simulated tuning seeds as a constraint: nothing may be lost there). The latest change of
+the rule's structure (settling confirmed by the next sample, rule 6 of
+:mod:`app.gaze.fixation`) was likewise judged on all five recordings (it raised kappa on
+S1-S2 and on S4-S6 at every rate, and left the simulation as it was); the grid, rerun with
+it, chose the same values as before. Positive ``onset_k`` (0.5-2) or a longer
+``settle_calm_s`` (3-5 ms) raise kappa on the real data at some rates but lose on the
+simulated sets; the grid's criterion rejected them.
 
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
@@ -32,8 +39,10 @@ Detectors (each gets the same samples; lost samples as NaN / its missing marker)
   (velocities: pymovements' ``pos2vel``, method "smooth"), timesteps in ms.
   ``default``: documented defaults (I-VT 20 deg/s, I-DT 1.0 deg, 100 ms minimum
   duration). ``tuned``: the main threshold and minimum duration picked from
-  :data:`gaze_peers.PM_GRIDS` for each condition (rate, profile) on the tuning data (real:
-  fold A's tuning recordings; simulated: tuning seeds 0-1), an advantage over our one set.
+  :data:`gaze_peers.PM_GRIDS` (I-VT 10-120 deg/s, I-DT 0.25-2.5 deg, each with 40 or
+  100 ms; I-HMM, which has no threshold, 20-100 ms) for each condition (rate, profile,
+  noise) on the tuning data (real: fold A's tuning recordings S1, S2; simulated: tuning
+  seeds 0-1), an advantage over our one set.
   I-DT refuses irregular timesteps, so it runs on sample indices (durations in samples).
 - ``remodnav``: ``default``: its defaults (designed for >= 250 Hz; it refuses 120 and
   60 Hz, its Savitzky-Golay window being too short). ``rate``: filter lengths (documented
