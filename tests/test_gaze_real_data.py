@@ -118,3 +118,31 @@ def test_push_path_gives_the_bench_labels(s4):
         )  # fmt: skip
     ]
     np.testing.assert_array_equal(np.array(final_labels_of(pushed)) == "fixation", labels_of(tr))
+
+
+def test_bench_reports_the_held_out_recordings_and_never_s3(capsys):
+    # the bench's --json on one condition, ours only: the pooled kappa is that of the
+    # report recordings' samples put together, S3 is nowhere, the event figures are there
+    sys.path.insert(0, str(ROOT / "bench"))
+    import json
+
+    import gaze_detectors
+    from sklearn.metrics import cohen_kappa_score
+
+    argv = ["--json", "--data", str(DATA), "--skip-synthetic", "--skip-throughput",
+            "--detectors", "ours", "--conditions", "60Hz"]  # fmt: skip
+    assert gaze_detectors.main(argv) == 0
+    real = json.loads(capsys.readouterr().out)["real"]
+    assert gaze_real.LEFT_OUT not in real["scored_recordings"]
+    assert real["report_recordings"] == ["lookAtPoint_EL_S4", "lookAtPoint_EL_S5",
+                                         "lookAtPoint_EL_S6"]  # fmt: skip
+    row = real["conditions"]["60Hz"]["detectors"]["ours"]
+    assert gaze_real.LEFT_OUT not in row["kappa_per_recording"]
+    traces = [gaze_real.at_rate(gaze_real.load(DATA, n), 60) for n in real["report_recordings"]]
+    human = np.concatenate([tr.human == "fixation" for tr in traces])
+    ours = np.concatenate([labels_of(tr) for tr in traces])
+    assert row["kappa_pooled"] == pytest.approx(cohen_kappa_score(human, ours), abs=1e-4)
+    assert row["kappa_no_pso_pooled"] != row["kappa_pooled"]
+    ev = row["events"]
+    assert ev["fixations_human"] > 300 and ev["fixations_detected"] > 0
+    assert {"onset_error_median_ms", "offset_error_median_ms"} <= set(ev)
