@@ -162,6 +162,8 @@ def run_i2mc(tr: Trace, variant: str) -> np.ndarray:
         "disttoscreen": g.distance_cm,
     }
     opt.update(i2mc_settings(rate, variant))
+    # I2MC's k-means++ draws from numpy's global generator; seeded so a run repeats
+    np.random.seed(0)
     with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fix, _, _ = I2MC.I2MC(df, opt, logging=False)
