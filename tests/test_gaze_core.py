@@ -30,6 +30,7 @@ def test_px_deg_round_trip_and_centre():
     np.testing.assert_allclose(back[1], xs / 2, atol=1e-9)
 
 
+@settings(deadline=None)  # no timing in a test: under load one example can take > 200 ms
 @given(st.floats(0, 1919), st.floats(0, 1079))
 def test_local_scale_matches_exact_angle(x, y):
     # one px displacement: the local scale and the exact angle agree within the
