@@ -99,8 +99,9 @@ def test_event_figures_against_the_expert(s4):
     ev = gaze_real.event_figures(tr, fix)
     assert ev["fixations_human"] > 100
     # the filter splits many of the expert's fixations (an event in the post-saccadic
-    # wobble or a fast noise or microsaccade step leaves short fixation pieces): about 1.8x
-    # the expert's count here, a known weakness the bench reports; this guards against worse
+    # wobble or a fast noise or microsaccade step leaves short fixation pieces): 1.8x the
+    # expert's count pooled over S4-S6 at 500 Hz, a known weakness the bench reports; this
+    # guards against worse
     assert 0.8 < ev["fixations_detected"] / ev["fixations_human"] < 2.0
     assert abs(ev["onset_error_median_ms"]) <= 10 and abs(ev["offset_error_median_ms"]) <= 10
     same = gaze_real.event_figures(tr, tr.human == "fixation")
