@@ -11,7 +11,9 @@ fixation:                  # app.gaze.fixation; one set for every tracker and ra
   settle_calm_s: 0.001     # ... for this long (s) after a saccade: then a fixation ...
   settle_time_s: 0.02      # ... or anyway this long (s) after the saccade
   onset_k: -0.5            # decision delay: the sample before a saccade is its onset unless
-                           # that far (x scatter) behind the fixation centroid
+                           # that far (x scatter) behind the fixation centroid ...
+  onset_k_at_floor: 0.5    # ... or, when the speed floor (not the noise) set the saccade
+                           # threshold, only if that far (x scatter) ahead of it
   noise_init_speed_deg_s: 10.0   # noise estimates before the first samples (deg/s, px/s)
   noise_init_speed_px_s: 380.0
   noise_init_scatter_deg: 0.1    # (deg, px)

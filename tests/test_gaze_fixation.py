@@ -161,6 +161,8 @@ def test_config_validation():
         FixationConfig(decision_delay_samples=2)
     with pytest.raises(ValueError, match="onset_k"):
         FixationConfig(onset_k=math.nan)
+    with pytest.raises(ValueError, match="onset_k_at_floor"):
+        FixationConfig(onset_k_at_floor=math.inf)
     with pytest.raises(ValueError, match="noise_window"):
         FixationConfig(noise_window=0)
 
@@ -240,6 +242,21 @@ def test_decision_delay_revises_the_saccade_onset():
     assert f.push(0.002, 1.0, 1.0, True).prev_label == "saccade"  # the segment's start
     assert f.push(0.004, math.nan, 1.0, True).prev_label is None
     assert f.push(0.006, 1.0, 1.0, True).prev_t_s == 0.002
+
+
+def test_onset_needs_a_lead_only_when_the_floor_set_the_threshold():
+    # a sample right at the centroid before a saccade: with this quiet tracker the floor
+    # (750 px/s) sets the saccade threshold, so the eye is caught as it starts and the
+    # sample, not ahead of the fixation, stays a fixation (onset_k_at_floor: 0.5 x scatter)
+    _, jump = _fixation_then(FixationFilter(), (100.0, 100.0))
+    assert jump.prev_label == "fixation"
+    # where the noise sets it (floor lowered below 3.5 x the speed noise), detection comes
+    # late: the sample before is an onset unless clearly behind (onset_k = -0.5)
+    noise_set = FixationConfig(saccade_speed_floor_px_s=1.0)
+    _, jump = _fixation_then(FixationFilter(noise_set), (100.0, 100.0))
+    assert jump.prev_label == "saccade"
+    _, jump = _fixation_then(FixationFilter(noise_set), (99.0, 100.0))
+    assert jump.prev_label == "fixation"
 
 
 def test_decision_delay_off_gives_online_labels_in_batch():
@@ -332,12 +349,17 @@ def test_push_and_batch_agree_exactly(geometry):
     st.integers(1, 20),
     st.sampled_from([0.0, 0.002, 0.03]),
     st.sampled_from([-0.5, 0.0, 1.0]),
+    st.sampled_from([-0.5, 1.0]),
+    st.sampled_from([20.0, 750.0]),
 )
-def test_push_and_batch_agree_on_arbitrary_input(samples, span, window, calm, onset_k):
+def test_push_and_batch_agree_on_arbitrary_input(
+    samples, span, window, calm, onset_k, onset_k_at_floor, floor
+):
     dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
     t = np.cumsum(dt)
     cfg = FixationConfig(speed_span_s=span, noise_window=window, noise_update_every=3,
-                         settle_calm_s=calm, onset_k=onset_k)  # fmt: skip
+                         settle_calm_s=calm, onset_k=onset_k, onset_k_at_floor=onset_k_at_floor,
+                         saccade_speed_floor_px_s=floor)  # fmt: skip
     est = push_all(t, x, y, v.astype(bool), config=cfg)
     codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))

@@ -20,9 +20,9 @@ from app.gaze.fixation import FIXATION, FixationConfig, label_recording
 
 GRID = {
     "saccade_speed_floor_deg_s": (15.0, 20.0),
-    "settle_speed_k": (3.0, 4.0, 6.0),
-    "settle_calm_s": (0.001, 0.003),
-    "onset_k": (-0.5, 0.0, 0.5),
+    "settle_speed_k": (4.0, 6.0),
+    "onset_k": (-0.5, 0.0),
+    "onset_k_at_floor": (0.5, 1.0, 2.0),
 }
 GOAL_REAL = 0.80
 PREVIOUS_SIMULATED = {"remote-60Hz": 0.787, "lab-500Hz": 0.854}

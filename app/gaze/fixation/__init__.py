@@ -47,10 +47,15 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    valid sample ``j`` waits for the next valid sample ``k``: if ``j`` was labelled
    fixation, had window samples before it, and ``k`` is an event by its speed (rule 4),
    and ``j``'s offset from the centroid of the window before it, projected on the
-   saccade's direction ``p_k - p_j``, exceeds ``onset_k * q`` (``q`` as used for ``k``;
-   ``onset_k`` = -0.5: every such sample is a saccade onset unless it lies clearly
-   *behind* the centroid), ``j``'s final label is ``saccade``; otherwise it is its online
-   label. *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
+   saccade's direction ``p_k - p_j``, exceeds ``onset_k * q`` (``q`` as used for ``k``),
+   ``j``'s final label is ``saccade``; otherwise it is its online label. Which factor
+   applies depends on what set ``k``'s saccade threshold (rule 4). Where the noise did
+   (``saccade_speed_k * s`` above the floor: a noisy tracker), the eye has covered
+   several noise widths before its speed is caught, so ``j`` was most likely moving
+   already: ``onset_k`` = -0.5, an onset unless it lies clearly *behind* the centroid.
+   Where the floor did (a quiet tracker), the speed is caught as the eye starts, so ``j``
+   is an onset only if it is already measurably *ahead*: ``onset_k_at_floor`` = 0.5 (half a
+   scatter width). *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
    calm test while its window was not yet settled is a fixation online, but if ``k`` is
    *restless* (it has a speed and ``v_k > settle_speed_k * s``, or it is a speed event)
    the wobble went on: ``j``'s final label is ``saccade`` (unless ``settle_time_s`` had

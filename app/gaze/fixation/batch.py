@@ -74,6 +74,14 @@ def lower_median_schedule(values: np.ndarray, init2: float, window: int, every: 
     return out
 
 
+def _beyond(a: np.ndarray, k: float, r2: np.ndarray) -> np.ndarray:
+    """Rule 6's onset test: projection * |step| ``a`` beyond ``k`` x scatter (``r2`` its
+    square times |step|^2), in squared terms."""
+    if k >= 0:
+        return (a > 0.0) & (a * a > r2)
+    return (a >= 0.0) | (a * a < r2)
+
+
 def _check_inputs(t_s, x_px, y_px, valid):
     t = np.asarray(t_s, dtype=float)
     x = np.asarray(x_px, dtype=float)
@@ -200,9 +208,14 @@ def filter_recording(
         sdy = y[ks] - y[j]
         st2 = (sdx * sdx + sdy * sdy) * scale2[ks]
         a = (ox * sdx + oy * sdy) * scale2[ks]
-        r2 = u.onset_k2 * d2_used[ks] * st2
-        pos, neg = (a > 0.0) & (a * a > r2), (a >= 0.0) | (a * a < r2)
-        revise = pos if u.onset_k >= 0 else neg
+        s2_all = np.zeros(n)
+        s2_all[si] = s2
+        noise_set = u.saccade_k2 * s2_all[ks] > u.saccade_floor2  # else the floor did
+        revise = np.where(
+            noise_set,
+            _beyond(a, u.onset_k, u.onset_k2 * d2_used[ks] * st2),
+            _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2),
+        )
         labels[vi[j[revise]]] = SACCADE
     cnt = (idx - last_ev).astype(float)
     in_win = ~event

@@ -154,8 +154,12 @@ class FixationFilter:
             dy = y - self._y_prev
             step2 = (dx * dx + dy * dy) * scale2
             a = (self._ox * dx + self._oy * dy) * scale2  # projection * |step| (unit^2)
-            r2 = u.onset_k2 * d2 * step2
-            revise = (a > 0.0 and a * a > r2) if u.onset_k >= 0 else (a >= 0.0 or a * a < r2)
+            if u.saccade_k2 * s2 > u.saccade_floor2:  # the noise set the threshold
+                k, k2 = u.onset_k, u.onset_k2
+            else:  # the floor did: the eye is caught as it starts
+                k, k2 = u.onset_floor_k, u.onset_floor_k2
+            r2 = k2 * d2 * step2
+            revise = (a > 0.0 and a * a > r2) if k >= 0 else (a >= 0.0 or a * a < r2)
         # rule 6: the previous sample's calm settles the window unless this one is restless
         restless = has_speed and (event or speed2 > u.settle_k2 * s2)
         unconfirmed = self._prev_pending and restless

@@ -41,6 +41,7 @@ class FixationConfig:
     settle_calm_s: float = 0.001
     settle_time_s: float = 0.02
     onset_k: float = -0.5
+    onset_k_at_floor: float = 0.5
     noise_init_speed_deg_s: float = 10.0
     noise_init_speed_px_s: float = 380.0
     noise_init_scatter_deg: float = 0.1
@@ -66,8 +67,10 @@ class FixationConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"FixationConfig.{name} must be >= 0, got {value!r}")
-        if not (isinstance(self.onset_k, int | float) and math.isfinite(self.onset_k)):
-            raise ValueError(f"FixationConfig.onset_k must be finite, got {self.onset_k!r}")
+        for name in ("onset_k", "onset_k_at_floor"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value)):
+                raise ValueError(f"FixationConfig.{name} must be finite, got {value!r}")
         if self.decision_delay_samples not in (0, 1) or isinstance(
             self.decision_delay_samples, bool
         ):
@@ -103,7 +106,8 @@ class UnitScales:
     local squared scale (unit^2 per px^2) of a displacement at a screen point."""
 
     __slots__ = ("geometry", "k2", "d2", "cx", "cy", "cmx", "cmy", "saccade_k2",
-                 "saccade_floor2", "settle_k2", "onset_k", "onset_k2", "speed_init2",
+                 "saccade_floor2", "settle_k2", "onset_k", "onset_k2", "onset_floor_k",
+                 "onset_floor_k2", "speed_init2",
                  "scatter_init2")  # fmt: skip
 
     def __init__(self, config: FixationConfig, geometry: ScreenGeometry | None) -> None:
@@ -130,6 +134,8 @@ class UnitScales:
         self.settle_k2 = config.settle_speed_k * config.settle_speed_k
         self.onset_k = config.onset_k
         self.onset_k2 = config.onset_k * config.onset_k
+        self.onset_floor_k = config.onset_k_at_floor
+        self.onset_floor_k2 = config.onset_k_at_floor * config.onset_k_at_floor
         self.speed_init2 = speed_init * speed_init
         self.scatter_init2 = scatter_init * scatter_init
 
