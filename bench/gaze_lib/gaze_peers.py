@@ -21,12 +21,12 @@ PM_DEFAULTS = {
 PM_GRIDS = {
     "ivt": [
         {"velocity_threshold": v, "minimum_duration": d}
-        for v in (20, 30, 50, 80, 120)
+        for v in (10, 20, 30, 50, 80, 120)
         for d in (40, 100)
     ],
     "idt": [
         {"dispersion_threshold": v, "minimum_duration": d}
-        for v in (0.5, 1.0, 1.5, 2.5)
+        for v in (0.25, 0.5, 1.0, 1.5, 2.5)
         for d in (40, 100)
     ],
     "ihmm": [{"minimum_duration": d} for d in (20, 40, 60, 100)],
@@ -162,6 +162,8 @@ def run_i2mc(tr: Trace, variant: str) -> np.ndarray:
         "disttoscreen": g.distance_cm,
     }
     opt.update(i2mc_settings(rate, variant))
+    # I2MC's k-means++ draws from numpy's global generator; seeded so a run repeats
+    np.random.seed(0)
     with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fix, _, _ = I2MC.I2MC(df, opt, logging=False)

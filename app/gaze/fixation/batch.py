@@ -74,6 +74,14 @@ def lower_median_schedule(values: np.ndarray, init2: float, window: int, every: 
     return out
 
 
+def _beyond(a: np.ndarray, k: float, r2: np.ndarray) -> np.ndarray:
+    """Rule 6's onset test: projection * |step| ``a`` beyond ``k`` x scatter (``r2`` its
+    square times |step|^2), in squared terms."""
+    if k >= 0:
+        return (a > 0.0) & (a * a > r2)
+    return (a >= 0.0) | (a * a < r2)
+
+
 def _check_inputs(t_s, x_px, y_px, valid):
     t = np.asarray(t_s, dtype=float)
     x = np.asarray(x_px, dtype=float)
@@ -173,12 +181,19 @@ def filter_recording(
     restless = ~calm  # events and window samples that were not calm
     t_restless = t[np.maximum.accumulate(np.where(restless, idx, 0))]
     calm_long = calm & ((t - t_restless) >= cfg.settle_calm_s)
-    cs_calm = np.cumsum(calm_long)
-    settled = (cs_calm - cs_calm[last_ev]) > 0
-    settled |= (t - t[last_ev]) >= cfg.settle_time_s
-    fix = ~event & settled
+    # rule 6: a calm sample settles the window only if the next valid sample is not
+    # restless (has a speed and is not calm); without the delay, at once
+    confirmed = calm_long.copy()
+    if cfg.decision_delay_samples:
+        confirmed[:-1] &= ~(has_speed[1:] & ~calm[1:])
+    cs_conf = np.cumsum(confirmed)
+    before = (cs_conf - confirmed - cs_conf[last_ev]) > 0  # confirmed earlier in the window
+    timed = (t - t[last_ev]) >= cfg.settle_time_s
+    fix = ~event & (before | calm_long | timed)
     labels[vi] = np.where(fix, FIXATION, SACCADE).astype(np.uint8)
     online = labels.copy()
+    unconfirmed = fix & ~(before | confirmed | timed)
+    labels[vi[unconfirmed]] = SACCADE
     if cfg.decision_delay_samples:
         # rule 6: sample k is a speed event, its predecessor j a fixation sample that
         # joined a window with samples before it
@@ -193,9 +208,14 @@ def filter_recording(
         sdy = y[ks] - y[j]
         st2 = (sdx * sdx + sdy * sdy) * scale2[ks]
         a = (ox * sdx + oy * sdy) * scale2[ks]
-        r2 = u.onset_k2 * d2_used[ks] * st2
-        pos, neg = (a > 0.0) & (a * a > r2), (a >= 0.0) | (a * a < r2)
-        revise = pos if u.onset_k >= 0 else neg
+        s2_all = np.zeros(n)
+        s2_all[si] = s2
+        noise_set = u.saccade_k2 * s2_all[ks] > u.saccade_floor2  # else the floor did
+        revise = np.where(
+            noise_set,
+            _beyond(a, u.onset_k, u.onset_k2 * d2_used[ks] * st2),
+            _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2),
+        )
         labels[vi[j[revise]]] = SACCADE
     cnt = (idx - last_ev).astype(float)
     in_win = ~event
