@@ -393,6 +393,7 @@ def _viser_browser(port: int, origin: str | None):
     import msgspec
     import viser
     from viser import _messages
+    from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
 
     headers = {"Origin": origin} if origin else None
@@ -406,7 +407,9 @@ def _viser_browser(port: int, origin: str | None):
         wxyz=(1.0, 0.0, 0.0, 0.0), position=(1.0, 1.0, 1.0), fov=1.0, near=0.01, far=100.0,
         image_height=480, image_width=640, look_at=(0.0, 0.0, 0.0), up_direction=(0.0, 0.0, 1.0),
     )  # fmt: skip
-    ws.send(msgspec.msgpack.encode(cam.as_serializable_dict()))
+    # a refused origin can be closed before its first frame: the caller sees it closed
+    with contextlib.suppress(ConnectionClosed):
+        ws.send(msgspec.msgpack.encode(cam.as_serializable_dict()))
     return ws
 
 
