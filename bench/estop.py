@@ -13,16 +13,23 @@ GIL would otherwise be part of the figure), all bounded by the measurement's end
 - ``put_flood``: ``--flooders`` clients with the supervisor's token sending valid
   ``PUT /api/params`` back to back (keep-alive);
 - ``gui_flood``: ``--observers`` viser WebSocket clients that never log in, flooding
-  the console with GUI events (slider moves and button clicks) as fast as they can.
+  the console with GUI events (slider moves and button clicks) as fast as they can
+  (one that the console closes connects again, a new browser each time). Samples
+  start ``--warmup-s`` after every observer got its panel.
   Here the panel's own E-STOP is measured too (``estop_panel_*``): a supervisor's
   viser client logs in and clicks E-STOP, timed the same way.
+
+After the e-stop samples of each load, with the load still running, the measuring
+process polls ``GET /api/status`` back to back for ``--status-s`` seconds:
+``status_<load>_polls_per_s`` (answered polls a second) and ``status_<load>_p99_ms``.
 
 ``--python`` runs the demo with another interpreter (e.g. an environment of an older
 checkout, for before/after figures). Prints one JSON object (``--json``) with units in
 the key names: ``estop_<load>_p50_ms``, ``estop_<load>_p99_ms``, ``estop_<load>_max_ms``,
-``estop_<load>_timeouts``, ``status_<load>_polls_per_s`` (what the measuring poller got
-while waiting), ``<load>_requests_per_s`` (what the load achieved) and responses by
-status code. With 20 samples p99 is the worst but one, in effect the worst.
+``estop_<load>_timeouts``, ``status_<load>_polls_per_s``, ``status_<load>_p99_ms``,
+``<load>_requests_per_s`` (what the load achieved), responses by status code and
+``<load>_load_average_1min`` (the machine's, at the load's end: what else was running).
+With 20 samples p99 is the worst but one, in effect the worst.
 """
 
 from __future__ import annotations
@@ -35,6 +42,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -126,7 +134,11 @@ class ViserClient:
             f"ws://127.0.0.1:{viser_port}",
             subprotocols=[f"viser-v{viser.__version__}"],
             max_size=None,
+            # read on in the background whatever this client does, so the server's
+            # keepalive pings are answered (drain() throws the backlog away)
+            max_queue=None,
             open_timeout=20,
+            close_timeout=2,
         )
         self.gui: dict[str, dict] = {}  # label -> {"uuid", "type"}
         # viser counts a client as connected (and the console builds its panel) on its
@@ -144,14 +156,18 @@ class ViserClient:
 
         self.ws.send(msgspec.msgpack.encode(msg.as_serializable_dict()))
 
-    def collect(self, seconds: float, want: tuple[str, ...] = ()) -> None:
+    def collect(self, seconds: float, want: tuple[str, ...] = (), enabled: str = "") -> bool:
+        """Read what the server sends for up to ``seconds``: until every label of
+        ``want`` is known and, with ``enabled``, that control was enabled (an update
+        with ``disabled`` false). True when that happened."""
         t_end = time.monotonic() + seconds
+        seen_enabled = not enabled
         while time.monotonic() < t_end:
+            if want and all(w in self.gui for w in want) and seen_enabled:
+                return True
             try:
                 raw = self.ws.recv(timeout=0.2)
             except TimeoutError:
-                if want and all(w in self.gui for w in want):
-                    return
                 continue
             if not isinstance(raw, bytes):
                 continue
@@ -161,6 +177,11 @@ class ViserClient:
                     label = m["props"].get("label")
                     if label:
                         self.gui.setdefault(label, {"uuid": m["uuid"], "type": kind})
+                if enabled and kind == "GuiUpdateMessage" and enabled in self.gui:
+                    updates = m.get("updates") or {}
+                    if m.get("uuid") == self.gui[enabled]["uuid"]:
+                        seen_enabled = seen_enabled or updates.get("disabled") is False
+        return bool(want and all(w in self.gui for w in want) and seen_enabled)
 
     def drain(self) -> None:
         while True:
@@ -179,12 +200,23 @@ class ViserClient:
 
 
 def _gui_flooder(viser_port: int, stop, counts) -> None:
-    try:
-        c = ViserClient(viser_port)
-        c.collect(20.0, want=("S bottom radius (cm)", "Start trial"))
-    except Exception:  # noqa: BLE001 - a client that cannot connect is counted
-        counts["conn_error"] = counts.get("conn_error", 0) + 1
-        return
+    """Floods until ``stop``; a connection the server closes is replaced by a new one
+    (at most one a second), as a hostile page reloading would."""
+    while not stop.is_set():
+        t_conn = time.monotonic()
+        try:
+            c = ViserClient(viser_port)
+            c.collect(20.0, want=("S bottom radius (cm)", "Start trial"))
+        except Exception:  # noqa: BLE001 - a client that cannot connect is counted
+            counts["conn_error"] = counts.get("conn_error", 0) + 1
+            stop.wait(1.0)
+            continue
+        counts[f"connected_{os.getpid()}"] = 1  # one key per observer: no lost update
+        _flood(c, stop, counts)
+        stop.wait(max(0.0, 1.0 - (time.monotonic() - t_conn)))
+
+
+def _flood(c: ViserClient, stop, counts) -> None:
     targets = [(lb, v) for lb, v in (("S bottom radius (cm)", 4.0), ("Start trial", True))]
     targets = [(lb, v) for lb, v in targets if lb in c.gui]
     i = 0
@@ -199,7 +231,8 @@ def _gui_flooder(viser_port: int, stop, counts) -> None:
     except Exception:  # noqa: BLE001 - the server closed us: counted, not fatal
         counts["closed"] = counts.get("closed", 0) + 1
     finally:
-        c.close()
+        with contextlib.suppress(Exception):
+            c.close()
 
 
 # ---- measuring ----------------------------------------------------------------------
@@ -223,7 +256,7 @@ def _wait_force(status, *, nonzero: bool, timeout_s: float) -> tuple[float | Non
 
 
 def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
-    lat, timeouts, polls, poll_time = [], 0, 0, 0.0
+    lat, timeouts = [], 0
     for _ in range(samples):
         api.post("/api/rearm")
         t_force, _ = _wait_force(status, nonzero=True, timeout_s=15.0)
@@ -231,18 +264,12 @@ def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
             continue  # no force to stop: not a sample
         t0 = time.perf_counter()
         estop()
-        t_zero, n = _wait_force(status, nonzero=False, timeout_s=timeout_s)
-        polls += n
-        poll_time += time.perf_counter() - t0
+        t_zero, _ = _wait_force(status, nonzero=False, timeout_s=timeout_s)
         if t_zero is None:
             timeouts += 1
         else:
             lat.append((t_zero - t0) * 1e3)
-    return {
-        "latencies_ms": lat,
-        "timeouts": timeouts,
-        "polls_per_s": polls / poll_time if poll_time else 0.0,
-    }
+    return {"latencies_ms": lat, "timeouts": timeouts}
 
 
 def _summary(load: str, m: dict, prefix: str = "estop") -> dict:
@@ -252,18 +279,51 @@ def _summary(load: str, m: dict, prefix: str = "estop") -> dict:
         out[f"{prefix}_{load}_p50_ms"] = round(float(np.percentile(lat, 50)), 1)
         out[f"{prefix}_{load}_p99_ms"] = round(float(np.percentile(lat, 99)), 1)
         out[f"{prefix}_{load}_max_ms"] = round(float(lat.max()), 1)
-    out[f"status_{load}_polls_per_s"] = round(m["polls_per_s"], 1)
+    return out
+
+
+def _status_rate(status, load: str, seconds: float) -> dict:
+    """``GET /api/status`` back to back for ``seconds``: answered polls a second, p99."""
+    lat, failed = [], 0
+    t_end = time.perf_counter() + seconds
+    t0 = time.perf_counter()
+    while (t := time.perf_counter()) < t_end:
+        try:
+            ok = status.get("/api/status").status_code == 200
+        except Exception:  # noqa: BLE001 - a refused or slow poll is a failed poll
+            ok = False
+        if ok:
+            lat.append((time.perf_counter() - t) * 1e3)
+        else:
+            failed += 1
+    elapsed = time.perf_counter() - t0
+    out = {
+        f"status_{load}_polls_per_s": round(len(lat) / elapsed, 1),
+        f"status_{load}_failed": failed,
+    }
+    if lat:
+        out[f"status_{load}_p99_ms"] = round(float(np.percentile(lat, 99)), 1)
     return out
 
 
 def run(args) -> dict:
+    if args.demo_log is not None:
+        with open(args.demo_log, "w+b") as log_file:
+            return _run(args, log_file)
+    with tempfile.TemporaryFile() as log_file:
+        return _run(args, log_file)
+
+
+def _run(args, log_file) -> dict:
     import httpx
 
     api_port, viser_port = _free_port(), _free_port()
     env = {**os.environ, "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
     cmd = [args.python, "-m", "app.cli", "demo", "--no-loop", "--token", TOKEN]
     cmd += ["--port", str(viser_port), "--api-port", str(api_port)]
-    demo = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    # the demo's output goes to a file: a pipe nobody reads fills up (64 KiB) and then
+    # blocks whichever of the demo's threads logs next -- the figures would be the pipe's
+    demo = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
     result: dict = {"simulated": True, "samples_per_load": args.samples}
     try:
         base = f"http://127.0.0.1:{api_port}"
@@ -275,7 +335,8 @@ def run(args) -> dict:
             except httpx.HTTPError:
                 pass
             if demo.poll() is not None or time.monotonic() > t_end:
-                raise RuntimeError("the demo did not start: " + demo.stdout.read().decode()[-2000:])
+                log_file.seek(0)
+                raise RuntimeError("the demo did not start: " + log_file.read().decode()[-2000:])
             time.sleep(0.5)
         api = httpx.Client(base_url=base, headers=AUTH, timeout=30)
         status = httpx.Client(base_url=base, timeout=30)
@@ -308,12 +369,20 @@ def run(args) -> dict:
             t_load = time.monotonic()
             for p in procs:
                 p.start()
+            if load == "gui_flood":  # the flood, not the observers' first scene, is measured
+                t_conn = time.monotonic() + 120.0
+                while time.monotonic() < t_conn:
+                    if sum(k.startswith("connected_") for k in dict(counts)) >= len(procs):
+                        break
+                    time.sleep(0.2)
             time.sleep(args.warmup_s if procs else 0.0)
             try:
                 m = _measure(api, status, args.samples, http_estop, args.timeout_s)
                 result.update(_summary(load, m))
                 if load == "gui_flood":
                     result.update(_panel_estop(viser_port, api, status, args))
+                result.update(_status_rate(status, load, args.status_s))
+                result[f"{load}_load_average_1min"] = round(os.getloadavg()[0], 2)
             finally:
                 elapsed = time.monotonic() - t_load
                 stop.set()
@@ -322,7 +391,7 @@ def run(args) -> dict:
                     if p.is_alive():
                         p.terminate()
                 if procs:
-                    c = dict(counts)
+                    c = {k: v for k, v in dict(counts).items() if not k.startswith("connected_")}
                     result[f"{load}_responses"] = c
                     n = sum(v for k, v in c.items() if k not in ("closed", "conn_error"))
                     result[f"{load}_requests_per_s"] = round(n / elapsed, 1)
@@ -335,6 +404,8 @@ def run(args) -> dict:
         except subprocess.TimeoutExpired:
             demo.kill()
             demo.wait()
+        log_file.seek(0)
+        result["demo_log_tracebacks"] = log_file.read().decode(errors="replace").count("Traceback")
     return result
 
 
@@ -343,10 +414,16 @@ def _panel_estop(viser_port: int, api, status, args) -> dict:
     the GUI flood)."""
     try:
         sup = ViserClient(viser_port)
-        sup.collect(20.0, want=("token", "Become supervisor", "E-STOP"))
+        sup.collect(60.0, want=("token", "Become supervisor", "E-STOP"))
+        t_login = time.monotonic()
         sup.send_update("token", TOKEN)
         sup.send_update("Become supervisor", True)
-        time.sleep(1.0)
+        # samples start once the panel says so (its E-STOP enabled): a click before the
+        # login is through is an observer's, which does nothing
+        if not sup.collect(60.0, want=("E-STOP",), enabled="E-STOP"):
+            sup.close()
+            return {"estop_panel_error": "the supervisor's login did not come through in 60 s"}
+        login_s = time.monotonic() - t_login
         sup.drain()
     except Exception as exc:  # noqa: BLE001 - reported, the HTTP figures stand
         return {"estop_panel_error": repr(exc)[:200]}
@@ -356,7 +433,10 @@ def _panel_estop(viser_port: int, api, status, args) -> dict:
 
     m = _measure(api, status, args.samples, click, args.timeout_s)
     sup.close()
-    return _summary("gui_flood", m, prefix="estop_panel")
+    return {
+        **_summary("gui_flood", m, prefix="estop_panel"),
+        "estop_panel_login_s": round(login_s, 2),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -369,12 +449,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--observers", type=int, default=4)
     p.add_argument("--warmup-s", type=float, default=3.0, help="load running before samples")
     p.add_argument("--timeout-s", type=float, default=10.0, help="per e-stop, then a timeout")
+    p.add_argument("--status-s", type=float, default=5.0, help="status polling per load")
+    p.add_argument("--demo-log", default=None, help="keep the demo's output in this file")
     p.add_argument("--python", default=sys.executable, help="interpreter that runs the demo")
     args = p.parse_args(argv)
     if not 1 <= args.samples <= 1000:
         p.error("--samples must be in 1..1000")
+    if not 0.5 <= args.status_s <= 600:
+        p.error("--status-s must be in 0.5..600")
     t0 = time.monotonic()
+    load_before = round(os.getloadavg()[0], 2)
     result = run(args)
+    result["load_average_1min_at_start"] = load_before
     result["wall_time_s"] = round(time.monotonic() - t0, 1)
     result["cpu_count"] = os.cpu_count()
     result["load_average_1min"] = round(os.getloadavg()[0], 2)

@@ -161,6 +161,8 @@ def test_config_validation():
         FixationConfig(decision_delay_samples=2)
     with pytest.raises(ValueError, match="onset_k"):
         FixationConfig(onset_k=math.nan)
+    with pytest.raises(ValueError, match="onset_k_at_floor"):
+        FixationConfig(onset_k_at_floor=math.inf)
     with pytest.raises(ValueError, match="noise_window"):
         FixationConfig(noise_window=0)
 
@@ -242,13 +244,61 @@ def test_decision_delay_revises_the_saccade_onset():
     assert f.push(0.006, 1.0, 1.0, True).prev_t_s == 0.002
 
 
+def test_onset_needs_a_lead_only_when_the_floor_set_the_threshold():
+    # a sample right at the centroid before a saccade: with this quiet tracker the floor
+    # (750 px/s) sets the saccade threshold, so the eye is caught as it starts and the
+    # sample, not ahead of the fixation, stays a fixation (onset_k_at_floor: 0.5 x scatter)
+    _, jump = _fixation_then(FixationFilter(), (100.0, 100.0))
+    assert jump.prev_label == "fixation"
+    # where the noise sets it (floor lowered below 3.5 x the speed noise), detection comes
+    # late: the sample before is an onset unless clearly behind (onset_k = -0.5)
+    noise_set = FixationConfig(saccade_speed_floor_px_s=1.0)
+    _, jump = _fixation_then(FixationFilter(noise_set), (100.0, 100.0))
+    assert jump.prev_label == "saccade"
+    _, jump = _fixation_then(FixationFilter(noise_set), (99.0, 100.0))
+    assert jump.prev_label == "fixation"
+
+
 def test_decision_delay_off_gives_online_labels_in_batch():
     rng = np.random.default_rng(11)
     t, x, y, v, _ = fixation_recording(rng, n=2000, rate_hz=60.0, noise_px=8.0, dwell=15)
     cfg = FixationConfig(decision_delay_samples=0)
     res = filter_recording(t, x, y, v, config=cfg)
     np.testing.assert_array_equal(res.labels, res.labels_online)
-    np.testing.assert_array_equal(res.labels_online, filter_recording(t, x, y, v).labels_online)
+
+
+def _landing_then(f, next_x):
+    """Push a 0.5 s fixation at (100, 100) (60 Hz, 0.3 px noise), a saccade sample at
+    (400, 100), a still-looking landing sample at (400.5, 100), then one at ``next_x``;
+    return the last two estimates."""
+    rng = np.random.default_rng(3)
+    dt = 1 / 60
+    for i in range(30):
+        f.push(i * dt, 100 + rng.normal(0, 0.3), 100 + rng.normal(0, 0.3), True)
+    assert f.push(30 * dt, 400.0, 100.0, True).label == "saccade"
+    landing = f.push(31 * dt, 400.5, 100.0, True)
+    return landing, f.push(32 * dt, next_x, 100.0, True)
+
+
+def test_settling_is_confirmed_by_the_next_sample():
+    # the landing sample is as still as a fixation (online: fixation, 17 ms < settle_time_s)
+    landing, nxt = _landing_then(FixationFilter(), 400.8)
+    assert landing.label == "fixation" and nxt.label == "fixation"
+    assert nxt.prev_label == "fixation"  # the next one is still too: confirmed
+    # the next sample moves on (10 px in 17 ms: above the settle bound, below a saccade)
+    # the landing was in the wobble: finally a saccade; the next one is 33 ms after the
+    # saccade, past settle_time_s, so a fixation
+    landing, nxt = _landing_then(FixationFilter(), 410.0)
+    assert landing.label == "fixation" and nxt.prev_label == "saccade"
+    assert nxt.label == "fixation"
+    with_long_settle = FixationFilter(FixationConfig(settle_time_s=0.1))
+    landing, nxt = _landing_then(with_long_settle, 410.0)
+    assert nxt.prev_label == "saccade" and nxt.label == "saccade"  # not settled
+    # without the decision delay the calm sample settles the window at once
+    landing, nxt = _landing_then(
+        FixationFilter(FixationConfig(decision_delay_samples=0, settle_time_s=0.1)), 410.0
+    )
+    assert nxt.prev_label == "fixation" and nxt.label == "fixation"
 
 
 # ---- online == batch ------------------------------------------------------------------
@@ -299,12 +349,17 @@ def test_push_and_batch_agree_exactly(geometry):
     st.integers(1, 20),
     st.sampled_from([0.0, 0.002, 0.03]),
     st.sampled_from([-0.5, 0.0, 1.0]),
+    st.sampled_from([-0.5, 1.0]),
+    st.sampled_from([20.0, 750.0]),
 )
-def test_push_and_batch_agree_on_arbitrary_input(samples, span, window, calm, onset_k):
+def test_push_and_batch_agree_on_arbitrary_input(
+    samples, span, window, calm, onset_k, onset_k_at_floor, floor
+):
     dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
     t = np.cumsum(dt)
     cfg = FixationConfig(speed_span_s=span, noise_window=window, noise_update_every=3,
-                         settle_calm_s=calm, onset_k=onset_k)  # fmt: skip
+                         settle_calm_s=calm, onset_k=onset_k, onset_k_at_floor=onset_k_at_floor,
+                         saccade_speed_floor_px_s=floor)  # fmt: skip
     est = push_all(t, x, y, v.astype(bool), config=cfg)
     codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))
