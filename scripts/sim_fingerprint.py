@@ -25,12 +25,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-CONDITIONS = (
-    ("none", False),
-    ("guidance", True),
-    ("guidance", False),
-    ("boundary", True),
-    ("boundary", False),
+from app.study.config import StudyConfig  # noqa: E402
+from app.study.protocol import conditions_for_task  # noqa: E402
+
+# the study protocol's conditions (SPEC 8), the same for both tasks: no assistance, then
+# each aid with and without intent adjustment
+CONDITIONS = tuple(
+    (c.assistance, c.intent_adjusted) for c in conditions_for_task(StudyConfig(), "grasping")
 )
 
 

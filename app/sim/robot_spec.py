@@ -68,6 +68,16 @@ def _capsule(body, name, a, b, r, **kw):
     return g
 
 
+def _tool_point(body, offset_m) -> None:
+    """The ``tool_point`` site (hidden group 4) the IK and the monitors track."""
+    site = body.add_site()
+    site.name = "tool_point"
+    site.pos = list(offset_m)
+    site.size = [0.006, 0, 0]
+    site.rgba = [1, 0.3, 0.1, 0.8]
+    site.group = 4
+
+
 def arm_spec() -> mujoco.MjSpec:
     arm = mujoco.MjSpec.from_file(str(kinova_dir() / "jaco_arm.xml"))
     _visual_only(arm)
@@ -95,12 +105,7 @@ def hand_spec() -> mujoco.MjSpec:
         dist.gravcomp = 1.0
         _capsule(prox, f"c_prox_{i}", [0.005, -0.002, 0], [0.042, -0.004, 0], 0.009)
         _capsule(dist, f"c_tip_{i}", [0.003, -0.002, 0], [0.036, -0.010, 0], 0.007)
-    site = hb.add_site()
-    site.name = "tool_point"
-    site.pos = list(HAND_TOOL_OFFSET_M)
-    site.size = [0.006, 0, 0]
-    site.rgba = [1, 0.3, 0.1, 0.8]
-    site.group = 4
+    _tool_point(hb, HAND_TOOL_OFFSET_M)
     return hand
 
 
@@ -144,12 +149,7 @@ def scissors_spec() -> mujoco.MjSpec:
     j.damping = [0.05, 0.0, 0.0]
     j.armature = 0.01
     box(pivot, "blade_b", (-0.004, 0, -0.035), (0.002, 0.008, 0.035), [0.8, 0.8, 0.85, 1])
-    site = body.add_site()
-    site.name = "tool_point"
-    site.pos = list(SCISSORS_TOOL_OFFSET_M)
-    site.size = [0.006, 0, 0]
-    site.rgba = [1, 0.3, 0.1, 0.8]
-    site.group = 4
+    _tool_point(body, SCISSORS_TOOL_OFFSET_M)
     return sp
 
 
