@@ -8,11 +8,12 @@ fixation:                  # app.gaze.fixation; one set for every tracker and ra
   saccade_speed_floor_deg_s: 20.0   # ... and > this (deg/s; px/s without a screen)
   saccade_speed_floor_px_s: 750.0
   settle_speed_k: 6.0      # at rest: speed <= settle_speed_k x speed noise ...
+  settle_threshold_ratio: 0.8   # ... and <= this x the saccade threshold (hysteresis) ...
   settle_calm_s: 0.001     # ... for this long (s) after a saccade: then a fixation ...
   settle_time_s: 0.02      # ... or anyway this long (s) after the saccade
   onset_k: -0.5            # decision delay: the sample before a saccade is its onset unless
                            # that far (x scatter) behind the fixation centroid ...
-  onset_k_at_floor: 0.5    # ... or, when the speed floor (not the noise) set the saccade
+  onset_k_at_floor: 1.0    # ... or, when the speed floor (not the noise) set the saccade
                            # threshold, only if that far (x scatter) ahead of it
   noise_init_speed_deg_s: 10.0   # noise estimates before the first samples (deg/s, px/s)
   noise_init_speed_px_s: 380.0
@@ -23,6 +24,8 @@ fixation:                  # app.gaze.fixation; one set for every tracker and ra
   scatter_baseline: 8      # scatter = distance to the mean of this many previous samples
   max_gap_s: 0.1           # longer data loss (blink) ends the fixation (s)
   decision_delay_samples: 1   # final label waits 1 valid sample (saccade onsets); 0: off
+  event_confirm_within_s: 0.004   # a lone fast sample this close to both neighbours is no
+                                  # saccade (needs the delay); 0: off
 screen: null               # e.g. {width_px: 1920, height_px: 1080, width_cm: 53.0, height_cm: 30.0, distance_cm: 60.0}
 video_pane:                # where the camera image is drawn on the operator's screen
   x_px: 320.0

@@ -165,6 +165,10 @@ def test_config_validation():
         FixationConfig(onset_k_at_floor=math.inf)
     with pytest.raises(ValueError, match="noise_window"):
         FixationConfig(noise_window=0)
+    with pytest.raises(ValueError, match="settle_threshold_ratio"):
+        FixationConfig(settle_threshold_ratio=0.0)
+    with pytest.raises(ValueError, match="event_confirm_within_s"):
+        FixationConfig(event_confirm_within_s=-0.001)
 
 
 @pytest.mark.parametrize("rate_hz", [30.0, 60.0, 120.0, 300.0, 500.0, 1000.0, 2000.0])
@@ -247,7 +251,7 @@ def test_decision_delay_revises_the_saccade_onset():
 def test_onset_needs_a_lead_only_when_the_floor_set_the_threshold():
     # a sample right at the centroid before a saccade: with this quiet tracker the floor
     # (750 px/s) sets the saccade threshold, so the eye is caught as it starts and the
-    # sample, not ahead of the fixation, stays a fixation (onset_k_at_floor: 0.5 x scatter)
+    # sample, not ahead of the fixation, stays a fixation (onset_k_at_floor: 1 x scatter)
     _, jump = _fixation_then(FixationFilter(), (100.0, 100.0))
     assert jump.prev_label == "fixation"
     # where the noise sets it (floor lowered below 3.5 x the speed noise), detection comes
@@ -301,6 +305,74 @@ def test_settling_is_confirmed_by_the_next_sample():
     assert nxt.prev_label == "fixation" and nxt.label == "fixation"
 
 
+def _landing_at_speed(config, speed_px_s):
+    """60 Hz, no geometry: a fixation (x alternating by 1 px: a speed noise of 60 px/s),
+    a saccade sample, a landing sample moving at ``speed_px_s`` from it, then a still
+    sample; the landing's and the last estimate."""
+    f = FixationFilter(config)
+    dt = 1 / 60
+    for i in range(30):
+        f.push(i * dt, 100.0 + (i % 2), 100.0, True)
+    assert f.push(30 * dt, 400.0, 100.0, True).label == "saccade"
+    landing = f.push(31 * dt, 400.0 + speed_px_s * dt, 100.0, True)
+    return landing, f.push(32 * dt, 400.0 + speed_px_s * dt, 100.0, True)
+
+
+def test_settling_needs_the_speed_below_a_fraction_of_the_saccade_threshold():
+    # a quiet tracker: the floor (750 px/s) sets the saccade threshold; settle_speed_k is
+    # set high so that settle_threshold_ratio alone bounds the settling speed
+    loose = {"settle_speed_k": 1e3}
+    # 700 px/s: slower than a saccade but above 0.8 x 750 px/s: still the wobble
+    landing, nxt = _landing_at_speed(FixationConfig(**loose), 700.0)
+    assert landing.label == "saccade" and nxt.prev_label == "saccade"
+    # with the bound at the threshold itself (ratio 1) the same sample is at rest
+    landing, nxt = _landing_at_speed(FixationConfig(settle_threshold_ratio=1.0, **loose), 700.0)
+    assert landing.label == "fixation" and nxt.prev_label == "fixation"
+    # below 0.8 x the threshold it settles with the default ratio too
+    landing, nxt = _landing_at_speed(FixationConfig(**loose), 500.0)
+    assert landing.label == "fixation" and nxt.prev_label == "fixation"
+
+
+def _fixation_with_a_lone_fast_sample(config, rate_hz):
+    """A still fixation at (100, 100) with one sample 30 px off at 0.3 s; every estimate."""
+    f = FixationFilter(config)
+    n = int(0.6 * rate_hz)
+    spike = int(0.3 * rate_hz)
+    xs = [130.0 if i == spike else 100.0 for i in range(n)]
+    return [f.push(i / rate_hz, xs[i], 100.0, True) for i in range(n)], spike
+
+
+def test_a_lone_fast_sample_at_a_high_rate_is_not_an_event():
+    # 30 px in 8 ms (or 17 ms) is above the 750 px/s floor: online a saccade, but at
+    # 1000 Hz the next sample, 1 ms later, is slow again, so it was no event: the window
+    # goes on, and the sample's final label is the window's (a fixation)
+    est, spike = _fixation_with_a_lone_fast_sample(FixationConfig(), 1000.0)
+    assert est[spike].label == "saccade" and est[spike + 1].prev_label == "fixation"
+    assert est[spike + 1].duration_s > 0.29  # the window did not restart
+    final = final_labels_of(est)
+    assert final.count("saccade") == 1  # the segment's first sample only
+    # without the confirmation the lone sample is an event and restarts the window
+    est, spike = _fixation_with_a_lone_fast_sample(
+        FixationConfig(event_confirm_within_s=0.0), 1000.0
+    )
+    assert est[spike + 1].prev_label == "saccade" and est[spike + 1].duration_s < 0.01
+    # at 60 Hz the next sample comes 17 ms later (> event_confirm_within_s): an event at once
+    est, spike = _fixation_with_a_lone_fast_sample(FixationConfig(), 60.0)
+    assert est[spike].duration_s == 0.0 and est[spike + 1].prev_label == "saccade"
+
+
+def test_a_saccade_at_a_high_rate_is_confirmed_by_its_next_sample():
+    # 1000 Hz: a fixation, then a 20 ms ramp of 300 px (15 px a sample), then a fixation
+    f = FixationFilter()
+    xs = [100.0] * 300 + [100.0 + 15.0 * (k + 1) for k in range(20)] + [400.0] * 200
+    est = [f.push(i / 1000.0, x, 100.0, True) for i, x in enumerate(xs)]
+    final = final_labels_of(est)
+    first_fast = next(i for i in range(300, 320) if est[i].label == "saccade")
+    assert first_fast <= 301 and final[first_fast] == "saccade"
+    assert all(lab == "saccade" for lab in final[first_fast:320])
+    assert final[-1] == "fixation" and est[-1].duration_s > 0.1
+
+
 # ---- online == batch ------------------------------------------------------------------
 
 
@@ -351,15 +423,18 @@ def test_push_and_batch_agree_exactly(geometry):
     st.sampled_from([-0.5, 0.0, 1.0]),
     st.sampled_from([-0.5, 1.0]),
     st.sampled_from([20.0, 750.0]),
+    st.sampled_from([0.5, 0.8, 2.0]),
+    st.sampled_from([0.0, 0.004, 0.1]),
 )
 def test_push_and_batch_agree_on_arbitrary_input(
-    samples, span, window, calm, onset_k, onset_k_at_floor, floor
+    samples, span, window, calm, onset_k, onset_k_at_floor, floor, ratio, confirm
 ):
     dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
     t = np.cumsum(dt)
     cfg = FixationConfig(speed_span_s=span, noise_window=window, noise_update_every=3,
                          settle_calm_s=calm, onset_k=onset_k, onset_k_at_floor=onset_k_at_floor,
-                         saccade_speed_floor_px_s=floor)  # fmt: skip
+                         saccade_speed_floor_px_s=floor, settle_threshold_ratio=ratio,
+                         event_confirm_within_s=confirm)  # fmt: skip
     est = push_all(t, x, y, v.astype(bool), config=cfg)
     codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))

@@ -32,6 +32,7 @@ class FixationParams(ConfigModel):
     saccade_speed_floor_deg_s: float = Field(_FIX.saccade_speed_floor_deg_s, gt=0, le=1000)
     saccade_speed_floor_px_s: float = Field(_FIX.saccade_speed_floor_px_s, gt=0, le=100000)
     settle_speed_k: float = Field(_FIX.settle_speed_k, gt=0, le=50)
+    settle_threshold_ratio: float = Field(_FIX.settle_threshold_ratio, gt=0, le=10)
     settle_calm_s: float = Field(_FIX.settle_calm_s, ge=0, le=1)
     settle_time_s: float = Field(_FIX.settle_time_s, ge=0, le=2)
     onset_k: float = Field(_FIX.onset_k, ge=-50, le=50)
@@ -45,6 +46,7 @@ class FixationParams(ConfigModel):
     scatter_baseline: int = Field(_FIX.scatter_baseline, ge=1, le=1000)
     max_gap_s: float = Field(_FIX.max_gap_s, gt=0, le=5)
     decision_delay_samples: int = Field(_FIX.decision_delay_samples, ge=0, le=1)
+    event_confirm_within_s: float = Field(_FIX.event_confirm_within_s, ge=0, le=1)
 
     def to_config(self) -> FixationConfig:
         return FixationConfig(**self.model_dump())

@@ -2,11 +2,14 @@
 
 One grid over the filter's main physical parameters; every setting is scored on every
 scored real recording at every rate (sample-level kappa, fixation vs not) and on the
-simulated tuning seeds (0-9, both profiles). A fold's choice is the setting with the
-largest *worst margin* over its tuning recordings' five rates (mean kappa - 0.80, the
-goal) and the two simulated profiles (mean kappa - the previous filter's figure on the
-tuning seeds, 0.787 remote-60Hz and 0.854 lab-500Hz: nothing may be lost there). The
-report recordings of a fold play no part in its choice. The remote-noise condition is
+simulated tuning seeds (0-9, both profiles). A fold's choice is, among the settings whose
+mean kappa on the simulated tuning seeds stays at or above the issue's floor for the
+simulated sets (0.79 remote-60Hz, 0.84 lab-500Hz), the one with the largest *worst
+margin* over its tuning recordings' five rates (mean kappa - 0.80, the goal). (Until
+session 4 the simulated profiles entered the worst margin against the previous filter's
+figures, 0.787 and 0.854; that made the simulation, which has no post-saccadic
+oscillation, decide every choice. The floor is now a constraint, as the issue states it.)
+The report recordings of a fold play no part in its choice. The remote-noise condition is
 report-only.
 """
 
@@ -21,11 +24,12 @@ from app.gaze.fixation import FIXATION, FixationConfig, label_recording
 GRID = {
     "saccade_speed_floor_deg_s": (15.0, 20.0),
     "settle_speed_k": (4.0, 6.0),
-    "onset_k": (-0.5, 0.0),
-    "onset_k_at_floor": (0.5, 1.0, 2.0),
+    "settle_threshold_ratio": (0.7, 0.8, 1.0),
+    "onset_k_at_floor": (0.5, 1.0),
+    "event_confirm_within_s": (0.0, 0.004),
 }
 GOAL_REAL = 0.80
-PREVIOUS_SIMULATED = {"remote-60Hz": 0.787, "lab-500Hz": 0.854}
+FLOOR_SIMULATED = {"remote-60Hz": 0.79, "lab-500Hz": 0.84}
 
 
 def grid_configs():
@@ -61,12 +65,16 @@ def score_grid(real_by_rate, sim_by_profile, kappa_real, kappa_sim):
 
 
 def choose(rows, tune_names) -> tuple[dict, float]:
-    """The setting with the largest worst margin on ``tune_names`` (module docstring)."""
+    """The setting with the largest worst margin on ``tune_names`` among those that keep
+    the simulated floor (module docstring)."""
     best, best_margin = None, -np.inf
     for params, real, sim in rows:
+        if any(sim[p] < FLOOR_SIMULATED[p] for p in sim):
+            continue
         margins = [np.mean([real[r][n] for n in tune_names]) - GOAL_REAL for r in real]
-        margins += [sim[p] - PREVIOUS_SIMULATED[p] for p in sim]
         m = float(min(margins))
         if m > best_margin:
             best, best_margin = params, m
+    if best is None:
+        raise ValueError("no setting of the grid keeps the simulated floor")
     return best, best_margin

@@ -26,19 +26,30 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    (a saccade's few large values do not move it; it follows a change of noise within
    about ``noise_window`` samples); before any record it is ``noise_init_*``. The value
    used for sample ``i`` is the one in force before ``i``'s own record.
-4. **Events.** Sample ``i`` is an *event* (the eye moves: a saccade, or the start of a
-   segment) when it starts a segment or ``v_i > max(saccade_speed_k * s,
-   saccade_speed_floor)`` (3.5 x the noise, at least 20 deg/s). An event is labelled
+4. **Events.** Sample ``i`` is *fast* when ``v_i > T_i = max(saccade_speed_k * s,
+   saccade_speed_floor)`` (3.5 x the noise, at least 20 deg/s). It is an *event* (the eye
+   moves: a saccade, or the start of a segment) when it starts a segment or is fast, with
+   one exception that the decision delay (rule 6) allows: a fast sample that follows a
+   window sample less than ``event_confirm_within_s`` (4 ms) earlier is only *tentative*,
+   and it is *refuted* (no event: a window sample that is not calm, rule 5) when the next
+   valid sample, also less than 4 ms later, is neither fast nor a segment's start. When
+   samples come that close, successive speeds share most of their 8 ms span, so a real
+   saccade is fast on consecutive samples and one fast sample alone was noise or a
+   tracker glitch; at 250 Hz and below nothing changes. An event is labelled
    ``saccade``. The *window* is the run of non-event samples after the latest event; its
    centroid is the fixation estimate.
 5. **Settling.** After an event the eye wobbles (post-saccadic oscillation, PSO) before it
    rests; those samples are slow enough to join the window but are not yet a fixation.
-   The window is *settled* once one of its samples had ``v <= settle_speed_k * s`` (6 x
-   the noise: the eye is as still as the tracker's noise allows) with no faster sample
-   (nor event) in the ``settle_calm_s`` (1 ms) before it, or once ``settle_time_s``
-   (20 ms) passed since the latest event. A window sample is ``fixation`` if its window is settled,
-   ``saccade`` otherwise. This is the *online* label, final the moment the sample
-   arrives; a lost sample is ``lost`` (estimate NaN) and leaves the state untouched. With
+   A sample is *calm* when ``v <= min(settle_speed_k * s, settle_threshold_ratio * T)``:
+   as still as the tracker's noise allows (6 x the noise) and clearly below the saccade
+   threshold (0.8 x ``T``: a hysteresis, so that the wobble, which hovers just under
+   ``T``, is not taken for rest; on a quiet tracker 6 x the noise alone lies above the
+   20 deg/s floor). The window is *settled* once one of its samples was calm with no
+   sample that was not (nor an event) in the ``settle_calm_s`` (1 ms) before it, or once
+   ``settle_time_s`` (20 ms) passed since the latest event. A window sample is
+   ``fixation`` if its window is settled, ``saccade`` otherwise. This is the *online*
+   label, final the moment the sample arrives; a lost sample is ``lost`` (estimate NaN)
+   and leaves the state untouched. With
    the decision delay (rule 6), a calm sample settles the window only once the next
    valid sample confirms it.
 6. **Decision delay** (``decision_delay_samples`` = 1, the default; 0 turns it off). A
@@ -54,10 +65,10 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    several noise widths before its speed is caught, so ``j`` was most likely moving
    already: ``onset_k`` = -0.5, an onset unless it lies clearly *behind* the centroid.
    Where the floor did (a quiet tracker), the speed is caught as the eye starts, so ``j``
-   is an onset only if it is already measurably *ahead*: ``onset_k_at_floor`` = 0.5 (half a
+   is an onset only if it is already measurably *ahead*: ``onset_k_at_floor`` = 1 (one
    scatter width). *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
    calm test while its window was not yet settled is a fixation online, but if ``k`` is
-   *restless* (it has a speed and ``v_k > settle_speed_k * s``, or it is a speed event)
+   *restless* (it has a speed and is not calm, rule 5)
    the wobble went on: ``j``'s final label is ``saccade`` (unless ``settle_time_s`` had
    passed) and ``j`` does not settle the window; otherwise it does. At 60 Hz a sample in
    the wobble right after a saccade can look as still as a fixation one; its successor
@@ -66,7 +77,12 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    (17 ms at 60 Hz, 1 ms at 1000 Hz), up to ``max_gap_s`` while samples are lost.
    ``push()`` still returns the undelayed estimate for the new sample (the runtime's
    fixation point does not wait) and carries the final label of the previous valid
-   sample in ``prev_label`` / ``prev_t_s``.
+   sample in ``prev_label`` / ``prev_t_s``. A tentative event (rule 4) is ``saccade``
+   online, with the window's centroid including it as its estimate; the next valid
+   sample confirms it or refutes it (then its final label is the window's), and the
+   onset test above treats it as an event (``j``'s label is final before ``k``'s status
+   is). Rule 4's confirmation needs the decision delay: with ``decision_delay_samples``
+   0 every fast sample is an event at once.
 
 Why these parameters: every threshold is a physical quantity (deg/s, s) or a multiple of
 a noise level the filter measures itself; the sample counts (``noise_window``,

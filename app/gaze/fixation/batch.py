@@ -156,12 +156,24 @@ def filter_recording(
     dts = dt[si]
     speed2 = (ddx * ddx + ddy * ddy) * scale2[si] / (dts * dts)
     s2 = lower_median_schedule(speed2, u.speed_init2, win, every)
-    fast = speed2 > np.maximum(u.saccade_k2 * s2, u.saccade_floor2)
-    calm_s = speed2 <= u.settle_k2 * s2
-    event = seg_start.copy()
-    event[si] = fast
+    threshold2 = np.maximum(u.saccade_k2 * s2, u.saccade_floor2)
+    fast = speed2 > threshold2
+    # rule 5: at rest below both the noise multiple and a fraction of the threshold
+    calm_s = speed2 <= np.minimum(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
+    fast_all = np.zeros(n, dtype=bool)
+    fast_all[si] = fast
+    event = seg_start | fast_all
     calm = np.zeros(n, dtype=bool)
     calm[si] = calm_s & ~fast
+    # rule 4: at close sample intervals, a fast sample after a window sample is an event
+    # only if the next valid sample is fast too (or starts a segment) or comes late
+    tentative = np.zeros(n, dtype=bool)
+    if cfg.event_confirm_within_s > 0.0 and cfg.decision_delay_samples and n > 1:
+        close = (t[1:] - t[:-1]) < cfg.event_confirm_within_s  # sample i+1 after i
+        tentative[1:] = fast_all[1:] & ~event[:-1] & close
+        refuted = np.zeros(n, dtype=bool)
+        refuted[:-1] = tentative[:-1] & ~event[1:] & close
+        event &= ~refuted
     # global running sums, accumulated in order (np.cumsum is sequential, as in push())
     sx = np.cumsum(x)
     sy = np.cumsum(y)
@@ -192,6 +204,7 @@ def filter_recording(
     fix = ~event & (before | calm_long | timed)
     labels[vi] = np.where(fix, FIXATION, SACCADE).astype(np.uint8)
     online = labels.copy()
+    online[vi[tentative]] = SACCADE  # its event status waits for the next sample
     unconfirmed = fix & ~(before | confirmed | timed)
     labels[vi[unconfirmed]] = SACCADE
     if cfg.decision_delay_samples:
@@ -222,6 +235,16 @@ def filter_recording(
     cx = np.where(in_win, (sx - sx[last_ev]) / np.where(in_win, cnt, 1.0), x)
     cy = np.where(in_win, (sy - sy[last_ev]) / np.where(in_win, cnt, 1.0), y)
     first = np.minimum(last_ev + 1, n - 1)
+    # a tentative event sample's estimate is the window with it (push() cannot know yet)
+    ti = np.flatnonzero(tentative)
+    if ti.size:
+        le = last_ev[ti - 1]
+        cnt_t = (ti - le).astype(float)
+        cx[ti] = (sx[ti] - sx[le]) / cnt_t
+        cy[ti] = (sy[ti] - sy[le]) / cnt_t
+        in_win = in_win.copy()
+        in_win[ti] = True
+        first[ti] = le + 1
     ex_all[vi] = cx
     ey_all[vi] = cy
     dur_all[vi] = np.where(in_win, t - t[first], 0.0)

@@ -28,7 +28,8 @@ class FixationFilter:
                  "_d2", "_hx", "_hy", "_nvalid", "_sx", "_sy", "_sx0", "_sy0", "_n",
                  "_t_start", "_t_event", "_t_restless", "_settled", "_t_prev", "_t_last", "_x_prev",
                  "_y_prev", "_have_prev", "_ref_t", "_ref_x", "_ref_y", "_nref", "_ox",
-                 "_oy", "_o_ok", "_prev_fix", "_pending", "_prev_pending")  # fmt: skip
+                 "_oy", "_o_ok", "_prev_fix", "_pending", "_prev_pending", "_prev_ev",
+                 "_tentative", "_tent_sx", "_tent_sy", "_confirm_events")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -36,6 +37,8 @@ class FixationFilter:
         self.config = config if config is not None else FixationConfig()
         self.geometry = geometry
         self._u = UnitScales(self.config, geometry)
+        cfg = self.config
+        self._confirm_events = cfg.event_confirm_within_s > 0.0 and cfg.decision_delay_samples > 0
         self._ring = [0.0] * self.config.noise_window
         self._dring = [0.0] * self.config.noise_window
         self._hx = [0.0] * self.config.scatter_baseline
@@ -73,6 +76,10 @@ class FixationFilter:
         self._prev_fix = False  # the previous valid sample's online label was fixation
         self._pending = False  # ... it was calm and would settle the window (rule 6) ...
         self._prev_pending = False  # ... and its fixation label rests on that alone
+        self._prev_ev = False  # the previous valid sample was fast or started a segment
+        self._tentative = False  # ... it was fast after a window sample: unconfirmed yet
+        self._tent_sx = 0.0  # ... the running sums with it (the window restarts there)
+        self._tent_sy = 0.0
 
     @property
     def speed_noise(self) -> float:
@@ -116,6 +123,7 @@ class FixationFilter:
         event = True
         has_speed = False
         speed2 = 0.0
+        settle2 = 0.0
         nref = self._nref
         if nref:
             rt, rx, ry = self._ref_t, self._ref_x, self._ref_y
@@ -132,7 +140,9 @@ class FixationFilter:
                 ex = x - rx[k]
                 ey = y - ry[k]
                 speed2 = (ex * ex + ey * ey) * scale2 / (dt * dt)
-                event = speed2 > max(u.saccade_k2 * s2, u.saccade_floor2)
+                threshold2 = max(u.saccade_k2 * s2, u.saccade_floor2)
+                event = speed2 > threshold2
+                settle2 = min(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
                 ring = self._ring  # record after use: strictly causal
                 ring[self._nspeeds % window] = speed2
                 self._nspeeds += 1
@@ -147,6 +157,9 @@ class FixationFilter:
         self._ref_x[slot] = x
         self._ref_y[slot] = y
         self._nref = min(nref + 1, SPEED_HISTORY)
+        close = t_s - self._t_prev < cfg.event_confirm_within_s
+        if self._tentative:  # rule 4: this sample decides the previous one's event status
+            self._resolve(event or not close)
         # rule 6: the previous valid sample was a saccade onset
         revise = False
         if event and has_speed and self._prev_fix and self._o_ok and cfg.decision_delay_samples:
@@ -161,7 +174,7 @@ class FixationFilter:
             r2 = k2 * d2 * step2
             revise = (a > 0.0 and a * a > r2) if k >= 0 else (a >= 0.0 or a * a < r2)
         # rule 6: the previous sample's calm settles the window unless this one is restless
-        restless = has_speed and (event or speed2 > u.settle_k2 * s2)
+        restless = has_speed and (event or speed2 > settle2)
         unconfirmed = self._prev_pending and restless
         if self._pending and not restless:
             self._settled = True
@@ -182,6 +195,23 @@ class FixationFilter:
         self._t_prev = t_s
         self._x_prev = x
         self._y_prev = y
+        tentative = event and has_speed and close and not self._prev_ev and self._confirm_events
+        self._prev_ev = event
+        if tentative:  # rule 4: an event only if the next sample confirms it
+            self._tentative = True
+            self._tent_sx = self._sx
+            self._tent_sy = self._sy
+            self._prev_fix = False
+            m = n + 1
+            return FixationEstimate(
+                (self._sx - self._sx0) / m,
+                (self._sy - self._sy0) / m,
+                False,
+                t_s - self._t_start,
+                "saccade",
+                prev_label,
+                prev_t,
+            )
         if event:  # rule 4: the window starts again after this sample
             self._sx0 = self._sx
             self._sy0 = self._sy
@@ -198,7 +228,7 @@ class FixationFilter:
         n += 1
         self._n = n
         calm_long = False
-        if has_speed and speed2 <= u.settle_k2 * s2:
+        if has_speed and speed2 <= settle2:
             calm_long = t_s - self._t_restless >= cfg.settle_calm_s
         else:
             self._t_restless = t_s
@@ -220,6 +250,26 @@ class FixationFilter:
             prev_label,
             prev_t,
         )
+
+    def _resolve(self, confirmed: bool) -> None:
+        """Rule 4: the previous valid sample, fast after a window sample, is an event
+        (the window restarts after it) or, refuted, a restless window sample."""
+        self._tentative = False
+        t = self._t_prev
+        if confirmed:
+            self._sx0 = self._tent_sx
+            self._sy0 = self._tent_sy
+            self._n = 0
+            self._settled = False
+            self._t_event = t
+            self._t_restless = t
+            self._o_ok = False
+            self._prev_fix = False
+            return
+        self._o_ok = True
+        self._n += 1
+        self._t_restless = t
+        self._prev_fix = self._settled or t - self._t_event >= self.config.settle_time_s
 
     def _scatter_record(self, x: float, y: float, scale2: float, window: int, every: int):
         """Rule 3: distance to the mean of the previous ``scatter_baseline`` valid samples."""

@@ -38,10 +38,11 @@ class FixationConfig:
     saccade_speed_floor_deg_s: float = 20.0
     saccade_speed_floor_px_s: float = 750.0
     settle_speed_k: float = 6.0
+    settle_threshold_ratio: float = 0.8
     settle_calm_s: float = 0.001
     settle_time_s: float = 0.02
     onset_k: float = -0.5
-    onset_k_at_floor: float = 0.5
+    onset_k_at_floor: float = 1.0
     noise_init_speed_deg_s: float = 10.0
     noise_init_speed_px_s: float = 380.0
     noise_init_scatter_deg: float = 0.1
@@ -51,19 +52,20 @@ class FixationConfig:
     scatter_baseline: int = 8
     max_gap_s: float = 0.1
     decision_delay_samples: int = 1
+    event_confirm_within_s: float = 0.004
 
     def __post_init__(self) -> None:
         positive = ("speed_span_s", "saccade_speed_k", "saccade_speed_floor_deg_s",
                     "saccade_speed_floor_px_s", "settle_speed_k", "noise_init_speed_deg_s",
                     "noise_init_speed_px_s", "noise_init_scatter_deg",
-                    "noise_init_scatter_px", "max_gap_s")  # fmt: skip
+                    "noise_init_scatter_px", "max_gap_s", "settle_threshold_ratio")  # fmt: skip
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(
                     f"FixationConfig.{name} must be a finite number > 0, got {value!r}"
                 )
-        for name in ("settle_calm_s", "settle_time_s"):
+        for name in ("settle_calm_s", "settle_time_s", "event_confirm_within_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"FixationConfig.{name} must be >= 0, got {value!r}")
@@ -106,8 +108,8 @@ class UnitScales:
     local squared scale (unit^2 per px^2) of a displacement at a screen point."""
 
     __slots__ = ("geometry", "k2", "d2", "cx", "cy", "cmx", "cmy", "saccade_k2",
-                 "saccade_floor2", "settle_k2", "onset_k", "onset_k2", "onset_floor_k",
-                 "onset_floor_k2", "speed_init2",
+                 "saccade_floor2", "settle_k2", "settle_ratio2", "onset_k", "onset_k2",
+                 "onset_floor_k", "onset_floor_k2", "speed_init2",
                  "scatter_init2")  # fmt: skip
 
     def __init__(self, config: FixationConfig, geometry: ScreenGeometry | None) -> None:
@@ -132,6 +134,7 @@ class UnitScales:
         self.saccade_k2 = config.saccade_speed_k * config.saccade_speed_k
         self.saccade_floor2 = floor * floor
         self.settle_k2 = config.settle_speed_k * config.settle_speed_k
+        self.settle_ratio2 = config.settle_threshold_ratio * config.settle_threshold_ratio
         self.onset_k = config.onset_k
         self.onset_k2 = config.onset_k * config.onset_k
         self.onset_floor_k = config.onset_k_at_floor
