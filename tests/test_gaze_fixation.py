@@ -376,6 +376,26 @@ def test_a_saccade_at_a_high_rate_is_confirmed_by_its_next_sample():
 # ---- online == batch ------------------------------------------------------------------
 
 
+def test_push_and_batch_agree_on_refuted_and_confirmed_events_at_1000_hz():
+    rng = np.random.default_rng(21)
+    t, x, y, v, _ = fixation_recording(rng, n=8000, rate_hz=1000.0, noise_px=1.0, dwell=400)
+    spikes = rng.random(t.size) < 0.01  # lone glitches, 15-40 px off
+    x[spikes] += rng.uniform(15, 40, spikes.sum())
+    v[rng.random(t.size) < 0.01] = False
+    est = push_all(t, x, y, v)
+    res = filter_recording(t, x, y, v)
+    final = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
+    np.testing.assert_array_equal(final, res.labels)
+    online = np.array([LABEL_NAMES.index(e.label) for e in est], dtype=np.uint8)
+    np.testing.assert_array_equal(online, res.labels_online)
+    np.testing.assert_array_equal(np.array([e.x_px for e in est]), res.x_px)
+    np.testing.assert_array_equal(np.array([e.duration_s for e in est]), res.duration_s)
+    # tentative events (online saccade inside a window) both refuted and confirmed occur
+    tentative = (online == SACCADE) & (res.duration_s > 0)
+    assert np.sum(tentative & (final == FIXATION)) > 20
+    assert np.sum(tentative & (final == SACCADE)) > 10
+
+
 @pytest.mark.parametrize("geometry", [None, GEO])
 def test_push_and_batch_agree_exactly(geometry):
     rng = np.random.default_rng(7)
