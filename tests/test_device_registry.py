@@ -9,7 +9,7 @@ import pytest
 from app.config.base import ConfigModel
 from app.devices import registry
 from app.devices.config import DevicesConfig
-from app.devices.registry import DeviceContext, DeviceUnavailable
+from app.devices.registry import DeviceContext, DeviceUnavailable, device_entry
 
 
 def test_every_kind_has_a_sim_stand_in_and_a_fake():
@@ -48,13 +48,15 @@ class _TestGazeConfig(ConfigModel):
 
 def test_missing_sdk_names_the_extra_and_the_system_library():
     registry.register(
-        "gaze",
-        "test-missing-sdk",
-        config_model=_TestGazeConfig,
-        factory="gazeguide_no_such_sdk_module:build",
-        extra="lsl",
-        system_libs=["liblsl"],
-        summary="test entry",
+        device_entry(
+            "gaze",
+            "test-missing-sdk",
+            config_model=_TestGazeConfig,
+            factory="gazeguide_no_such_sdk_module:build",
+            extra="lsl",
+            system_libs=["liblsl"],
+            summary="test entry",
+        )
     )
     try:
         with pytest.raises(DeviceUnavailable, match=r"gazeguide\[lsl\].*liblsl"):
@@ -63,13 +65,13 @@ def test_missing_sdk_names_the_extra_and_the_system_library():
         registry.unregister("gaze", "test-missing-sdk")  # gazeguide devices list must not show it
 
 
-def test_register_checks_its_arguments():
+def test_device_entry_checks_its_arguments():
     with pytest.raises(ValueError, match="device kind 'arm'"):
-        registry.register("arm", "x", config_model=_TestGazeConfig, factory="a:b")
+        device_entry("arm", "x", config_model=_TestGazeConfig, factory="a:b")
     with pytest.raises(ValueError, match=r"type: Literal\['other'\]"):
-        registry.register("gaze", "other", config_model=_TestGazeConfig, factory="a:b")
+        device_entry("gaze", "other", config_model=_TestGazeConfig, factory="a:b")
     with pytest.raises(ValueError, match="module.path:function"):
-        registry.register("gaze", "test-missing-sdk", config_model=_TestGazeConfig, factory="a")
+        device_entry("gaze", "test-missing-sdk", config_model=_TestGazeConfig, factory="a")
 
 
 def test_fakes_build_through_the_registry():

@@ -42,6 +42,7 @@ __all__ = [
     "DeviceUnavailable",
     "build",
     "config_for",
+    "device_entry",
     "entries",
     "entry",
     "register",
@@ -52,32 +53,12 @@ _ENTRIES: dict[tuple[str, str], DeviceEntry] = {}
 _LOCK = threading.Lock()
 
 
-def register(
-    kind: str,
-    type_name: str,
-    *,
-    config_model: type[ConfigModel],
-    factory: str,
-    extra: str | None = None,
-    system_libs: tuple[str, ...] | list[str] | None = None,
-    summary: str = "",
-) -> DeviceEntry:
-    """Register ``type_name`` for device ``kind`` (a plug-in's or a test's own type).
+def register(entry: DeviceEntry) -> DeviceEntry:
+    """Register a plug-in's or a test's own type, built with :func:`device_entry`.
 
-    Checked as :func:`app.devices.entry.device_entry` checks it. Registering the same
-    (kind, type) twice with a different entry is refused (two modules claiming one name
-    is a bug)."""
-    return _add(
-        device_entry(
-            kind,
-            type_name,
-            config_model=config_model,
-            factory=factory,
-            extra=extra,
-            system_libs=system_libs,
-            summary=summary,
-        )
-    )
+    Registering the same (kind, type) twice with a different entry is refused (two
+    modules claiming one name is a bug)."""
+    return _add(entry)
 
 
 def _add(entry: DeviceEntry) -> DeviceEntry:
