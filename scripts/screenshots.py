@@ -4,7 +4,8 @@ running simulated demo, in headless Debian Chromium (/usr/bin/chromium via Playw
     .venv/bin/python scripts/screenshots.py [--out docs/screenshots] [--settle-s 20]
 
 Starts ``gazeguide demo`` on free loopback ports, becomes supervisor in the console,
-waits for the scene, and takes the console page; then takes the operator page with the
+waits for the scene and for a gazed target (so the funnel is in view), and takes the
+console page; then takes the operator page with the
 person in control and the mouse resting on the camera image. Look at the pictures
 before committing them: this script checks nothing about what they show.
 """
@@ -43,6 +44,18 @@ def wait_status(api: str, timeout_s: float = 180.0) -> dict:
             pass
         time.sleep(0.5)
     raise SystemExit(f"the demo did not answer at {api} in {timeout_s} s")
+
+
+def wait_target(api: str, timeout_s: float = 180.0) -> dict:
+    """Status once the gaze has picked a target with some confidence, so the shot shows
+    the safety funnel around it (a fixed wait could shoot before the first target)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        st = wait_status(api)
+        if st.get("target_world_m") is not None and (st.get("scaled_confidence") or 0) > 0.3:
+            return st
+        time.sleep(0.2)
+    raise SystemExit(f"no target was acquired in {timeout_s} s")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             row.locator("input").press("Enter")
             page.get_by_text("supervisor", exact=True).first.wait_for()
             page.wait_for_timeout(int(args.settle_s * 1000))
+            wait_target(api)
             # close the toasts (software WebGL ...) from the page itself: under load
             # Playwright's click timed out waiting for them to stop sliding in
             page.evaluate(
