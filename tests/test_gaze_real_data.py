@@ -99,7 +99,7 @@ def test_event_figures_against_the_expert(s4):
     ev = gaze_real.event_figures(tr, fix)
     assert ev["fixations_human"] > 100
     # the filter splits many of the expert's fixations (an event in the post-saccadic
-    # wobble or a fast noise or microsaccade step leaves short fixation pieces): 1.8x the
+    # wobble or a fast noise or microsaccade step leaves short fixation pieces): 1.5x the
     # expert's count pooled over S4-S6 at 500 Hz, a known weakness the bench reports; this
     # guards against worse
     assert 0.8 < ev["fixations_detected"] / ev["fixations_human"] < 2.0
