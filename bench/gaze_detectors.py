@@ -46,6 +46,17 @@ simulated lab-500Hz tuning seeds from 0.844 to 0.846, and, seen on the report
 recordings before the decision, it raises their pooled kappa by 0.003-0.005 at
 300-1000 Hz.
 
+Also looked at in session 4, on the batch path only, with fold A's tuning and report
+recordings and the simulated tuning and report seeds in view, and not kept (figures in
+the README): a second, noise-grown speed span for the remote-noise condition (its gain
+there is the expert's PSO samples, the kappa without PSO does not rise, the simulated
+remote-60Hz seeds fall below their floor; restricted to slow movements out of a
+fixation, the gain is 0.01-0.02, within what one recording changes), a cap on the calm
+speed (gains only at 120 Hz with remote noise, loses on the simulation), and
+one-parameter changes at 60 Hz (held-out 60 Hz within 0.787-0.793). The remote-noise
+condition's disagreements are mostly PSO samples (1,103 of 1,658 at 120 Hz on S4-S6), at
+60 Hz mostly within one sample of the expert's fixation edges (466 of 535).
+
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
 (~0.03 deg RMS), with drift, microsaccades (part of the fixation in this truth),
