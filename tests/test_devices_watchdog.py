@@ -74,11 +74,20 @@ def test_fresh_commands_pass_clamped_stale_ones_zero_and_stop(tmp_path):
             h.write_force((math.nan, 0.0, 0.0))
         assert h.force_output_n == (0.0, 0.0, 0.0)
 
-        r.command(RobotCommand(tool_pos_world_m=(0.5, 0.0, 0.3), gripper_closed=True))
-        _wait_for(lambda: not r.read_state().holding, "the arm to take the command")
-        # no further command: the arm is stopped after robot_timeout_s
+        # A command is taken only while it is fresh (robot_timeout_s, 0.15 s), and the arm
+        # stops again once it goes stale: on a loaded machine this test, or the device
+        # loop, can be paused past that between the write and a read. So command until a
+        # state record shows the arm moving, and take that record's trip count: the
+        # holding flag and the count come from one consistent copy of the link.
+        def moving_record():
+            r.command(RobotCommand(tool_pos_world_m=(0.5, 0.0, 0.3), gripper_closed=True))
+            rec = dp.link.robot.read()
+            return rec if rec["holding"] < 0.5 else None
+
+        trips_while_moving = _wait_for(moving_record, "the arm to take a command")["robot_trips"]
+        # no further command: the arm is stopped after robot_timeout_s, once
         _wait_for(lambda: r.read_state().holding, "the arm stopped when stale")
-        assert dp.watchdog_counts()["robot_trips"] == 1
+        assert dp.watchdog_counts()["robot_trips"] == trips_while_moving + 1
         pid = dp.pid
     assert not dp.alive
     ev = read_events(log)
@@ -89,6 +98,20 @@ def test_fresh_commands_pass_clamped_stale_ones_zero_and_stop(tmp_path):
     assert names.index("close") < len(names) - 1 - names[::-1].index("stop")
     assert names[-2] == "session_close"
     assert pid is not None
+
+
+def test_ready_only_once_the_stylus_can_be_read():
+    # the Touch scheduler's first servo callback comes late (its thread starts when the
+    # OS gets round to it; on a loaded machine, after the process said ready): the core
+    # reads the stylus as soon as it is told ready, and must get a sample
+    spec = DeviceProcessSpec(
+        haptic_factory="app.devices.sdk_fakes.factories:touch_on_fake_sdk",
+        haptic_config=TouchHapticConfig(),
+        context=FakeSdkOptions(first_tick_delay_s=0.5),
+    )
+    with start_device_process(spec) as dp:
+        dp.haptic.connect()
+        assert dp.haptic.read().pos_device_m == pytest.approx((0.010, 0.020, 0.030))
 
 
 def test_failed_init_says_what_to_check(tmp_path):

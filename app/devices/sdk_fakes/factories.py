@@ -22,6 +22,7 @@ class FakeSdkOptions:
     fail_init: bool = False
     force_limit_n: float = 3.3
     max_speed_m_s: float = 0.3
+    first_tick_delay_s: float = 0.0  # the Touch scheduler's first servo callback
 
 
 def openhaptics_sdk(fake: FakeOpenHaptics) -> OpenHapticsSdk:
@@ -53,6 +54,7 @@ def touch_on_fake_sdk(config: TouchHapticConfig, context) -> TouchHaptic:
         position_mm=context.stylus_position_mm,
         fail_init=context.fail_init,
         log_path=context.log_path,
+        first_tick_delay_s=context.first_tick_delay_s,
     )
     return TouchHaptic(config, force_limit_n=context.force_limit_n, sdk=openhaptics_sdk(fake))
 

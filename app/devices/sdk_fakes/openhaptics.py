@@ -32,8 +32,12 @@ class FakeOpenHaptics:
         servo_rate_hz: float = 1000.0,
         fail_init: bool = False,
         log_path: str | None = None,
+        first_tick_delay_s: float = 0.0,
     ) -> None:
+        """``first_tick_delay_s``: the scheduler's first callback comes that late (a
+        real scheduler thread starts when the OS gets round to it)."""
         self.position_mm = list(position_mm)
+        self.first_tick_delay_s = float(first_tick_delay_s)
         self.buttons = 0
         self.force_n = [0.0, 0.0, 0.0]
         self.servo_rate_hz = servo_rate_hz
@@ -126,6 +130,8 @@ class FakeOpenHaptics:
 
     def _servo(self) -> None:
         period = 1.0 / self.servo_rate_hz
+        if self.first_tick_delay_s > 0.0:
+            time.sleep(self.first_tick_delay_s)
         nxt = time.monotonic()
         while self.scheduler_running and self.initialized:
             if self._callback() != HD_CALLBACK_CONTINUE:

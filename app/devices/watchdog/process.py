@@ -33,6 +33,7 @@ from app.devices.watchdog.link import (
 )
 
 ZERO3 = (0.0, 0.0, 0.0)
+FIRST_TICK_TIMEOUT_S = 10.0  # the haptic scheduler's first servo callback after connect
 log = logging.getLogger("app.devices.watchdog")
 
 
@@ -148,8 +149,10 @@ def device_process_main(spec: DeviceProcessSpec, link_name: str, conn) -> None:
     try:
         if spec.haptic_factory is not None:
             haptic = resolve_factory(spec.haptic_factory)(spec.haptic_config, spec.context)
-            haptic.servo_tick = ForceGate(link, spec.force_timeout_s, haptic.force_limit_n)
+            gate = ForceGate(link, spec.force_timeout_s, haptic.force_limit_n)
+            haptic.servo_tick = gate
             haptic.connect()
+            _wait_first_tick(gate)
         motion = None
         if spec.robot_factory is not None:
             robot = resolve_factory(spec.robot_factory)(spec.robot_config, spec.context)
@@ -189,6 +192,19 @@ def device_process_main(spec: DeviceProcessSpec, link_name: str, conn) -> None:
         _shutdown(haptic, robot)
         link.robot.write(status=STATUS_STOPPED)
         link.close()
+
+
+def _wait_first_tick(gate: ForceGate) -> None:
+    """Ready means readable: connect() only starts the scheduler, whose thread may not
+    have run yet, and the core reads the stylus as soon as it is told ready (a read
+    before the first tick is refused: no sample yet)."""
+    deadline = time.monotonic() + FIRST_TICK_TIMEOUT_S
+    while gate.ticks == 0:
+        if time.monotonic() > deadline:
+            raise TimeoutError(
+                f"the haptic device gave no servo tick within {FIRST_TICK_TIMEOUT_S} s of connect"
+            )
+        time.sleep(0.001)
 
 
 def _shutdown(haptic: Any, robot: Any) -> None:
