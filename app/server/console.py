@@ -316,10 +316,25 @@ class Console:
 
         self.dispatch.post(drop)
 
-    def _refresh_panels(self, snap: Snapshot) -> None:
+    def _live_panels(self) -> tuple[list, list]:
+        """(extra panels, console panels) of the browsers still connected (on viser's
+        loop). viser closes a connection's buffer before its disconnect callback, whose
+        ``drop`` job comes later still: a refresh or a camera image in between would
+        queue updates on the closed connection (viser warns, and they are never sent).
+        viser leaves its client list in the same loop step as it closes the buffer, so
+        checking it here is exact; the panels of a client that left are dropped too."""
+        live = self.viser_server.get_clients() if self.viser_server is not None else {}
         with self._panels_lock:
-            extras = [p for p in self._extra_panels.values() if hasattr(p, "refresh")]
-        for panel in [*extras, *self.panels().values()]:
+            for cid in [c for c in self._panels if c not in live]:
+                self._panels.pop(cid, None)
+            for cid in [c for c in self._extra_panels if c not in live]:
+                self._extra_panels.pop(cid, None)
+            return list(self._extra_panels.values()), list(self._panels.values())
+
+    def _refresh_panels(self, snap: Snapshot) -> None:
+        extras, panels = self._live_panels()
+        extras = [p for p in extras if hasattr(p, "refresh")]
+        for panel in [*extras, *panels]:
             try:
                 panel.refresh(snap)
             except Exception:  # one browser's panel must not stop the others
@@ -419,7 +434,7 @@ class Console:
         """On viser's loop: the image in the scene's frustum and in every panel."""
         if self.mirror is not None:
             self.mirror.set_camera_image(image_rgb)
-        for panel in self.panels().values():
+        for panel in self._live_panels()[1]:
             panel.set_camera_image(image_rgb)
 
     def _frame_job(self, snap: Snapshot) -> None:

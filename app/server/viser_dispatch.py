@@ -44,6 +44,7 @@ class ViserDispatcher:
         self._scheduled = False
         self._seq = itertools.count()
         self._closed = False
+        self._running = threading.Lock()  # held while a job runs (see close)
         self.jobs_run = 0
 
     @property
@@ -97,10 +98,15 @@ class ViserDispatcher:
             raise box["error"]
         return box.get("value")
 
-    def close(self) -> None:
+    def close(self, timeout_s: float = 2.0) -> None:
+        """No job runs after this returns (bounded by ``timeout_s`` for a job in
+        progress): the console stops viser next, and a job still pushing to it then
+        would queue scene or GUI messages on closed connections."""
         with self._lock:
             self._closed = True
             self._pending.clear()
+        if not self.in_loop_thread() and self._running.acquire(timeout=timeout_s):
+            self._running.release()
 
     def _drain(self) -> None:
         with self._lock:
@@ -108,8 +114,11 @@ class ViserDispatcher:
             self._pending.clear()
             self._scheduled = False
         for fn in jobs:
-            try:
-                fn()
-            except Exception:  # one bad job must not stop the others
-                log.exception("viser job failed")
-            self.jobs_run += 1
+            with self._running:
+                if self._closed:  # closed while this batch ran: the rest is dropped
+                    return
+                try:
+                    fn()
+                except Exception:  # one bad job must not stop the others
+                    log.exception("viser job failed")
+                self.jobs_run += 1
