@@ -9,6 +9,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from app.config.offscreen import release_current_context, render_and_release
+
 
 class MirrorCameraRenderer:
     """Renders camera 0 of the mirrored model at the mirror's joint state. Rebuilds its
@@ -26,12 +28,13 @@ class MirrorCameraRenderer:
             self.close()
             self._model = model
             self._renderer = mujoco.Renderer(model, self.height_px, self.width_px)
+            release_current_context()
             self._data = mujoco.MjData(model)
         data = self._data
         data.qpos[:] = qpos
         mujoco.mj_forward(model, data)
         self._renderer.update_scene(data, camera=0)
-        return self._renderer.render().copy()
+        return render_and_release(self._renderer)
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -20,6 +20,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from app.config.offscreen import release_current_context, render_and_release  # noqa: E402
 from app.devices.base import CameraIntrinsics, DeviceDisconnected  # noqa: E402
 from app.devices.reads import SyncDepthReads  # noqa: E402
 from app.sim import layout, mjcf_names  # noqa: E402
@@ -192,6 +193,7 @@ class SimDepthCamera(SyncDepthReads):
             try:
                 k = self.intrinsics
                 self._renderer = mujoco.Renderer(self.model, k.height_px, k.width_px)
+                release_current_context()  # made current here; any thread may close it
             except Exception:  # noqa: BLE001 - no GL here: use the ray-cast fallback
                 self._gl_failed = True
         return self._renderer
@@ -204,7 +206,7 @@ class SimDepthCamera(SyncDepthReads):
             return self.raycast_frame()[1]
         r.disable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
-        return r.render().copy()
+        return render_and_release(r)  # closable from any thread (a reset on the tick thread)
 
     def read_depth(self) -> np.ndarray:
         """Depth image HxW float32, metres along the optical axis, 0 = invalid."""
@@ -214,7 +216,7 @@ class SimDepthCamera(SyncDepthReads):
             return self.raycast_frame()[0]
         r.enable_depth_rendering()
         r.update_scene(self.data, camera=self.cam_id)
-        z = r.render().astype(np.float32)  # MuJoCo gives depth along the optical axis
+        z = render_and_release(r).astype(np.float32)  # depth along the optical axis
         r.disable_depth_rendering()
         z[(z <= 0) | (z > MAX_DEPTH_M)] = 0.0
         return z
