@@ -18,9 +18,17 @@ What runs, all on this machine and loopback only:
   polled every second.
 
 Reports: ``crash`` (any of core, recorder, console gone, or status unreadable at the
-end), the traceback count in the log, RSS (MB) per process at the start of the measured
-window and at the end and its growth, the recorder's dropped rows and every trial's
-missing rows from the study index, the requests by status code.
+end), the tracebacks, errors and warnings in the log (the warnings' kinds too), RSS (MB)
+per process at the start of the measured window and at the end and its growth, the
+recorder's dropped rows and every trial's missing rows from the study index, the
+requests by status code.
+
+Memory: RSS per process is sampled every ``--rss-every-s`` through the measured window
+(``rss_series``: ``[t_s, MB]``); ``memory`` judges it (:mod:`soak_memory`): growth in each
+half, the last half's slope in MB per 10 minutes, whether it levelled off, and whether
+the console, core and recorder stay within ``--rss-bound-mb-per-10min`` (``memory.
+bound_met``; None when the window is too short to tell). Chromium's own memory is
+reported, not judged.
 
     .venv/bin/python bench/soak.py --json --minutes 2
 """
@@ -43,6 +51,9 @@ from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from soak_memory import DEFAULT_BOUND_MB_PER_10MIN, memory_verdict  # noqa: E402
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
@@ -210,6 +221,13 @@ def main() -> int:
     ap.add_argument("--browsers", type=int, default=3)
     ap.add_argument("--fuzz-rps", type=float, default=20.0)
     ap.add_argument("--trial-s", type=float, default=20.0)
+    ap.add_argument("--rss-every-s", type=float, default=30.0, help="RSS sampling period")
+    ap.add_argument(
+        "--rss-bound-mb-per-10min",
+        type=float,
+        default=DEFAULT_BOUND_MB_PER_10MIN,
+        help="the most RSS growth over the last half (console, core, recorder) that passes",
+    )
     args = ap.parse_args()
 
     from app.config.logs import configure_logging
@@ -236,6 +254,7 @@ def main() -> int:
     status_ok = 0
     trials_started = 0
     rss: dict = {}  # "start", "end": MB per process; "start_after_s"
+    rss_series: dict[str, list] = {}  # process -> [[t_s since the window's start, MB]]
     try:
         handle = start_runtime(cfg, trial_monitor=False)
         ccfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token=TOKEN)
@@ -290,6 +309,12 @@ def main() -> int:
         t_end = t_start + 60.0 * args.minutes
         next_trial = t_start
         warm_sampled = False
+        t_window = next_rss = None
+
+        def add_rss_sample(now: float) -> None:
+            for k, v in sample_rss().items():
+                rss_series.setdefault(k, []).append([round(now - t_window, 1), v])
+
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as c:
             while time.monotonic() < t_end:
                 now = time.monotonic()
@@ -306,6 +331,10 @@ def main() -> int:
                     rss["start"] = sample_rss()
                     rss["start_after_s"] = round(now - t_start, 1)
                     warm_sampled = True
+                    t_window, next_rss = now, now
+                if next_rss is not None and now >= next_rss:
+                    add_rss_sample(now)
+                    next_rss += args.rss_every_s
                 if now >= next_trial:
                     if trials_started:
                         handle.submit(StopTrial(who="soak"))
@@ -321,6 +350,8 @@ def main() -> int:
                 time.sleep(1.0)
         handle.submit(StopTrial(who="soak"))
         rss["end"] = sample_rss()
+        if t_window is not None:
+            add_rss_sample(time.monotonic())
         result["browsers_joined"] = joined
         snap = handle.snapshot()
         result["core_alive"] = handle.core_alive
@@ -361,6 +392,11 @@ def main() -> int:
     text = log_file.read_text(errors="replace") if log_file.exists() else ""
     result["log_tracebacks"] = text.count("Traceback (most recent call last)")
     result["log_errors"] = sum(1 for line in text.splitlines() if "ERROR" in line)
+    warnings = [line for line in text.splitlines() if " WARNING]" in line or "Warning:" in line]
+    result["log_warnings"] = len(warnings)
+    # each kind once (the logger and the message's start), to see what to mend
+    kinds = Counter(w.split("] ", 1)[-1][:90] for w in warnings)
+    result["log_warning_kinds"] = dict(kinds.most_common(12))
     result["log_lines"] = len(text.splitlines())
     result["status_polls_ok"], result["status_polls_failed"] = status_ok, status_fail
     result["rss"] = rss
@@ -375,6 +411,12 @@ def main() -> int:
         result.get("core_alive")
         and (result.get("recorder") or {}).get("alive")
         and result.get("status_readable_at_end")
+    )
+    result["rss_series"] = rss_series
+    result["memory"] = memory_verdict(
+        {k: [(t, v) for t, v in s] for k, s in rss_series.items()},
+        judged=("console_mb", "core_mb", "recorder_mb"),
+        bound_mb_per_10min=args.rss_bound_mb_per_10min,
     )
     result["load_1min_at_end"] = round(os.getloadavg()[0], 2)
     result["log_file"] = str(log_file) if os.environ.get("SOAK_KEEP") else None
