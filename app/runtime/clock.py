@@ -114,3 +114,35 @@ class RollingPeriods:
         ps = sorted(self._ring)
         mean = sum(ps) / len(ps)
         return (1.0 / mean if mean > 0 else 0.0), ps[int(0.99 * (len(ps) - 1))] * 1e3
+
+
+class FirstSamples:
+    """The first ``capacity`` samples (float) of a window, in a buffer allocated and
+    touched up front: the process's memory does not grow as they come in (a loop that
+    ran for an hour grew by 8 bytes a sample, and took a page fault every 512 of them
+    inside its 1 kHz tick), and samples beyond ``capacity`` are left out."""
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity = {capacity}: at least 1")
+        self.capacity = capacity
+        self._buf = array("d", bytes(8 * capacity))  # copied in: every page is resident
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def append(self, value: float) -> None:
+        if self._n < self.capacity:
+            self._buf[self._n] = value
+            self._n += 1
+
+    def clear(self) -> None:
+        self._n = 0
+
+    def values(self) -> memoryview:
+        """The samples so far (a view: float64, no copy)."""
+        return memoryview(self._buf)[: self._n]
+
+    def tobytes(self) -> bytes:
+        return self.values().tobytes()

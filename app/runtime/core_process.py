@@ -24,7 +24,6 @@ import threading
 import time
 import traceback
 import warnings
-from array import array
 from collections.abc import Callable
 from typing import Any
 
@@ -32,7 +31,7 @@ import numpy as np
 
 from app.config.logs import configure_logging
 from app.runtime.api import EStop, LoopStats, TunableParams
-from app.runtime.clock import RollingPeriods
+from app.runtime.clock import FirstSamples, RollingPeriods
 from app.runtime.config import RealtimeConfig, RuntimeConfig
 from app.runtime.recording_sink import BatchingSink, queue_sender
 from app.runtime.shm import SnapshotWriter
@@ -115,13 +114,15 @@ def try_realtime(rt: RealtimeConfig) -> tuple[bool, str]:
     return granted, "; ".join(msgs)
 
 
-def _publish_summary(build_s: array, write_s: array, window_s: float) -> dict[str, Any]:
+def _publish_summary(
+    build_s: FirstSamples, write_s: FirstSamples, window_s: float
+) -> dict[str, Any]:
     """Cost of publishing in the core process: building the Snapshot and writing it into
     shared memory (us), and how often it happened."""
     if not build_s:
         return {"publishes": 0}
-    b = np.frombuffer(build_s, dtype=np.float64) * 1e6
-    w = np.frombuffer(write_s, dtype=np.float64) * 1e6
+    b = np.frombuffer(build_s.values(), dtype=np.float64) * 1e6
+    w = np.frombuffer(write_s.values(), dtype=np.float64) * 1e6
     return {
         "publishes": int(b.size),
         "publish_hz": float(b.size / window_s) if window_s > 0 else float("nan"),
@@ -133,10 +134,10 @@ def _publish_summary(build_s: array, write_s: array, window_s: float) -> dict[st
     }
 
 
-def _period_summary(periods: array, period_s: float) -> dict[str, Any]:
+def _period_summary(periods: FirstSamples, period_s: float) -> dict[str, Any]:
     if not periods:
         return {"ticks": 0}
-    a = np.frombuffer(periods, dtype=np.float64)
+    a = np.frombuffer(periods.values(), dtype=np.float64)
     return {
         "ticks": int(a.size + 1),
         "period_p50_ms": float(np.percentile(a, 50) * 1e3),
@@ -181,8 +182,9 @@ def core_main(
         log.warning(msg)
     core = None
     writer = None
-    periods = array("d")
-    pub_build_s, pub_write_s = array("d"), array("d")  # publishing cost, this window
+    # allocated whole now: the core's memory stays flat however long it runs
+    periods = FirstSamples(MAX_PERIODS)
+    pub_build_s, pub_write_s = FirstSamples(MAX_PERIODS), FirstSamples(MAX_PERIODS)
     window_t0 = time.monotonic()
     try:
         devices = device_factory()
@@ -236,16 +238,15 @@ def core_main(
             if last is not None:
                 p = t - last
                 wall.add(p)
-                if len(periods) < MAX_PERIODS:
-                    periods.append(p)
+                periods.append(p)
                 if p > 2.0 * period:
                     late += 1
             last = t
             if status[RESET] != reset_seen:  # the parent asked for a fresh window
                 reset_seen = status[RESET]
-                del periods[:]
-                del pub_build_s[:]
-                del pub_write_s[:]
+                periods.clear()
+                pub_build_s.clear()
+                pub_write_s.clear()
                 window_t0 = t
                 late = 0
                 last = None
@@ -279,9 +280,8 @@ def core_main(
                         raise  # the console shows a dead core with this reason
                     t1 = mono()
                 pubs += 1
-                if len(pub_build_s) < MAX_PERIODS:
-                    pub_build_s.append(t1 - t0)
-                    pub_write_s.append(mono() - t1)
+                pub_build_s.append(t1 - t0)  # publishing cost, this window
+                pub_write_s.append(mono() - t1)
                 status[TICKS], status[LATE], status[PUBS] = ticks, late, pubs
                 if t >= next_pub:
                     next_pub += pub_period
