@@ -178,6 +178,13 @@ class Core:
         """Queue a command; it is applied at the start of the next tick. Thread-safe."""
         self._commands.submit(command)
 
+    def estop_now(self, who: str) -> None:
+        """Zero force and the e-stop latched at once, between ticks, ahead of every
+        queued command (the core process's e-stop line). The :class:`EStop` command
+        itself follows through the queue and does the rest (trial paused or aborted,
+        the event with who sent it)."""
+        self._safety.engage_estop(self._now_s, who, event=False)
+
     def params(self) -> TunableParams:
         return self._commands.params
 

@@ -56,6 +56,8 @@ class CoreProcess:
     ) -> None:
         self.cmd_q = ctx.Queue()
         self.cmd_count = ctx.RawValue("q", 0)
+        # raised before each EStop is queued: the core reads it every tick (EStopLine)
+        self.estop_count = ctx.RawValue("q", 0)
         self.stop_flag = ctx.RawValue("b", 0)
         self.status = ctx.RawArray("d", core_process.STATUS_SLOTS)
         self.result_q = ctx.Queue()
@@ -76,6 +78,7 @@ class CoreProcess:
                 self.result_q,
                 launch["keep_periods"],
                 start_estopped,
+                self.estop_count,
             ),
             name="gazeguide-core",
         )

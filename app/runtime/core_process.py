@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from app.config.logs import configure_logging
-from app.runtime.api import EStop, LoopStats, TunableParams
+from app.runtime.api import EStop, LoopStats, Rearm, TunableParams
 from app.runtime.clock import RollingPeriods
 from app.runtime.config import RealtimeConfig, RuntimeConfig
 from app.runtime.recording_sink import BatchingSink, queue_sender
@@ -88,6 +88,47 @@ def drain_commands(cmd_q: Any, submit: Callable[[Any], None], *, seen: int, anno
         submit(cmd)
         seen += 1
     return seen
+
+
+class EStopLine:
+    """The core's side of the e-stop line: a shared counter (``RawValue("q")``) that the
+    console's handle raises, under its submit lock, right before it queues an
+    :class:`EStop` (:meth:`app.runtime.process.RuntimeProcessHandle.submit`). The loop
+    reads it at every tick edge, so an e-stop zeroes the force at the next tick
+    whatever is queued before it and however long the console's queue feeder thread
+    waits for its interpreter -- no other command can queue in front of it (issue #12).
+
+    Order stays what the console sent: a :class:`Rearm` that comes through the queue
+    while an e-stop signalled on the line has not come through yet was sent *before*
+    that e-stop (one lock orders both), so it is superseded and dropped
+    (:meth:`admit`); without that, a re-arm sent just before an e-stop could undo it
+    for the few ticks until the e-stop's own command arrives."""
+
+    def __init__(self, counter: Any) -> None:
+        self._counter = counter
+        self.signalled = 0  # e-stops seen on the line
+        self.queued = 0  # EStop commands that came through the queue
+        self.dropped_rearms = 0
+
+    def poll(self) -> bool:
+        """True when an e-stop was signalled since the last poll."""
+        if self._counter is None:
+            return False
+        value = int(self._counter.value)
+        if value == self.signalled:
+            return False
+        self.signalled = value
+        return True
+
+    def admit(self, cmd: Any) -> bool:
+        """Whether ``cmd`` from the queue goes on to the core (False: a superseded re-arm)."""
+        if isinstance(cmd, EStop):
+            self.queued += 1
+        elif isinstance(cmd, Rearm) and self.queued < self.signalled:
+            self.dropped_rearms += 1
+            log.warning("a re-arm sent before a later e-stop was dropped: the e-stop stands")
+            return False
+        return True
 
 
 def try_realtime(rt: RealtimeConfig) -> tuple[bool, str]:
@@ -161,6 +202,7 @@ def core_main(
     result_q,
     keep_periods: bool,
     start_estopped: bool = False,
+    estop_count: Any = None,
 ) -> None:
     # Ctrl-C goes to the whole process group: the parent decides when the core stops.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -215,6 +257,12 @@ def core_main(
         gaze_seen = core.gaze_samples_processed
         mono = time.monotonic
         seen = 0
+        estop_line = EStopLine(estop_count)
+
+        def take(cmd: Any) -> None:
+            if estop_line.admit(cmd):
+                core.submit(cmd)
+
         reset_seen = status[RESET]
         late = 0
         ticks = 0
@@ -249,7 +297,10 @@ def core_main(
                 window_t0 = t
                 late = 0
                 last = None
-            seen = drain_commands(cmd_q, core.submit, seen=seen, announced=cmd_count.value)
+            estop_signalled = estop_line.poll()
+            if estop_signalled:
+                core.estop_now("the e-stop line")  # before anything queued is applied
+            seen = drain_commands(cmd_q, take, seen=seen, announced=cmd_count.value)
             core.tick(clock())
             ticks += 1
             if ticks % 200 == 0 and os.getppid() != parent_pid:
@@ -258,7 +309,7 @@ def core_main(
             # Publish on a new gaze sample (the console's gaze marker is what lags most)
             # and at least every pub_period; at most once per tick.
             gaze_new = on_gaze and core.gaze_samples_processed != gaze_seen
-            if gaze_new or t >= next_pub:
+            if gaze_new or t >= next_pub or estop_signalled:  # zero force shown at once
                 gaze_seen = core.gaze_samples_processed
                 if t >= next_stats and len(wall) > 10:
                     hz, p99_ms = wall.rate_and_p99()

@@ -56,6 +56,7 @@ from app.runtime import core_process
 from app.runtime.api import (
     Command,
     CoreUnavailable,
+    EStop,
     SetParams,
     Snapshot,
     TunableParams,
@@ -237,6 +238,10 @@ class RuntimeProcessHandle:
             if isinstance(command, SetParams):
                 # the core applies the same update with the same schema, in the same order
                 self._params = self._schema.apply(self._params, command.update)
+            if isinstance(command, EStop):
+                # the e-stop line first: the core zeroes the force at its next tick edge,
+                # before the queue's feeder thread has even sent the command
+                self._core.estop_count.value += 1
             self._core.cmd_q.put(command)
             self._core.cmd_count.value += 1
 

@@ -79,12 +79,15 @@ class SafeState:
             )
         return tuple(out)
 
-    def engage_estop(self, now_s: float, who: str) -> None:
+    def engage_estop(self, now_s: float, who: str, *, event: bool = True) -> None:
+        """Latch the e-stop and write zero force now. ``event=False``: the e-stop's own
+        command follows with who sent it and records the event (the core's fast line)."""
         if not self._estop:
             log.warning("e-stop by %s", who)
         self._estop = True
         self.write_zero_force()
-        self._event(now_s, "estop", who, "")
+        if event:
+            self._event(now_s, "estop", who, "")
 
     def rearm(self) -> None:
         """Clear the e-stop and every latched fault."""
