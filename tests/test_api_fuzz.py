@@ -56,6 +56,10 @@ APP = create_app(
     camera=lambda: RECORDER.camera_frame(),
     # the fuzzer sends the right token every time; the lockout has its own tests
     guess_limiter=GuessLimiter(max_failures=10**9),
+    # and writes faster than a person: the write limit has its own tests too (a 429
+    # would stop a fuzzed request before the checks this fuzzes)
+    writes_per_s=1e6,
+    write_burst=10**6,
 )
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 schema.config.generation.update(

@@ -343,8 +343,8 @@ def test_a_chunked_body_is_cut_off_at_the_limit(recorded_runtime):
 
 
 def test_the_estop_does_not_wait_for_the_thread_pool(recorded_runtime):
-    """Every worker of the shared thread pool is busy (40 PUTs held inside the
-    handler); the e-stop is still answered and queued."""
+    """Every worker of the shared thread pool is busy (48 reads of the parameters held
+    inside the handler, a plain one); the e-stop is still answered and queued."""
     release = threading.Event()
 
     class SlowParams:
@@ -365,9 +365,7 @@ def test_the_estop_does_not_wait_for_the_thread_pool(recorded_runtime):
         url = f"http://127.0.0.1:{port}"
         threads = [
             threading.Thread(
-                target=lambda: httpx.put(
-                    f"{url}/api/params", json={"sigma": 0.4}, headers=AUTH, timeout=70
-                ),
+                target=lambda: httpx.get(f"{url}/api/params", timeout=70),
                 daemon=True,
             )
             for _ in range(48)

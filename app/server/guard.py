@@ -23,6 +23,17 @@ supervisor's e-stop by seconds (issue #12):
   beyond any guessing at the few thousand requests a second this server can answer,
   and the console warns at start about a chosen token shorter than
   :data:`STRONG_TOKEN_CHARS`;
+- **write rate**: each known token (supervisor's, operator's) may make
+  :data:`WRITES_PER_S` writes a second on average, in bursts of :data:`WRITE_BURST`;
+  beyond that a write is answered 429 at once (``Retry-After``), its body unread. The
+  e-stop and the re-arm (:data:`SAFETY_PATHS`) are never limited: a runaway script
+  holding the supervisor's token must not keep the supervisor from stopping or
+  re-arming. Without the limit such a script kept the console's interpreter busy
+  with full requests (an authenticated PUT flood delayed the e-stop past 100 ms, issue
+  #12). The console's own controls need no HTTP (its panel talks to the runtime
+  directly, the operator's stylus and gaze go over ``/api/stream``); what is left is
+  parameter changes, trial control and the collection page's key presses, a few a
+  second;
 - **content type**: a write with a body must say it is JSON (``application/json`` or
   ``+json``): 415 otherwise (FastAPI would otherwise hand the raw bytes to validation);
 - **WebSockets** (``/api/stream``): a browser's ``Origin`` must name the configured host
@@ -39,6 +50,7 @@ from __future__ import annotations
 import email.message
 import ipaddress
 import json
+import math
 import secrets
 import time
 from collections.abc import Iterable
@@ -47,7 +59,12 @@ from urllib.parse import urlsplit
 
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from app.server.rate_limit import TokenBucket
+
 WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+SAFETY_PATHS = frozenset({"/api/estop", "/api/rearm"})  # never rate-limited
+WRITES_PER_S = 20.0  # per token, on average
+WRITE_BURST = 40
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 STRONG_TOKEN_CHARS = 16  # e.g. secrets.token_urlsafe(12): 96 random bits
 
@@ -204,12 +221,18 @@ class RequestGuard:
         operator_token: str | None,
         host: str = "127.0.0.1",
         limiter: GuessLimiter | None = None,
+        writes_per_s: float = WRITES_PER_S,
+        write_burst: int = WRITE_BURST,
     ) -> None:
         self.app = app
         self.token = token
         self.operator_token = operator_token
         self.host = host
         self.limiter = limiter if limiter is not None else GuessLimiter()
+        # one bucket per known token: two in all, whatever the number of clients
+        self._write_buckets = {
+            role: TokenBucket(writes_per_s, write_burst) for role in ("supervisor", "operator")
+        }
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "websocket":
@@ -235,7 +258,12 @@ class RequestGuard:
         now = time.monotonic()
         presented = bearer_token(headers.get(b"authorization"))
         has_header = b"authorization" in headers
-        known = tokens_match(presented, self.token) or tokens_match(presented, self.operator_token)
+        role = None
+        if tokens_match(presented, self.token):
+            role = "supervisor"
+        elif tokens_match(presented, self.operator_token):
+            role = "operator"
+        known = role is not None
         wait_s = 0.0 if known or not has_header else self.limiter.retry_after_s(client, now)
         if wait_s > 0:
             return (
@@ -254,6 +282,15 @@ class RequestGuard:
         content_type = _latin1(headers.get(b"content-type"))
         if _has_body(headers) and not (content_type and _is_json(content_type)):
             return (415, "the body must be JSON: send 'Content-Type: application/json'")
+        bucket = self._write_buckets[role]
+        if scope["path"] not in SAFETY_PATHS and not bucket.take():
+            wait_s = bucket.wait_s()
+            return (
+                429,
+                f"too many writes with the {role}'s token (at most {bucket.rate_per_s:g}/s, "
+                f"bursts of {bucket.burst:g}): try again in {wait_s:.2f} s",
+                [(b"retry-after", str(max(1, math.ceil(wait_s))).encode())],
+            )
         return None
 
 

@@ -13,9 +13,11 @@ field, the value and the allowed range, and nothing of that request is queued.
 Before any of that, :mod:`app.server.guard` checks every write's token and content type
 and every WebSocket's Origin without reading a byte of the body; bodies are limited to
 :data:`MAX_BODY_BYTES` (64 KiB; routes that need more say so) and refused with 413 from
-their Content-Length, or as soon as a chunked one passes the limit. The e-stop and
-every auth dependency are ``async``: they run on the event loop, never queued in the
-thread pool behind other requests.
+their Content-Length, or as soon as a chunked one passes the limit; each token's writes
+are rate-limited there, the e-stop and re-arm excepted. The e-stop, every write that
+only queues a command, and every auth dependency are ``async``: they run on the event
+loop, never queued in the thread pool behind other requests, and add no thread to
+those competing for the interpreter (the plain ones left do file or model work).
 
 OpenAPI docs at ``/docs`` (Swagger UI from local files, no CDN). The operator page
 (``web/``) is served at ``/operator``.
@@ -36,7 +38,7 @@ from app.runtime.api import RuntimeHandle
 from app.server.auth import ApiState, CameraSource
 from app.server.broadcast import Projector, TelemetryBroadcaster
 from app.server.errors import install_error_handlers
-from app.server.guard import GuessLimiter, RequestGuard
+from app.server.guard import WRITE_BURST, WRITES_PER_S, GuessLimiter, RequestGuard
 from app.server.offline_docs import add_offline_docs
 from app.server.routers import ROUTERS
 
@@ -68,7 +70,10 @@ def create_app(
     stream_poll_s: float = 0.004,
     host: str = "127.0.0.1",
     guess_limiter: GuessLimiter | None = None,
+    writes_per_s: float = WRITES_PER_S,
+    write_burst: int = WRITE_BURST,
     intent_collection: Any = None,
+    console_priority: dict | None = None,
 ) -> FastAPI:
     """The console's FastAPI app.
 
@@ -79,9 +84,13 @@ def create_app(
     ``operator_token``: the operator role's token (operator input and hand-over only,
     :mod:`app.server.auth`); None: no operator role. ``host``: the address the
     console is served on, which a WebSocket's Origin must name (:mod:`app.server.guard`);
-    ``guess_limiter``: how many wrong tokens lock an address out (default 10 a minute).
+    ``guess_limiter``: how many wrong tokens lock an address out (default 10 a minute);
+    ``writes_per_s`` / ``write_burst``: each token's write limit (e-stop and re-arm
+    excepted; :mod:`app.server.guard`).
     ``intent_collection``: the collection page's settings
     (:class:`app.server.routers.intent.CollectionSettings`; None: the built-in defaults).
+    ``console_priority``: what the console process got of the CPU priority it asked for
+    (:mod:`app.server.priority`), shown in the status; None: not asked.
     """
     if (runtime is None) == (runtime_factory is None):
         raise ValueError("give exactly one of runtime= or runtime_factory=")
@@ -127,6 +136,7 @@ def create_app(
 
     if intent_collection is not None:
         app.state.intent_collection = intent_collection
+    app.state.console_priority = console_priority
     install_error_handlers(app)
     app.add_middleware(
         RequestGuard,
@@ -134,6 +144,8 @@ def create_app(
         operator_token=operator_token,
         host=host,
         limiter=guess_limiter,
+        writes_per_s=writes_per_s,
+        write_burst=write_burst,
     )
     for r in ROUTERS:
         app.include_router(r)

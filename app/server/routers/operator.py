@@ -49,7 +49,7 @@ class OperatorBody(BaseModel):
 
 
 @router.post("/operator")
-def set_operator(body: OperatorBody, state: State, who: Operator) -> dict:
+async def set_operator(body: OperatorBody, state: State, who: Operator) -> dict:
     """Who operates the simulation (hand-over; operator or supervisor token); the
     current kind is ``operator`` in the status."""
     state.runtime.submit(command(SetOperator, kind=body.kind, who=who))
@@ -57,6 +57,6 @@ def set_operator(body: OperatorBody, state: State, who: Operator) -> dict:
 
 
 @router.post("/operator_input")
-def operator_input(body: OperatorInputBody, state: State, who: Operator) -> dict:
+async def operator_input(body: OperatorInputBody, state: State, who: Operator) -> dict:
     state.runtime.submit(body.to_command())
     return {"queued": "operator_input"}

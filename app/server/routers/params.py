@@ -29,7 +29,7 @@ def get_params_schema(state: State) -> dict:
 
 
 @router.put("/params")
-def put_params(update: ParamsUpdate, state: State, who: Supervisor):
+async def put_params(update: ParamsUpdate, state: State, who: Supervisor):
     """Partial update; checked whole before anything is queued (422 naming each field
     out of range, its value and the allowed range); applied at the next tick boundary.
     Switching ``task`` applies that task's preset boundary; explicit S/H/theta values in

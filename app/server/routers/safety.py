@@ -3,8 +3,11 @@
 
 The e-stop is an ``async`` endpoint with ``async`` dependencies: it runs on the event
 loop and hands the command to the runtime at once, never waiting for a worker of the
-thread pool that every other (plain) endpoint shares, so a flood of other requests
-cannot delay it (``bench/estop.py`` measures it)."""
+thread pool, and the runtime's e-stop line reaches the core ahead of every queued
+command (:class:`app.runtime.core_process.EStopLine`). Neither route is under the
+guard's per-token write limit (:data:`app.server.guard.SAFETY_PATHS`), so a flood of
+other requests with the same token cannot delay them (``bench/estop.py`` measures
+it)."""
 
 from __future__ import annotations
 
@@ -45,7 +48,7 @@ async def estop(state: State, who: Supervisor, body: EStopBody | None = None) ->
 
 
 @router.post("/rearm")
-def rearm(state: State, who: Supervisor, body: RearmBody | None = None) -> dict:
+async def rearm(state: State, who: Supervisor, body: RearmBody | None = None) -> dict:
     """Clear the e-stop and latched faults; a paused trial resumes or restarts."""
     action = (body or RearmBody()).trial
     state.runtime.submit(command(Rearm, who=who, trial=action))

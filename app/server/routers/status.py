@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import Response
 
 from app.server.auth import State
@@ -15,13 +15,16 @@ router = APIRouter(prefix="/api", tags=["status"])
 
 
 @router.get("/status", response_class=Response)
-async def get_status(state: State) -> Response:
+async def get_status(state: State, request: Request) -> Response:
     """Latest state: mode, condition, trial, confidence, rendered boundary, force, faults,
     e-stop. ``simulated`` is true whenever any device is simulated. (On the event loop,
     like the e-stop: a supervisor watching status is never queued behind a flood.)"""
     # encoded here: the dict is JSON-safe already (finite floats, plain types), and
     # FastAPI's own encoder walked it again for half of each poll's cost (0.9 of 1.7 ms)
-    body = json.dumps(snapshot_to_json(state.runtime.snapshot()), allow_nan=False)
+    out = snapshot_to_json(state.runtime.snapshot())
+    # the console process's CPU priority (app.server.priority): asked, got, why not
+    out["console_priority"] = getattr(request.app.state, "console_priority", None)
+    body = json.dumps(out, allow_nan=False)
     return Response(content=body, media_type="application/json")
 
 

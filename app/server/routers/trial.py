@@ -34,32 +34,32 @@ class OutcomeBody(BaseModel):
 
 
 @router.post("/start")
-def trial_start(state: State, who: Supervisor, body: StartTrialBody | None = None) -> dict:
+async def trial_start(state: State, who: Supervisor, body: StartTrialBody | None = None) -> dict:
     state.runtime.submit(command(StartTrial, who=who, seed=None if body is None else body.seed))
     return {"queued": "start"}
 
 
 @router.post("/stop")
-def trial_stop(state: State, who: Supervisor) -> dict:
+async def trial_stop(state: State, who: Supervisor) -> dict:
     state.runtime.submit(StopTrial(who=who))
     return {"queued": "stop"}
 
 
 @router.post("/reset")
-def trial_reset(state: State, who: Supervisor) -> dict:
+async def trial_reset(state: State, who: Supervisor) -> dict:
     state.runtime.submit(ResetTrial(who=who))
     return {"queued": "reset"}
 
 
 @router.post("/outcome")
-def trial_outcome(body: OutcomeBody, state: State, who: Supervisor) -> dict:
+async def trial_outcome(body: OutcomeBody, state: State, who: Supervisor) -> dict:
     """Mark the current trial's outcome by hand (real trials)."""
     state.runtime.submit(command(MarkOutcome, success=body.success, reason=body.reason, who=who))
     return {"queued": "outcome"}
 
 
 @router.post("/attempt")
-def trial_attempt(state: State, who: Supervisor) -> dict:
+async def trial_attempt(state: State, who: Supervisor) -> dict:
     """Count one close attempt by hand."""
     state.runtime.submit(CountAttempt(who=who))
     return {"queued": "attempt"}
