@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
 from app.server.console_config import ConsoleConfig  # noqa: E402
 from app.server.guard import STRONG_TOKEN_CHARS, url_host  # noqa: E402
+from app.server.priority import raise_priority, restore_priority  # noqa: E402
 from app.server.viser_gate import ViserGates  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -100,6 +101,7 @@ class Console:
         self._camera_lock = threading.Lock()
         self._camera_frame: tuple[float, np.ndarray] | None = None
         self.viser_server = None
+        self.priority = None  # PriorityResult, once started
         self.dispatch = None  # ViserDispatcher, once viser runs
         self.gates = None  # ViserGates: each browser's connection, before viser reads it
         self._app = None
@@ -118,6 +120,9 @@ class Console:
         from app.server.viser_dispatch import ViserDispatcher
 
         cfg = self.config
+        # more CPU weight for the supervisor's e-stop on a loaded machine (every thread,
+        # those started below inherit it); refused -> a warning, and the status says so
+        self.priority = raise_priority(cfg.nice)
         for flag, chosen in (("--token", cfg.token), ("--operator-token", cfg.operator_token)):
             if chosen is not None and len(chosen) < STRONG_TOKEN_CHARS:
                 log.warning(
@@ -175,6 +180,7 @@ class Console:
             stream_poll_s=0.05,  # a fallback: the poller pokes on every new snapshot
             host=self.config.host,
             intent_collection=self._intent_collection,
+            console_priority=self.priority.to_json() if self.priority else None,
         )
         self._app = app
         config = uvicorn.Config(
@@ -224,6 +230,7 @@ class Console:
                 log.exception("viser stop failed")
         if self._owns_runtime:
             self.runtime.close()
+        restore_priority(self.priority)
 
     def __enter__(self) -> Console:
         return self.start()
@@ -264,7 +271,7 @@ class Console:
 
     def _client_connected(self, client) -> None:
         # viser calls this in its thread pool: the panel is built on the loop thread
-        if self.gates.allowed(client.client_id):  # else: closed for its Origin
+        if self.gates.allowed(client.client_id):  # else: closed (Origin, connection rate)
             self.dispatch.post(lambda: self._add_panel(client))
 
     def _add_panel(self, client) -> None:
