@@ -213,3 +213,75 @@ def test_a_supervisor_estop_click_lands_while_an_observer_floods(
             if ws is not None:
                 ws.close()
         c.close()
+
+
+# ---- new connections: per address and in all ------------------------------------------
+
+SLOW = 1e-3  # connections a second: none comes back during a test
+
+
+class _Request:
+    def __init__(self, headers) -> None:
+        self.headers = headers
+
+
+class _FakeViser:
+    """What ViserGates reaches of a viser server: its websocket server's live
+    connections by client id."""
+
+    class _Ws:
+        def __init__(self) -> None:
+            self._live_connections: dict = {}
+            self.connect_callbacks: list = []
+
+        def on_client_connect(self, cb) -> None:
+            self.connect_callbacks.append(cb)
+
+        def on_client_disconnect(self, cb) -> None:
+            pass
+
+    def __init__(self) -> None:
+        self._websock_server = self._Ws()
+
+
+class _Client:
+    def __init__(self, client_id: int) -> None:
+        self.client_id = client_id
+
+
+def test_new_connections_are_capped_per_address_and_in_all():
+    gates = ViserGates(
+        _FakeViser(),
+        "127.0.0.1",
+        connections_per_s=SLOW,
+        connection_burst=2,
+        total_connections_per_s=SLOW,
+        total_connection_burst=3,
+    )
+    assert [gates.connection_allowed("10.0.0.1") for _ in range(3)] == [True, True, False]
+    assert gates.connection_allowed("10.0.0.2")  # another address: its own bucket
+    assert not gates.connection_allowed("10.0.0.3")  # but all together are capped too
+
+
+def test_a_connection_over_the_rate_is_closed_before_viser_reads_a_frame():
+    async def main():
+        viser = _FakeViser()
+        gates = ViserGates(viser, "127.0.0.1", connections_per_s=SLOW, connection_burst=1)
+        assert gates.install()
+        (connected,) = viser._websock_server.connect_callbacks
+        conns = []
+        for cid in (1, 2):
+            conn = FakeConnection([gui_update("slider", 1.0)])
+            conn.request = _Request({"Origin": "http://127.0.0.1:8080", "Host": "x"})
+            conn.remote_address = ("127.0.0.1", 50000 + cid)
+            viser._websock_server._live_connections[cid] = conn
+            connected(_Client(cid))  # viser's connect callback
+            conns.append(conn)
+        assert gates.allowed(1) and not gates.allowed(2)  # the console builds no panel
+        assert await conns[0].recv() == gui_update("slider", 1.0)
+        with pytest.raises(ConnectionClosed):
+            await conns[1].recv()
+        assert conns[1].closed[0] == 1013 and gates.gate(2).passed == 0
+        assert gates.refused_connections == 1
+
+    asyncio.run(main())

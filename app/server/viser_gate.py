@@ -16,6 +16,15 @@ before its first frame is read, by a :class:`ConnectionGate`:
 
 - **Origin**: a browser whose page is not on the configured host is closed (1008)
   before any of its frames reaches viser (:func:`app.server.guard.origin_allowed`);
+- **new connections**: at most ``connections_per_s`` new connections a second from one
+  address (bursts of ``connection_burst``) and ``total_connections_per_s`` from all
+  addresses together: a connection over either is closed (1013, try again later)
+  before its first frame is read, so it never gets a panel built or the scene sent
+  beyond what viser had queued at the handshake. A browser connects once per page
+  load; a page that reconnects in a loop (or a script opening sockets) would otherwise
+  cost the console a panel each time. All of loopback is one address: a local process
+  opening connections at the cap keeps a local supervisor's *new* page out until it
+  stops (an open panel and ``POST /api/estop`` are never affected);
 - **rate**: at most ``messages_per_s`` frames a second (bursts of ``burst``) reach
   viser from one connection, and at most ``shared_per_s`` from all connections that
   are not a supervisor's together (so many observers cannot add up to a flood either).
@@ -54,6 +63,12 @@ MESSAGE_BURST = 60
 # keeps that below about a fifth of the loop whatever the number of observers
 SHARED_MESSAGES_PER_S = 200.0
 SHARED_MESSAGE_BURST = 60
+# new connections: a page load is one; a few reloads in a row stay within the burst
+CONNECTIONS_PER_S = 1.0  # per address
+CONNECTION_BURST = 10
+TOTAL_CONNECTIONS_PER_S = 4.0  # all addresses together
+TOTAL_CONNECTION_BURST = 20
+MAX_TRACKED_ADDRESSES = 4096  # bounded memory, whatever the number of addresses
 
 
 @dataclass(frozen=True)
@@ -81,10 +96,13 @@ class ConnectionGate:
         messages_per_s: float = MESSAGES_PER_S,
         burst: int = MESSAGE_BURST,
         shared: TokenBucket | None = None,
+        refusal: tuple[int, str] = (1008, "origin not allowed"),
     ) -> None:
-        """``shared``: the bucket of all unwatched connections together (None: none)."""
+        """``shared``: the bucket of all unwatched connections together (None: none);
+        ``refusal``: the close code and reason when not ``allowed``."""
         self.client_id = client_id
         self.allowed = allowed
+        self.refusal = refusal
         self._conn = conn
         self._recv = conn.recv
         self._bucket = TokenBucket(messages_per_s, burst)
@@ -99,7 +117,7 @@ class ConnectionGate:
 
     async def recv(self, decode: bool | None = None):
         if not self.allowed:
-            await self._conn.close(1008, "origin not allowed")
+            await self._conn.close(*self.refusal)
             while True:  # frames already received are dropped; ends in ConnectionClosed
                 await self._recv(decode)
         while True:
@@ -170,6 +188,10 @@ class ViserGates:
         burst: int = MESSAGE_BURST,
         shared_per_s: float = SHARED_MESSAGES_PER_S,
         shared_burst: int = SHARED_MESSAGE_BURST,
+        connections_per_s: float = CONNECTIONS_PER_S,
+        connection_burst: int = CONNECTION_BURST,
+        total_connections_per_s: float = TOTAL_CONNECTIONS_PER_S,
+        total_connection_burst: int = TOTAL_CONNECTION_BURST,
     ) -> None:
         self._viser = viser_server
         self._host = host
@@ -177,7 +199,23 @@ class ViserGates:
         self._burst = burst
         self._shared = TokenBucket(shared_per_s, shared_burst)
         self._gates: dict[int, ConnectionGate] = {}
+        self._connection_rate = (connections_per_s, connection_burst)
+        self._per_address: dict[str, TokenBucket] = {}
+        self._all_connections = TokenBucket(total_connections_per_s, total_connection_burst)
+        self.refused_connections = 0  # closed for the connection rate
         self.installed = False
+
+    def connection_allowed(self, address: str) -> bool:
+        """Take a new connection from ``address`` out of its bucket and the total's;
+        False: over either, the connection is to be closed."""
+        bucket = self._per_address.get(address)
+        if bucket is None:
+            if len(self._per_address) >= MAX_TRACKED_ADDRESSES:
+                self._per_address.pop(next(iter(self._per_address)))  # the oldest
+            bucket = self._per_address[address] = TokenBucket(*self._connection_rate)
+        if not bucket.take():
+            return False
+        return self._all_connections.take()
 
     def install(self) -> bool:
         """Gate every connection from now on; False (logged): viser moved its internals."""
@@ -220,10 +258,24 @@ class ViserGates:
             return
         origin = request.headers.get("Origin")
         allowed = origin_allowed(origin, self._host, request.headers.get("Host"))
+        refusal = (1008, "origin not allowed")
         if not allowed:
             log.warning(
                 "viser client %s refused: Origin %r is not this host", client.client_id, origin
             )
+        else:
+            remote = getattr(conn, "remote_address", None)
+            address = str(remote[0]) if isinstance(remote, tuple) and remote else "?"
+            if not self.connection_allowed(address):
+                allowed = False
+                refusal = (1013, "too many new connections: try again later")
+                self.refused_connections += 1
+                if self.refused_connections == 1 or self.refused_connections % 100 == 0:
+                    log.warning(
+                        "viser client %s from %s refused: over the new-connection rate "
+                        "(%d refused so far)",
+                        client.client_id, address, self.refused_connections,
+                    )  # fmt: skip
         self._gates[client.client_id] = ConnectionGate(
             conn,
             client_id=client.client_id,
@@ -231,6 +283,7 @@ class ViserGates:
             messages_per_s=self._rate,
             burst=self._burst,
             shared=self._shared,
+            refusal=refusal,
         )
 
     def _disconnected(self, client) -> None:
