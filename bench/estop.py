@@ -29,7 +29,11 @@ the key names: ``estop_<load>_p50_ms``, ``estop_<load>_p99_ms``, ``estop_<load>_
 ``estop_<load>_timeouts``, ``status_<load>_polls_per_s``, ``status_<load>_p99_ms``,
 ``<load>_requests_per_s`` (what the load achieved), responses by status code and
 ``<load>_load_average_1min`` (the machine's, at the load's end: what else was running).
-With 20 samples p99 is the worst but one, in effect the worst.
+``estop_<load>_answer_p99_ms``: until the e-stop request's own answer, by which the
+console has raised the core's e-stop line (the core zeroes the force at its next tick
+edge; the rest of ``estop_<load>_p99_ms`` is the next status read's round trip).
+With 20 samples p99 is the worst but one, in effect the worst; with 100, the worst but
+one or two.
 """
 
 from __future__ import annotations
@@ -256,7 +260,7 @@ def _wait_force(status, *, nonzero: bool, timeout_s: float) -> tuple[float | Non
 
 
 def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
-    lat, timeouts = [], 0
+    lat, ack, timeouts = [], [], 0
     for _ in range(samples):
         api.post("/api/rearm")
         t_force, _ = _wait_force(status, nonzero=True, timeout_s=15.0)
@@ -264,21 +268,25 @@ def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
             continue  # no force to stop: not a sample
         t0 = time.perf_counter()
         estop()
+        t_ack = time.perf_counter()
         t_zero, _ = _wait_force(status, nonzero=False, timeout_s=timeout_s)
         if t_zero is None:
             timeouts += 1
         else:
             lat.append((t_zero - t0) * 1e3)
-    return {"latencies_ms": lat, "timeouts": timeouts}
+            ack.append((t_ack - t0) * 1e3)
+    return {"latencies_ms": lat, "ack_ms": ack, "timeouts": timeouts}
 
 
-def _summary(load: str, m: dict, prefix: str = "estop") -> dict:
+def _summary(load: str, m: dict, prefix: str = "estop", *, acked: bool = True) -> dict:
     lat = np.asarray(m["latencies_ms"])
     out = {f"{prefix}_{load}_samples": int(lat.size), f"{prefix}_{load}_timeouts": m["timeouts"]}
     if lat.size:
         out[f"{prefix}_{load}_p50_ms"] = round(float(np.percentile(lat, 50)), 1)
         out[f"{prefix}_{load}_p99_ms"] = round(float(np.percentile(lat, 99)), 1)
         out[f"{prefix}_{load}_max_ms"] = round(float(lat.max()), 1)
+        if acked:  # the e-stop's own answer: the server had raised the core's e-stop line
+            out[f"{prefix}_{load}_answer_p99_ms"] = round(float(np.percentile(m["ack_ms"], 99)), 1)
     return out
 
 
@@ -434,7 +442,7 @@ def _panel_estop(viser_port: int, api, status, args) -> dict:
     m = _measure(api, status, args.samples, click, args.timeout_s)
     sup.close()
     return {
-        **_summary("gui_flood", m, prefix="estop_panel"),
+        **_summary("gui_flood", m, prefix="estop_panel", acked=False),
         "estop_panel_login_s": round(login_s, 2),
     }
 
