@@ -60,6 +60,8 @@ APP = create_app(
     # would stop a fuzzed request before the checks this fuzzes)
     writes_per_s=1e6,
     write_burst=10**6,
+    token_writes_per_s=1e6,
+    token_write_burst=10**6,
 )
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 schema.config.generation.update(
@@ -98,7 +100,8 @@ def test_no_request_gives_a_server_error_or_changes_anything_when_refused(
     params_before = recorder.params()
     sent_before = len(recorder.sent)
     t0 = time.perf_counter()
-    response = case.call(headers={**(case.headers or {}), **AUTH})
+    # a core restart spawns a process: over 10 s (the default) at a load of 10 here
+    response = case.call(headers={**(case.headers or {}), **AUTH}, timeout=120)
     CALL_S[0] += time.perf_counter() - t0
     STATUS_COUNTS[response.status_code] += 1
     assert response.status_code < 500, (

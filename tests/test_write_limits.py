@@ -28,13 +28,15 @@ OP_AUTH = {"Authorization": f"Bearer {OP_TOKEN}"}
 SLOW = 1e-3  # tokens a second: none comes back during a test
 
 
-def _app(runtime, burst: int):
+def _app(runtime, burst: int, token_burst: int = 1000):
     return create_app(
         token=TOKEN,
         operator_token=OP_TOKEN,
         runtime=runtime,
         writes_per_s=SLOW,
         write_burst=burst,
+        token_writes_per_s=SLOW,
+        token_write_burst=token_burst,
     )
 
 
@@ -44,7 +46,7 @@ def test_writes_over_the_limit_get_429_but_estop_and_rearm_never(recorded_runtim
             assert c.put("/api/params", json={"sigma": 0.4}, headers=AUTH).status_code == 200
         r = c.put("/api/params", json={"sigma": 0.5}, headers=AUTH)
         assert r.status_code == 429, r.text
-        assert int(r.headers["retry-after"]) >= 1 and r.headers["connection"] == "close"
+        assert int(r.headers["retry-after"]) >= 1
         assert "supervisor" in r.json()["detail"]
         assert c.post("/api/trial/start", headers=AUTH).status_code == 429  # every write
         assert c.get("/api/params").status_code == 200  # reads are not limited
@@ -60,24 +62,43 @@ def test_writes_over_the_limit_get_429_but_estop_and_rearm_never(recorded_runtim
     assert {"/api/estop", "/api/rearm"} == SAFETY_PATHS
 
 
-def test_a_limited_write_is_refused_before_its_body_is_read(recorded_runtime):
-    with served(_app(recorded_runtime, burst=1)) as port:
+def test_one_connection_over_its_rate_leaves_the_others_theirs(recorded_runtime):
+    import httpx
+
+    with served(_app(recorded_runtime, burst=3, token_burst=5)) as port:
+        url = f"http://127.0.0.1:{port}"
+        with (
+            httpx.Client(base_url=url, headers=AUTH) as looping,
+            httpx.Client(base_url=url, headers=AUTH) as other,
+        ):
+            codes = [looping.put("/api/params", json={"sigma": 0.4}).status_code for _ in range(4)]
+            assert codes == [200, 200, 200, 429]
+            r = looping.put("/api/params", json={"sigma": 0.4})
+            # its small body was read: the connection stays (no fresh bucket by reconnecting)
+            assert r.status_code == 429 and r.headers.get("connection") != "close"
+            # another connection with the same token has its own share...
+            assert [
+                other.put("/api/params", json={"sigma": 0.4}).status_code for _ in range(2)
+            ] == [
+                200,
+                200,
+            ]
+            # ...up to the token's cap over all its connections (5 here; its own has 1)
+            assert other.put("/api/params", json={"sigma": 0.4}).status_code == 429
+            assert other.post("/api/estop").status_code == 200  # never limited
 
         def head_only(path: str) -> bytes:
-            # a body announced but never sent: a server that read it would wait
+            # a bigger body announced but never sent: refused at once, not waited for
             with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
                 s.sendall(
                     f"PUT {path} HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\n"
-                    "Content-Type: application/json\r\nContent-Length: 1000\r\n\r\n".encode()
+                    "Content-Type: application/json\r\nContent-Length: 60000\r\n\r\n".encode()
                 )
                 return s.recv(4096)
 
-        import httpx
-
-        r = httpx.put(f"http://127.0.0.1:{port}/api/params", json={"sigma": 0.4}, headers=AUTH)
-        assert r.status_code == 200  # the burst's one
-        assert head_only("/api/params").startswith(b"HTTP/1.1 429")
-    assert sum(isinstance(c, SetParams) for c in recorded_runtime.sent) == 1
+        answer = head_only("/api/params")
+        assert answer.startswith(b"HTTP/1.1 429") and b"connection: close" in answer.lower()
+    assert sum(isinstance(c, SetParams) for c in recorded_runtime.sent) == 5
 
 
 def test_status_says_what_priority_the_console_got(recorded_runtime):

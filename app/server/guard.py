@@ -23,17 +23,23 @@ supervisor's e-stop by seconds (issue #12):
   beyond any guessing at the few thousand requests a second this server can answer,
   and the console warns at start about a chosen token shorter than
   :data:`STRONG_TOKEN_CHARS`;
-- **write rate**: each known token (supervisor's, operator's) may make
-  :data:`WRITES_PER_S` writes a second on average, in bursts of :data:`WRITE_BURST`;
-  beyond that a write is answered 429 at once (``Retry-After``), its body unread. The
-  e-stop and the re-arm (:data:`SAFETY_PATHS`) are never limited: a runaway script
-  holding the supervisor's token must not keep the supervisor from stopping or
-  re-arming. Without the limit such a script kept the console's interpreter busy
-  with full requests (an authenticated PUT flood delayed the e-stop past 100 ms, issue
-  #12). The console's own controls need no HTTP (its panel talks to the runtime
-  directly, the operator's stylus and gaze go over ``/api/stream``); what is left is
-  parameter changes, trial control and the collection page's key presses, a few a
-  second;
+- **write rate**: writes with a known token (supervisor's, operator's) are limited
+  per connection, :data:`WRITES_PER_S` a second on average in bursts of
+  :data:`WRITE_BURST`, and per token over all its connections together,
+  :data:`TOKEN_WRITES_PER_S` (bursts of :data:`TOKEN_WRITE_BURST`); beyond either a
+  write is answered 429 at once (``Retry-After``), its body unread. The e-stop and the
+  re-arm (:data:`SAFETY_PATHS`) are never limited: a runaway script holding the
+  supervisor's token must not keep the supervisor from stopping or re-arming.
+  Without a limit such a script kept the console's interpreter busy with full
+  requests (an authenticated PUT flood delayed the e-stop past 100 ms, issue #12).
+  Per connection first, so one looping script does not use up what the supervisor's
+  own tools with the same token have (they are other connections); the per-token cap
+  bounds a script that opens many. Such a 429 keeps its connection when the body is
+  small (:data:`DRAIN_MAX_BYTES`; it is read and dropped): a closed one would come
+  back as a new connection with a fresh bucket. The console's own controls need no HTTP (its
+  panel talks to the runtime directly, the operator's stylus and gaze go over
+  ``/api/stream``); what is left is parameter changes, trial control and the
+  collection page's key presses, a few a second;
 - **content type**: a write with a body must say it is JSON (``application/json`` or
   ``+json``): 415 otherwise (FastAPI would otherwise hand the raw bytes to validation);
 - **WebSockets** (``/api/stream``): a browser's ``Origin`` must name the configured host
@@ -63,8 +69,12 @@ from app.server.rate_limit import TokenBucket
 
 WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 SAFETY_PATHS = frozenset({"/api/estop", "/api/rearm"})  # never rate-limited
-WRITES_PER_S = 20.0  # per token, on average
+WRITES_PER_S = 20.0  # per connection and token, on average
 WRITE_BURST = 40
+TOKEN_WRITES_PER_S = 50.0  # per token, all its connections together
+TOKEN_WRITE_BURST = 100
+MAX_TRACKED_CONNECTIONS = 4096  # bounded memory, whatever the number of connections
+DRAIN_MAX_BYTES = 16 * 1024  # a refused write's body read to keep its connection
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 STRONG_TOKEN_CHARS = 16  # e.g. secrets.token_urlsafe(12): 96 random bits
 
@@ -193,8 +203,12 @@ def _is_json(content_type: str) -> bool:
     return sub == "json" or sub.endswith("+json")
 
 
-async def _answer(send: Send, status: int, detail: str, headers: Iterable = ()) -> None:
+async def _answer(
+    send: Send, status: int, detail: str, headers: Iterable = (), *, close: bool = True
+) -> None:
     body = json.dumps({"detail": detail}).encode()
+    # close: the unread body, if any, is not waited for
+    connection = [(b"connection", b"close")] if close else []
     await send(
         {
             "type": "http.response.start",
@@ -202,12 +216,22 @@ async def _answer(send: Send, status: int, detail: str, headers: Iterable = ()) 
             "headers": [
                 (b"content-type", b"application/json"),
                 (b"content-length", str(len(body)).encode()),
-                (b"connection", b"close"),  # the unread body, if any, is not waited for
+                *connection,
                 *headers,
             ],
         }
     )
     await send({"type": "http.response.body", "body": body})
+
+
+async def _drain(receive: Receive) -> bool:
+    """Read a (small, announced) body to its end; False when the client went away."""
+    while True:
+        message = await receive()
+        if message["type"] == "http.disconnect":
+            return False
+        if not message.get("more_body", False):
+            return True
 
 
 class RequestGuard:
@@ -223,15 +247,20 @@ class RequestGuard:
         limiter: GuessLimiter | None = None,
         writes_per_s: float = WRITES_PER_S,
         write_burst: int = WRITE_BURST,
+        token_writes_per_s: float = TOKEN_WRITES_PER_S,
+        token_write_burst: int = TOKEN_WRITE_BURST,
     ) -> None:
         self.app = app
         self.token = token
         self.operator_token = operator_token
         self.host = host
         self.limiter = limiter if limiter is not None else GuessLimiter()
+        self._connection_rate = (writes_per_s, write_burst)
+        self._connection_buckets: dict[tuple, TokenBucket] = {}  # (role, client, port)
         # one bucket per known token: two in all, whatever the number of clients
-        self._write_buckets = {
-            role: TokenBucket(writes_per_s, write_burst) for role in ("supervisor", "operator")
+        self._token_buckets = {
+            role: TokenBucket(token_writes_per_s, token_write_burst)
+            for role in ("supervisor", "operator")
         }
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
@@ -244,11 +273,20 @@ class RequestGuard:
         elif scope["type"] == "http" and scope["method"] in WRITE_METHODS:
             refused = self._refusal(scope)
             if refused is not None:
-                await _answer(send, *refused)
+                if len(refused) > 3 and refused[3] and _small_body(scope):
+                    # a write over the rate with the right token, its body a few bytes
+                    # already on their way: read and dropped, so its connection stays
+                    # (a closed one would come back as a new one with a fresh bucket)
+                    if await _drain(receive):
+                        await _answer(send, *refused[:3], close=False)
+                    return
+                await _answer(send, *refused[:3])
                 return
         await self.app(scope, receive, send)
 
     def _refusal(self, scope: Scope) -> tuple | None:
+        """None: the request goes on; else (status, detail, headers[, keep]): ``keep``
+        only for a write over the rate with a right token, whose connection may stay."""
         if not scope["path"].startswith("/api/"):
             return None
         headers: dict[bytes, bytes] = {}
@@ -282,16 +320,42 @@ class RequestGuard:
         content_type = _latin1(headers.get(b"content-type"))
         if _has_body(headers) and not (content_type and _is_json(content_type)):
             return (415, "the body must be JSON: send 'Content-Type: application/json'")
-        bucket = self._write_buckets[role]
-        if scope["path"] not in SAFETY_PATHS and not bucket.take():
-            wait_s = bucket.wait_s()
-            return (
-                429,
-                f"too many writes with the {role}'s token (at most {bucket.rate_per_s:g}/s, "
-                f"bursts of {bucket.burst:g}): try again in {wait_s:.2f} s",
-                [(b"retry-after", str(max(1, math.ceil(wait_s))).encode())],
-            )
+        if scope["path"] not in SAFETY_PATHS:
+            bucket = self._over_write_rate(role, scope.get("client"))
+            if bucket is not None:
+                wait_s = bucket.wait_s()
+                return (
+                    429,
+                    f"too many writes with the {role}'s token (at most "
+                    f"{bucket.rate_per_s:g}/s, bursts of {bucket.burst:g}): try again in "
+                    f"{wait_s:.2f} s",
+                    [(b"retry-after", str(max(1, math.ceil(wait_s))).encode())],
+                    True,  # a right token: its small body may be read, its connection kept
+                )
         return None
+
+    def _over_write_rate(self, role: str, client: tuple | None) -> TokenBucket | None:
+        """Take one write from the connection's bucket, then the token's; the bucket
+        that had none (None: the write may go on)."""
+        key = (role, *(client or ("?", 0)))
+        conn = self._connection_buckets.get(key)
+        if conn is None:
+            if len(self._connection_buckets) >= MAX_TRACKED_CONNECTIONS:
+                self._connection_buckets.pop(next(iter(self._connection_buckets)))
+            conn = self._connection_buckets[key] = TokenBucket(*self._connection_rate)
+        if not conn.take():
+            return conn
+        token = self._token_buckets[role]
+        return None if token.take() else token
+
+
+def _small_body(scope: Scope) -> bool:
+    """No body, or one announced at most :data:`DRAIN_MAX_BYTES` long (never chunked)."""
+    headers = dict(scope.get("headers") or ())
+    if b"transfer-encoding" in headers:
+        return False
+    length = headers.get(b"content-length", b"0").strip() or b"0"
+    return length.isdigit() and int(length) <= DRAIN_MAX_BYTES
 
 
 def _has_body(headers: dict[bytes, bytes]) -> bool:

@@ -38,7 +38,14 @@ from app.runtime.api import RuntimeHandle
 from app.server.auth import ApiState, CameraSource
 from app.server.broadcast import Projector, TelemetryBroadcaster
 from app.server.errors import install_error_handlers
-from app.server.guard import WRITE_BURST, WRITES_PER_S, GuessLimiter, RequestGuard
+from app.server.guard import (
+    TOKEN_WRITE_BURST,
+    TOKEN_WRITES_PER_S,
+    WRITE_BURST,
+    WRITES_PER_S,
+    GuessLimiter,
+    RequestGuard,
+)
 from app.server.offline_docs import add_offline_docs
 from app.server.routers import ROUTERS
 
@@ -72,6 +79,8 @@ def create_app(
     guess_limiter: GuessLimiter | None = None,
     writes_per_s: float = WRITES_PER_S,
     write_burst: int = WRITE_BURST,
+    token_writes_per_s: float = TOKEN_WRITES_PER_S,
+    token_write_burst: int = TOKEN_WRITE_BURST,
     intent_collection: Any = None,
     console_priority: dict | None = None,
 ) -> FastAPI:
@@ -85,8 +94,9 @@ def create_app(
     :mod:`app.server.auth`); None: no operator role. ``host``: the address the
     console is served on, which a WebSocket's Origin must name (:mod:`app.server.guard`);
     ``guess_limiter``: how many wrong tokens lock an address out (default 10 a minute);
-    ``writes_per_s`` / ``write_burst``: each token's write limit (e-stop and re-arm
-    excepted; :mod:`app.server.guard`).
+    ``writes_per_s`` / ``write_burst``: each connection's write limit per token, and
+    ``token_writes_per_s`` / ``token_write_burst`` each token's over all its
+    connections (e-stop and re-arm excepted; :mod:`app.server.guard`).
     ``intent_collection``: the collection page's settings
     (:class:`app.server.routers.intent.CollectionSettings`; None: the built-in defaults).
     ``console_priority``: what the console process got of the CPU priority it asked for
@@ -146,6 +156,8 @@ def create_app(
         limiter=guess_limiter,
         writes_per_s=writes_per_s,
         write_burst=write_burst,
+        token_writes_per_s=token_writes_per_s,
+        token_write_burst=token_write_burst,
     )
     for r in ROUTERS:
         app.include_router(r)
