@@ -69,7 +69,7 @@ def _run(core, clock, ticks: int) -> None:
         core.tick(clock.t_s)
 
 
-def test_estop_now_zeroes_the_force_before_any_queued_command():
+def test_estop_now_zeroes_the_force_before_any_queued_command(caplog):
     clock, dev, core = _core()
     dev.gaze.fixate_px = (400.0, 300.0)
     _run(core, clock, 500)
@@ -80,10 +80,15 @@ def test_estop_now_zeroes_the_force_before_any_queued_command():
     core.estop_now("the e-stop line")
     assert dev.haptic.last_force == (0.0, 0.0, 0.0)  # written at once, not next tick
     assert core.snapshot().estop
-    core.submit(EStop(who="sup"))  # its command follows: the trial pauses
-    _run(core, clock, 1)
+    with caplog.at_level("WARNING", logger="app.runtime.core"):
+        core.submit(EStop(who="sup"))  # its command follows: the trial pauses
+        _run(core, clock, 1)
     s = core.snapshot()
     assert s.trial_state == "paused"
+    # the log names who sent it, though the line latched it first
+    assert [r.getMessage() for r in caplog.records if "e-stop by" in r.getMessage()] == [
+        "e-stop by sup"
+    ]
     # (the process loop drops that earlier Rearm: EStopLine.admit, tested above)
 
 

@@ -38,6 +38,7 @@ class SafeState:
         self._event = event
         self._warn_once = warn_once
         self._estop = False
+        self._sender_pending = False  # latched by the e-stop line, its sender not logged
         self._latched: dict[str, str] = {}  # source -> message, cleared by Rearm
         self.stylus_stale = False  # set by the haptic task on every sample
         self._was_holding = False
@@ -81,9 +82,15 @@ class SafeState:
 
     def engage_estop(self, now_s: float, who: str, *, event: bool = True) -> None:
         """Latch the e-stop and write zero force now. ``event=False``: the e-stop's own
-        command follows with who sent it and records the event (the core's fast line)."""
-        if not self._estop:
-            log.warning("e-stop by %s", who)
+        command follows with who sent it, and that logs it and records the event (the
+        core's e-stop line)."""
+        if not event:
+            if not self._estop:
+                log.info("e-stop latched by %s; its command (who sent it) follows", who)
+                self._sender_pending = True
+        elif not self._estop or self._sender_pending:
+            log.warning("e-stop by %s", who)  # the first latch, or the line's sender
+            self._sender_pending = False
         self._estop = True
         self.write_zero_force()
         if event:
@@ -92,6 +99,7 @@ class SafeState:
     def rearm(self) -> None:
         """Clear the e-stop and every latched fault."""
         self._estop = False
+        self._sender_pending = False
         self._latched.clear()
 
     def fault(self, source: str, exc: BaseException, now_s: float) -> None:
