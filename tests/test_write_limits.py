@@ -159,3 +159,13 @@ def test_every_thread_gets_the_nice_value_and_gets_it_back():
         assert during == [nice] and after == before
     else:  # not permitted here: nothing changed, and it said so
         assert during == before == after
+
+
+@pytest.mark.parametrize("value", ["-30", "20", "high"])
+def test_a_bad_console_nice_is_refused_at_start(value, capsys):
+    from app.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["demo", "--console-nice", value])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "--console-nice" in err and "Traceback" not in err

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from app.server.guard import is_loopback_host, token_problem
-from app.server.priority import CONSOLE_NICE, NICE_RANGE
+from app.server.priority import NICE_RANGE
 from app.server.viser_gate import MESSAGE_BURST, MESSAGES_PER_S
 
 
@@ -31,9 +31,9 @@ class ConsoleConfig:
     # frames a second (and burst) one browser may send viser (app.server.viser_gate)
     viser_messages_per_s: float = MESSAGES_PER_S
     viser_message_burst: int = MESSAGE_BURST
-    # the console process's nice value while it runs (app.server.priority; refused
-    # without the permission, and said so in the status); 0: left as it is
-    nice: int = CONSOLE_NICE
+    # the console process's nice value while it runs (app.server.priority, e.g. -10;
+    # refused without the permission, and said so in the status); None: left as it is
+    nice: int | None = None
 
     def __post_init__(self) -> None:
         if not is_loopback_host(self.host) and not self.token:
@@ -56,7 +56,7 @@ class ConsoleConfig:
             raise ValueError(f"publish_hz = {self.publish_hz}: must be in 1..120")
         if not (self.publish_hz <= self.poll_hz <= 1000.0):
             raise ValueError(f"poll_hz = {self.poll_hz}: must be in publish_hz..1000")
-        if self.nice not in NICE_RANGE:
+        if self.nice is not None and self.nice not in NICE_RANGE:
             raise ValueError(f"nice = {self.nice}: must be in -20..19")
         if not (self.viser_messages_per_s > 0 and self.viser_message_burst >= 1):
             raise ValueError("viser_messages_per_s and viser_message_burst must be positive")

@@ -148,6 +148,17 @@ def port_int(text: str) -> int:
     return v
 
 
+def nice_int(text: str) -> int:
+    """An argparse type: a nice value, -20..19."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a nice value") from None
+    if not -20 <= v <= 19:
+        raise argparse.ArgumentTypeError(f"nice {v} is out of range: use -20..19")
+    return v
+
+
 def _console_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     p.add_argument("--port", type=port_int, default=8080, help="viser console port (default 8080)")
@@ -166,6 +177,15 @@ def _console_arguments(p: argparse.ArgumentParser) -> None:
         "--operator-token",
         default=None,
         help="the operator screen's token: operator input and hand-over only (default: random)",
+    )
+    p.add_argument(
+        "--console-nice",
+        type=nice_int,
+        default=None,
+        metavar="N",
+        help="run the console process at nice N (-20..19, e.g. -10: more CPU for the "
+        "e-stop and status on a loaded machine; needs root or CAP_SYS_NICE; the status's "
+        "console_priority says whether it was granted). Default: as started",
     )
 
 
@@ -201,6 +221,7 @@ def _console_config(args):
         api_port=args.api_port,
         token=args.token,
         operator_token=args.operator_token,
+        nice=args.console_nice,
     )
 
 
