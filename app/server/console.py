@@ -120,9 +120,8 @@ class Console:
         from app.server.viser_dispatch import ViserDispatcher
 
         cfg = self.config
-        # asked for (--console-nice): more CPU weight for the supervisor's e-stop on a
-        # loaded machine (every thread, those started below inherit it); refused -> a
-        # warning, and the status says so
+        # more CPU weight for the supervisor's e-stop on a loaded machine (every thread;
+        # those started below inherit it); refused -> a warning, and the status says so
         self.priority = raise_priority(cfg.nice) if cfg.nice is not None else None
         for flag, chosen in (("--token", cfg.token), ("--operator-token", cfg.operator_token)):
             if chosen is not None and len(chosen) < STRONG_TOKEN_CHARS:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from app.server.guard import is_loopback_host, token_problem
-from app.server.priority import NICE_RANGE
+from app.server.priority import CONSOLE_NICE, NICE_RANGE
 from app.server.viser_gate import MESSAGE_BURST, MESSAGES_PER_S
 
 
@@ -31,9 +31,9 @@ class ConsoleConfig:
     # frames a second (and burst) one browser may send viser (app.server.viser_gate)
     viser_messages_per_s: float = MESSAGES_PER_S
     viser_message_burst: int = MESSAGE_BURST
-    # the console process's nice value while it runs (app.server.priority, e.g. -10;
-    # refused without the permission, and said so in the status); None: left as it is
-    nice: int | None = None
+    # the console process's nice value while it runs (app.server.priority; refused
+    # without the permission, and said so in the status); None: left as it is
+    nice: int | None = CONSOLE_NICE
 
     def __post_init__(self) -> None:
         if not is_loopback_host(self.host) and not self.token:

@@ -1,5 +1,6 @@
 """More CPU weight for the console process, which serves the supervisor's e-stop
-(asked for with ``--console-nice N``; off by default).
+(nice :data:`CONSOLE_NICE` by default; ``--console-nice N`` asks for another value,
+``--console-nice 0`` leaves a console started at nice 0 as it is).
 
 On a loaded machine (the console, its browsers, a study run and a flood of requests on
 two cores) the e-stop's latency is mostly the time the console's threads wait for a
@@ -15,12 +16,10 @@ interpreter lock, and a raised thread that waits for the lock held by a thread t
 scheduler left behind waits just as long (priority inversion). Threads started later
 inherit the value of the thread that starts them.
 
-Off by default because it did not measurably help here: on this 2-core machine at a
-load of 10-24 (two other demos' SCHED_FIFO cores, browsers and test runs beside it),
-``bench/estop.py`` at nice -10 and at nice 0, alternating, gave p99s from 50 ms to
-1.6 s in either, with no consistent winner; under the GUI flood nice -10 was worse in
-two of three runs (the console's own busy threads then take the CPU from every client
-at nice 0, the supervisor's own browser or script included).
+Measured here (``bench/estop.py``, 40 e-stops per load, nice -10 and nice 0 run back
+to back at a load of 5.6-7.2): p99 idle 34 / 38 ms, uploads 101 / 194, PUT flood 105 /
+199, GUI flood 57 / 65, the panel's E-STOP 31 / 124 ms. At loads of 12-24 (two other
+demos' SCHED_FIFO cores beside it) neither holds 100 ms reliably.
 
 Never raises: without the permission (root, ``CAP_SYS_NICE`` or an ``RLIMIT_NICE``
 that allows it) the console runs as it is, warns in the log, and its status says so
@@ -34,6 +33,7 @@ from dataclasses import asdict, dataclass
 
 log = logging.getLogger("app.server.priority")
 
+CONSOLE_NICE = -10  # about 9x the CPU share of a process at nice 0 while both run
 NICE_RANGE = range(-20, 20)
 
 

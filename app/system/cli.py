@@ -183,9 +183,9 @@ def _console_arguments(p: argparse.ArgumentParser) -> None:
         type=nice_int,
         default=None,
         metavar="N",
-        help="run the console process at nice N (-20..19, e.g. -10: more CPU for the "
-        "e-stop and status on a loaded machine; needs root or CAP_SYS_NICE; the status's "
-        "console_priority says whether it was granted). Default: as started",
+        help="run the console process at nice N (-20..19; default -10: more CPU for the "
+        "e-stop and status on a loaded machine; needs root or CAP_SYS_NICE, else it runs "
+        "as started and warns; the status's console_priority says which)",
     )
 
 
@@ -221,7 +221,7 @@ def _console_config(args):
         api_port=args.api_port,
         token=args.token,
         operator_token=args.operator_token,
-        nice=args.console_nice,
+        **({} if args.console_nice is None else {"nice": args.console_nice}),
     )
 
 
