@@ -18,6 +18,7 @@ Timings depend on the machine's load: the JSON carries the 1-minute load average
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import socket
@@ -104,19 +105,20 @@ def run(
     runtime = start_runtime(
         device_factory=bench_device_factory, core_factory=fake_core_factory, runtime_config=rcfg
     )
-    console = Console(
-        runtime,
-        config=ConsoleConfig(
-            viser_port=free_port(),
-            api_port=free_port(),
-            token=TOKEN,
-            camera_hz=camera_hz,
-            publish_hz=scene_hz,
-            gaze_scene_hz=gaze_scene_hz,
-        ),
-        owns_runtime=True,
-        model_factory=scene_model,  # the grasping scene (seed 0), as the console showed it
-    ).start()
+    with contextlib.redirect_stdout(sys.stderr):  # viser's banner: stdout is the JSON's
+        console = Console(
+            runtime,
+            config=ConsoleConfig(
+                viser_port=free_port(),
+                api_port=free_port(),
+                token=TOKEN,
+                camera_hz=camera_hz,
+                publish_hz=scene_hz,
+                gaze_scene_hz=gaze_scene_hz,
+            ),
+            owns_runtime=True,
+            model_factory=scene_model,  # the grasping scene (seed 0), as the console showed it
+        ).start()
     lat_ms: list[float] = []
     missed = 0
     console_cpu = float("nan")
@@ -154,7 +156,8 @@ def run(
                     missed += 1
             browser.close()
     finally:
-        console.close()
+        with contextlib.redirect_stdout(sys.stderr):  # viser prints "Server stopped"
+            console.close()
     return {
         "samples": samples,
         "received": len(lat_ms),

@@ -175,7 +175,8 @@ def main(argv=None) -> int:
         from app.system.runtime import build_console
 
         cfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token="bench")
-        console = build_console(system_cfg, handle, cfg, owns_runtime=False).start()
+        with contextlib.redirect_stdout(sys.stderr):  # viser's banner: stdout is the JSON's
+            console = build_console(system_cfg, handle, cfg, owns_runtime=False).start()
         result["publishing"] = "console /api/stream"
         time.sleep(1.0)  # let the loop and the console settle before the clients join
         if console is not None:
@@ -239,7 +240,8 @@ def main(argv=None) -> int:
         result["trial_state_at_end"] = snap.trial_state
     finally:
         if console is not None:
-            console.close()
+            with contextlib.redirect_stdout(sys.stderr):  # viser prints "Server stopped"
+                console.close()
         report = handle.close() if handle is not None else None
     report = report or {}
     from app.runtime.recorder import read_trial

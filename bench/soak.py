@@ -376,7 +376,8 @@ def main() -> int:
             if p.is_alive():
                 p.terminate()
         if console is not None:
-            with contextlib.suppress(Exception):
+            # viser prints "Server stopped" on close: stdout is the JSON's
+            with contextlib.suppress(Exception), contextlib.redirect_stdout(sys.stderr):
                 console.close()
         if handle is not None:
             time.sleep(0.5)
