@@ -24,9 +24,9 @@ recorder's dropped rows and every trial's missing rows from the study index, the
 requests by status code.
 
 Memory: RSS per process is sampled every ``--rss-every-s`` through the measured window
-(``rss_series``: ``[t_s, MB]``); ``memory`` judges it (:mod:`soak_memory`): growth in each
-half, the last half's slope in MB per 10 minutes, whether it levelled off, and whether
-the console, core and recorder stay within ``--rss-bound-mb-per-10min`` (``memory.
+(``rss_series``: ``[t_s, MB]``); ``memory`` judges it (``soak_lib/soak_memory.py``):
+growth in each half, the last half's slope in MB per 10 minutes, whether it levelled off, and
+whether the console, core and recorder stay within ``--rss-bound-mb-per-10min`` (``memory.
 bound_met``; None when the window is too short to tell). Chromium's own memory is
 reported, not judged.
 
@@ -51,7 +51,7 @@ from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
 
 from soak_memory import DEFAULT_BOUND_MB_PER_10MIN, memory_verdict  # noqa: E402
 

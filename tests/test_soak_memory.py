@@ -1,4 +1,4 @@
-"""The soak's memory verdict (bench/soak_memory.py) on made-up RSS series: a process
+"""The soak's memory verdict (bench/soak_lib/soak_memory.py) on made-up RSS series: a process
 that keeps growing fails the bound however slowly it started, one that levels off
 passes, a flat noisy one passes, and a window too short to tell gives no verdict."""
 
@@ -7,7 +7,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench" / "soak_lib"))
 
 from soak_memory import judge_process, memory_verdict  # noqa: E402
 

@@ -65,7 +65,7 @@ from urllib.parse import urlsplit
 
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from app.server.rate_limit import TokenBucket
+from app.server.rate_limit import BucketsByKey, TokenBucket
 
 WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 SAFETY_PATHS = frozenset({"/api/estop", "/api/rearm"})  # never rate-limited
@@ -255,8 +255,9 @@ class RequestGuard:
         self.operator_token = operator_token
         self.host = host
         self.limiter = limiter if limiter is not None else GuessLimiter()
-        self._connection_rate = (writes_per_s, write_burst)
-        self._connection_buckets: dict[tuple, TokenBucket] = {}  # (role, client, port)
+        self._connection_buckets = BucketsByKey(  # by (role, client address, port)
+            writes_per_s, write_burst, max_keys=MAX_TRACKED_CONNECTIONS
+        )
         # one bucket per known token: two in all, whatever the number of clients
         self._token_buckets = {
             role: TokenBucket(token_writes_per_s, token_write_burst)
@@ -337,12 +338,7 @@ class RequestGuard:
     def _over_write_rate(self, role: str, client: tuple | None) -> TokenBucket | None:
         """Take one write from the connection's bucket, then the token's; the bucket
         that had none (None: the write may go on)."""
-        key = (role, *(client or ("?", 0)))
-        conn = self._connection_buckets.get(key)
-        if conn is None:
-            if len(self._connection_buckets) >= MAX_TRACKED_CONNECTIONS:
-                self._connection_buckets.pop(next(iter(self._connection_buckets)))
-            conn = self._connection_buckets[key] = TokenBucket(*self._connection_rate)
+        conn = self._connection_buckets.bucket((role, *(client or ("?", 0))))
         if not conn.take():
             return conn
         token = self._token_buckets[role]

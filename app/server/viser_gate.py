@@ -52,7 +52,7 @@ from dataclasses import dataclass
 import msgspec
 
 from app.server.guard import origin_allowed
-from app.server.rate_limit import TokenBucket
+from app.server.rate_limit import BucketsByKey, TokenBucket
 
 log = logging.getLogger(__name__)
 
@@ -199,8 +199,9 @@ class ViserGates:
         self._burst = burst
         self._shared = TokenBucket(shared_per_s, shared_burst)
         self._gates: dict[int, ConnectionGate] = {}
-        self._connection_rate = (connections_per_s, connection_burst)
-        self._per_address: dict[str, TokenBucket] = {}
+        self._per_address = BucketsByKey(
+            connections_per_s, connection_burst, max_keys=MAX_TRACKED_ADDRESSES
+        )
         self._all_connections = TokenBucket(total_connections_per_s, total_connection_burst)
         self.refused_connections = 0  # closed for the connection rate
         self.installed = False
@@ -208,12 +209,7 @@ class ViserGates:
     def connection_allowed(self, address: str) -> bool:
         """Take a new connection from ``address`` out of its bucket and the total's;
         False: over either, the connection is to be closed."""
-        bucket = self._per_address.get(address)
-        if bucket is None:
-            if len(self._per_address) >= MAX_TRACKED_ADDRESSES:
-                self._per_address.pop(next(iter(self._per_address)))  # the oldest
-            bucket = self._per_address[address] = TokenBucket(*self._connection_rate)
-        if not bucket.take():
+        if not self._per_address.bucket(address).take():
             return False
         return self._all_connections.take()
 

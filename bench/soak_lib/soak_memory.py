@@ -1,4 +1,5 @@
-"""The soak's memory verdict: does each process's RSS level off, and is it within a bound?
+"""The soak's memory verdict: does each process's RSS level off, and is it within a
+bound? A helper of ``bench/soak.py``, not a benchmark itself.
 
 ``series`` is ``[(t_s, rss_mb), ...]`` per process, sampled through the measured window
 (start-up left out). For each process:
@@ -22,19 +23,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 DEFAULT_BOUND_MB_PER_10MIN = 3.0
 NOISE_MB = 2.0  # RSS moves by a page-cache-sized step now and then
 MIN_WINDOW_S = 240.0
 
 
 def _slope_mb_per_s(points: Sequence[tuple[float, float]]) -> float:
-    n = len(points)
-    mt = sum(t for t, _ in points) / n
-    mv = sum(v for _, v in points) / n
-    var = sum((t - mt) ** 2 for t, _ in points)
-    if var <= 0.0:
+    t, v = np.asarray(points, dtype=float).T
+    if np.ptp(t) <= 0.0:
         return 0.0
-    return sum((t - mt) * (v - mv) for t, v in points) / var
+    return float(np.polyfit(t, v, 1)[0])  # least squares
 
 
 def judge_process(
