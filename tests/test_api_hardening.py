@@ -30,7 +30,7 @@ from app.runtime.api import (
 )
 from app.server.errors import json_safe
 from app.server.guard import GuessLimiter, origin_allowed, token_problem
-from app.server.http_api import MAX_BODY_BYTES, create_app
+from app.server.http_api import MAX_BODY_BYTES, create_app, server_config
 
 TOKEN = "test-token"
 OP_TOKEN = "operator-token"
@@ -250,8 +250,7 @@ def test_guess_limiter_forgets_after_its_window():
 def served(app):
     """The app on a real loopback socket (uvicorn), for what TestClient cannot show:
     when the server answers relative to what was sent."""
-    config = uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning")
-    server = uvicorn.Server(config)
+    server = uvicorn.Server(server_config(app, host="127.0.0.1", port=0))  # the console's
     t = threading.Thread(target=server.run, daemon=True)
     t.start()
     t_end = time.monotonic() + 20

@@ -100,6 +100,7 @@ class RuntimeProcessHandle:
         self._restarting = False
         self._restart_lock = threading.Lock()  # one restart at a time
         self._decorated: tuple[Snapshot, tuple, Snapshot] | None = None
+        self._with_health: tuple[Snapshot, tuple, Snapshot] | None = None
         self._lock = threading.Lock()
         self._frame_lock = threading.Lock()
         self._renderer = None
@@ -188,14 +189,18 @@ class RuntimeProcessHandle:
     def snapshot(self) -> Snapshot:
         """The latest snapshot with ``extra["core"]``; a dead core's says so (trial
         aborted, zero force, the fault ``core process died: <reason>``). With
-        ``extra["recorder"]`` (:meth:`recorder_health`); a dead recorder is a fault."""
+        ``extra["recorder"]`` (:meth:`recorder_health`); a dead recorder is a fault.
+        The same object while nothing changed: ``snap is last`` tells a poller so."""
         snap = self._core_snapshot()
-        extra = dict(snap.extra or {})
-        health = extra["recorder"] = self.recorder_health(snap.t_s)
-        faults = snap.faults
-        if self._rec_watch is not None and not health["alive"] and not self._closed:
-            faults = (*faults, RECORDER_DEAD_FAULT)
-        return dataclasses.replace(snap, extra=extra, faults=faults)
+        health = self.recorder_health(snap.t_s)
+        dead = self._rec_watch is not None and not health["alive"] and not self._closed
+        memo = self._with_health
+        if memo is None or memo[0] is not snap or memo[1] != (health, dead):
+            extra = {**(snap.extra or {}), "recorder": health}
+            faults = (*snap.faults, RECORDER_DEAD_FAULT) if dead else snap.faults
+            new = dataclasses.replace(snap, extra=extra, faults=faults)
+            memo = self._with_health = (snap, (health, dead), new)
+        return memo[2]
 
     def _core_snapshot(self) -> Snapshot:
         self._check_core()

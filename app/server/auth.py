@@ -33,6 +33,7 @@ class ApiState:
     camera: CameraSource
     broadcaster: TelemetryBroadcaster | None = None
     jpeg_cache: tuple | None = None
+    status_cache: tuple | None = None  # (snapshot, its encoded /api/status body)
     operator_token: str | None = None  # None: no operator role (supervisor only)
 
 

@@ -85,9 +85,10 @@ class TelemetryBroadcaster:
         self._task = asyncio.create_task(self._run(), name="telemetry-broadcaster")
 
     def poke(self) -> None:
-        """A new snapshot may be there: look now. Safe from any thread."""
+        """A new snapshot may be there: look now. Safe from any thread. With no client
+        waiting, nothing: a client that starts waiting wakes the task itself."""
         loop = self._loop
-        if loop is None:
+        if loop is None or self._waiting == 0:
             return
         with contextlib.suppress(RuntimeError):  # loop closed at shutdown
             loop.call_soon_threadsafe(self._wake.set)
@@ -106,12 +107,14 @@ class TelemetryBroadcaster:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._wake.wait(), timeout=self._poll_s)
             self._wake.clear()
+            if self._waiting == 0:  # no client: not even the snapshot is read
+                continue
             try:
                 snap = self._runtime.snapshot()
             except Exception:  # a dying runtime must not kill the stream task
                 continue
             now = time.monotonic()
-            if snap is last_snap or self._waiting == 0:
+            if snap is last_snap:
                 continue
             due = now - last_sent >= self._max
             gaze_moved = snap.gaze_px != last_gaze and now - last_sent >= self._min

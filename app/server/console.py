@@ -168,7 +168,7 @@ class Console:
     def _start_api(self) -> None:
         import uvicorn
 
-        from app.server.http_api import create_app
+        from app.server.http_api import create_app, server_config
 
         app = create_app(
             token=self.token,
@@ -183,18 +183,7 @@ class Console:
             console_priority=self.priority.to_json() if self.priority else None,
         )
         self._app = app
-        config = uvicorn.Config(
-            app,
-            host=self.config.host,
-            port=self.config.api_port,
-            log_level="warning",
-            # uvicorn's own handlers would bypass the process's (stderr, --log-file, the
-            # repeat filter that keeps a flood of one traceback out of the log)
-            log_config=None,
-            lifespan="on",
-            ws_ping_interval=None,
-            ws_max_size=64 * 1024,  # what /api/stream accepts; a bigger frame closes it
-        )
+        config = server_config(app, host=self.config.host, port=self.config.api_port)
         self._uvicorn = uvicorn.Server(config)
         t = threading.Thread(target=self._uvicorn.run, name="console-api", daemon=True)
         t.start()

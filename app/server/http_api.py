@@ -46,6 +46,7 @@ from app.server.guard import (
     GuessLimiter,
     RequestGuard,
 )
+from app.server.http_protocol import BoundedHttpToolsProtocol
 from app.server.offline_docs import add_offline_docs
 from app.server.routers import ROUTERS
 
@@ -61,6 +62,35 @@ def _index_html(viser_url: str | None) -> str:
         f"<li>{console}</li><li><a href='/operator'>operator screen</a></li>"
         "<li><a href='/docs'>API docs</a></li></ul></body></html>"
     )
+
+
+def server_config(app: FastAPI, *, host: str, port: int, **overrides: Any):
+    """The ``uvicorn.Config`` the console serves ``app`` with (and the tests that need a
+    real socket, so they see the same server). ``overrides``: more uvicorn settings.
+
+    httptools (:mod:`app.server.http_protocol`, with h11's cap on a request's head) and
+    uvloop: uvicorn's pure-Python parser (h11) and asyncio's loop cost the API thread
+    most of the time it spent on a flood of requests or uploads, time the e-stop and
+    the status polls then waited for (py-spy, issue #12). Forwarded-for
+    headers are not believed (``proxy_headers`` off): nothing proxies the console, and
+    a local process must not pick the client address the token-guess limit counts by.
+    """
+    import uvicorn
+
+    settings: dict[str, Any] = {
+        "log_level": "warning",
+        # uvicorn's own handlers would bypass the process's (stderr, --log-file, the
+        # repeat filter that keeps a flood of one traceback out of the log)
+        "log_config": None,
+        "lifespan": "on",
+        "http": BoundedHttpToolsProtocol,
+        "loop": "uvloop",
+        "proxy_headers": False,
+        "ws_ping_interval": None,
+        "ws_max_size": 64 * 1024,  # what /api/stream accepts; a bigger frame closes it
+        **overrides,
+    }
+    return uvicorn.Config(app, host=host, port=port, **settings)
 
 
 def create_app(

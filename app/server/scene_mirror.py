@@ -105,6 +105,11 @@ class SceneMirror:
         self._force_key = None
         self._body_frames: dict[int, object] = {}
         self._build_static()
+        # the poses last sent, per body of _body_frames (NaN: none yet)
+        self._body_ids = np.fromiter(self._body_frames, dtype=np.intp)
+        self._sent_xpos = np.full((len(self._body_ids), 3), np.nan)
+        self._sent_xquat = np.full((len(self._body_ids), 4), np.nan)
+        self._cam = self._camera_now()
 
     # ---- build ----------------------------------------------------------------------
 
@@ -153,7 +158,7 @@ class SceneMirror:
         self.force = None
         self.frustum = None
         if self._cam_id >= 0:
-            cam = self.camera()
+            cam = self._camera_now()
             self.frustum = sc.add_camera_frustum(
                 "/overlay/camera",
                 fov=math.radians(float(self.model.cam_fovy[self._cam_id])),
@@ -173,6 +178,11 @@ class SceneMirror:
     # ---- per frame ------------------------------------------------------------------
 
     def camera(self) -> PinholeCamera | None:
+        """The camera as of the last mirrored qpos (any thread: built once per frame,
+        never from ``data`` while a frame updates it)."""
+        return self._cam
+
+    def _camera_now(self) -> PinholeCamera | None:
         if self._cam_id < 0:
             return None
         return mujoco_camera(self.model, self.data, self._cam_id, self.camera_size_px)
@@ -189,19 +199,35 @@ class SceneMirror:
             mujoco.mj_camlight(self.model, self.data)
             with self._lock:
                 self._qpos[:] = snap.qpos
-        cam = self.camera()
+            self._cam = self._camera_now()
+        cam = self._cam
         with self._server.atomic():
-            for bid, frame in self._body_frames.items():
-                frame.position = self.data.xpos[bid]
-                frame.wxyz = self.data.xquat[bid]
+            self._update_bodies()
             self._update_overlays(snap, cam)
             self._update_gaze(snap, cam)
+
+    def _update_bodies(self) -> None:
+        """Each body that moved since its pose was last sent. viser would drop an
+        unchanged pose itself, but only after an ``np.allclose`` per pose and setter:
+        that was most of viser's event-loop time in a still scene (py-spy, issue #12).
+        One comparison of all poses, with viser's own tolerance, instead."""
+        xpos, xquat = self.data.xpos[self._body_ids], self.data.xquat[self._body_ids]
+        moved = ~(
+            np.isclose(xpos, self._sent_xpos).all(axis=1)
+            & np.isclose(xquat, self._sent_xquat).all(axis=1)
+        )
+        frames = self._body_frames
+        for i in np.flatnonzero(moved):
+            frame = frames[int(self._body_ids[i])]
+            frame.position = xpos[i]
+            frame.wxyz = xquat[i]
+        self._sent_xpos[moved], self._sent_xquat[moved] = xpos[moved], xquat[moved]
 
     def update_gaze(self, snap: Snapshot) -> None:
         """Only the gaze ray and its hit point (sent the moment a new gaze sample
         arrives, between the full frames)."""
         with self._server.atomic():
-            self._update_gaze(snap, self.camera())
+            self._update_gaze(snap, self._cam)
 
     def _update_gaze(self, snap: Snapshot, cam: PinholeCamera | None) -> None:
         # gaze ray: from the camera through the gaze pixel to the first surface it hits

@@ -19,12 +19,19 @@ async def get_status(state: State, request: Request) -> Response:
     """Latest state: mode, condition, trial, confidence, rendered boundary, force, faults,
     e-stop. ``simulated`` is true whenever any device is simulated. (On the event loop,
     like the e-stop: a supervisor watching status is never queued behind a flood.)"""
+    snap = state.runtime.snapshot()
+    cached = state.status_cache
+    if cached is not None and cached[0] is snap:
+        # the runtime gives the same object until a new snapshot is published (~100 Hz):
+        # polls between two of them get the same bytes, not another encoding
+        return Response(content=cached[1], media_type="application/json")
     # encoded here: the dict is JSON-safe already (finite floats, plain types), and
     # FastAPI's own encoder walked it again for half of each poll's cost (0.9 of 1.7 ms)
-    out = snapshot_to_json(state.runtime.snapshot())
+    out = snapshot_to_json(snap)
     # the console process's CPU priority (app.server.priority): asked, got, why not
     out["console_priority"] = getattr(request.app.state, "console_priority", None)
-    body = json.dumps(out, allow_nan=False)
+    body = json.dumps(out, allow_nan=False).encode()
+    state.status_cache = (snap, body)
     return Response(content=body, media_type="application/json")
 
 
