@@ -131,3 +131,55 @@ def test_a_body_in_the_same_bytes_as_its_head_is_not_counted_as_head(server):
     )
     assert _status_code(_raw_request(port, head + body)) == 200
     assert isinstance(rt.sent[-1], EStop)
+
+
+def test_a_foreign_origin_is_refused_on_the_socket_too(server):
+    """The guard's Origin check behind the served protocol's WebSocket upgrade."""
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    port, _ = server
+    url = f"ws://127.0.0.1:{port}/api/stream"
+    with pytest.raises(InvalidStatus) as info:
+        connect(url, origin="http://evil.example", open_timeout=30)
+    assert info.value.response.status_code == 403
+    with connect(url, origin="http://127.0.0.1:8000", open_timeout=30) as ws:
+        assert '"type": "telemetry"' in ws.recv(timeout=30)
+
+
+@pytest.mark.parametrize("token", [False, True])
+def test_a_refused_upload_whose_sender_goes_on_is_cut_off(server, token):
+    """The 413 (from the announced length) closes the connection: the rest of the body
+    is never read, however long its sender goes on (the server used to read all of it
+    to throw it away)."""
+    port, rt = server
+    auth = AUTH if token else ""
+    head = (
+        f"PUT /api/params HTTP/1.1\r\nHost: x\r\n{auth}Content-Type: application/json\r\n"
+        f"Content-Length: {300 * 2**20}\r\n\r\n"
+    )
+    chunk = b" " * 2**20
+    answer, sent, cut_off = b"", 0, False
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
+        s.sendall(head.encode())
+        s.setblocking(False)
+        t_end = time.monotonic() + 60.0
+        while sent < 200 * 2**20 and time.monotonic() < t_end:  # bounded
+            try:
+                answer += s.recv(65536)
+            except BlockingIOError:
+                pass
+            except ConnectionResetError:
+                cut_off = True
+                break
+            try:
+                sent += s.send(chunk)
+            except BlockingIOError:
+                time.sleep(0.001)
+            except (BrokenPipeError, ConnectionResetError):
+                cut_off = True
+                break
+    assert _status_code(answer) == 413 and b"connection: close" in answer.lower()
+    assert cut_off and sent < 64 * 2**20  # the kernel's buffers' worth, not the body
+    assert rt.sent == []
+    assert _status_code(_raw_request(port, STATUS)) == 200

@@ -48,7 +48,10 @@ supervisor's e-stop by seconds (issue #12):
 
 Body sizes are FastAPI's own limit (``max_body_size``: 64 KiB app-wide, more on the
 routes that need it), which answers 413 from the Content-Length before reading and caps
-a chunked body as it streams in.
+a chunked body as it streams in. Around everything, :class:`CloseUnreadBodies` makes
+any answer given before its request's body was all received close the connection
+(the 413 kept it: the server then read and threw away all of a body whose sender went
+on sending, 200 MB in 0.4-0.7 s of the API thread's time).
 """
 
 from __future__ import annotations
@@ -63,7 +66,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from urllib.parse import urlsplit
 
-from starlette.types import ASGIApp, Receive, Scope, Send
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.server.rate_limit import BucketsByKey, TokenBucket
 
@@ -343,6 +346,38 @@ class RequestGuard:
             return conn
         token = self._token_buckets[role]
         return None if token.take() else token
+
+
+class CloseUnreadBodies:
+    """ASGI wrapper, outermost (around FastAPI's body limit): an answer that starts
+    before its request's body was all received says ``Connection: close``, so the server
+    closes the connection after it instead of reading the rest of the body to throw it
+    away. A refused upload (413 from its announced length, 401, 404, ...) then costs
+    the rest of its bytes nothing, however long its sender goes on."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or not _has_body(dict(scope.get("headers") or ())):
+            await self.app(scope, receive, send)
+            return
+        received_all = False
+
+        async def receive_noting_the_end() -> Message:
+            nonlocal received_all
+            message = await receive()
+            if message["type"] != "http.request" or not message.get("more_body", False):
+                received_all = True
+            return message
+
+        async def send_closing_early(message: Message) -> None:
+            if message["type"] == "http.response.start" and not received_all:
+                headers = [(k, v) for k, v in message.get("headers", ()) if k != b"connection"]
+                message = {**message, "headers": [*headers, (b"connection", b"close")]}
+            await send(message)
+
+        await self.app(scope, receive_noting_the_end, send_closing_early)
 
 
 def _small_body(scope: Scope) -> bool:

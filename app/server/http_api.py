@@ -43,6 +43,7 @@ from app.server.guard import (
     TOKEN_WRITES_PER_S,
     WRITE_BURST,
     WRITES_PER_S,
+    CloseUnreadBodies,
     GuessLimiter,
     RequestGuard,
 )
@@ -74,6 +75,7 @@ def server_config(app: FastAPI, *, host: str, port: int, **overrides: Any):
     the status polls then waited for (py-spy, issue #12). Forwarded-for
     headers are not believed (``proxy_headers`` off): nothing proxies the console, and
     a local process must not pick the client address the token-guess limit counts by.
+    Around ``app``: :class:`~app.server.guard.CloseUnreadBodies`.
     """
     import uvicorn
 
@@ -90,7 +92,7 @@ def server_config(app: FastAPI, *, host: str, port: int, **overrides: Any):
         "ws_max_size": 64 * 1024,  # what /api/stream accepts; a bigger frame closes it
         **overrides,
     }
-    return uvicorn.Config(app, host=host, port=port, **settings)
+    return uvicorn.Config(CloseUnreadBodies(app), host=host, port=port, **settings)
 
 
 def create_app(
