@@ -29,7 +29,8 @@ class FixationFilter:
                  "_t_start", "_t_event", "_t_restless", "_settled", "_t_prev", "_t_last", "_x_prev",
                  "_y_prev", "_have_prev", "_ref_t", "_ref_x", "_ref_y", "_nref", "_ox",
                  "_oy", "_o_ok", "_prev_fix", "_pending", "_prev_pending", "_prev_ev",
-                 "_tentative", "_tent_sx", "_tent_sy", "_confirm_events")  # fmt: skip
+                 "_tentative", "_tent_sx", "_tent_sy", "_confirm_events", "_oring", "_nospeeds",
+                 "_so2")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -41,6 +42,7 @@ class FixationFilter:
         self._confirm_events = cfg.event_confirm_within_s > 0.0 and cfg.decision_delay_samples > 0
         self._ring = [0.0] * self.config.noise_window
         self._dring = [0.0] * self.config.noise_window
+        self._oring = [0.0] * self.config.noise_window
         self._hx = [0.0] * self.config.scatter_baseline
         self._hy = [0.0] * self.config.scatter_baseline
         self._ref_t = [0.0] * SPEED_HISTORY
@@ -52,6 +54,8 @@ class FixationFilter:
         """Forget everything (window, noise estimates, running sums)."""
         self._nspeeds = 0
         self._s2 = self._u.speed_init2
+        self._nospeeds = 0  # ... and of the onset-span speed (rule 2)
+        self._so2 = self._u.speed_init2
         self._ndev = 0
         self._d2 = self._u.scatter_init2
         self._nvalid = 0  # valid samples since reset
@@ -129,11 +133,17 @@ class FixationFilter:
             rt, rx, ry = self._ref_t, self._ref_x, self._ref_y
             j0 = self._nvalid - 2  # ring index of the previous valid sample (nvalid counts i)
             limit = t_s - cfg.speed_span_s
+            limit_onset = t_s - cfg.onset_span_s
             k = j0 % SPEED_HISTORY
+            ko = -1
             for back in range(nref):
                 k = (j0 - back) % SPEED_HISTORY
+                if ko < 0 and rt[k] <= limit_onset:
+                    ko = k
                 if rt[k] <= limit:
                     break
+            if ko < 0:
+                ko = k
             dt = t_s - rt[k]
             if dt > 0.0:
                 has_speed = True
@@ -150,6 +160,20 @@ class FixationFilter:
                 if c <= every or c % every == 0:
                     vals = sorted(ring) if c >= window else sorted(ring[:c])
                     self._s2 = vals[(len(vals) - 1) // 2]
+                dto = t_s - rt[ko]
+                if u.onset_span and dto > 0.0:  # rule 4: fast over the onset span too
+                    ex = x - rx[ko]
+                    ey = y - ry[ko]
+                    speed2_o = (ex * ex + ey * ey) * scale2 / (dto * dto)
+                    so2 = self._so2
+                    event = event or speed2_o > max(u.saccade_k2 * so2, u.saccade_floor2)
+                    oring = self._oring
+                    oring[self._nospeeds % window] = speed2_o
+                    self._nospeeds += 1
+                    c = self._nospeeds
+                    if c <= every or c % every == 0:
+                        vals = sorted(oring) if c >= window else sorted(oring[:c])
+                        self._so2 = vals[(len(vals) - 1) // 2]
             else:
                 event = False  # a repeated timestamp: no speed, joins as it is
         slot = (self._nvalid - 1) % SPEED_HISTORY

@@ -34,6 +34,7 @@ class FixationConfig:
     """
 
     speed_span_s: float = 0.008
+    onset_span_s: float = 0.005
     saccade_speed_k: float = 3.5
     saccade_speed_floor_deg_s: float = 20.0
     saccade_speed_floor_px_s: float = 750.0
@@ -65,7 +66,7 @@ class FixationConfig:
                 raise ValueError(
                     f"FixationConfig.{name} must be a finite number > 0, got {value!r}"
                 )
-        for name in ("settle_calm_s", "settle_time_s", "event_confirm_within_s"):
+        for name in ("settle_calm_s", "settle_time_s", "event_confirm_within_s", "onset_span_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"FixationConfig.{name} must be >= 0, got {value!r}")
@@ -109,7 +110,7 @@ class UnitScales:
 
     __slots__ = ("geometry", "k2", "d2", "cx", "cy", "cmx", "cmy", "saccade_k2",
                  "saccade_floor2", "settle_k2", "settle_ratio2", "onset_k", "onset_k2",
-                 "onset_floor_k", "onset_floor_k2", "speed_init2",
+                 "onset_floor_k", "onset_floor_k2", "speed_init2", "onset_span",
                  "scatter_init2")  # fmt: skip
 
     def __init__(self, config: FixationConfig, geometry: ScreenGeometry | None) -> None:
@@ -140,6 +141,8 @@ class UnitScales:
         self.onset_floor_k = config.onset_k_at_floor
         self.onset_floor_k2 = config.onset_k_at_floor * config.onset_k_at_floor
         self.speed_init2 = speed_init * speed_init
+        # rule 2: a second, shorter span only where it is shorter than the main one
+        self.onset_span = 0.0 < config.onset_span_s < config.speed_span_s
         self.scatter_init2 = scatter_init * scatter_init
 
     def scale2(self, x: float, y: float) -> float:
