@@ -158,8 +158,10 @@ def filter_recording(
     s2 = lower_median_schedule(speed2, u.speed_init2, win, every)
     threshold2 = np.maximum(u.saccade_k2 * s2, u.saccade_floor2)
     fast = speed2 > threshold2
+    # rule 5: at rest below both the noise multiple and a fraction of the threshold
+    calm_s = speed2 <= np.minimum(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
     if u.onset_span:
-        # rule 4: the same test over the shorter onset span, with its own noise estimate
+        # rules 4-5 over the shorter onset span too, with its own noise estimate
         ref_o = np.searchsorted(t, t - cfg.onset_span_s, side="right") - 1
         ref_o = np.maximum(ref_o, np.maximum(seg0, idx - SPEED_HISTORY))[si]
         dto = t[si] - t[ref_o]
@@ -168,9 +170,9 @@ def filter_recording(
         ody = y[si[oi]] - y[ref_o[oi]]
         speed2_o = (odx * odx + ody * ody) * scale2[si[oi]] / (dto[oi] * dto[oi])
         s2_o = lower_median_schedule(speed2_o, u.speed_init2, win, every)
-        fast[oi] |= speed2_o > np.maximum(u.saccade_k2 * s2_o, u.saccade_floor2)
-    # rule 5: at rest below both the noise multiple and a fraction of the threshold
-    calm_s = speed2 <= np.minimum(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
+        threshold2_o = np.maximum(u.saccade_k2 * s2_o, u.saccade_floor2)
+        fast[oi] |= speed2_o > threshold2_o
+        calm_s[oi] &= speed2_o <= np.minimum(u.settle_k2 * s2_o, u.settle_ratio2 * threshold2_o)
     fast_all = np.zeros(n, dtype=bool)
     fast_all[si] = fast
     event = seg_start | fast_all

@@ -127,7 +127,7 @@ class FixationFilter:
         event = True
         has_speed = False
         speed2 = 0.0
-        settle2 = 0.0
+        still = False  # at rest by its speed(s) (rule 5)
         nref = self._nref
         if nref:
             rt, rx, ry = self._ref_t, self._ref_x, self._ref_y
@@ -152,7 +152,7 @@ class FixationFilter:
                 speed2 = (ex * ex + ey * ey) * scale2 / (dt * dt)
                 threshold2 = max(u.saccade_k2 * s2, u.saccade_floor2)
                 event = speed2 > threshold2
-                settle2 = min(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
+                still = speed2 <= min(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
                 ring = self._ring  # record after use: strictly causal
                 ring[self._nspeeds % window] = speed2
                 self._nspeeds += 1
@@ -165,8 +165,11 @@ class FixationFilter:
                     ex = x - rx[ko]
                     ey = y - ry[ko]
                     speed2_o = (ex * ex + ey * ey) * scale2 / (dto * dto)
-                    so2 = self._so2
-                    event = event or speed2_o > max(u.saccade_k2 * so2, u.saccade_floor2)
+                    threshold2_o = max(u.saccade_k2 * self._so2, u.saccade_floor2)
+                    event = event or speed2_o > threshold2_o
+                    still = still and speed2_o <= min(
+                        u.settle_k2 * self._so2, u.settle_ratio2 * threshold2_o
+                    )
                     oring = self._oring
                     oring[self._nospeeds % window] = speed2_o
                     self._nospeeds += 1
@@ -198,7 +201,7 @@ class FixationFilter:
             r2 = k2 * d2 * step2
             revise = (a > 0.0 and a * a > r2) if k >= 0 else (a >= 0.0 or a * a < r2)
         # rule 6: the previous sample's calm settles the window unless this one is restless
-        restless = has_speed and (event or speed2 > settle2)
+        restless = has_speed and (event or not still)
         unconfirmed = self._prev_pending and restless
         if self._pending and not restless:
             self._settled = True
@@ -252,7 +255,7 @@ class FixationFilter:
         n += 1
         self._n = n
         calm_long = False
-        if has_speed and speed2 <= settle2:
+        if has_speed and still:
             calm_long = t_s - self._t_restless >= cfg.settle_calm_s
         else:
             self._t_restless = t_s
