@@ -16,6 +16,8 @@ fixation:                  # app.gaze.fixation; one set for every tracker and ra
                            # that far (x scatter) behind the fixation centroid ...
   onset_k_at_floor: 1.0    # ... or, when the speed floor (not the noise) set the saccade
                            # threshold, only if that far (x scatter) ahead of it
+  onset_move_k: 2.0        # ... and, if its speed spans one sample interval, only if it
+                           # moved faster than this (x speed noise) from its predecessor
   noise_init_speed_deg_s: 10.0   # noise estimates before the first samples (deg/s, px/s)
   noise_init_speed_px_s: 380.0
   noise_init_scatter_deg: 0.1    # (deg, px)

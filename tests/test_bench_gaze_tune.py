@@ -37,6 +37,17 @@ def test_the_worst_rate_decides_among_the_settings_that_keep_the_simulated_floor
     assert gaze_tune.choose(rows, TUNE)[0] == {"name": "even"}
 
 
+def test_a_tie_at_the_worst_rate_goes_to_the_larger_mean():
+    rows = [
+        row("off", {1000: 0.88, 60: 0.86}, OK_SIM),  # first in the grid's order
+        row("on", {1000: 0.89, 60: 0.86 - gaze_tune.TIE / 2}, OK_SIM),  # ties at 60 Hz
+        row("lower", {1000: 0.99, 60: 0.85}, OK_SIM),  # no tie: the worst rate decides
+    ]
+    params, margin = gaze_tune.choose(rows, TUNE)
+    assert params == {"name": "on"}
+    assert margin == pytest.approx(0.86 - gaze_tune.TIE / 2 - gaze_tune.GOAL_REAL)
+
+
 def test_no_setting_keeping_the_floor_is_an_error():
     rows = [row("x", {60: 0.9}, {"remote-60Hz": 0.70, "lab-500Hz": 0.90})]
     with pytest.raises(ValueError, match="simulated floor"):

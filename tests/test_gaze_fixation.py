@@ -90,7 +90,10 @@ def test_settling_keeps_a_slow_drift_after_the_jump_out_of_the_fixation():
     assert first_fix <= n_fix + n_glide + 20  # at rest: settled once the span is past
     assert np.all(lab[first_fix:] == FIXATION)
     # with no settling rule (every non-event sample calm) the glide counts as fixation
-    loose = FixationConfig(settle_time_s=1.0, settle_speed_k=50.0, settle_calm_s=0.0)
+    # (and no onset span: its 5 ms speed's noise alone lifts some glide samples over 750)
+    loose = FixationConfig(
+        settle_time_s=1.0, settle_speed_k=50.0, settle_calm_s=0.0, onset_span_s=0.0
+    )
     lab = label_recording(t, x, y, config=loose)
     assert np.mean(lab[n_fix + 10 : n_fix + n_glide] == FIXATION) >= 0.8  # noise: some events
 
@@ -169,6 +172,10 @@ def test_config_validation():
         FixationConfig(settle_threshold_ratio=0.0)
     with pytest.raises(ValueError, match="event_confirm_within_s"):
         FixationConfig(event_confirm_within_s=-0.001)
+    with pytest.raises(ValueError, match="onset_span_s"):
+        FixationConfig(onset_span_s=-0.001)
+    with pytest.raises(ValueError, match="onset_move_k"):
+        FixationConfig(onset_move_k=math.nan)
 
 
 @pytest.mark.parametrize("rate_hz", [30.0, 60.0, 120.0, 300.0, 500.0, 1000.0, 2000.0])
@@ -373,6 +380,73 @@ def test_a_saccade_at_a_high_rate_is_confirmed_by_its_next_sample():
     assert final[-1] == "fixation" and est[-1].duration_s > 0.1
 
 
+def _onset_index(config):
+    """1000 Hz: a still fixation (0.05 px noise), then the eye accelerating at
+    200,000 px/s^2 from 0.5 s on; the first sample labelled saccade online from then."""
+    rng = np.random.default_rng(4)
+    t = np.arange(700) / 1000.0
+    x = 100 + rng.normal(0, 0.05, t.size) + 0.5 * 2e5 * np.clip(t - 0.5, 0, None) ** 2
+    est = push_all(t, x, np.full(t.size, 100.0), np.ones(t.size, bool), config=config)
+    return next(i for i in range(500, 700) if est[i].label == "saccade")
+
+
+def test_the_onset_span_catches_a_saccade_sooner():
+    # the 8 ms span's speed lags the eye's; over 5 ms it crosses the 750 px/s floor sooner
+    with_span = _onset_index(FixationConfig())
+    without = _onset_index(FixationConfig(onset_span_s=0.0))
+    assert with_span < without
+
+
+@pytest.mark.parametrize("rate_hz", [60.0, 120.0])
+def test_the_onset_span_changes_nothing_where_samples_are_that_far_apart(rate_hz):
+    rng = np.random.default_rng(12)
+    t, x, y, v, _ = fixation_recording(rng, n=3000, rate_hz=rate_hz, noise_px=2.0, dwell=20)
+    on = label_recording(t, x, y, v)
+    off = label_recording(t, x, y, v, config=FixationConfig(onset_span_s=0.0))
+    np.testing.assert_array_equal(on, off)
+    assert np.any(on == SACCADE) and np.any(on == FIXATION)
+
+
+def test_settling_needs_the_onset_span_calm_too():
+    # after a saccade the eye wobbles with an 8 ms period: the 8 ms span sees it still
+    # (its ends are one period apart), the 5 ms span does not (settle_time_s set long)
+    rng = np.random.default_rng(6)
+    t = np.arange(900) / 1000.0
+    x = 100 + rng.normal(0, 0.05, t.size)
+    x[500:] += 300.0
+    wobble = slice(501, 601)
+    x[wobble] += np.sin(2 * np.pi * (t[wobble] - 0.5003) / 0.008)
+    y = np.full(t.size, 100.0)
+    lab = label_recording(t, x, y, config=FixationConfig(settle_time_s=1.0))
+    assert np.all(lab[510:600] == SACCADE)
+    assert np.all(lab[620:] == FIXATION)  # settled once the wobble is over
+    lab = label_recording(t, x, y, config=FixationConfig(settle_time_s=1.0, onset_span_s=0.0))
+    assert np.mean(lab[510:600] == FIXATION) > 0.8
+
+
+def _ahead_then_jump(config, prev_x):
+    """60 Hz, 0.3 px noise: a 0.5 s fixation at x = 100, a sample at ``prev_x``, one at
+    102 (ahead of the centroid by several scatter widths), then a saccade sample at 400;
+    the final label of the sample at 102."""
+    rng = np.random.default_rng(8)
+    f = FixationFilter(config)
+    dt = 1 / 60
+    for i in range(30):
+        f.push(i * dt, 100 + rng.normal(0, 0.3), 100 + rng.normal(0, 0.3), True)
+    f.push(30 * dt, prev_x, 100.0, True)
+    assert f.push(31 * dt, 102.0, 100.0, True).label == "fixation"
+    return f.push(32 * dt, 400.0, 100.0, True).prev_label
+
+
+def test_at_the_floor_an_onset_must_have_moved_from_its_predecessor():
+    # the sample ahead of the centroid got there in the interval before it (2 px in 17 ms:
+    # 120 px/s, above 2 x the speed noise): it is the saccade's onset
+    assert _ahead_then_jump(FixationConfig(), 100.0) == "saccade"
+    # it was already there a sample earlier (no movement): it stays a fixation
+    assert _ahead_then_jump(FixationConfig(), 102.0) == "fixation"
+    assert _ahead_then_jump(FixationConfig(onset_move_k=0.0), 102.0) == "saccade"
+
+
 # ---- online == batch ------------------------------------------------------------------
 
 
@@ -445,16 +519,20 @@ def test_push_and_batch_agree_exactly(geometry):
     st.sampled_from([20.0, 750.0]),
     st.sampled_from([0.5, 0.8, 2.0]),
     st.sampled_from([0.0, 0.004, 0.1]),
+    st.sampled_from([0.0, 0.003, 0.02]),
+    st.sampled_from([0.0, 2.0]),
 )
 def test_push_and_batch_agree_on_arbitrary_input(
-    samples, span, window, calm, onset_k, onset_k_at_floor, floor, ratio, confirm
-):
+    samples, span, window, calm, onset_k, onset_k_at_floor, floor, ratio, confirm, onset_span,
+    move_k,
+):  # fmt: skip
     dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
     t = np.cumsum(dt)
     cfg = FixationConfig(speed_span_s=span, noise_window=window, noise_update_every=3,
                          settle_calm_s=calm, onset_k=onset_k, onset_k_at_floor=onset_k_at_floor,
                          saccade_speed_floor_px_s=floor, settle_threshold_ratio=ratio,
-                         event_confirm_within_s=confirm)  # fmt: skip
+                         event_confirm_within_s=confirm, onset_span_s=onset_span,
+                         onset_move_k=move_k)  # fmt: skip
     est = push_all(t, x, y, v.astype(bool), config=cfg)
     codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))

@@ -10,7 +10,10 @@ session 4 the simulated profiles entered the worst margin against the previous f
 figures, 0.787 and 0.854; that made the simulation, which has no post-saccadic
 oscillation, decide every choice. The floor is now a constraint, as the issue states it.)
 The report recordings of a fold play no part in its choice. The remote-noise condition is
-report-only.
+report-only. Settings whose worst margins tie (to :data:`TIE`) are told apart by their mean
+margin over the five rates (since session 5: before, the grid's first value won a tie,
+which let a rule that acts only at some rates, where the worst rate is not, be chosen off
+by the order of the grid).
 """
 
 from __future__ import annotations
@@ -27,9 +30,12 @@ GRID = {
     "settle_threshold_ratio": (0.7, 0.8, 1.0),
     "onset_k_at_floor": (0.5, 1.0),
     "event_confirm_within_s": (0.0, 0.004),
+    "onset_span_s": (0.0, 0.005),
+    "onset_move_k": (0.0, 2.0),
 }
 GOAL_REAL = 0.80
 FLOOR_SIMULATED = {"remote-60Hz": 0.79, "lab-500Hz": 0.84}
+TIE = 5e-5  # worst margins closer than this tie (kappa rounds to 4 places in the reports)
 
 
 def grid_configs():
@@ -66,15 +72,15 @@ def score_grid(real_by_rate, sim_by_profile, kappa_real, kappa_sim):
 
 def choose(rows, tune_names) -> tuple[dict, float]:
     """The setting with the largest worst margin on ``tune_names`` among those that keep
-    the simulated floor (module docstring)."""
-    best, best_margin = None, -np.inf
+    the simulated floor, a tie going to the larger mean margin (module docstring)."""
+    kept = []  # (worst margin, mean margin, params) of the settings that keep the floor
     for params, real, sim in rows:
         if any(sim[p] < FLOOR_SIMULATED[p] for p in sim):
             continue
         margins = [np.mean([real[r][n] for n in tune_names]) - GOAL_REAL for r in real]
-        m = float(min(margins))
-        if m > best_margin:
-            best, best_margin = params, m
-    if best is None:
+        kept.append((float(min(margins)), float(np.mean(margins)), params))
+    if not kept:
         raise ValueError("no setting of the grid keeps the simulated floor")
-    return best, best_margin
+    top = max(k[0] for k in kept)
+    worst, _, best = max((k for k in kept if k[0] >= top - TIE), key=lambda k: k[1])
+    return best, worst

@@ -237,10 +237,14 @@ def filter_recording(
         s2_all = np.zeros(n)
         s2_all[si] = s2
         noise_set = u.saccade_k2 * s2_all[ks] > u.saccade_floor2  # else the floor did
+        speed2_all = np.zeros(n)
+        speed2_all[si] = speed2
+        # where the floor did and j's speed spans its predecessor alone: j moved too
+        moved = (ref[j] != j - 1) | (speed2_all[j] >= u.onset_move_k2 * s2_all[j])
         revise = np.where(
             noise_set,
             _beyond(a, u.onset_k, u.onset_k2 * d2_used[ks] * st2),
-            _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2),
+            _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2) & moved,
         )
         labels[vi[j[revise]]] = SACCADE
     cnt = (idx - last_ev).astype(float)

@@ -30,7 +30,7 @@ class FixationFilter:
                  "_y_prev", "_have_prev", "_ref_t", "_ref_x", "_ref_y", "_nref", "_ox",
                  "_oy", "_o_ok", "_prev_fix", "_pending", "_prev_pending", "_prev_ev",
                  "_tentative", "_tent_sx", "_tent_sy", "_confirm_events", "_oring", "_nospeeds",
-                 "_so2")  # fmt: skip
+                 "_so2", "_prev_speed2", "_prev_s2", "_prev_adjacent")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -78,6 +78,9 @@ class FixationFilter:
         self._oy = 0.0
         self._o_ok = False  # ... defined (it joined a window that had samples)
         self._prev_fix = False  # the previous valid sample's online label was fixation
+        self._prev_speed2 = 0.0  # ... its squared speed and the noise it met (0: none) ...
+        self._prev_s2 = 0.0
+        self._prev_adjacent = False  # ... measured from the sample just before it
         self._pending = False  # ... it was calm and would settle the window (rule 6) ...
         self._prev_pending = False  # ... and its fixation label rests on that alone
         self._prev_ev = False  # the previous valid sample was fast or started a segment
@@ -128,6 +131,8 @@ class FixationFilter:
         has_speed = False
         speed2 = 0.0
         still = False  # at rest by its speed(s) (rule 5)
+        adjacent = False  # the speed's reference is the previous valid sample
+        s2_met = 0.0
         nref = self._nref
         if nref:
             rt, rx, ry = self._ref_t, self._ref_x, self._ref_y
@@ -144,9 +149,11 @@ class FixationFilter:
                     break
             if ko < 0:
                 ko = k
+            adjacent = k == j0 % SPEED_HISTORY
             dt = t_s - rt[k]
             if dt > 0.0:
                 has_speed = True
+                s2_met = s2
                 ex = x - rx[k]
                 ey = y - ry[k]
                 speed2 = (ex * ex + ey * ey) * scale2 / (dt * dt)
@@ -194,12 +201,15 @@ class FixationFilter:
             dy = y - self._y_prev
             step2 = (dx * dx + dy * dy) * scale2
             a = (self._ox * dx + self._oy * dy) * scale2  # projection * |step| (unit^2)
-            if u.saccade_k2 * s2 > u.saccade_floor2:  # the noise set the threshold
+            at_floor = u.saccade_k2 * s2 <= u.saccade_floor2
+            if not at_floor:  # the noise set the threshold
                 k, k2 = u.onset_k, u.onset_k2
             else:  # the floor did: the eye is caught as it starts
                 k, k2 = u.onset_floor_k, u.onset_floor_k2
             r2 = k2 * d2 * step2
             revise = (a > 0.0 and a * a > r2) if k >= 0 else (a >= 0.0 or a * a < r2)
+            if revise and at_floor and self._prev_adjacent:
+                revise = self._prev_speed2 >= u.onset_move_k2 * self._prev_s2  # j moved too
         # rule 6: the previous sample's calm settles the window unless this one is restless
         restless = has_speed and (event or not still)
         unconfirmed = self._prev_pending and restless
@@ -219,6 +229,9 @@ class FixationFilter:
         self._sx += x
         self._sy += y
         self._have_prev = True
+        self._prev_speed2 = speed2
+        self._prev_s2 = s2_met
+        self._prev_adjacent = adjacent
         self._t_prev = t_s
         self._x_prev = x
         self._y_prev = y

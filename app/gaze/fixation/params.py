@@ -44,6 +44,7 @@ class FixationConfig:
     settle_time_s: float = 0.02
     onset_k: float = -0.5
     onset_k_at_floor: float = 1.0
+    onset_move_k: float = 2.0
     noise_init_speed_deg_s: float = 10.0
     noise_init_speed_px_s: float = 380.0
     noise_init_scatter_deg: float = 0.1
@@ -66,7 +67,8 @@ class FixationConfig:
                 raise ValueError(
                     f"FixationConfig.{name} must be a finite number > 0, got {value!r}"
                 )
-        for name in ("settle_calm_s", "settle_time_s", "event_confirm_within_s", "onset_span_s"):
+        for name in ("settle_calm_s", "settle_time_s", "event_confirm_within_s", "onset_span_s",
+                     "onset_move_k"):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"FixationConfig.{name} must be >= 0, got {value!r}")
@@ -110,7 +112,7 @@ class UnitScales:
 
     __slots__ = ("geometry", "k2", "d2", "cx", "cy", "cmx", "cmy", "saccade_k2",
                  "saccade_floor2", "settle_k2", "settle_ratio2", "onset_k", "onset_k2",
-                 "onset_floor_k", "onset_floor_k2", "speed_init2", "onset_span",
+                 "onset_floor_k", "onset_floor_k2", "onset_move_k2", "speed_init2", "onset_span",
                  "scatter_init2")  # fmt: skip
 
     def __init__(self, config: FixationConfig, geometry: ScreenGeometry | None) -> None:
@@ -140,6 +142,7 @@ class UnitScales:
         self.onset_k2 = config.onset_k * config.onset_k
         self.onset_floor_k = config.onset_k_at_floor
         self.onset_floor_k2 = config.onset_k_at_floor * config.onset_k_at_floor
+        self.onset_move_k2 = config.onset_move_k * config.onset_move_k
         self.speed_init2 = speed_init * speed_init
         # rule 2: a second, shorter span only where it is shorter than the main one
         self.onset_span = 0.0 < config.onset_span_s < config.speed_span_s
