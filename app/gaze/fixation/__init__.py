@@ -13,76 +13,87 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    fixation; shorter dropouts are bridged.
 2. **Speed** ``v_i``: the distance from the reference sample ``r`` divided by
    ``t_i - t_r``, where ``r`` is the latest earlier valid sample of the segment with
-   ``t_r <= t_i - speed_span_s`` (8 ms), or the oldest one kept (the segment's first,
-   at most :data:`SPEED_HISTORY` samples back) when none is that old. At rates below
-   ``1 / speed_span_s`` (125 Hz) that is the previous sample; above it the speed is
-   measured over about 8 ms whatever the rate, so sample noise does not grow with the
-   rate. A sample with ``t_r == t_i`` (a repeated timestamp) has no speed.
-3. **Noise estimates**, robust and online, so one parameter set fits every tracker:
-   ``s``, the lower median of the last ``noise_window`` squared speeds, and the *scatter*
-   ``q``, the lower median of the squared distances of each sample from the mean of the
-   ``scatter_baseline`` valid samples before it. Each is recomputed after each of its
-   first ``noise_update_every`` records and then after every ``noise_update_every``-th
-   (a saccade's few large values do not move it; it follows a change of noise within
-   about ``noise_window`` samples); before any record it is ``noise_init_*``. The value
-   used for sample ``i`` is the one in force before ``i``'s own record.
+   ``t_r <= t_i - speed_span_s`` (8 ms), or the oldest one kept (the segment's first, at most
+   :data:`SPEED_HISTORY` samples back) when none is that old. At rates below ``1 /
+   speed_span_s`` (125 Hz) that is the previous sample; above it the speed is measured
+   over about 8 ms whatever the rate, so sample noise does not grow with the rate. A
+   sample with ``t_r == t_i`` (a repeated timestamp) has no speed. The *onset speed*
+   ``w_i`` is the same with the shorter ``onset_span_s`` (5 ms; 0 turns it off): an
+   average over 8 ms rises only as the eye has moved for a while, so at high rates it
+   catches a saccade's start about 3 ms late and averages a post-saccadic wobble away;
+   over 5 ms both show sooner. Below 200 Hz both spans reach the previous sample and the
+   onset speed changes nothing.
+3. **Noise estimates**, robust and online, so one parameter set fits every tracker: ``s``,
+   the lower median of the last ``noise_window`` squared speeds, and the *scatter* ``q``,
+   the lower median of the squared distances of each sample from the mean of the
+   ``scatter_baseline`` valid samples before it; the onset speed has its own ``s_w``. Each
+   is recomputed after each of its first ``noise_update_every`` records and then after
+   every ``noise_update_every``-th (a saccade's few large values do not move it; it
+   follows a change of noise within about ``noise_window`` samples); before any record it
+   is ``noise_init_*``. The value used for sample ``i`` is the one in force before ``i``'s
+   own record.
 4. **Events.** Sample ``i`` is *fast* when ``v_i > T_i = max(saccade_speed_k * s,
-   saccade_speed_floor)`` (3.5 x the noise, at least 20 deg/s). It is an *event* (the eye
-   moves: a saccade, or the start of a segment) when it starts a segment or is fast, with
-   one exception that the decision delay (rule 6) allows: a fast sample that follows a
-   window sample less than ``event_confirm_within_s`` (4 ms) earlier is only *tentative*,
-   and it is *refuted* (no event: a window sample that is not calm, rule 5) when the next
-   valid sample, also less than 4 ms later, is neither fast nor a segment's start. When
-   samples come that close, successive speeds share most of their 8 ms span, so a real
-   saccade is fast on consecutive samples and one fast sample alone was noise or a
-   tracker glitch; at 250 Hz and below nothing changes. An event is labelled
-   ``saccade``. The *window* is the run of non-event samples after the latest event; its
-   centroid is the fixation estimate.
+   saccade_speed_floor)`` (3.5 x the noise, at least 20 deg/s), or its onset speed is by
+   the same test against its own noise (``w_i > max(saccade_speed_k * s_w,
+   saccade_speed_floor)``). It is an *event* (the eye moves: a saccade, or the start of a
+   segment) when it starts a segment or is fast, with one exception that the decision
+   delay (rule 6) allows: a fast sample that follows a window sample less than
+   ``event_confirm_within_s`` (4 ms) earlier is only *tentative*, and it is *refuted* (no
+   event: a window sample that is not calm, rule 5) when the next valid sample, also less
+   than 4 ms later, is neither fast nor a segment's start. When samples come that close,
+   successive speeds share most of their 8 ms span, so a real saccade is fast on
+   consecutive samples and one fast sample alone was noise or a tracker glitch; at 250 Hz
+   and below nothing changes. An event is labelled ``saccade``. The *window* is the run of
+   non-event samples after the latest event; its centroid is the fixation estimate.
 5. **Settling.** After an event the eye wobbles (post-saccadic oscillation, PSO) before it
-   rests; those samples are slow enough to join the window but are not yet a fixation.
-   A sample is *calm* when ``v <= min(settle_speed_k * s, settle_threshold_ratio * T)``:
-   as still as the tracker's noise allows (6 x the noise) and clearly below the saccade
+   rests; those samples are slow enough to join the window but are not yet a fixation. A
+   sample is *calm* when ``v <= min(settle_speed_k * s, settle_threshold_ratio * T)``: as
+   still as the tracker's noise allows (6 x the noise) and clearly below the saccade
    threshold (0.8 x ``T``: a hysteresis, so that the wobble, which hovers just under
-   ``T``, is not taken for rest; on a quiet tracker 6 x the noise alone lies above the
-   20 deg/s floor). The window is *settled* once one of its samples was calm with no
-   sample that was not (nor an event) in the ``settle_calm_s`` (1 ms) before it, or once
+   ``T``, is not taken for rest; on a quiet tracker 6 x the noise alone lies above the 20
+   deg/s floor), and its onset speed is calm by the same test against its own noise and
+   threshold. The window is *settled* once one of its samples was calm with no sample that
+   was not (nor an event) in the ``settle_calm_s`` (1 ms) before it, or once
    ``settle_time_s`` (20 ms) passed since the latest event. A window sample is
    ``fixation`` if its window is settled, ``saccade`` otherwise. This is the *online*
    label, final the moment the sample arrives; a lost sample is ``lost`` (estimate NaN)
-   and leaves the state untouched. With
-   the decision delay (rule 6), a calm sample settles the window only once the next
-   valid sample confirms it.
+   and leaves the state untouched. With the decision delay (rule 6), a calm sample settles
+   the window only once the next valid sample confirms it.
 6. **Decision delay** (``decision_delay_samples`` = 1, the default; 0 turns it off). A
-   saccade's first sample is often still close when it arrives (the eye has only begun
-   to move) and joins the window; only the next sample is fast. So the *final* label of
-   valid sample ``j`` waits for the next valid sample ``k``: if ``j`` was labelled
-   fixation, had window samples before it, and ``k`` is an event by its speed (rule 4),
-   and ``j``'s offset from the centroid of the window before it, projected on the
-   saccade's direction ``p_k - p_j``, exceeds ``onset_k * q`` (``q`` as used for ``k``),
-   ``j``'s final label is ``saccade``; otherwise it is its online label. Which factor
-   applies depends on what set ``k``'s saccade threshold (rule 4). Where the noise did
-   (``saccade_speed_k * s`` above the floor: a noisy tracker), the eye has covered
-   several noise widths before its speed is caught, so ``j`` was most likely moving
-   already: ``onset_k`` = -0.5, an onset unless it lies clearly *behind* the centroid.
-   Where the floor did (a quiet tracker), the speed is caught as the eye starts, so ``j``
-   is an onset only if it is already measurably *ahead*: ``onset_k_at_floor`` = 1 (one
-   scatter width). *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
+   saccade's first sample is often still close when it arrives (the eye has only begun to
+   move) and joins the window; only the next sample is fast. So the *final* label of valid
+   sample ``j`` waits for the next valid sample ``k``: if ``j`` was labelled fixation, had
+   window samples before it, and ``k`` is an event by its speed (rule 4), and ``j``'s
+   offset from the centroid of the window before it, projected on the saccade's direction
+   ``p_k - p_j``, exceeds ``onset_k * q`` (``q`` as used for ``k``), ``j``'s final label
+   is ``saccade``; otherwise it is its online label. Which factor applies depends on what
+   set ``k``'s saccade threshold (rule 4). Where the noise did (``saccade_speed_k * s``
+   above the floor: a noisy tracker), the eye has covered several noise widths before its
+   speed is caught, so ``j`` was most likely moving already: ``onset_k`` = -0.5, an onset
+   unless it lies clearly *behind* the centroid. Where the floor did (a quiet tracker),
+   the speed is caught as the eye starts, so ``j`` is an onset only if it is already
+   measurably *ahead*: ``onset_k_at_floor`` = 1 (one scatter width), and, where ``j``'s
+   own speed spans just the interval before it (its reference is the previous valid
+   sample: 125 Hz and below), only if it also *moved* then: ``v_j >= onset_move_k * s`` (2
+   x the speed noise, ``s`` as used for ``j``; 0 turns it off). A sample that lies ahead
+   of the centroid but got there earlier (a drift, or the noise of the sample before) is
+   no onset; at 60 Hz one interval is 17 ms, long enough for a saccade's start to show in
+   it. At higher rates ``v_j`` shares most of its span with ``k``'s and tells nothing
+   more. *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
    calm test while its window was not yet settled is a fixation online, but if ``k`` is
-   *restless* (it has a speed and is not calm, rule 5)
-   the wobble went on: ``j``'s final label is ``saccade`` (unless ``settle_time_s`` had
-   passed) and ``j`` does not settle the window; otherwise it does. At 60 Hz a sample in
-   the wobble right after a saccade can look as still as a fixation one; its successor
-   tells them apart. Lost samples' labels are final at once. Latency added: one valid
-   sample period
-   (17 ms at 60 Hz, 1 ms at 1000 Hz), up to ``max_gap_s`` while samples are lost.
-   ``push()`` still returns the undelayed estimate for the new sample (the runtime's
-   fixation point does not wait) and carries the final label of the previous valid
-   sample in ``prev_label`` / ``prev_t_s``. A tentative event (rule 4) is ``saccade``
-   online, with the window's centroid including it as its estimate; the next valid
-   sample confirms it or refutes it (then its final label is the window's), and the
-   onset test above treats it as an event (``j``'s label is final before ``k``'s status
-   is). Rule 4's confirmation needs the decision delay: with ``decision_delay_samples``
-   0 every fast sample is an event at once.
+   *restless* (it has a speed and is not calm, rule 5) the wobble went on: ``j``'s final
+   label is ``saccade`` (unless ``settle_time_s`` had passed) and ``j`` does not settle
+   the window; otherwise it does. At 60 Hz a sample in the wobble right after a saccade
+   can look as still as a fixation one; its successor tells them apart. Lost samples'
+   labels are final at once. Latency added: one valid sample period (17 ms at 60 Hz, 1 ms
+   at 1000 Hz), up to ``max_gap_s`` while samples are lost. ``push()`` still returns the
+   undelayed estimate for the new sample (the runtime's fixation point does not wait) and
+   carries the final label of the previous valid sample in ``prev_label`` / ``prev_t_s``.
+   A tentative event (rule 4) is ``saccade`` online, with the window's centroid including
+   it as its estimate; the next valid sample confirms it or refutes it (then its final
+   label is the window's), and the onset test above treats it as an event (``j``'s label
+   is final before ``k``'s status is). Rule 4's confirmation needs the decision delay:
+   with ``decision_delay_samples`` 0 every fast sample is an event at once.
 
 Why these parameters: every threshold is a physical quantity (deg/s, s) or a multiple of
 a noise level the filter measures itself; the sample counts (``noise_window``,

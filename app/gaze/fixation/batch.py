@@ -63,8 +63,9 @@ def lower_median_schedule(values: np.ndarray, init2: float, window: int, every: 
         out_big = np.empty(big.size)
         chunk = max(1, (1 << 20) // window)  # bounded copies (~8 MB), whatever the length
         for a in range(0, big.size, chunk):
-            rows = view[big[a : a + chunk] - window]
-            out_big[a : a + chunk] = np.partition(rows, k, axis=1)[:, k]
+            rows = view[big[a : a + chunk] - window]  # a copy: partitioned in place
+            rows.partition(k, axis=1)
+            out_big[a : a + chunk] = rows[:, k]
         medians[~small] = out_big
     # record k (0-based) sees the latest update with count <= k: count k itself while
     # k <= every, else the last multiple of every (index arithmetic over ``counts``)
