@@ -14,7 +14,7 @@ fixation:                  # app.gaze.fixation; one set for every tracker and ra
   settle_time_s: 0.02      # ... or anyway this long (s) after the saccade
   onset_k: -0.5            # decision delay: the sample before a saccade is its onset unless
                            # that far (x scatter) behind the fixation centroid ...
-  onset_k_at_floor: 1.0    # ... or, when the speed floor (not the noise) set the saccade
+  onset_k_at_floor: 0.5    # ... or, when the speed floor (not the noise) set the saccade
                            # threshold, only if that far (x scatter) ahead of it
   onset_move_k: 2.0        # ... and, if its speed spans one sample interval, only if it
                            # moved faster than this (x speed noise) from its predecessor

@@ -258,7 +258,7 @@ def test_decision_delay_revises_the_saccade_onset():
 def test_onset_needs_a_lead_only_when_the_floor_set_the_threshold():
     # a sample right at the centroid before a saccade: with this quiet tracker the floor
     # (750 px/s) sets the saccade threshold, so the eye is caught as it starts and the
-    # sample, not ahead of the fixation, stays a fixation (onset_k_at_floor: 1 x scatter)
+    # sample, not ahead of the fixation, stays a fixation (onset_k_at_floor: 0.5 x scatter)
     _, jump = _fixation_then(FixationFilter(), (100.0, 100.0))
     assert jump.prev_label == "fixation"
     # where the noise sets it (floor lowered below 3.5 x the speed noise), detection comes

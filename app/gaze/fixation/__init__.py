@@ -72,7 +72,7 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    speed is caught, so ``j`` was most likely moving already: ``onset_k`` = -0.5, an onset
    unless it lies clearly *behind* the centroid. Where the floor did (a quiet tracker),
    the speed is caught as the eye starts, so ``j`` is an onset only if it is already
-   measurably *ahead*: ``onset_k_at_floor`` = 1 (one scatter width), and, where ``j``'s
+   measurably *ahead*: ``onset_k_at_floor`` = 0.5 (half a scatter width), and, where ``j``'s
    own speed spans just the interval before it (its reference is the previous valid
    sample: 125 Hz and below), only if it also *moved* then: ``v_j >= onset_move_k * s`` (2
    x the speed noise, ``s`` as used for ``j``; 0 turns it off). A sample that lies ahead

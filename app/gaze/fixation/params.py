@@ -43,7 +43,7 @@ class FixationConfig:
     settle_calm_s: float = 0.001
     settle_time_s: float = 0.02
     onset_k: float = -0.5
-    onset_k_at_floor: float = 1.0
+    onset_k_at_floor: float = 0.5
     onset_move_k: float = 2.0
     noise_init_speed_deg_s: float = 10.0
     noise_init_speed_px_s: float = 380.0
