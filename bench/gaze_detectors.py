@@ -57,6 +57,31 @@ one-parameter changes at 60 Hz (held-out 60 Hz within 0.787-0.793). The remote-n
 condition's disagreements are mostly PSO samples (1,103 of 1,658 at 120 Hz on S4-S6), at
 60 Hz mostly within one sample of the expert's fixation edges (466 of 535).
 
+Session 5 added three rules (:mod:`app.gaze.fixation`): an *onset span* (``onset_span_s``
+5 ms) whose speed, against its own running-median noise, also marks an event (rule 4) and
+must also be calm for rest (rule 5), so that at >= 300 Hz a saccade's start is caught
+sooner and the wobble after it is not averaged away by the 8 ms span; and, where the
+speed floor set the threshold and a sample's speed spans one sample interval (<= 125 Hz),
+the onset test of rule 6 also needs the sample to have *moved* from its predecessor
+(``onset_move_k`` 2 x the speed noise). Each was designed on fold A's tuning recordings
+(S1-S2; the 1000 Hz disagreements there were sorted into late saccade onsets, PSO called
+fixation, split fixations and fixation edges before any change) and the simulated tuning
+seeds; the held-out S4-S6 scores were looked at after each rule was written, to check
+that it did not lose there, and did not change the rule. The grid of :mod:`gaze_tune`
+(now with ``onset_span_s`` and ``onset_move_k`` and a tie at the worst rate going to the
+larger mean margin) then chose on fold A: ``onset_k_at_floor`` 0.5 (was 1.0),
+``event_confirm_within_s`` 4 ms (now the grid's choice, no longer a judgement against a
+tie), ``onset_span_s`` 5 ms and ``onset_move_k`` 2, the other values unchanged. The
+onset span's value sits on a plateau on S1-S2 (4.5-5.5 ms: the same kappa within 0.0006
+at 500-1000 Hz). Tried in session 5 and not kept (S1-S2): an onset-span event only when
+the 8 ms speed is not calm as well (fewer split fixations, +0.003 at 300 Hz, but -0.002
+at 1000 Hz and -0.002 at 120 Hz with remote noise); a tentative event that does not
+revise its predecessor's onset (-0.007 at 1000 Hz, -0.02 on the simulated lab-500Hz
+seeds); the moved test on a noisy tracker too (-0.06 to -0.09 on the simulated
+remote-60Hz seeds) or at every rate (-0.001 to -0.004 at 300-500 Hz, -0.004 to -0.007
+on the simulated lab-500Hz seeds); the onset span's own
+``saccade_speed_k`` 4.5 or floor 30 deg/s (lower at 1000 Hz).
+
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
 (~0.03 deg RMS), with drift, microsaccades (part of the fixation in this truth),
