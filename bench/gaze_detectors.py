@@ -79,7 +79,9 @@ at 1000 Hz and -0.002 at 120 Hz with remote noise); a tentative event that does 
 revise its predecessor's onset (-0.007 at 1000 Hz, -0.02 on the simulated lab-500Hz
 seeds); the moved test on a noisy tracker too (-0.06 to -0.09 on the simulated
 remote-60Hz seeds) or at every rate (-0.001 to -0.004 at 300-500 Hz, -0.004 to -0.007
-on the simulated lab-500Hz seeds); the onset span's own
+on the simulated lab-500Hz seeds); at >= 300 Hz the onset test also needing the
+sample's own 5 ms speed above 1-3 x its noise (no gain at any rate, -0.002 to -0.015 on
+the simulated lab-500Hz seeds); the onset span's own
 ``saccade_speed_k`` 4.5 or floor 30 deg/s (lower at 1000 Hz).
 
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
