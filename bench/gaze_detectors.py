@@ -81,7 +81,9 @@ seeds); the moved test on a noisy tracker too (-0.06 to -0.09 on the simulated
 remote-60Hz seeds) or at every rate (-0.001 to -0.004 at 300-500 Hz, -0.004 to -0.007
 on the simulated lab-500Hz seeds); at >= 300 Hz the onset test also needing the
 sample's own 5 ms speed above 1-3 x its noise (no gain at any rate, -0.002 to -0.015 on
-the simulated lab-500Hz seeds); the onset span's own
+the simulated lab-500Hz seeds); ``settle_calm_s`` 1.2-1.8 ms (+0.002 at 1000 Hz,
+its kappa without PSO -0.003; not adopted: the grid with it did not finish) or 2-3 ms
+(the simulated lab-500Hz tuning seeds below their floor); the onset span's own
 ``saccade_speed_k`` 4.5 or floor 30 deg/s (lower at 1000 Hz).
 
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
