@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 
 import pytest
 
@@ -115,8 +116,12 @@ CHROMIUM_ARGS = (
     "--enable-unsafe-swiftshader",
     "--use-gl=swiftshader",
 )
-# the only addresses a page may reach: the console on loopback, and inline data
-LOOPBACK_URL_PREFIXES = ("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:")
+# Every address but the console on loopback and inline data. A regular expression, not
+# a Python predicate: Playwright then matches in the browser's driver and only a request
+# that matches waits for this process. A predicate routes every request through the test
+# process's sync API, which answers only while the test calls Playwright: a request sent
+# just after a click then waited for the test's next call (15-60 s in a status wait).
+EXTERNAL_URL = re.compile(r"^(?!(?:https?|wss?)://127\.0\.0\.1(?:[:/]|$)|data:|blob:)")
 
 
 @pytest.fixture(scope="session")
@@ -196,15 +201,11 @@ def offline_page(browser):
         # timing, so the limit only bounds a test that would hang
         page.set_default_timeout(180_000)
 
-        def route(r):
-            url = r.request.url
-            if url.startswith(LOOPBACK_URL_PREFIXES):
-                r.continue_()
-            else:
-                external.append(url)
-                r.abort()
+        def refuse(r):
+            external.append(r.request.url)
+            r.abort()
 
-        page.route("**/*", route)
+        page.route(EXTERNAL_URL, refuse)
         return page
 
     yield open_page

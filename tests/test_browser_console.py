@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from playwright.sync_api import Error as PlaywrightError
 
+from app.runtime.api import StartTrial
 from app.server.offline_docs import swagger_assets_dir
 from app.system.runtime import build_console
 
@@ -55,7 +56,7 @@ def api(console, method, path, **kw):
 def put_params(console, **changes):
     r = api(console, "PUT", "/api/params", json=changes, headers=AUTH)
     assert r.status_code == 200, r.text
-    t_end = time.monotonic() + 3
+    t_end = time.monotonic() + STATE_TIMEOUT_S
     while time.monotonic() < t_end:
         p = api(console, "GET", "/api/params").json()
         if all(p[k] == v for k, v in changes.items()):
@@ -136,12 +137,55 @@ def set_operator(console, kind: str) -> None:
     wait_status(console, lambda s: s["operator"] == kind)
 
 
+def screenshot_when(page, pred, what: str, timeout_s: float = 2 * STATE_TIMEOUT_S) -> bytes:
+    """The first screenshot (one every 0.3 s) for which ``pred(shot)`` holds: a browser
+    with software WebGL on busy cores draws a change late, so a fixed wait would be a
+    timing check."""
+    t_end = time.monotonic() + timeout_s
+    while True:
+        shot = page.screenshot()
+        if pred(shot):
+            return shot
+        assert time.monotonic() < t_end, f"the view never {what} in {timeout_s} s"
+        page.wait_for_timeout(300)
+
+
+def settled_view(page, after: bytes) -> tuple[bytes, bytes]:
+    """Two screenshots in a row, once the view has changed from ``after`` and stopped
+    moving (under 0.5 % of the scene's pixels differ between them)."""
+    screenshot_when(page, lambda shot: changed_fraction(after, shot) > 0.01, "changed")
+    last = [page.screenshot()]
+
+    def still(shot: bytes) -> bool:
+        if changed_fraction(last[0], shot) < 0.005:
+            return True
+        last[0] = shot
+        return False
+
+    now = screenshot_when(page, still, "settled")
+    return last[0], now
+
+
 def test_supervisor_console_offline_cone_slider_estop(console, offline_page, screenshot_dir):
-    # the simulated eye finds a target first; then a person operates, so the simulated
-    # hand and eye hold still and only the cone changes the view
-    wait_status(console, lambda s: s["target_world_m"] is not None)
-    set_operator(console, "person")
+    # A fresh trial starts the hand above the scene, where a cone may engage as soon as
+    # the simulated eye picks the target (the engagement rule never grows a cone around a
+    # hand inside it: a hand left below the target by the trial before would see none).
+    # Once it is engaged a person operates, so the hand and the eye hold still and only
+    # the cone changes the view.
+    set_operator(console, "simulated")
     put_params(console, mode="boundary", intent_adjusted=False, height_m=0.1, wall_angle_deg=45.0)
+    before = status(console)["trial_number"]
+    console.runtime.submit(StartTrial(who="test", seed=2000 + before))
+    wait_status(
+        console,
+        lambda s: (
+            s["trial_number"] > before
+            and s["target_world_m"] is not None
+            and s["boundary_rendered"]["height_m"] > 0.05
+        ),
+    )
+    set_operator(console, "person")
+    wait_status(console, lambda s: s["boundary_rendered"]["height_m"] >= 0.1 - 1e-9)
     external: list[str] = []
     page = offline_page(external)
     page.goto(console.viser_url)
@@ -150,20 +194,19 @@ def test_supervisor_console_offline_cone_slider_estop(console, offline_page, scr
     assert external == [], f"the console fetched from the network: {external}"
 
     # the scene shows the cone: it tints the view orange where it is, and stops when off
-    wait_status(console, lambda s: s["boundary_rendered"]["height_m"] > 0.05)
+    before_look = page.screenshot()
     look_at_target(console)
-    page.wait_for_timeout(2500)
-    with_cone = page.screenshot()
+    with_cone, again_with_cone = settled_view(page, before_look)
     (screenshot_dir / "browser_cone.png").write_bytes(with_cone)
-    again_with_cone = page.screenshot()
     put_params(console, mode="none")
-    page.wait_for_timeout(1500)
-    without_cone = page.screenshot()
+    without_cone = screenshot_when(
+        page, lambda shot: changed_fraction(with_cone, shot) > 0.03, "lost the cone"
+    )
     # the cone covers a clear part of the view; what else moves meanwhile is far less
     noise = changed_fraction(with_cone, again_with_cone)
     cone = changed_fraction(with_cone, without_cone)
     print(f"cone changes {100 * cone:.1f} % of the view, motion alone {100 * noise:.1f} %")
-    assert cone > 0.03 and cone > 3 * noise
+    assert cone > 3 * noise
     put_params(console, mode="boundary", bottom_radius_m=0.03)
 
     # observer until the token is entered
@@ -198,10 +241,10 @@ def test_supervisor_console_offline_cone_slider_estop(console, offline_page, scr
     # (timing is reported, not asserted: on 2 shared cores with software WebGL a key
     # press alone can take a second; bench/console_latency.py measures it)
     while api(console, "GET", "/api/params").json()["bottom_radius_m"] != 0.07:
-        assert time.monotonic() - t0 < 20.0, "the slider did not reach /api/params"
+        assert time.monotonic() - t0 < STATE_TIMEOUT_S, "the slider did not reach /api/params"
         time.sleep(0.005)
     print(f"slider -> /api/params: {1000 * (time.monotonic() - t0):.0f} ms (under load)")
-    sampler.join(timeout=20.0)
+    sampler.join(timeout=STATE_TIMEOUT_S)
     sampling.clear()
     assert not sampler.is_alive(), "the rendered S never reached the set S"
     # the rendered S ramps from 3 to 7 cm at the 5 cm/s rate limit (runtime time), never
@@ -303,6 +346,25 @@ def test_operator_screen_mouse_is_gaze(console, offline_page, screenshot_dir):
     page.get_by_text("Take control").wait_for()
     assert external == []
     assert page.evaluate("window.__gg.errors") == []
+    page.context.close()
+
+
+def test_offline_page_refuses_only_what_is_not_loopback(console, offline_page):
+    # what every browser test's "fetched from the network" check stands on
+    external: list[str] = []
+    page = offline_page(external)
+    page.goto(f"{console.api_url}/api/params")
+    outcome = page.evaluate(
+        """async (urls) => Promise.all(urls.map((u) => fetch(u).then(
+            (r) => r.status, () => "refused")))""",
+        [
+            f"{console.api_url}/api/status",
+            "http://example.invalid/x.js",
+            "http://127.0.0.1.example.invalid/y",
+        ],
+    )
+    assert outcome == [200, "refused", "refused"]
+    assert external == ["http://example.invalid/x.js", "http://127.0.0.1.example.invalid/y"]
     page.context.close()
 
 

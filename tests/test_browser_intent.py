@@ -67,7 +67,7 @@ def test_collection_page_records_mouse_gaze_and_presses(
         x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
         page.mouse.move(x - 150, y - 80)
         page.mouse.move(x, y, steps=8)  # a saccade to the number, then a fixation
-        page.wait_for_timeout(2300)
+        page.wait_for_timeout(3000)  # 2 s of fixation before each press, with margin
         if k == 0:
             page.screenshot(path=str(screenshot_dir / "collect_looking.png"))
         page.keyboard.press("Space")

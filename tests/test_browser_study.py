@@ -132,8 +132,13 @@ def test_operator_page_role_state_and_twenty_handovers(console, offline_page, sc
     take = page.locator("#take")
     take.wait_for(state="visible")
     box = page.locator("#view").bounding_box()
+    label = {"person": "Hand back to the simulated operator", "simulated": "Take control"}
     for i in range(20):
         want = "person" if i % 2 == 0 else "simulated"
+        shown = "simulated" if want == "person" else "person"
+        # the button acts on the operator the page last saw, as a person's click does:
+        # click once the page shows the last hand-over (its telemetry lags under load)
+        take.filter(has_text=label[shown]).wait_for()
         take.click()
         wait_status(console, lambda s, w=want: s["operator"] == w)
         # the button gave up the focus: space works the gripper, never the button
