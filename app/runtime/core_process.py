@@ -236,7 +236,9 @@ def core_main(
         sink = None
         if rec_q is not None:
             sink = BatchingSink(
-                queue_sender(rec_q), flush_interval_s=cfg.recording.flush_interval_s
+                queue_sender(rec_q),
+                flush_interval_s=cfg.recording.flush_interval_s,
+                max_held_batches=cfg.recording.queue_max_batches,
             )
         core = core_factory(devices, runtime_config=cfg, params=params, recorder=sink)
         clock = device_clock(devices)

@@ -385,7 +385,9 @@ class ThreadRecorder:
         self.root = Path(root)
         self._q: queue.Queue = queue.Queue(maxsize=max_batches)
         send = blocking_sender(self._q) if lossless else queue_sender(self._q)
-        self.sink = BatchingSink(send, flush_interval_s=flush_interval_s)
+        self.sink = BatchingSink(
+            send, flush_interval_s=flush_interval_s, max_held_batches=max_batches
+        )
         self.writer = RecordingWriter(
             root,
             study=study,

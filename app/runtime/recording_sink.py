@@ -23,7 +23,12 @@ class BatchingSink:
 
     Row batches are dropped (and counted) when the writer is behind; control messages
     (trial start/close, events) are never dropped: they wait, in order, in a small
-    backlog that is retried on every poll, and row batches are not sent past them.
+    backlog that is retried on every poll, and row batches are not sent past them. At
+    most ``max_held_batches`` row batches wait behind a control message (the queue's own
+    size: the same lag the queue allows without one); a later one is dropped as a full
+    queue drops it. Without that bound a stalled writer made the core hold every row
+    behind one waiting event: 65 MB in 90 s of a stopped recorder, kept by the allocator
+    afterwards.
 
     Every row handed on gets a sequence number per stream (``("rows", stream, rows,
     first_seq)``; a dropped batch's numbers are used up too), and trial start and close
@@ -31,9 +36,19 @@ class BatchingSink:
     alone (:mod:`app.runtime.recording_loss`), whatever this side counted.
     """
 
-    def __init__(self, send: Callable[[tuple], bool], *, flush_interval_s: float = 0.05):
+    def __init__(
+        self,
+        send: Callable[[tuple], bool],
+        *,
+        flush_interval_s: float = 0.05,
+        max_held_batches: int = 256,
+    ):
+        if max_held_batches < 1:
+            raise ValueError(f"max_held_batches must be >= 1, got {max_held_batches}")
         self._send = send
         self._interval = flush_interval_s
+        self._max_held = max_held_batches
+        self._held = 0  # row batches in the backlog
         self._buf: dict[str, list] = {k: [] for k in STREAMS}
         self._seq: dict[str, int] = dict.fromkeys(STREAMS, 0)  # rows handed on (or dropped)
         self._last_flush_s: float | None = None
@@ -99,7 +114,11 @@ class BatchingSink:
                 self._seq[name] += len(rows)
                 if self._backlog:
                     # a control message is waiting: keep order, keep the rows with it
-                    self._backlog.append(msg)
+                    if self._held >= self._max_held:
+                        self._count_dropped(msg)
+                    else:
+                        self._backlog.append(msg)
+                        self._held += 1
                 elif self._send(msg):
                     self.sent_batches += 1
                 else:
@@ -132,16 +151,9 @@ class BatchingSink:
         b = self._backlog
         while b:
             if not self._send(b[0]):
-                if len(b) > 10_000:  # writer gone for good: shed rows, never controls
-                    kept = deque()
-                    for m in b:
-                        if m[0] == "rows":
-                            self._count_dropped(m)
-                        else:
-                            kept.append(m)
-                    self._backlog = b = kept
                 return
-            b.popleft()
+            if b.popleft()[0] == "rows":
+                self._held -= 1
             self.sent_batches += 1
 
 
