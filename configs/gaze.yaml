@@ -4,6 +4,7 @@
 # Thresholds in deg (deg/s) apply when `screen` is set; those in px (px/s) when it is null.
 fixation:                  # app.gaze.fixation; one set for every tracker and rate
   speed_span_s: 0.008      # speed over >= this long (s; the previous sample below 125 Hz)
+  onset_span_s: 0.005      # ... and over >= this long, for saccade onsets (s; 0: off)
   saccade_speed_k: 3.5     # a saccade: speed > saccade_speed_k x speed noise ...
   saccade_speed_floor_deg_s: 20.0   # ... and > this (deg/s; px/s without a screen)
   saccade_speed_floor_px_s: 750.0
@@ -13,8 +14,10 @@ fixation:                  # app.gaze.fixation; one set for every tracker and ra
   settle_time_s: 0.02      # ... or anyway this long (s) after the saccade
   onset_k: -0.5            # decision delay: the sample before a saccade is its onset unless
                            # that far (x scatter) behind the fixation centroid ...
-  onset_k_at_floor: 1.0    # ... or, when the speed floor (not the noise) set the saccade
+  onset_k_at_floor: 0.5    # ... or, when the speed floor (not the noise) set the saccade
                            # threshold, only if that far (x scatter) ahead of it
+  onset_move_k: 2.0        # ... and, if its speed spans one sample interval, only if it
+                           # moved faster than this (x speed noise) from its predecessor
   noise_init_speed_deg_s: 10.0   # noise estimates before the first samples (deg/s, px/s)
   noise_init_speed_px_s: 380.0
   noise_init_scatter_deg: 0.1    # (deg, px)

@@ -63,8 +63,9 @@ def lower_median_schedule(values: np.ndarray, init2: float, window: int, every: 
         out_big = np.empty(big.size)
         chunk = max(1, (1 << 20) // window)  # bounded copies (~8 MB), whatever the length
         for a in range(0, big.size, chunk):
-            rows = view[big[a : a + chunk] - window]
-            out_big[a : a + chunk] = np.partition(rows, k, axis=1)[:, k]
+            rows = view[big[a : a + chunk] - window]  # a copy: partitioned in place
+            rows.partition(k, axis=1)
+            out_big[a : a + chunk] = rows[:, k]
         medians[~small] = out_big
     # record k (0-based) sees the latest update with count <= k: count k itself while
     # k <= every, else the last multiple of every (index arithmetic over ``counts``)
@@ -160,6 +161,19 @@ def filter_recording(
     fast = speed2 > threshold2
     # rule 5: at rest below both the noise multiple and a fraction of the threshold
     calm_s = speed2 <= np.minimum(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
+    if u.onset_span:
+        # rules 4-5 over the shorter onset span too, with its own noise estimate
+        ref_o = np.searchsorted(t, t - cfg.onset_span_s, side="right") - 1
+        ref_o = np.maximum(ref_o, np.maximum(seg0, idx - SPEED_HISTORY))[si]
+        dto = t[si] - t[ref_o]
+        oi = np.flatnonzero(dto > 0.0)
+        odx = x[si[oi]] - x[ref_o[oi]]
+        ody = y[si[oi]] - y[ref_o[oi]]
+        speed2_o = (odx * odx + ody * ody) * scale2[si[oi]] / (dto[oi] * dto[oi])
+        s2_o = lower_median_schedule(speed2_o, u.speed_init2, win, every)
+        threshold2_o = np.maximum(u.saccade_k2 * s2_o, u.saccade_floor2)
+        fast[oi] |= speed2_o > threshold2_o
+        calm_s[oi] &= speed2_o <= np.minimum(u.settle_k2 * s2_o, u.settle_ratio2 * threshold2_o)
     fast_all = np.zeros(n, dtype=bool)
     fast_all[si] = fast
     event = seg_start | fast_all
@@ -224,10 +238,14 @@ def filter_recording(
         s2_all = np.zeros(n)
         s2_all[si] = s2
         noise_set = u.saccade_k2 * s2_all[ks] > u.saccade_floor2  # else the floor did
+        speed2_all = np.zeros(n)
+        speed2_all[si] = speed2
+        # where the floor did and j's speed spans its predecessor alone: j moved too
+        moved = (ref[j] != j - 1) | (speed2_all[j] >= u.onset_move_k2 * s2_all[j])
         revise = np.where(
             noise_set,
             _beyond(a, u.onset_k, u.onset_k2 * d2_used[ks] * st2),
-            _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2),
+            _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2) & moved,
         )
         labels[vi[j[revise]]] = SACCADE
     cnt = (idx - last_ev).astype(float)

@@ -29,7 +29,8 @@ class FixationFilter:
                  "_t_start", "_t_event", "_t_restless", "_settled", "_t_prev", "_t_last", "_x_prev",
                  "_y_prev", "_have_prev", "_ref_t", "_ref_x", "_ref_y", "_nref", "_ox",
                  "_oy", "_o_ok", "_prev_fix", "_pending", "_prev_pending", "_prev_ev",
-                 "_tentative", "_tent_sx", "_tent_sy", "_confirm_events")  # fmt: skip
+                 "_tentative", "_tent_sx", "_tent_sy", "_confirm_events", "_oring", "_nospeeds",
+                 "_so2", "_prev_speed2", "_prev_s2", "_prev_adjacent")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -41,6 +42,7 @@ class FixationFilter:
         self._confirm_events = cfg.event_confirm_within_s > 0.0 and cfg.decision_delay_samples > 0
         self._ring = [0.0] * self.config.noise_window
         self._dring = [0.0] * self.config.noise_window
+        self._oring = [0.0] * self.config.noise_window
         self._hx = [0.0] * self.config.scatter_baseline
         self._hy = [0.0] * self.config.scatter_baseline
         self._ref_t = [0.0] * SPEED_HISTORY
@@ -52,6 +54,8 @@ class FixationFilter:
         """Forget everything (window, noise estimates, running sums)."""
         self._nspeeds = 0
         self._s2 = self._u.speed_init2
+        self._nospeeds = 0  # ... and of the onset-span speed (rule 2)
+        self._so2 = self._u.speed_init2
         self._ndev = 0
         self._d2 = self._u.scatter_init2
         self._nvalid = 0  # valid samples since reset
@@ -74,6 +78,9 @@ class FixationFilter:
         self._oy = 0.0
         self._o_ok = False  # ... defined (it joined a window that had samples)
         self._prev_fix = False  # the previous valid sample's online label was fixation
+        self._prev_speed2 = 0.0  # ... its squared speed and the noise it met (0: none) ...
+        self._prev_s2 = 0.0
+        self._prev_adjacent = False  # ... measured from the sample just before it
         self._pending = False  # ... it was calm and would settle the window (rule 6) ...
         self._prev_pending = False  # ... and its fixation label rests on that alone
         self._prev_ev = False  # the previous valid sample was fast or started a segment
@@ -123,26 +130,36 @@ class FixationFilter:
         event = True
         has_speed = False
         speed2 = 0.0
-        settle2 = 0.0
+        still = False  # at rest by its speed(s) (rule 5)
+        adjacent = False  # the speed's reference is the previous valid sample
+        s2_met = 0.0
         nref = self._nref
         if nref:
             rt, rx, ry = self._ref_t, self._ref_x, self._ref_y
             j0 = self._nvalid - 2  # ring index of the previous valid sample (nvalid counts i)
             limit = t_s - cfg.speed_span_s
+            limit_onset = t_s - cfg.onset_span_s
             k = j0 % SPEED_HISTORY
+            ko = -1
             for back in range(nref):
                 k = (j0 - back) % SPEED_HISTORY
+                if ko < 0 and rt[k] <= limit_onset:
+                    ko = k
                 if rt[k] <= limit:
                     break
+            if ko < 0:
+                ko = k
+            adjacent = k == j0 % SPEED_HISTORY
             dt = t_s - rt[k]
             if dt > 0.0:
                 has_speed = True
+                s2_met = s2
                 ex = x - rx[k]
                 ey = y - ry[k]
                 speed2 = (ex * ex + ey * ey) * scale2 / (dt * dt)
                 threshold2 = max(u.saccade_k2 * s2, u.saccade_floor2)
                 event = speed2 > threshold2
-                settle2 = min(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
+                still = speed2 <= min(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
                 ring = self._ring  # record after use: strictly causal
                 ring[self._nspeeds % window] = speed2
                 self._nspeeds += 1
@@ -150,6 +167,23 @@ class FixationFilter:
                 if c <= every or c % every == 0:
                     vals = sorted(ring) if c >= window else sorted(ring[:c])
                     self._s2 = vals[(len(vals) - 1) // 2]
+                dto = t_s - rt[ko]
+                if u.onset_span and dto > 0.0:  # rule 4: fast over the onset span too
+                    ex = x - rx[ko]
+                    ey = y - ry[ko]
+                    speed2_o = (ex * ex + ey * ey) * scale2 / (dto * dto)
+                    threshold2_o = max(u.saccade_k2 * self._so2, u.saccade_floor2)
+                    event = event or speed2_o > threshold2_o
+                    still = still and speed2_o <= min(
+                        u.settle_k2 * self._so2, u.settle_ratio2 * threshold2_o
+                    )
+                    oring = self._oring
+                    oring[self._nospeeds % window] = speed2_o
+                    self._nospeeds += 1
+                    c = self._nospeeds
+                    if c <= every or c % every == 0:
+                        vals = sorted(oring) if c >= window else sorted(oring[:c])
+                        self._so2 = vals[(len(vals) - 1) // 2]
             else:
                 event = False  # a repeated timestamp: no speed, joins as it is
         slot = (self._nvalid - 1) % SPEED_HISTORY
@@ -167,14 +201,17 @@ class FixationFilter:
             dy = y - self._y_prev
             step2 = (dx * dx + dy * dy) * scale2
             a = (self._ox * dx + self._oy * dy) * scale2  # projection * |step| (unit^2)
-            if u.saccade_k2 * s2 > u.saccade_floor2:  # the noise set the threshold
+            at_floor = u.saccade_k2 * s2 <= u.saccade_floor2
+            if not at_floor:  # the noise set the threshold
                 k, k2 = u.onset_k, u.onset_k2
             else:  # the floor did: the eye is caught as it starts
                 k, k2 = u.onset_floor_k, u.onset_floor_k2
             r2 = k2 * d2 * step2
             revise = (a > 0.0 and a * a > r2) if k >= 0 else (a >= 0.0 or a * a < r2)
+            if revise and at_floor and self._prev_adjacent:
+                revise = self._prev_speed2 >= u.onset_move_k2 * self._prev_s2  # j moved too
         # rule 6: the previous sample's calm settles the window unless this one is restless
-        restless = has_speed and (event or speed2 > settle2)
+        restless = has_speed and (event or not still)
         unconfirmed = self._prev_pending and restless
         if self._pending and not restless:
             self._settled = True
@@ -192,6 +229,9 @@ class FixationFilter:
         self._sx += x
         self._sy += y
         self._have_prev = True
+        self._prev_speed2 = speed2
+        self._prev_s2 = s2_met
+        self._prev_adjacent = adjacent
         self._t_prev = t_s
         self._x_prev = x
         self._y_prev = y
@@ -228,7 +268,7 @@ class FixationFilter:
         n += 1
         self._n = n
         calm_long = False
-        if has_speed and speed2 <= settle2:
+        if has_speed and still:
             calm_long = t_s - self._t_restless >= cfg.settle_calm_s
         else:
             self._t_restless = t_s
