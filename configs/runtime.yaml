@@ -17,7 +17,7 @@ recording:
   enabled: false              # on with `gazeguide demo --record STUDY`; off: no file written
   dir: runs                   # the runs folder (relative to the working directory)
   flush_interval_s: 0.05      # a kill -9 loses at most this much (<= 0.1)
-  queue_max_batches: 256
+  queue_max_batches: 256     # batches the core holds for a lagging recorder (~2.5 s); more are dropped, reported
   priority: 10                # recorder's SCHED_FIFO priority (below the core's), when granted
 realtime:
   priority_enabled: true      # SCHED_FIFO when granted; warns and carries on if not
