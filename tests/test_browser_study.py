@@ -58,6 +58,19 @@ def wait_status(console, pred, timeout_s=STATE_TIMEOUT_S) -> dict:
     raise AssertionError(f"status never matched; last: {s}")
 
 
+def person_operates(console) -> None:
+    """A person (with no input) operates: the simulated hand holds still, so a trial can
+    end only by its time limit, never by a success while a slow page catches up."""
+    r = httpx.post(
+        console.api_url + "/api/operator",
+        json={"kind": "person"},
+        headers=AS_SUP,
+        timeout=HTTP_TIMEOUT_S,
+    )
+    assert r.status_code == 200, r.text
+    wait_status(console, lambda s: s["operator"] == "person")
+
+
 def fresh_running_trial(console) -> None:
     """A trial that has just started (StartTrial restarts a running one): it has its
     whole time limit ahead, so it cannot end (timeout, success) during the next steps."""
@@ -97,6 +110,7 @@ def test_console_camera_panel_token_field_and_estop_pause(console, offline_page,
     assert pix.std() > 10  # a rendered scene, not the blank placeholder
     # e-stop from the panel: the trial pauses, its clock stops, the headline says so (a
     # fresh trial: the simulated operator may have finished one while the page loaded)
+    person_operates(console)
     fresh_running_trial(console)
     page.get_by_role("button", name="E-STOP").click()
     s = wait_status(console, lambda s: s["estop"] and s["trial_state"] == "paused")
@@ -155,6 +169,7 @@ def test_operator_page_role_state_and_twenty_handovers(console, offline_page, sc
     page.screenshot(path=str(screenshot_dir / "operator_page.png"))
     # an e-stop shows on the operator page: paused, in plain words (on a fresh trial: the
     # 20 hand-overs' presses count as attempts and may have ended the one before)
+    person_operates(console)
     fresh_running_trial(console)
     page.locator("#trial-state").filter(has_text="running").wait_for()
     httpx.post(console.api_url + "/api/estop", headers=AS_SUP, timeout=HTTP_TIMEOUT_S)
