@@ -103,8 +103,9 @@ Detectors (each gets the same samples; lost samples as NaN / its missing marker)
   (velocities: pymovements' ``pos2vel``, method "smooth"), timesteps in ms.
   ``default``: documented defaults (I-VT 20 deg/s, I-DT 1.0 deg, 100 ms minimum
   duration). ``tuned``: the main threshold and minimum duration picked from
-  :data:`gaze_peers.PM_GRIDS` (I-VT 10-120 deg/s, I-DT 0.25-2.5 deg, each with 40 or
-  100 ms; I-HMM, which has no threshold, 20-100 ms) for each condition (rate, profile,
+  :data:`gaze_peers.PM_GRIDS` (I-VT 5-200 deg/s with 0-100 ms, I-DT 0.1-4 deg with
+  0-150 ms; I-HMM, which has no threshold, 0-100 ms; widened in session 5 until no
+  choice sat on a movable edge) for each condition (rate, profile,
   noise) on the tuning data (real: fold A's tuning recordings S1, S2; simulated: tuning
   seeds 0-1), an advantage over our one set.
   I-DT refuses irregular timesteps, so it runs on sample indices (durations in samples).

@@ -19,17 +19,19 @@ PM_DEFAULTS = {
     "ihmm": {"minimum_duration": 100},
 }
 PM_GRIDS = {
+    # widened until no choice sits on an edge it could move past (session 5: the
+    # minimum duration picked its lowest value nearly everywhere, I-DT both ends)
     "ivt": [
         {"velocity_threshold": v, "minimum_duration": d}
-        for v in (10, 20, 30, 50, 80, 120)
-        for d in (40, 100)
+        for v in (5, 10, 20, 30, 50, 80, 120, 200)
+        for d in (0, 20, 40, 60, 100)
     ],
     "idt": [
         {"dispersion_threshold": v, "minimum_duration": d}
-        for v in (0.25, 0.5, 1.0, 1.5, 2.5)
-        for d in (40, 100)
+        for v in (0.1, 0.25, 0.5, 1.0, 1.5, 2.5, 4.0)
+        for d in (0, 20, 40, 60, 100, 150)
     ],
-    "ihmm": [{"minimum_duration": d} for d in (20, 40, 60, 100)],
+    "ihmm": [{"minimum_duration": d} for d in (0, 10, 20, 40, 60, 100)],
 }
 
 
