@@ -133,6 +133,30 @@ def test_a_body_in_the_same_bytes_as_its_head_is_not_counted_as_head(server):
     assert isinstance(rt.sent[-1], EStop)
 
 
+@pytest.mark.parametrize("pieces", [1, 3])
+def test_a_body_that_ends_in_a_read_of_its_own_is_not_counted_as_head(server, pieces):
+    """A large body whose last bytes come in a read after its head's (the collection
+    page's recording, 40 kB and more): the read that completes the message is body, not
+    the start of a head (CI run of 7478fcf: 400 'Request head too large' here)."""
+    port, rt = server
+    body = ('{"trial": "pause"' + " " * 60_000 + "}").encode()
+    head = (
+        f"POST /api/estop HTTP/1.1\r\nHost: x\r\n{AUTH}Content-Type: application/json\r\n"
+        f"Content-Length: {len(body)}\r\n\r\n"
+    ).encode()
+    step = -(-len(body) // pieces)
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
+        s.sendall(head)
+        for k in range(pieces):
+            time.sleep(0.2)  # so that the server reads them apart (not a timing check)
+            s.sendall(body[k * step : (k + 1) * step])
+        answer = b""
+        while b"\r\n\r\n" not in answer and (data := s.recv(4096)):
+            answer += data
+    assert _status_code(answer) == 200, answer[:200]
+    assert isinstance(rt.sent[-1], EStop)
+
+
 def test_a_foreign_origin_is_refused_on_the_socket_too(server):
     """The guard's Origin check behind the served protocol's WebSocket upgrade."""
     from websockets.exceptions import InvalidStatus

@@ -29,21 +29,24 @@ class BoundedHttpToolsProtocol(HttpToolsProtocol):
 
     While a head has not ended, the bytes of each read that ended inside it are counted
     (at most one read, up to 256 KiB, passes the limit before the answer); a read in
-    which a head ended (its body, or the next pipelined request, may follow in the same
-    bytes) starts the count anew, and body bytes are never counted (their limits are
+    which a head ended or a message completed (a body's start or end, or the next
+    pipelined request, may be in the same bytes) starts the count anew, and body bytes
+    are never counted (their limits are
     the app's, see :mod:`app.server.http_api`). A head that ended is measured as parsed
     (request target, header names and values) before the app sees the request."""
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._head_bytes = 0  # bytes of reads that ended inside the current head
-        self._heads_ended = 0
+        self._parser_events = 0  # heads ended and messages completed
         self._in_body = False
 
     def data_received(self, data: bytes) -> None:
-        heads_before = self._heads_ended
+        events_before = self._parser_events
         super().data_received(data)
-        if self._heads_ended != heads_before or self._in_body:
+        # A read in which a head ended or a message completed is not all head: the end
+        # of a body (a large upload's last read) or a pipelined request may be in it.
+        if self._parser_events != events_before or self._in_body:
             self._head_bytes = 0
             return
         self._head_bytes += len(data)
@@ -52,7 +55,7 @@ class BoundedHttpToolsProtocol(HttpToolsProtocol):
             self.send_400_response("Request head too large.")
 
     def on_headers_complete(self) -> None:
-        self._heads_ended += 1
+        self._parser_events += 1
         self._in_body = True
         size = len(self.url) + sum(len(name) + len(value) + 4 for name, value in self.headers)
         if size > MAX_HEAD_BYTES:
@@ -60,5 +63,6 @@ class BoundedHttpToolsProtocol(HttpToolsProtocol):
         super().on_headers_complete()
 
     def on_message_complete(self) -> None:
+        self._parser_events += 1
         self._in_body = False
         super().on_message_complete()
