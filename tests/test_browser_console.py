@@ -364,7 +364,8 @@ def test_offline_page_refuses_only_what_is_not_loopback(console, offline_page):
         ],
     )
     assert outcome == [200, "refused", "refused"]
-    assert external == ["http://example.invalid/x.js", "http://127.0.0.1.example.invalid/y"]
+    # (the two fetches run at once: in either order)
+    assert sorted(external) == ["http://127.0.0.1.example.invalid/y", "http://example.invalid/x.js"]
     page.context.close()
 
 
