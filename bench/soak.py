@@ -415,7 +415,7 @@ def main() -> int:
     )
     result["rss_series"] = rss_series
     result["memory"] = memory_verdict(
-        {k: [(t, v) for t, v in s] for k, s in rss_series.items()},
+        rss_series,
         judged=("console_mb", "core_mb", "recorder_mb"),
         bound_mb_per_10min=args.rss_bound_mb_per_10min,
     )

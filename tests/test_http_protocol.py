@@ -58,6 +58,33 @@ MALFORMED = {
 }
 
 
+def _flood(s: socket.socket, chunk: bytes, max_bytes: int, *, until_answer: bool):
+    """Send ``chunk`` after ``chunk`` on ``s`` (non-blocking; bounded: ``max_bytes`` and
+    60 s), reading what comes back, until the server cuts the connection off or, with
+    ``until_answer``, its answer starts. Returns (bytes sent, answer so far, cut off)."""
+    s.setblocking(False)
+    sent, answer, cut_off = 0, b"", False
+    t_end = time.monotonic() + 60.0
+    while sent < max_bytes and time.monotonic() < t_end:
+        try:
+            answer += s.recv(65536)
+        except BlockingIOError:
+            pass
+        except ConnectionResetError:
+            cut_off = True
+            break
+        if answer and until_answer:
+            break
+        try:
+            sent += s.send(chunk)
+        except BlockingIOError:
+            time.sleep(0.001)
+        except (BrokenPipeError, ConnectionResetError):
+            cut_off = True
+            break
+    return sent, answer, cut_off
+
+
 def _status_code(answer: bytes) -> int:
     assert answer.startswith(b"HTTP/1.1 "), answer[:80]
     return int(answer[9:12])
@@ -84,21 +111,8 @@ def test_a_head_that_never_ends_is_refused_after_the_limit(server):
     chunk = b"a" * 65536
     with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
         s.sendall(b"GET /api/status HTTP/1.1\r\nHost: x\r\nX-Big: ")
-        s.setblocking(False)
-        sent, answer = 0, b""
-        t_end = time.monotonic() + 60.0
-        # bounded: 64 MB of header at most (the old protocol took them all)
-        while sent < 64 * 2**20 and not answer and time.monotonic() < t_end:
-            with suppress(BlockingIOError):
-                answer += s.recv(4096)
-            if answer:
-                break
-            try:
-                sent += s.send(chunk)
-            except BlockingIOError:
-                time.sleep(0.001)
-            except (BrokenPipeError, ConnectionResetError):
-                break
+        # 64 MB of header at most (the old protocol took them all)
+        sent, answer, _ = _flood(s, chunk, 64 * 2**20, until_answer=True)
         s.settimeout(30)
         with suppress(ConnectionResetError, TimeoutError):
             while b"\r\n" not in answer and (data := s.recv(4096)):
@@ -183,26 +197,9 @@ def test_a_refused_upload_whose_sender_goes_on_is_cut_off(server, token):
         f"Content-Length: {300 * 2**20}\r\n\r\n"
     )
     chunk = b" " * 2**20
-    answer, sent, cut_off = b"", 0, False
     with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
         s.sendall(head.encode())
-        s.setblocking(False)
-        t_end = time.monotonic() + 60.0
-        while sent < 200 * 2**20 and time.monotonic() < t_end:  # bounded
-            try:
-                answer += s.recv(65536)
-            except BlockingIOError:
-                pass
-            except ConnectionResetError:
-                cut_off = True
-                break
-            try:
-                sent += s.send(chunk)
-            except BlockingIOError:
-                time.sleep(0.001)
-            except (BrokenPipeError, ConnectionResetError):
-                cut_off = True
-                break
+        sent, answer, cut_off = _flood(s, chunk, 200 * 2**20, until_answer=False)
     assert _status_code(answer) == 413 and b"connection: close" in answer.lower()
     assert cut_off and sent < 64 * 2**20  # the kernel's buffers' worth, not the body
     assert rt.sent == []

@@ -76,27 +76,34 @@ def test_trial_recorded_and_indexed(tmp_path):
     idx.close()
 
 
+class GatedWriter:
+    """A sink's ``send`` whose writer takes messages (into ``taken``) only while
+    ``accept`` is true: a writer that falls behind and catches up."""
+
+    def __init__(self) -> None:
+        self.taken: list = []
+        self.accept = True
+
+    def send(self, m) -> bool:
+        if self.accept:
+            self.taken.append(m)
+        return self.accept
+
+
 def test_sink_drops_rows_never_controls_when_writer_behind():
-    taken = []
-    accept = [True]
-
-    def send(m):
-        if accept[0]:
-            taken.append(m)
-        return accept[0]
-
-    sink = BatchingSink(send, flush_interval_s=0.01)
+    w = GatedWriter()
+    sink = BatchingSink(w.send, flush_interval_s=0.01)
     sink.trial_started(0.0, 1, {})
-    accept[0] = False  # the writer falls behind
+    w.accept = False  # the writer falls behind
     for i in range(100):
         sink.haptic((i,))
         sink.poll(i * 0.001)
     sink.trial_closed(0.1, 1, "stopped")  # must not be lost
     assert sink.dropped_batches > 0 and sink.backlog >= 1
-    accept[0] = True
+    w.accept = True
     sink.poll(1.0)
     assert sink.backlog == 0
-    kinds = [m[0] for m in taken]
+    kinds = [m[0] for m in w.taken]
     assert kinds[0] == "trial_start" and kinds[-1] == "trial_close"
 
 
@@ -105,34 +112,27 @@ def test_rows_held_behind_a_waiting_control_are_bounded_and_their_loss_is_number
     queue's size (the rest dropped, numbered), so the core's memory cannot follow the
     stall; when the writer is back, the event comes first and every row number is
     either delivered or counted dropped."""
-    taken = []
-    accept = [True]
-
-    def send(m):
-        if accept[0]:
-            taken.append(m)
-        return accept[0]
-
-    sink = BatchingSink(send, flush_interval_s=0.01, max_held_batches=8)
+    w = GatedWriter()
+    sink = BatchingSink(w.send, flush_interval_s=0.01, max_held_batches=8)
     sink.trial_started(0.0, 1, {})
-    accept[0] = False  # the writer stalls ...
+    w.accept = False  # the writer stalls ...
     sink.event(0.0, "params", "t", "{}")  # ... with a control message waiting
     for i in range(2000):  # 2 s at 1 kHz: 200 flushes of haptic rows
         sink.haptic((i * 0.001,))
         sink.poll(i * 0.001)
         assert sink.backlog <= 8 + 2  # the held rows, the event and its events row
     assert sink.dropped_rows > 1900
-    accept[0] = True
+    w.accept = True
     sink.trial_closed(2.0, 1, "stopped")
     assert sink.backlog == 0
-    assert [m[0] for m in taken[:2]] == ["trial_start", "event"]
-    delivered = [m for m in taken if m[0] == "rows" and m[1] == "haptic"]
+    assert [m[0] for m in w.taken[:2]] == ["trial_start", "event"]
+    delivered = [m for m in w.taken if m[0] == "rows" and m[1] == "haptic"]
     n_delivered = sum(len(m[2]) for m in delivered)
     assert n_delivered + sink.dropped_rows_by_stream["haptic"] == 2000
     firsts = [m[3] for m in delivered]
     assert firsts == sorted(firsts)  # in order: the writer sees the gap by number
     with pytest.raises(ValueError, match="max_held_batches"):
-        BatchingSink(send, max_held_batches=0)
+        BatchingSink(w.send, max_held_batches=0)
 
 
 CHILD = textwrap.dedent(

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import socket
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -36,12 +35,6 @@ XML = """
   </worldbody>
 </mujoco>
 """
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class RecordingHandle:
@@ -97,7 +90,7 @@ def _poses_set(log: list) -> set[str]:
     return {name.split("/")[2] for name, attr in log if attr in ("position", "wxyz")}
 
 
-def test_only_moved_bodies_are_sent_and_all_end_at_the_simulated_pose():
+def test_only_moved_bodies_are_sent_and_all_end_at_the_simulated_pose(free_port):
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
         model = mujoco.MjModel.from_xml_string(XML)

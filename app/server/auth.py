@@ -34,6 +34,7 @@ class ApiState:
     broadcaster: TelemetryBroadcaster | None = None
     jpeg_cache: tuple | None = None
     status_cache: tuple | None = None  # (snapshot, its encoded /api/status body)
+    console_priority: dict | None = None  # app.server.priority's result, in the status
     operator_token: str | None = None  # None: no operator role (supervisor only)
 
 

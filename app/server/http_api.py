@@ -149,6 +149,7 @@ def create_app(
             token,
             camera if camera is not None else rt.camera_frame,
             operator_token=operator_token,
+            console_priority=console_priority,
         )
         state.broadcaster = TelemetryBroadcaster(
             rt,
@@ -178,7 +179,6 @@ def create_app(
 
     if intent_collection is not None:
         app.state.intent_collection = intent_collection
-    app.state.console_priority = console_priority
     install_error_handlers(app)
     app.add_middleware(
         RequestGuard,

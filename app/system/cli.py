@@ -20,6 +20,7 @@ import sys
 import threading
 
 from app.config.base import ConfigError
+from app.server.priority import NICE_RANGE
 from app.system.cli_args import add_config_arguments, system_config_from_args
 from app.system.config import SystemConfig
 
@@ -154,7 +155,7 @@ def nice_int(text: str) -> int:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a nice value") from None
-    if not -20 <= v <= 19:
+    if v not in NICE_RANGE:
         raise argparse.ArgumentTypeError(f"nice {v} is out of range: use -20..19")
     return v
 

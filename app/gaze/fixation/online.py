@@ -15,6 +15,13 @@ from app.gaze.fixation.params import (
 from app.gaze.geometry import ScreenGeometry
 
 
+def _lower_median(ring: list[float], count: int, window: int) -> float:
+    """The lower median of a ring of ``window`` records after ``count`` of them (rule 3:
+    the first ``count`` while it is not full yet)."""
+    vals = sorted(ring) if count >= window else sorted(ring[:count])
+    return vals[(len(vals) - 1) // 2]
+
+
 class FixationFilter:
     """The online filter. ``push()`` one sample at a time (plain floats, O(1), no numpy).
 
@@ -165,8 +172,7 @@ class FixationFilter:
                 self._nspeeds += 1
                 c = self._nspeeds
                 if c <= every or c % every == 0:
-                    vals = sorted(ring) if c >= window else sorted(ring[:c])
-                    self._s2 = vals[(len(vals) - 1) // 2]
+                    self._s2 = _lower_median(ring, c, window)
                 dto = t_s - rt[ko]
                 if u.onset_span and dto > 0.0:  # rule 4: fast over the onset span too
                     ex = x - rx[ko]
@@ -182,8 +188,7 @@ class FixationFilter:
                     self._nospeeds += 1
                     c = self._nospeeds
                     if c <= every or c % every == 0:
-                        vals = sorted(oring) if c >= window else sorted(oring[:c])
-                        self._so2 = vals[(len(vals) - 1) // 2]
+                        self._so2 = _lower_median(oring, c, window)
             else:
                 event = False  # a repeated timestamp: no speed, joins as it is
         slot = (self._nvalid - 1) % SPEED_HISTORY
@@ -324,8 +329,7 @@ class FixationFilter:
             self._ndev += 1
             c = self._ndev
             if c <= every or c % every == 0:
-                vals = sorted(dring) if c >= window else sorted(dring[:c])
-                self._d2 = vals[(len(vals) - 1) // 2]
+                self._d2 = _lower_median(dring, c, window)
         self._hx[j] = self._sx
         self._hy[j] = self._sy
         self._nvalid = nv + 1

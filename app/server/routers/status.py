@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, HTTPException
 from fastapi.responses import Response
 
 from app.server.auth import State
@@ -15,7 +15,7 @@ router = APIRouter(prefix="/api", tags=["status"])
 
 
 @router.get("/status", response_class=Response)
-async def get_status(state: State, request: Request) -> Response:
+async def get_status(state: State) -> Response:
     """Latest state: mode, condition, trial, confidence, rendered boundary, force, faults,
     e-stop. ``simulated`` is true whenever any device is simulated. (On the event loop,
     like the e-stop: a supervisor watching status is never queued behind a flood.)"""
@@ -29,7 +29,7 @@ async def get_status(state: State, request: Request) -> Response:
     # FastAPI's own encoder walked it again for half of each poll's cost (0.9 of 1.7 ms)
     out = snapshot_to_json(snap)
     # the console process's CPU priority (app.server.priority): asked, got, why not
-    out["console_priority"] = getattr(request.app.state, "console_priority", None)
+    out["console_priority"] = state.console_priority
     body = json.dumps(out, allow_nan=False).encode()
     state.status_cache = (snap, body)
     return Response(content=body, media_type="application/json")
