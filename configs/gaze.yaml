@@ -15,7 +15,9 @@ fixation:                  # app.gaze.fixation; one set for every tracker and ra
   onset_k: -0.5            # decision delay: the sample before a saccade is its onset unless
                            # that far (x scatter) behind the fixation centroid ...
   onset_k_at_floor: 0.5    # ... or, when the speed floor (not the noise) set the saccade
-                           # threshold, only if that far (x scatter) ahead of it
+                           # threshold, only if that far (x scatter) ahead of it ...
+  onset_k_caught_late: 0.0 # ... or this far where the saccade sample's shorter speed span
+                           # reaches back past the sample before it (>= 200 Hz: caught late)
   onset_move_k: 2.0        # ... and, if its speed spans one sample interval, only if it
                            # moved faster than this (x speed noise) from its predecessor
   noise_init_speed_deg_s: 10.0   # noise estimates before the first samples (deg/s, px/s)

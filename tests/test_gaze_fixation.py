@@ -223,14 +223,15 @@ def test_all_lost_recording():
 # ---- decision delay -------------------------------------------------------------------
 
 
-def _fixation_then(f, last_xy):
-    """Push a 200 ms fixation at (100, 100) (500 Hz, 0.3 px noise), one more sample at
-    ``last_xy``, then a saccade sample at (400, 100); return the last two estimates."""
+def _fixation_then(f, last_xy, dt=0.002):
+    """Push a fixation of 100 samples ``dt`` apart at (100, 100) (default 500 Hz, 0.3 px
+    noise), one more sample at ``last_xy``, then a saccade sample at (400, 100); return
+    the last two estimates."""
     rng = np.random.default_rng(5)
     for i in range(100):
-        f.push(i * 0.002, 100 + rng.normal(0, 0.3), 100 + rng.normal(0, 0.3), True)
-    small = f.push(0.200, *last_xy, True)
-    jump = f.push(0.202, 400.0, 100.0, True)
+        f.push(i * dt, 100 + rng.normal(0, 0.3), 100 + rng.normal(0, 0.3), True)
+    small = f.push(100 * dt, *last_xy, True)
+    jump = f.push(101 * dt, 400.0, 100.0, True)
     return small, jump
 
 
@@ -256,17 +257,34 @@ def test_decision_delay_revises_the_saccade_onset():
 
 
 def test_onset_needs_a_lead_only_when_the_floor_set_the_threshold():
-    # a sample right at the centroid before a saccade: with this quiet tracker the floor
-    # (750 px/s) sets the saccade threshold, so the eye is caught as it starts and the
-    # sample, not ahead of the fixation, stays a fixation (onset_k_at_floor: 0.5 x scatter)
-    _, jump = _fixation_then(FixationFilter(), (100.0, 100.0))
+    # a sample right at the centroid before a saccade, 10 ms apart (100 Hz: both speed
+    # spans are the last interval alone): with this quiet tracker the floor (750 px/s)
+    # sets the saccade threshold, so the eye is caught as it starts and the sample, not
+    # ahead of the fixation, stays a fixation (onset_k_at_floor: 0.5 x scatter)
+    _, jump = _fixation_then(FixationFilter(), (100.0, 100.0), dt=0.01)
     assert jump.prev_label == "fixation"
     # where the noise sets it (floor lowered below 3.5 x the speed noise), detection comes
     # late: the sample before is an onset unless clearly behind (onset_k = -0.5)
     noise_set = FixationConfig(saccade_speed_floor_px_s=1.0)
-    _, jump = _fixation_then(FixationFilter(noise_set), (100.0, 100.0))
+    _, jump = _fixation_then(FixationFilter(noise_set), (100.0, 100.0), dt=0.01)
     assert jump.prev_label == "saccade"
-    _, jump = _fixation_then(FixationFilter(noise_set), (99.0, 100.0))
+    _, jump = _fixation_then(FixationFilter(noise_set), (99.0, 100.0), dt=0.01)
+    assert jump.prev_label == "fixation"
+
+
+def test_onset_caught_over_several_intervals_needs_no_lead():
+    # at 500 Hz the saccade sample's shorter (5 ms) span reaches back past the sample
+    # before it: the eye had moved for more than one interval when it was caught, so
+    # that sample is judged as where the noise sets the threshold (onset_k = -0.5)
+    _, jump = _fixation_then(FixationFilter(), (100.0, 100.0))
+    assert jump.prev_label == "saccade"
+    _, jump = _fixation_then(FixationFilter(), (99.0, 100.0))
+    assert jump.prev_label == "fixation"
+    # with both spans shorter than the interval the lead is needed again (the floor raised
+    # above 3.5 x this one-interval speed noise, so that it still sets the threshold)
+    short = FixationConfig(speed_span_s=0.0015, onset_span_s=0.001,
+                           saccade_speed_floor_px_s=2000.0)  # fmt: skip
+    _, jump = _fixation_then(FixationFilter(short), (100.0, 100.0))
     assert jump.prev_label == "fixation"
 
 
@@ -521,10 +539,11 @@ def test_push_and_batch_agree_exactly(geometry):
     st.sampled_from([0.0, 0.004, 0.1]),
     st.sampled_from([0.0, 0.003, 0.02]),
     st.sampled_from([0.0, 2.0]),
+    st.sampled_from([-0.5, 0.0, 0.5]),
 )
 def test_push_and_batch_agree_on_arbitrary_input(
     samples, span, window, calm, onset_k, onset_k_at_floor, floor, ratio, confirm, onset_span,
-    move_k,
+    move_k, late_k,
 ):  # fmt: skip
     dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
     t = np.cumsum(dt)
@@ -532,7 +551,7 @@ def test_push_and_batch_agree_on_arbitrary_input(
                          settle_calm_s=calm, onset_k=onset_k, onset_k_at_floor=onset_k_at_floor,
                          saccade_speed_floor_px_s=floor, settle_threshold_ratio=ratio,
                          event_confirm_within_s=confirm, onset_span_s=onset_span,
-                         onset_move_k=move_k)  # fmt: skip
+                         onset_move_k=move_k, onset_k_caught_late=late_k)  # fmt: skip
     est = push_all(t, x, y, v.astype(bool), config=cfg)
     codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))

@@ -38,6 +38,7 @@ class FixationParams(ConfigModel):
     settle_time_s: float = Field(_FIX.settle_time_s, ge=0, le=2)
     onset_k: float = Field(_FIX.onset_k, ge=-50, le=50)
     onset_k_at_floor: float = Field(_FIX.onset_k_at_floor, ge=-50, le=50)
+    onset_k_caught_late: float = Field(_FIX.onset_k_caught_late, ge=-50, le=50)
     onset_move_k: float = Field(_FIX.onset_move_k, ge=0, le=50)
     noise_init_speed_deg_s: float = Field(_FIX.noise_init_speed_deg_s, gt=0, le=1000)
     noise_init_speed_px_s: float = Field(_FIX.noise_init_speed_px_s, gt=0, le=100000)

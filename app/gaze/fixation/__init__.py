@@ -79,7 +79,13 @@ without one, distances stay in px and the ``*_px``/``*_px_s`` ones apply.
    of the centroid but got there earlier (a drift, or the noise of the sample before) is
    no onset; at 60 Hz one interval is 17 ms, long enough for a saccade's start to show in
    it. At higher rates ``v_j`` shares most of its span with ``k``'s and tells nothing
-   more. *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
+   more. Where the floor set the threshold but ``k``'s shorter speed span (the onset span,
+   else the speed span) reaches back past ``j`` (above 200 Hz with the 5 ms span), the
+   speed that caught ``k`` is an average over several intervals: the eye had moved for
+   more than the last one when it was caught, and ``j`` is an onset if it lies ahead of
+   the centroid at all (``onset_k_caught_late`` = 0; not behind it, as ``onset_k`` would
+   allow, since a refuted glitch leaving that span makes ``k`` fast with ``j`` still at
+   rest). *Settling is confirmed* the same way: a window sample ``j`` that met rule 5's
    calm test while its window was not yet settled is a fixation online, but if ``k`` is
    *restless* (it has a speed and is not calm, rule 5) the wobble went on: ``j``'s final
    label is ``saccade`` (unless ``settle_time_s`` had passed) and ``j`` does not settle

@@ -161,10 +161,12 @@ def filter_recording(
     fast = speed2 > threshold2
     # rule 5: at rest below both the noise multiple and a fraction of the threshold
     calm_s = speed2 <= np.minimum(u.settle_k2 * s2, u.settle_ratio2 * threshold2)
+    ref_short = ref  # the reference of the shorter of the two spans (rule 6)
     if u.onset_span:
         # rules 4-5 over the shorter onset span too, with its own noise estimate
-        ref_o = np.searchsorted(t, t - cfg.onset_span_s, side="right") - 1
-        ref_o = np.maximum(ref_o, np.maximum(seg0, idx - SPEED_HISTORY))[si]
+        ref_short = np.searchsorted(t, t - cfg.onset_span_s, side="right") - 1
+        ref_short = np.maximum(ref_short, np.maximum(seg0, idx - SPEED_HISTORY))
+        ref_o = ref_short[si]
         dto = t[si] - t[ref_o]
         oi = np.flatnonzero(dto > 0.0)
         odx = x[si[oi]] - x[ref_o[oi]]
@@ -242,10 +244,17 @@ def filter_recording(
         speed2_all[si] = speed2
         # where the floor did and j's speed spans its predecessor alone: j moved too
         moved = (ref[j] != j - 1) | (speed2_all[j] >= u.onset_move_k2 * s2_all[j])
+        # where the floor did but k's shorter span reaches back past j, the eye had moved
+        # for more than one interval when caught: onset_k_caught_late
+        caught_late = ref_short[ks] != j
         revise = np.where(
             noise_set,
             _beyond(a, u.onset_k, u.onset_k2 * d2_used[ks] * st2),
-            _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2) & moved,
+            np.where(
+                caught_late,
+                _beyond(a, u.onset_late_k, u.onset_late_k2 * d2_used[ks] * st2),
+                _beyond(a, u.onset_floor_k, u.onset_floor_k2 * d2_used[ks] * st2) & moved,
+            ),
         )
         labels[vi[j[revise]]] = SACCADE
     cnt = (idx - last_ev).astype(float)

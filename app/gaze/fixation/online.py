@@ -139,6 +139,7 @@ class FixationFilter:
         speed2 = 0.0
         still = False  # at rest by its speed(s) (rule 5)
         adjacent = False  # the speed's reference is the previous valid sample
+        short_adjacent = False  # ... that of the shorter span (rule 6)
         s2_met = 0.0
         nref = self._nref
         if nref:
@@ -157,6 +158,7 @@ class FixationFilter:
             if ko < 0:
                 ko = k
             adjacent = k == j0 % SPEED_HISTORY
+            short_adjacent = ko == j0 % SPEED_HISTORY if u.onset_span else adjacent
             dt = t_s - rt[k]
             if dt > 0.0:
                 has_speed = True
@@ -207,13 +209,16 @@ class FixationFilter:
             step2 = (dx * dx + dy * dy) * scale2
             a = (self._ox * dx + self._oy * dy) * scale2  # projection * |step| (unit^2)
             at_floor = u.saccade_k2 * s2 <= u.saccade_floor2
+            at_start = at_floor and short_adjacent
             if not at_floor:  # the noise set the threshold
                 k, k2 = u.onset_k, u.onset_k2
-            else:  # the floor did: the eye is caught as it starts
+            elif at_start:  # the floor did, over the last interval: caught as it starts
                 k, k2 = u.onset_floor_k, u.onset_floor_k2
+            else:  # the floor did, over a span reaching back past j: caught late
+                k, k2 = u.onset_late_k, u.onset_late_k2
             r2 = k2 * d2 * step2
             revise = (a > 0.0 and a * a > r2) if k >= 0 else (a >= 0.0 or a * a < r2)
-            if revise and at_floor and self._prev_adjacent:
+            if revise and at_start and self._prev_adjacent:
                 revise = self._prev_speed2 >= u.onset_move_k2 * self._prev_s2  # j moved too
         # rule 6: the previous sample's calm settles the window unless this one is restless
         restless = has_speed and (event or not still)

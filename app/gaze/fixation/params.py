@@ -44,6 +44,7 @@ class FixationConfig:
     settle_time_s: float = 0.02
     onset_k: float = -0.5
     onset_k_at_floor: float = 0.5
+    onset_k_caught_late: float = 0.0
     onset_move_k: float = 2.0
     noise_init_speed_deg_s: float = 10.0
     noise_init_speed_px_s: float = 380.0
@@ -72,7 +73,7 @@ class FixationConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"FixationConfig.{name} must be >= 0, got {value!r}")
-        for name in ("onset_k", "onset_k_at_floor"):
+        for name in ("onset_k", "onset_k_at_floor", "onset_k_caught_late"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value)):
                 raise ValueError(f"FixationConfig.{name} must be finite, got {value!r}")
@@ -112,8 +113,8 @@ class UnitScales:
 
     __slots__ = ("geometry", "k2", "d2", "cx", "cy", "cmx", "cmy", "saccade_k2",
                  "saccade_floor2", "settle_k2", "settle_ratio2", "onset_k", "onset_k2",
-                 "onset_floor_k", "onset_floor_k2", "onset_move_k2", "speed_init2", "onset_span",
-                 "scatter_init2")  # fmt: skip
+                 "onset_floor_k", "onset_floor_k2", "onset_late_k", "onset_late_k2",
+                 "onset_move_k2", "speed_init2", "onset_span", "scatter_init2")  # fmt: skip
 
     def __init__(self, config: FixationConfig, geometry: ScreenGeometry | None) -> None:
         self.geometry = geometry
@@ -142,6 +143,8 @@ class UnitScales:
         self.onset_k2 = config.onset_k * config.onset_k
         self.onset_floor_k = config.onset_k_at_floor
         self.onset_floor_k2 = config.onset_k_at_floor * config.onset_k_at_floor
+        self.onset_late_k = config.onset_k_caught_late
+        self.onset_late_k2 = config.onset_k_caught_late * config.onset_k_caught_late
         self.onset_move_k2 = config.onset_move_k * config.onset_move_k
         self.speed_init2 = speed_init * speed_init
         # rule 2: a second, shorter span only where it is shorter than the main one
