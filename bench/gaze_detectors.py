@@ -86,6 +86,18 @@ its kappa without PSO -0.003; not adopted: the grid with it did not finish) or 2
 (the simulated lab-500Hz tuning seeds below their floor); the onset span's own
 ``saccade_speed_k`` 4.5 or floor 30 deg/s (lower at 1000 Hz).
 
+Session 6 added one rule (rule 6 of :mod:`app.gaze.fixation`), designed on S1-S2 and the
+simulated tuning seeds: where the floor set the threshold but the saccade sample's
+shorter span reaches back past the sample before it (>= 200 Hz), that sample is an onset
+if it lies ahead of the centroid at all (``onset_k_caught_late`` 0, was in effect 0.5).
+The grid was not rerun (no time on the shared machine); a scan of ``onset_k_caught_late``
+(-0.5, 0, 0.5) x ``settle_calm_s`` (1, 1.5 ms) around the shipped set, scored on S1-S2 and
+the simulated tuning seeds by :func:`gaze_tune.choose`, preferred -0.5 and 1.5 ms. Not
+taken: -0.5 (+0.0003 mean margin) also revises the sample before a refuted glitch's echo
+(more split fixations: 499 against 494 on S1-S2 at 1000 Hz); 1.5 ms gains only on the
+expert's PSO labels (S1-S2 at 1000 Hz: +0.0027, without PSO -0.003; held-out, scored once:
++0.0011, without PSO -0.008). S4-S6 were scored once after the rule was written.
+
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
 (~0.03 deg RMS), with drift, microsaccades (part of the fixation in this truth),
