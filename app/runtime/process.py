@@ -61,6 +61,7 @@ from app.runtime.api import (
     Snapshot,
     TunableParams,
 )
+from app.runtime.camera_frames import SnapshotFrames
 from app.runtime.config import RuntimeConfig
 from app.runtime.core import SCENE_RECORD_PERIOD_S, Core
 from app.runtime.core_health import (
@@ -102,9 +103,7 @@ class RuntimeProcessHandle:
         self._decorated: tuple[Snapshot, tuple, Snapshot] | None = None
         self._with_health: tuple[Snapshot, tuple, Snapshot] | None = None
         self._lock = threading.Lock()
-        self._frame_lock = threading.Lock()
-        self._renderer = None
-        self._frame_cache: tuple[float, np.ndarray] | None = None
+        self._frames: SnapshotFrames | None = None
         self._watch: threading.Thread | None = None
         self._rec: RecorderProcess | None = None
         self._rec_watch: RecorderWatch | None = None
@@ -121,7 +120,6 @@ class RuntimeProcessHandle:
     _block: Any
     _params: TunableParams
     _schema: ParamSchema
-    _frame_renderer_factory: Callable[[], Any] | None
 
     recording_queue_max_batches: int | None = None  # None: not recording
 
@@ -252,20 +250,7 @@ class RuntimeProcessHandle:
 
     def camera_frame(self) -> tuple[float, np.ndarray] | None:
         """The camera's colour image for the latest snapshot, rendered in this process."""
-        if self._frame_renderer_factory is None:
-            return None
-        snap = self.snapshot()
-        if snap.qpos is None:
-            return None
-        with self._frame_lock:
-            if self._frame_cache is not None and self._frame_cache[0] == snap.t_s:
-                return self._frame_cache
-            if self._renderer is None:
-                self._renderer = self._frame_renderer_factory()
-            # StartTrial(seed) rebuilds the world with a new layout: the renderer follows
-            img = self._renderer.render(snap.qpos, scene_seed=(snap.extra or {}).get("scene_seed"))
-            self._frame_cache = (snap.t_s, img)
-            return self._frame_cache
+        return None if self._frames is None else self._frames.frame(self.snapshot())
 
     def restart(self, *, timeout_s: float = 60.0) -> None:
         """Start a fresh core process (and recorder, when recording), e-stopped: a
@@ -476,7 +461,8 @@ def start_runtime(
     h._ctx = mp.get_context("spawn")
     h._params = params
     h._schema = schema
-    h._frame_renderer_factory = frame_renderer_factory
+    if frame_renderer_factory is not None:
+        h._frames = SnapshotFrames(frame_renderer_factory)
     h._launch = {
         "device_factory": device_factory,
         "core_factory": core_factory,
