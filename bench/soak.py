@@ -14,6 +14,9 @@ What runs, all on this machine and loopback only:
   Authorization headers), half with the token, at most ``--fuzz-rps`` a second;
 - a PUT flood (one process): valid ``PUT /api/params`` with the token, as fast as the
   server answers (bounded by the run's end);
+- an e-stop probe (one process, ``soak_lib/soak_estop.py``): every ``--estop-every-s``
+  an e-stop with the token, timed to the first status with zero force, then a re-arm
+  (``estop``: samples, p50/p99/max ms, timeouts);
 - this process: a new trial every ``--trial-s`` (re-arm, start, stop), and /api/status
   polled every second.
 
@@ -53,6 +56,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
 
+from soak_estop import estop_probe  # noqa: E402
 from soak_memory import DEFAULT_BOUND_MB_PER_10MIN, memory_verdict  # noqa: E402
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -223,6 +227,9 @@ def main() -> int:
     ap.add_argument("--trial-s", type=float, default=20.0)
     ap.add_argument("--rss-every-s", type=float, default=30.0, help="RSS sampling period")
     ap.add_argument(
+        "--estop-every-s", type=float, default=15.0, help="e-stop probe period (0: none)"
+    )
+    ap.add_argument(
         "--rss-bound-mb-per-10min",
         type=float,
         default=DEFAULT_BOUND_MB_PER_10MIN,
@@ -281,6 +288,14 @@ def main() -> int:
                 ctx.Process(target=_fuzz, args=(port, stop, out, args.fuzz_rps), name="fuzz")
             )
             procs.append(ctx.Process(target=_put_flood, args=(port, stop, out), name="put"))
+            if args.estop_every_s > 0:
+                procs.append(
+                    ctx.Process(
+                        target=estop_probe,
+                        args=(port, TOKEN, stop, out, args.estop_every_s),
+                        name="estop",
+                    )
+                )
             for p in procs:
                 p.start()
         finally:
@@ -368,7 +383,8 @@ def main() -> int:
         while len(clients) < len(procs) and time.monotonic() < end:
             with contextlib.suppress(Exception):
                 clients.append(out.get(timeout=0.5))
-        result["clients"] = clients
+        result["clients"] = [c for c in clients if "estop" not in c]
+        result["estop"] = next((c["estop"] for c in clients if "estop" in c), None)
     finally:
         stop.set()
         for p in procs:
