@@ -115,6 +115,21 @@ def test_a_refused_origin_is_closed_before_viser_reads_a_frame():
     asyncio.run(main())
 
 
+def test_a_closing_gate_hands_no_frame_on_and_closes_its_connection():
+    async def main():
+        frames = [gui_update("slider", 1.0), gui_update("slider", 2.0)]
+        conn = FakeConnection(frames)
+        gate = ConnectionGate(conn, client_id=4)
+        assert await conn.recv() == frames[0]
+        gate.closing = True  # the console stops: viser's GUI thread pool goes next
+        with pytest.raises(ConnectionClosed):
+            await conn.recv()
+        assert conn.closed == (1001, "console stopping")
+        assert gate.passed == 1  # the frame read after closing was dropped
+
+    asyncio.run(main())
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

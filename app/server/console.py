@@ -21,6 +21,7 @@ Threads (all started by :meth:`Console.start`, all stopped by :meth:`Console.clo
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import secrets
@@ -210,7 +211,11 @@ class Console:
         for t in self._threads:
             if t is not threading.current_thread():
                 t.join(timeout=1.5)
+        if self.gates is not None:
+            self.gates.close_all()
         if self.dispatch is not None:
+            with contextlib.suppress(Exception):  # one loop pass: frames read are handled
+                self.dispatch.call(lambda: None, timeout_s=1.0)
             self.dispatch.close()
         if self.viser_server is not None:
             try:

@@ -113,13 +113,12 @@ class ConnectionGate:
         self.paused = 0  # times reading stopped until the bucket refilled
         self.clicks = 0  # watched-button clicks handled here
         self._warned = False
+        self.closing = False  # the console is stopping: no frame reaches viser any more
         conn.recv = self.recv
 
     async def recv(self, decode: bool | None = None):
         if not self.allowed:
-            await self._conn.close(*self.refusal)
-            while True:  # frames already received are dropped; ends in ConnectionClosed
-                await self._recv(decode)
+            await self._refuse(decode)
         while True:
             if self.watched is None:
                 wait_s = self._bucket.wait_s()
@@ -131,6 +130,11 @@ class ConnectionGate:
                     await asyncio.sleep(wait_s)
                     continue
             raw = await self._recv(decode)
+            if self.closing:
+                # viser stops its GUI thread pool next; a frame handed on now would reach
+                # it after that ("cannot schedule new futures after shutdown" in the log)
+                self.allowed, self.refusal = False, (1001, "console stopping")
+                await self._refuse(decode)
             watched = self.watched  # now: the watch may have come while this recv waited
             if watched is not None and self._is_click(raw, watched):
                 self.clicks += 1
@@ -149,6 +153,11 @@ class ConnectionGate:
             self._over_rate("dropping its extra frames")
             self.dropped += 1
             await asyncio.sleep(0)  # reading on must not hold viser's loop
+
+    async def _refuse(self, decode: bool | None):
+        await self._conn.close(*self.refusal)
+        while True:  # frames already received are dropped; ends in ConnectionClosed
+            await self._recv(decode)
 
     @staticmethod
     def _is_click(raw, watched: WatchedButton) -> bool:
@@ -205,6 +214,7 @@ class ViserGates:
         self._all_connections = TokenBucket(total_connections_per_s, total_connection_burst)
         self.refused_connections = 0  # closed for the connection rate
         self.installed = False
+        self.closing = False
 
     def connection_allowed(self, address: str) -> bool:
         """Take a new connection from ``address`` out of its bucket and the total's;
@@ -229,6 +239,14 @@ class ViserGates:
 
     def gate(self, client_id: int) -> ConnectionGate | None:
         return self._gates.get(client_id)
+
+    def close_all(self) -> None:
+        """Stop handing frames to viser, from any thread (the console calls this before
+        it stops viser); each connection then closes at its next frame. New connections
+        are refused too."""
+        self.closing = True
+        for gate in list(self._gates.values()):
+            gate.closing = True
 
     def allowed(self, client_id: int) -> bool:
         """False when the connection is being closed for its Origin (True ungated)."""
@@ -272,7 +290,7 @@ class ViserGates:
                         "(%d refused so far)",
                         client.client_id, address, self.refused_connections,
                     )  # fmt: skip
-        self._gates[client.client_id] = ConnectionGate(
+        gate = self._gates[client.client_id] = ConnectionGate(
             conn,
             client_id=client.client_id,
             allowed=allowed,
@@ -281,6 +299,7 @@ class ViserGates:
             shared=self._shared,
             refusal=refusal,
         )
+        gate.closing = self.closing
 
     def _disconnected(self, client) -> None:
         self._gates.pop(client.client_id, None)
