@@ -230,6 +230,13 @@ def main() -> int:
         "--estop-every-s", type=float, default=15.0, help="e-stop probe period (0: none)"
     )
     ap.add_argument(
+        "--estop-nice",
+        type=int,
+        default=0,
+        help="the e-stop probe's nice (a supervisor's browser on another machine does not "
+        "wait for this one's CPU: the console's -10 measures the console alone)",
+    )
+    ap.add_argument(
         "--rss-bound-mb-per-10min",
         type=float,
         default=DEFAULT_BOUND_MB_PER_10MIN,
@@ -292,7 +299,7 @@ def main() -> int:
                 procs.append(
                     ctx.Process(
                         target=estop_probe,
-                        args=(port, TOKEN, stop, out, args.estop_every_s),
+                        args=(port, TOKEN, stop, out, args.estop_every_s, args.estop_nice),
                         name="estop",
                     )
                 )
