@@ -41,7 +41,6 @@ import json
 import logging
 import multiprocessing as mp
 import os
-import random
 import shutil
 import socket
 import sys
@@ -53,12 +52,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
 
+import soak_clients  # noqa: E402
 from soak_memory import DEFAULT_BOUND_MB_PER_10MIN, memory_verdict  # noqa: E402
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
-TOKEN = "soak-token"
+TOKEN = soak_clients.TOKEN
 
 
 def _free_port() -> int:
@@ -97,121 +97,6 @@ def descendants(pid: int) -> list[int]:
 
 def tree_rss_mb(pid: int) -> float:
     return round(sum(rss_mb(p) or 0.0 for p in descendants(pid)), 1)
-
-
-def _browser(url: str, stop, out, ready) -> None:
-    """One headless Chromium (software WebGL) on the console page, reloading it now and
-    then (a reconnect is part of a long session)."""
-    try:
-        from playwright.sync_api import sync_playwright
-
-        with sync_playwright() as p:
-            b = p.chromium.launch(
-                executable_path="/usr/bin/chromium",
-                args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"],
-            )
-            page = b.new_page(viewport={"width": 1024, "height": 700})
-            page.goto(url, wait_until="load", timeout=90_000)
-            ready.put("browser")
-            reloads = 0
-            next_reload = time.monotonic() + 60.0
-            while not stop.is_set():
-                time.sleep(0.5)
-                if time.monotonic() > next_reload:
-                    page.reload(wait_until="load", timeout=90_000)
-                    reloads += 1
-                    next_reload = time.monotonic() + 60.0
-            b.close()
-        out.put({"browser": "ok", "reloads": reloads})
-    except Exception as exc:  # noqa: BLE001 - reported, never raised into the soak
-        ready.put("browser-failed")
-        out.put({"browser": "failed", "error": repr(exc)[:300]})
-
-
-PATHS = [
-    "/api/status",
-    "/api/params",
-    "/api/params/schema",
-    "/api/trial/start",
-    "/api/trial/stop",
-    "/api/trial/reset",
-    "/api/trial/outcome",
-    "/api/trial/attempt",
-    "/api/operator",
-    "/api/operator_input",
-    "/api/intent/model",
-    "/api/intent/collection/start",
-    "/api/camera.jpg",
-]
-BODIES = [
-    b"",
-    b"{",
-    b"null",
-    b'{"seed": 1e400}',
-    b'{"seed": NaN}',
-    b'{"seed": -1}',
-    b'{"seed": 9007199254740993}',
-    b'{"height_m": Infinity}',
-    b'{"mode": "\\ud800"}',
-    b'{"participant": "' + b"x" * 5000 + b'"}',
-    b"[1, 2, 3]",
-    b'{"guidance_gain": "high"}',
-]
-
-
-def _fuzz(port: int, stop, out, rps: float) -> None:
-    """Garbage at the API, at most ``rps`` requests a second, until ``stop``."""
-    import httpx
-
-    rng = random.Random(12)
-    codes: Counter = Counter()
-    errors = 0
-    base = f"http://127.0.0.1:{port}"
-    with httpx.Client(base_url=base, timeout=10.0) as c:
-        while not stop.is_set():
-            t0 = time.monotonic()
-            path = rng.choice(PATHS) if rng.random() < 0.8 else "/api/" + "x" * rng.randint(1, 300)
-            method = rng.choice(["GET", "POST", "PUT", "DELETE", "PATCH"])
-            body = rng.choice(BODIES) if rng.random() < 0.8 else rng.randbytes(rng.randint(1, 4096))
-            headers = {"content-type": rng.choice(["application/json", "text/plain", "x/y"])}
-            r = rng.random()
-            if r < 0.5:
-                headers["authorization"] = f"Bearer {TOKEN}"
-            elif r < 0.7:
-                headers["authorization"] = "Bearer wrong"
-            try:
-                resp = c.request(method, path, content=body, headers=headers)
-                codes[resp.status_code] += 1
-            except httpx.HTTPError:
-                errors += 1
-            time.sleep(max(0.0, 1.0 / rps - (time.monotonic() - t0)))
-    out.put(
-        {"fuzz": {"by_status": {str(k): v for k, v in sorted(codes.items())}, "errors": errors}}
-    )
-
-
-def _put_flood(port: int, stop, out) -> None:
-    """Valid authenticated parameter updates, back to back, until ``stop``."""
-    import httpx
-
-    codes: Counter = Counter()
-    errors = 0
-    gains = [0.2, 0.3, 0.4]  # within the cap's range
-    i = 0
-    with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as c:
-        while not stop.is_set():
-            i += 1
-            try:
-                resp = c.put(
-                    "/api/params",
-                    json={"guidance_force_cap_n": gains[i % 3]},
-                    headers={"authorization": f"Bearer {TOKEN}"},
-                )
-                codes[resp.status_code] += 1
-            except httpx.HTTPError:
-                errors += 1
-    by_status = {str(k): v for k, v in sorted(codes.items())}
-    out.put({"put_flood": {"by_status": by_status, "errors": errors}})
 
 
 def main() -> int:
@@ -270,7 +155,7 @@ def main() -> int:
                 for i in range(args.browsers):
                     procs.append(
                         ctx.Process(
-                            target=_browser,
+                            target=soak_clients.browser,
                             args=(console.viser_url, stop, out, ready),
                             name=f"browser{i}",
                         )
@@ -278,9 +163,13 @@ def main() -> int:
             else:
                 result["browsers"] = "not run: no /usr/bin/chromium"
             procs.append(
-                ctx.Process(target=_fuzz, args=(port, stop, out, args.fuzz_rps), name="fuzz")
+                ctx.Process(
+                    target=soak_clients.fuzz, args=(port, stop, out, args.fuzz_rps), name="fuzz"
+                )
             )
-            procs.append(ctx.Process(target=_put_flood, args=(port, stop, out), name="put"))
+            procs.append(
+                ctx.Process(target=soak_clients.put_flood, args=(port, stop, out), name="put")
+            )
             for p in procs:
                 p.start()
         finally:
