@@ -445,3 +445,42 @@ def test_viser_websocket_from_another_site_is_closed_without_a_panel(
         good.close()
     finally:
         c.close()
+
+
+def test_a_departed_browsers_panel_is_freed_without_waiting_for_the_collector(
+    live_runtime, sim_system_config
+):
+    """A browser that leaves leaves its panel and viser's client handle as reference
+    cycles (about 2 MB each, the soak's console growth with reloading browsers): the
+    console frees them itself when the client leaves, not at CPython's next full
+    collection (off here, so only the console's own collection can free them)."""
+    import gc
+    import weakref
+
+    vp, ap = free_port(), free_port()
+    c = build_console(
+        sim_system_config,
+        live_runtime,
+        ConsoleConfig(viser_port=vp, api_port=ap, token="t"),
+        owns_runtime=False,
+    ).start()
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        ws = _viser_browser(vp, f"http://127.0.0.1:{vp}")
+        t_end = time.monotonic() + 30
+        while not c.panels() and time.monotonic() < t_end:
+            time.sleep(0.05)
+        (panel,) = c.panels().values()
+        gone_panel, gone_client = weakref.ref(panel), weakref.ref(panel.client)
+        del panel
+        ws.close()
+        t_end = time.monotonic() + 30
+        while (gone_panel() or gone_client()) is not None and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert c.panels() == {}
+        assert gone_panel() is None and gone_client() is None
+    finally:
+        if was_enabled:
+            gc.enable()
+        c.close()

@@ -26,6 +26,7 @@ import os
 import secrets
 import threading
 import time
+import weakref
 from collections.abc import Callable
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -33,6 +34,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
+from app.server import heap  # noqa: E402
 from app.server.console_config import ConsoleConfig  # noqa: E402
 from app.server.guard import STRONG_TOKEN_CHARS, url_host  # noqa: E402
 from app.server.priority import raise_priority, restore_priority  # noqa: E402
@@ -110,6 +112,7 @@ class Console:
         self._mirror_key = None
         self.frames_published = 0
         self.gaze_updates = 0
+        self._frozen = 0  # objects frozen at start (app.server.heap)
 
     # ---- lifecycle ------------------------------------------------------------------
 
@@ -163,6 +166,8 @@ class Console:
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
+        # the start-up heap is never garbage: later collections skip it (app.server.heap)
+        self._frozen = heap.freeze_startup_heap()
         return self
 
     def _start_api(self) -> None:
@@ -219,6 +224,8 @@ class Console:
                 log.exception("viser stop failed")
         if self._owns_runtime:
             self.runtime.close()
+        if self._frozen:  # a process that goes on (tests) collects as before
+            heap.release_startup_heap()
         restore_priority(self.priority)
 
     def __enter__(self) -> Console:
@@ -304,11 +311,15 @@ class Console:
         ic.up = (0.0, 0.0, 1.0)
 
     def _client_disconnected(self, client) -> None:
-        # posted, so it lands after a pending _add_panel of the same client
+        # posted, so it lands after a pending _add_panel of the same client; holds the
+        # client weakly: its cycles go at the collection that follows (app.server.heap)
+        cid, gone, loop = client.client_id, weakref.ref(client), self.dispatch.loop
+
         def drop() -> None:
             with self._panels_lock:
-                self._panels.pop(client.client_id, None)
-                self._extra_panels.pop(client.client_id, None)
+                self._panels.pop(cid, None)
+                self._extra_panels.pop(cid, None)
+            heap.collect_departed(gone, loop.call_later)
 
         self.dispatch.post(drop)
 
