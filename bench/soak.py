@@ -31,7 +31,10 @@ Memory: RSS per process is sampled every ``--rss-every-s`` through the measured 
 growth in each half, the last half's slope in MB per 10 minutes, whether it levelled off, and
 whether the console, core and recorder stay within ``--rss-bound-mb-per-10min`` (``memory.
 bound_met``; None when the window is too short to tell). Chromium's own memory is
-reported, not judged.
+reported, not judged. The window leaves out start-up only (it opens 30 s after every
+browser loaded its page: the first panels, viser's first scene replay); every reload
+after that is in it, and the bound (3.0 MB per 10 minutes, 18 MB an hour) is the same
+for every process. What makes the console grow is probed by ``bench/console_memory.py``.
 
     .venv/bin/python bench/soak.py --json --minutes 2
 """

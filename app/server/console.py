@@ -113,7 +113,6 @@ class Console:
         self._mirror_key = None
         self.frames_published = 0
         self.gaze_updates = 0
-        self._frozen = 0  # objects frozen at start (app.server.heap)
 
     # ---- lifecycle ------------------------------------------------------------------
 
@@ -168,7 +167,7 @@ class Console:
             t.start()
             self._threads.append(t)
         # the start-up heap is never garbage: later collections skip it (app.server.heap)
-        self._frozen = heap.freeze_startup_heap()
+        heap.freeze_startup_heap()
         return self
 
     def _start_api(self) -> None:
@@ -229,8 +228,7 @@ class Console:
                 log.exception("viser stop failed")
         if self._owns_runtime:
             self.runtime.close()
-        if self._frozen:  # a process that goes on (tests) collects as before
-            heap.release_startup_heap()
+        heap.release_startup_heap()  # a process that goes on (tests) collects as before
         restore_priority(self.priority)
 
     def __enter__(self) -> Console:
