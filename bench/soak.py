@@ -31,10 +31,13 @@ Memory: RSS per process is sampled every ``--rss-every-s`` through the measured 
 growth in each half, the last half's slope in MB per 10 minutes, whether it levelled off, and
 whether the console, core and recorder stay within ``--rss-bound-mb-per-10min`` (``memory.
 bound_met``; None when the window is too short to tell). Chromium's own memory is
-reported, not judged. The window leaves out start-up only (it opens 30 s after every
-browser loaded its page: the first panels, viser's first scene replay); every reload
-after that is in it, and the bound (3.0 MB per 10 minutes, 18 MB an hour) is the same
-for every process. What makes the console grow is probed by ``bench/console_memory.py``.
+reported, not judged; ``console_heap_series`` gives the console's glibc heap
+(``soak_lib/native_memory.py``: in use, freed but kept, arenas) and its threads at each
+sample, to tell a step from a slope. The window leaves out start-up only (it
+opens 30 s after every browser loaded its page: the first panels, viser's first scene
+replay); every reload after that is in it, and the bound (3.0 MB per 10 minutes, 18 MB
+an hour) is the same for every process. ``bench/console_memory.py`` probes what makes
+the console grow.
 
     .venv/bin/python bench/soak.py --json --minutes 2
 """
@@ -59,6 +62,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
 
 import soak_clients  # noqa: E402
+from native_memory import malloc_stats  # noqa: E402
 from soak_estop import estop_probe  # noqa: E402
 from soak_memory import DEFAULT_BOUND_MB_PER_10MIN, memory_verdict  # noqa: E402
 
@@ -157,6 +161,7 @@ def main() -> int:
     trials_started = 0
     rss: dict = {}  # "start", "end": MB per process; "start_after_s"
     rss_series: dict[str, list] = {}  # process -> [[t_s since the window's start, MB]]
+    console_heap: list[dict] = []  # the console's glibc heap at each RSS sample
     try:
         handle = start_runtime(cfg, trial_monitor=False)
         ccfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token=TOKEN)
@@ -228,6 +233,10 @@ def main() -> int:
         def add_rss_sample(now: float) -> None:
             for k, v in sample_rss().items():
                 rss_series.setdefault(k, []).append([round(now - t_window, 1), v])
+            # where a console step comes from: glibc's heap and the thread count
+            heap = {k: v for k, v in (malloc_stats() or {}).items() if k != "arena_sizes_mb"}
+            threads = len(os.listdir("/proc/self/task"))  # native threads too
+            console_heap.append({"t_s": round(now - t_window, 1), **heap, "threads": threads})
 
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as c:
             while time.monotonic() < t_end:
@@ -329,6 +338,7 @@ def main() -> int:
         and result.get("status_readable_at_end")
     )
     result["rss_series"] = rss_series
+    result["console_heap_series"] = console_heap
     result["memory"] = memory_verdict(
         rss_series,
         judged=("console_mb", "core_mb", "recorder_mb"),
