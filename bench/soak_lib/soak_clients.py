@@ -1,20 +1,37 @@
 """The load generators of ``bench/soak.py`` and ``bench/console_memory.py``, each run in
 its own (spawned) process until ``stop`` is set, each putting one result dict on ``out``.
 Helpers of those benchmarks, not benchmarks themselves. Loopback only; every loop ends
-with ``stop``."""
+with ``stop``.
+
+Each runs at nice 0 (:func:`as_a_user`): the benchmark's process is the console's, which
+raises itself to nice -10 before these start, and a spawned child inherits that. A
+user's browser or script never has the console's priority (it runs on another machine,
+or as a user's process at nice 0); with it, three software-WebGL browsers, the fuzzer
+and the flood took the console's share of the CPU in the soak (every e-stop figure of
+the soak before this measured that)."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import random
 import time
 from collections import Counter
 
 TOKEN = "soak-token"
+USER_NICE = 0
+
+
+def as_a_user() -> None:
+    """This process (and what it starts) at a user's priority, nice 0."""
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, 0, USER_NICE)
 
 
 def browser(url: str, stop, out, ready, reload_s: float = 60.0) -> None:
     """One headless Chromium (software WebGL) on the console page, reloading it every
     ``reload_s`` (a reconnect is part of a long session; 0: never)."""
+    as_a_user()
     try:
         from playwright.sync_api import sync_playwright
 
@@ -47,6 +64,7 @@ def viser_cycler(viser_port: int, stop, out, ready, hold_s: float, read: bool = 
     reads what the server sends for ``hold_s`` (``read`` False: reads nothing, a stalled
     client), closes, and connects again, until ``stop``. Stays within the console's
     new-connection rate (1 a second per address)."""
+    as_a_user()
     import msgspec
     import viser
     from viser import _messages
@@ -136,6 +154,7 @@ def fuzz(port: int, stop, out, rps: float) -> None:
     """Garbage at the API, at most ``rps`` requests a second, until ``stop``."""
     import httpx
 
+    as_a_user()
     rng = random.Random(12)
     codes: Counter = Counter()
     errors = 0
@@ -167,6 +186,7 @@ def put_flood(port: int, stop, out) -> None:
     """Valid authenticated parameter updates, back to back, until ``stop``."""
     import httpx
 
+    as_a_user()
     codes: Counter = Counter()
     errors = 0
     gains = [0.2, 0.3, 0.4]  # within the cap's range
