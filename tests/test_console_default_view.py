@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from app.server.console import initial_view_m
+from app.server.initial_view import initial_view_m
 from app.server.scene_mirror import mujoco_camera
 from app.sim.layout import camera_side_of_strip, object_layout
 from app.sim.mjcf_names import BALL_BODY, HAND_BODY, SCISSORS_BODY, TOOL_SITE, ZONE_GEOM

@@ -38,6 +38,7 @@ from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
 from app.server import heap  # noqa: E402
 from app.server.console_config import ConsoleConfig  # noqa: E402
 from app.server.guard import STRONG_TOKEN_CHARS, url_host  # noqa: E402
+from app.server.initial_view import initial_view_m  # noqa: E402
 from app.server.priority import raise_priority, restore_priority  # noqa: E402
 from app.server.viser_gate import ViserGates  # noqa: E402
 
@@ -46,22 +47,6 @@ log = logging.getLogger(__name__)
 
 SceneKey = tuple
 ModelFactory = Callable[[SceneKey], object]
-
-
-def initial_view_m(T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The console's first view (position, look-at point; world, m) for a scene camera
-    at ``T_world_camera``: 50 deg round from the camera, on its side of the objects, so
-    the faces it sees show too (the cutting strip's marked zone is on that face), and far
-    enough round that the arm behind them stays in view (from across the table, at 140
-    deg, the strip showed its blank back)."""
-    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
-    forward = R[:, 2]
-    # the point the camera looks at, where its axis meets the table (z = 0) or 0.8 m
-    depth = -t[2] / forward[2] if forward[2] < -1e-3 else 0.8
-    look_at = t + min(max(depth, 0.3), 2.0) * forward + np.array([0.0, 0.0, 0.05])
-    a = np.radians(-50.0)
-    rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0, 0, 1.0]])
-    return look_at + 0.8 * (rz @ (t - look_at)), look_at
 
 
 class Console:
@@ -303,7 +288,7 @@ class Console:
 
     def _set_initial_view(self) -> None:
         """Start every browser's view on the workspace the scene camera watches (see
-        :func:`initial_view_m`)."""
+        :func:`app.server.initial_view.initial_view_m`)."""
         cam = None if self.mirror is None else self.mirror.camera()
         if cam is None:
             return
