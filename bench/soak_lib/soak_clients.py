@@ -6,9 +6,10 @@ with ``stop``.
 Each runs at nice 0 (:func:`as_a_user`): the benchmark's process is the console's, which
 raises itself to nice -10 before these start, and a spawned child inherits that. A
 user's browser or script never has the console's priority (it runs on another machine,
-or as a user's process at nice 0); with it, three software-WebGL browsers, the fuzzer
-and the flood took the console's share of the CPU in the soak (every e-stop figure of
-the soak before this measured that)."""
+or as a user's process at nice 0); with it, the fuzzer, the flood and the browsers'
+drivers ran at -10 in every soak before this. Chromium itself, run as root as here,
+still raises its GPU process to nice -8 on its own (its display priority), whatever
+nice it started at."""
 
 from __future__ import annotations
 
