@@ -33,10 +33,20 @@ So:
 
 :func:`release_startup_heap` (``Console.close``) undoes the freeze, so a process that
 goes on after the console (tests) collects as before.
+
+Once a departed client is gone, :func:`give_back_freed_memory` asks glibc to return the
+memory it keeps for reuse (``malloc_trim``). The 31-minute soak after the fix above
+(three browsers reloading every minute): the heap in use stayed at 106-111 MB, but RSS
+rose in two 3.8 MB steps, each a rise of the freed memory glibc keeps (73 -> 81 MB).
+That is memory the console holds and does not use. Trimming after a departure gives it
+back when the garbage of a departed browser has just been freed. Not glibc (musl,
+macOS): nothing to call, nothing done.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import gc
 import logging
 import time
@@ -57,26 +67,53 @@ def release_startup_heap() -> None:
     gc.unfreeze()
 
 
+@functools.cache
+def _malloc_trim() -> Callable[[int], int] | None:
+    try:
+        return getattr(ctypes.CDLL(None), "malloc_trim", None)
+    except OSError:
+        return None
+
+
+def give_back_freed_memory() -> bool:
+    """Return the free memory glibc keeps to the system; False where there is no
+    ``malloc_trim`` (not glibc). ctypes lets go of the interpreter lock meanwhile."""
+    trim = _malloc_trim()
+    if trim is None:
+        return False
+    trim(0)
+    return True
+
+
 def collect_departed(
     gone: weakref.ref,
     call_later: Callable[[float, Callable[[], None]], object],
     *,
     tries: int = 5,
     every_s: float = 1.0,
+    give_back: Callable[[], object] = give_back_freed_memory,
 ) -> None:
     """Full collections until ``gone`` (a weak reference to a departed client) is dead:
     one now, then one every ``every_s`` through ``call_later(delay_s, fn)`` (the loop
-    of the thread that called this), ``tries`` in all."""
+    of the thread that called this), ``tries`` in all; then ``give_back()``."""
     t0 = time.perf_counter()
     gc.collect()
     ms = 1e3 * (time.perf_counter() - t0)
     if gone() is None:
-        log.debug("collection after a client left: %.1f ms", ms)
+        t1 = time.perf_counter()
+        give_back()
+        log.debug(
+            "collection after a client left: %.1f ms, memory given back: %.1f ms",
+            ms,
+            1e3 * (time.perf_counter() - t1),
+        )
         return
     if tries <= 1:
         log.warning("a departed viser client is still referenced: its memory is kept")
         return
     call_later(
         every_s,
-        lambda: collect_departed(gone, call_later, tries=tries - 1, every_s=every_s),
+        lambda: collect_departed(
+            gone, call_later, tries=tries - 1, every_s=every_s, give_back=give_back
+        ),
     )
