@@ -182,18 +182,9 @@ def main() -> int:
             result["rss_before_trim_mb"] = before
             result["rss_after_trim_mb"] = sample(console, False)["rss_mb"]
         stop.set()
-        clients = []
-        t_out = time.monotonic() + 60.0
-        while len(clients) < len(procs) and time.monotonic() < t_out:
-            with contextlib.suppress(Exception):
-                clients.append(out.get(timeout=0.5))
-        result["clients_report"] = clients
+        result["clients_report"] = soak_clients.collect_reports(out, len(procs))
     finally:
-        stop.set()
-        for p in procs:
-            p.join(timeout=15)
-            if p.is_alive():
-                p.terminate()
+        soak_clients.stop_processes(procs, stop)
         if console is not None:
             with contextlib.suppress(Exception), contextlib.redirect_stdout(sys.stderr):
                 console.close()

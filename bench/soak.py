@@ -286,19 +286,11 @@ def main() -> int:
             except httpx.HTTPError:
                 result["status_readable_at_end"] = False
         stop.set()
-        clients = []
-        end = time.monotonic() + 60.0
-        while len(clients) < len(procs) and time.monotonic() < end:
-            with contextlib.suppress(Exception):
-                clients.append(out.get(timeout=0.5))
+        clients = soak_clients.collect_reports(out, len(procs))
         result["clients"] = [c for c in clients if "estop" not in c]
         result["estop"] = next((c["estop"] for c in clients if "estop" in c), None)
     finally:
-        stop.set()
-        for p in procs:
-            p.join(timeout=15)
-            if p.is_alive():
-                p.terminate()
+        soak_clients.stop_processes(procs, stop)
         if console is not None:
             # viser prints "Server stopped" on close: stdout is the JSON's
             with contextlib.suppress(Exception), contextlib.redirect_stdout(sys.stderr):

@@ -23,6 +23,26 @@ TOKEN = "soak-token"
 USER_NICE = 0
 
 
+def collect_reports(out, n: int, timeout_s: float = 60.0) -> list[dict]:
+    """The result dicts of ``n`` load processes (after ``stop``), as many as came within
+    ``timeout_s``."""
+    reports: list[dict] = []
+    t_end = time.monotonic() + timeout_s
+    while len(reports) < n and time.monotonic() < t_end:
+        with contextlib.suppress(Exception):
+            reports.append(out.get(timeout=0.5))
+    return reports
+
+
+def stop_processes(procs, stop, join_s: float = 15.0) -> None:
+    """Set ``stop``, wait for each load process, terminate one that does not end."""
+    stop.set()
+    for p in procs:
+        p.join(timeout=join_s)
+        if p.is_alive():
+            p.terminate()
+
+
 def as_a_user() -> None:
     """This process (and what it starts) at a user's priority, nice 0."""
     with contextlib.suppress(OSError):
