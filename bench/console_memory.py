@@ -11,7 +11,8 @@ grow? The demo's runtime (core process, simulated devices; no recorder) and the 
   ``soak_lib/soak_clients.viser_cycler``) connect, get their panel, read for
   ``--hold-s``, close and connect again: a reload without Chromium's CPU cost;
   ``--no-read``: they read nothing (a stalled client);
-- ``--load http``: the soak's API fuzzer and authenticated PUT flood, no browser.
+- ``--load http``: the soak's API fuzzer and authenticated PUT flood, no browser;
+- loads joined by commas run together (``--load cycle,http``).
 
 Each sample (``samples``: ``t_s`` from the window's start, 30 s after the load joined):
 ``rss_mb``; glibc's ``in_use_mb`` / ``free_kept_mb`` / ``mmapped_mb`` / ``arenas``
@@ -22,6 +23,14 @@ figure's growth over the window and ``rss_mb_per_10min`` (least squares over all
 samples). ``--trim-at-end``: ``malloc_trim(0)`` after the last sample and the RSS after
 it (``rss_after_trim_mb``): growth that a trim gives back was freed memory glibc kept,
 not memory in use. ``--tracemalloc`` also gives the ten biggest growths by line.
+``--smaps``: each sample also gives the resident MB per kind of mapping
+(``rss_by_kind_mb``: glibc's main and thread arenas, thread stacks, other anonymous
+memory, files; ``soak_lib/native_memory.mappings``), and each rise of RSS by at least
+``--step-mb`` between two samples is listed in ``rss_steps`` with the mappings that grew
+or shrank by 256 KiB or more: which mapping holds a step; the summary gives each
+kind's slope (``rss_by_kind_mb_per_10min``). ``--glibc-dynamic-thresholds``: the console
+without ``app.server.heap.fix_malloc_thresholds`` (glibc's own, rising thresholds), to
+compare with.
 
     .venv/bin/python bench/console_memory.py --json --load cycle --clients 3 --minutes 5
 """
@@ -45,7 +54,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
 
 import soak_clients  # noqa: E402
-from native_memory import malloc_stats, malloc_trim  # noqa: E402
+from native_memory import malloc_stats, malloc_trim, mapping_steps, mappings, rss_by_kind  # noqa: E402
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
@@ -81,11 +90,20 @@ def sample(console, traced: bool) -> dict:
     return out
 
 
+def _load_arg(text: str) -> str:
+    names = text.split(",")
+    bad = [n for n in names if n not in LOADS]
+    if bad or ("hold" in names and "reload" in names):
+        raise argparse.ArgumentTypeError(f"loads are {', '.join(LOADS)} (hold or reload)")
+    return text
+
+
 def _loads(args, console, ctx, stop, out, ready) -> list:
     url, vport, aport = console.viser_url, console.viser_port, console.api_port
     n, procs = args.clients, []
-    if args.load in ("hold", "reload"):
-        reload_s = args.reload_s if args.load == "reload" else 0.0
+    loads = args.load.split(",")
+    if "hold" in loads or "reload" in loads:
+        reload_s = args.reload_s if "reload" in loads else 0.0
         for i in range(n):
             procs.append(
                 ctx.Process(
@@ -94,7 +112,7 @@ def _loads(args, console, ctx, stop, out, ready) -> list:
                     name=f"b{i}",
                 )
             )
-    elif args.load == "cycle":
+    if "cycle" in loads:
         for i in range(n):
             procs.append(
                 ctx.Process(
@@ -103,7 +121,7 @@ def _loads(args, console, ctx, stop, out, ready) -> list:
                     name=f"c{i}",
                 )
             )
-    elif args.load == "http":
+    if "http" in loads:
         procs.append(ctx.Process(target=soak_clients.fuzz, args=(aport, stop, out, 20.0)))
         procs.append(ctx.Process(target=soak_clients.put_flood, args=(aport, stop, out)))
     return procs  # fmt: skip
@@ -112,7 +130,7 @@ def _loads(args, console, ctx, stop, out, ready) -> list:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--load", choices=LOADS, default="cycle")
+    ap.add_argument("--load", type=_load_arg, default="cycle", help=", ".join(LOADS))
     ap.add_argument("--clients", type=int, default=1)
     ap.add_argument("--minutes", type=float, default=5.0)
     ap.add_argument("--every-s", type=float, default=15.0)
@@ -121,8 +139,12 @@ def main() -> int:
     ap.add_argument("--no-read", action="store_true")
     ap.add_argument("--tracemalloc", action="store_true")
     ap.add_argument("--trim-at-end", action="store_true")
+    ap.add_argument("--smaps", action="store_true")
+    ap.add_argument("--step-mb", type=float, default=1.0)
+    ap.add_argument("--glibc-dynamic-thresholds", action="store_true")
     args = ap.parse_args()
 
+    from app.server import heap
     from app.server.console import ConsoleConfig
     from app.system.config import load_system_config
     from app.system.runtime import build_console, start_runtime
@@ -135,7 +157,11 @@ def main() -> int:
     procs: list = []
     samples: list[dict] = []
     top: list = []
+    steps: list[dict] = []
+    last_maps: list[dict] = []
     try:
+        if args.glibc_dynamic_thresholds:  # the console as before the thresholds were fixed
+            heap.fix_malloc_thresholds = lambda: False
         handle = start_runtime(cfg, trial_monitor=False)
         ccfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(),
                              token=soak_clients.TOKEN)  # fmt: skip
@@ -166,7 +192,16 @@ def main() -> int:
         while True:
             now = time.monotonic()
             if now >= next_s:
-                samples.append({"t_s": round(now - t0, 1), **sample(console, args.tracemalloc)})
+                row = {"t_s": round(now - t0, 1), **sample(console, args.tracemalloc)}
+                if args.smaps:
+                    maps = mappings()
+                    row["rss_by_kind_mb"] = rss_by_kind(maps)
+                    if samples and row["rss_mb"] - samples[-1]["rss_mb"] >= args.step_mb:
+                        steps.append({"t_s": row["t_s"],
+                                      "rss_mb": [samples[-1]["rss_mb"], row["rss_mb"]],
+                                      "mappings": mapping_steps(last_maps, maps)})  # fmt: skip
+                    last_maps = maps
+                samples.append(row)
                 next_s += args.every_s
             if now >= t_end:
                 break
@@ -191,6 +226,8 @@ def main() -> int:
         if handle is not None:
             handle.close()
     result["samples"] = samples
+    if args.smaps:
+        result["rss_steps"] = steps
     if len(samples) >= 2:
         first, last = samples[0], samples[-1]
         result["growth"] = {k: round(last[k] - first[k], 1) for k in first
@@ -198,6 +235,13 @@ def main() -> int:
         t = np.array([s["t_s"] for s in samples])
         v = np.array([s["rss_mb"] for s in samples])
         result["rss_mb_per_10min"] = round(600.0 * float(np.polyfit(t, v, 1)[0]), 2)
+        if args.smaps:
+            kinds = {k for s in samples for k in s["rss_by_kind_mb"]}
+            result["rss_by_kind_mb_per_10min"] = {
+                k: round(600.0 * float(np.polyfit(t, [s["rss_by_kind_mb"].get(k, 0.0)
+                                                      for s in samples], 1)[0]), 2)
+                for k in sorted(kinds)
+            }  # fmt: skip
     result["tracemalloc_top"] = top
     result["load_1min_at_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result) if args.json else json.dumps(result, indent=2))

@@ -78,3 +78,67 @@ def malloc_stats() -> dict | None:
 def malloc_trim() -> bool:
     """Give glibc's free memory back to the system (every arena); True if any was."""
     return bool(_LIBC.malloc_trim(0)) if _LIBC is not None else False
+
+
+_ARENA_HEAP_SPAN = 64 * 1024 * 1024  # glibc's HEAP_MAX_SIZE on 64-bit: a thread arena's heap
+
+
+def mappings(pid: int | str = "self") -> list[dict]:
+    """Every mapping of ``/proc/PID/smaps``: ``start`` (hex), ``size_kb``, ``rss_kb``,
+    ``perms``, ``name`` and ``kind``: ``main_arena`` (``[heap]``), ``thread_arena`` (an
+    anonymous read-write mapping at a 64 MiB boundary: glibc's heap for the arenas of
+    threads), ``thread_stack`` (anonymous, 8 MiB), ``stack`` (the main thread's),
+    ``anon`` (other anonymous memory: mmapped blocks, Python's object arenas), ``file``
+    or ``other``."""
+    out: list[dict] = []
+    cur: dict | None = None
+    for line in Path(f"/proc/{pid}/smaps").read_text().splitlines():
+        head = line.split(None, 5)
+        if head and "-" in head[0] and len(head) >= 5 and not head[0].endswith(":"):
+            lo, hi = (int(x, 16) for x in head[0].split("-"))
+            name = head[5] if len(head) == 6 else ""
+            if name == "[heap]":
+                kind = "main_arena"
+            elif name.startswith("[stack"):
+                kind = "stack"
+            elif name.startswith("/"):
+                kind = "file"
+            elif name:
+                kind = "other"
+            elif head[1].startswith("rw") and lo % _ARENA_HEAP_SPAN == 0:
+                kind = "thread_arena"
+            elif head[1].startswith("rw") and 8180 <= (hi - lo) // 1024 <= 8192:
+                kind = "thread_stack"  # 8 MiB (the default stack size) less its guard page
+            else:
+                kind = "anon"
+            cur = {"start": head[0].split("-")[0], "size_kb": (hi - lo) // 1024,
+                   "rss_kb": 0, "perms": head[1], "name": name, "kind": kind}  # fmt: skip
+            out.append(cur)
+        elif cur is not None and line.startswith("Rss:"):
+            cur["rss_kb"] = int(line.split()[1])
+    return out
+
+
+def mapping_steps(before: list[dict], after: list[dict], min_kb: int = 256) -> list[dict]:
+    """The mappings whose RSS changed by at least ``min_kb`` between two ``mappings()``
+    reads (by start address; a new or gone mapping counts from or to 0), biggest first."""
+    old = {m["start"]: m for m in before}
+    new = {m["start"]: m for m in after}
+    rows = []
+    for start in old.keys() | new.keys():
+        a, b = old.get(start), new.get(start)
+        delta = (b["rss_kb"] if b else 0) - (a["rss_kb"] if a else 0)
+        if abs(delta) >= min_kb:
+            m = b or a
+            rows.append({"start": start, "kind": m["kind"], "name": m["name"],
+                         "size_kb": m["size_kb"], "rss_kb": b["rss_kb"] if b else 0,
+                         "delta_kb": delta, "new": a is None, "gone": b is None})  # fmt: skip
+    return sorted(rows, key=lambda r: -abs(r["delta_kb"]))
+
+
+def rss_by_kind(maps: list[dict]) -> dict[str, float]:
+    """Resident MB per mapping kind (see :func:`mappings`)."""
+    out: dict[str, float] = {}
+    for m in maps:
+        out[m["kind"]] = out.get(m["kind"], 0.0) + m["rss_kb"] / 1024.0
+    return {k: round(v, 1) for k, v in sorted(out.items())}
