@@ -87,15 +87,17 @@ def mappings(pid: int | str = "self") -> list[dict]:
     """Every mapping of ``/proc/PID/smaps``: ``start`` (hex), ``size_kb``, ``rss_kb``,
     ``perms``, ``name`` and ``kind``: ``main_arena`` (``[heap]``), ``thread_arena`` (an
     anonymous read-write mapping at a 64 MiB boundary: glibc's heap for the arenas of
-    threads), ``thread_stack`` (anonymous, 8 MiB), ``stack`` (the main thread's),
-    ``anon`` (other anonymous memory: mmapped blocks, Python's object arenas), ``file``
-    or ``other``."""
+    threads), ``thread_stack`` (anonymous, 8 MiB, above a guard page), ``stack`` (the
+    main thread's), ``anon`` (other anonymous memory: mmapped blocks, Python's object
+    arenas), ``file`` or ``other``."""
     out: list[dict] = []
     cur: dict | None = None
+    cur_end = 0
     for line in Path(f"/proc/{pid}/smaps").read_text().splitlines():
         head = line.split(None, 5)
         if head and "-" in head[0] and len(head) >= 5 and not head[0].endswith(":"):
             lo, hi = (int(x, 16) for x in head[0].split("-"))
+            guard = cur is not None and cur["perms"].startswith("---") and cur_end == lo
             name = head[5] if len(head) == 6 else ""
             if name == "[heap]":
                 kind = "main_arena"
@@ -107,12 +109,13 @@ def mappings(pid: int | str = "self") -> list[dict]:
                 kind = "other"
             elif head[1].startswith("rw") and lo % _ARENA_HEAP_SPAN == 0:
                 kind = "thread_arena"
-            elif head[1].startswith("rw") and 8180 <= (hi - lo) // 1024 <= 8192:
-                kind = "thread_stack"  # 8 MiB (the default stack size) less its guard page
+            elif head[1].startswith("rw") and 8180 <= (hi - lo) // 1024 <= 8192 and guard:
+                kind = "thread_stack"  # 8 MiB (the default stack size) above its guard page
             else:
                 kind = "anon"
             cur = {"start": head[0].split("-")[0], "size_kb": (hi - lo) // 1024,
                    "rss_kb": 0, "perms": head[1], "name": name, "kind": kind}  # fmt: skip
+            cur_end = hi
             out.append(cur)
         elif cur is not None and line.startswith("Rss:"):
             cur["rss_kb"] = int(line.split()[1])
