@@ -107,6 +107,8 @@ class Console:
         from app.server.console_gui import History
         from app.server.viser_dispatch import ViserDispatcher
 
+        # before the big buffers come: image-sized blocks always go back (app.server.heap)
+        heap.fix_malloc_thresholds()
         cfg = self.config
         # more CPU weight for the supervisor's e-stop on a loaded machine (every thread;
         # those started below inherit it); refused -> a warning, and the status says so

@@ -41,6 +41,26 @@ rose in two 3.8 MB steps, each a rise of the freed memory glibc keeps (73 -> 81 
 That is memory the console holds and does not use. Trimming after a departure gives it
 back when the garbage of a departed browser has just been freed. Not glibc (musl,
 macOS): nothing to call, nothing done.
+
+The trim did not stop the steps: a 15-minute soak still had one of 3.7 MB. They come
+from glibc's dynamic mmap threshold. A block of 128 KiB or more (a camera image is
+900 KiB) starts out mmapped and goes back to the system when freed; but each time a
+mmapped block bigger than the threshold is freed, glibc raises its mmap threshold to
+that block's size and its trim threshold to twice it. From then on blocks under the
+new threshold come from the arenas, and an arena keeps what its threads freed:
+:func:`give_back_freed_memory` returns a thread arena's free chunks, never its top,
+and glibc shrinks that top only once it exceeds the (raised) trim threshold. Measured
+(``bench/console_memory.py --smaps``: three viser clients reconnecting every 5 s
+beside the API fuzzer and PUT flood): in the same 5 s, glibc's one mmapped block of
+1.8 MB was freed and a thread arena grew from 44 KiB to 3.7 MiB, all of it resident,
+and stayed so to the end of the run. The console has 16 arenas (8 per core), and a
+thread started later (an HTTP worker) may be handed any of them, so one arena after
+another can take such a step: the soak's 3.7-3.8 MB steps at 11 and 20 minutes (that
+last part is inferred from their size, not traced).
+:func:`fix_malloc_thresholds` (first thing in ``Console.start``) sets both thresholds,
+which turns glibc's raising off: blocks of ``MMAP_THRESHOLD_BYTES`` or more are always
+mmapped and returned when freed, and an arena's free top is returned once it is over
+``TRIM_THRESHOLD_BYTES``.
 """
 
 from __future__ import annotations
@@ -54,6 +74,11 @@ import weakref
 from collections.abc import Callable
 
 log = logging.getLogger(__name__)
+
+# glibc's own starting values, kept: fixing them turns its dynamic raise off
+MMAP_THRESHOLD_BYTES = 128 * 1024
+TRIM_THRESHOLD_BYTES = 128 * 1024
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameter numbers (malloc.h)
 
 
 def freeze_startup_heap() -> int:
@@ -73,6 +98,27 @@ def _malloc_trim() -> Callable[[int], int] | None:
         return getattr(ctypes.CDLL(None), "malloc_trim", None)
     except OSError:
         return None
+
+
+@functools.cache
+def _mallopt() -> Callable[[int, int], int] | None:
+    try:
+        return getattr(ctypes.CDLL(None), "mallopt", None)
+    except OSError:
+        return None
+
+
+def fix_malloc_thresholds(
+    mmap_threshold_bytes: int = MMAP_THRESHOLD_BYTES,
+    trim_threshold_bytes: int = TRIM_THRESHOLD_BYTES,
+) -> bool:
+    """Fix glibc's mmap and trim thresholds for this process (see the module's notes);
+    False where there is no ``mallopt`` (not glibc) or glibc refused a value."""
+    mallopt = _mallopt()
+    if mallopt is None:
+        return False
+    ok = mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold_bytes)) == 1
+    return mallopt(_M_TRIM_THRESHOLD, int(trim_threshold_bytes)) == 1 and ok
 
 
 def give_back_freed_memory() -> bool:
