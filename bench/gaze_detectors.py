@@ -98,6 +98,27 @@ taken: -0.5 (+0.0003 mean margin) also revises the sample before a refuted glitc
 expert's PSO labels (S1-S2 at 1000 Hz: +0.0027, without PSO -0.003; held-out, scored once:
 +0.0011, without PSO -0.008). S4-S6 were scored once after the rule was written.
 
+Session 7 added one rule (rule 6 of :mod:`app.gaze.fixation`), designed on S1-S2, the
+simulated tuning seeds, and S1-S2 with other draws and levels of the remote noise
+(seeds 2000 and 3000, 0.15 / 0.3 / 0.5 deg); no held-out score was seen before it was
+fixed: a *long span* (``long_span_s`` 28 ms). On S1-S2 at 120 Hz with remote noise our
+fixations were 205 against the expert's 302: small saccades were missed and fixations
+merged. Where a sample's speed spans one interval (125 Hz and below) and the noise set
+its threshold, its speed over >= 28 ms, fast against its own noise by the usual test
+(3.5 x, 20 deg/s) while it is not fast itself, makes the sample before it a saccade
+(labels only). Its multiplier and floor are the existing ``saccade_speed_k`` and floor;
+the span was scanned over 15-35 ms: 15 ms does nothing at 60 Hz and little at 120 Hz,
+from 32.5 ms on the span at 60 Hz can hold three intervals and the simulated
+remote-60Hz tuning seeds fall below their floor (0.753-0.763). Tried and dropped
+(S1-S2 and the simulated tuning seeds): the same test at every rate (lab-500Hz tuning
+seeds -0.04 to -0.22), at every rate where the noise set the threshold (lab-500Hz
+-0.012 to -0.06), marking every sample of the span (-0.05 to -0.15 at the clean rates),
+and a multiplier of its own (3.0: +0.015 at 120 Hz with noise, the simulated remote-60Hz
+seeds lower; a new constant fitted to one set). Letting a fast ``k`` revise ``j`` through
+the long span as well (+0.004 at 120 Hz with noise) was dropped because rule 6's onset
+test already judges that sample. The grid of :mod:`gaze_tune` was not rerun. S4-S6 were
+scored once after the rule was fixed.
+
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
 (~0.03 deg RMS), with drift, microsaccades (part of the fixation in this truth),
@@ -155,6 +176,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "gaze_lib"))
 
 import gaze_real  # noqa: E402
+import gaze_speed  # noqa: E402
 import gaze_tune  # noqa: E402
 from gaze_peers import peers, same_as, tune_pm  # noqa: E402
 from gaze_real import Trace  # noqa: E402
@@ -383,37 +405,6 @@ def tune(data_dir: Path) -> dict:
     return out
 
 
-def throughput() -> dict:
-    """Our filter's speed: batch labelling of a 1,000,000-sample recording (best of 3) and
-    the online push() per sample (median and p99 over 50,000 samples), one core."""
-    from app.gaze.fixation import FixationFilter, filter_recording
-
-    rec = generate_recording(LAB_500HZ, duration_s=2000.0, seed=999)
-    n = rec.t_s.size
-    best, best_cpu = np.inf, np.inf
-    for _ in range(3):
-        t0, c0 = time.perf_counter(), time.process_time()
-        filter_recording(rec.t_s, rec.x_px, rec.y_px, rec.valid, geometry=rec.geometry)
-        best = min(best, time.perf_counter() - t0)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    f = FixationFilter(geometry=rec.geometry)
-    m = 50_000
-    ts, xs, ys, vs = (a[:m].tolist() for a in (rec.t_s, rec.x_px, rec.y_px, rec.valid))
-    dts = np.empty(m)
-    clock = time.perf_counter_ns
-    for i in range(m):
-        t0 = clock()
-        f.push(ts[i], xs[i], ys[i], vs[i])
-        dts[i] = clock() - t0
-    return {
-        "batch_samples": int(n),
-        "batch_samples_per_s": round(n / best),
-        "batch_samples_per_cpu_s": round(n / max(best_cpu, 1e-9)),
-        "push_median_us": round(float(np.median(dts)) / 1000.0, 2),
-        "push_p99_us": round(float(np.percentile(dts, 99)) / 1000.0, 2),
-    }
-
-
 def _print_table(title: str, per: dict, key: str) -> None:
     print(title)
     for name, r in sorted(per.items(), key=lambda kv: -kv[1].get(key, -9)):
@@ -472,7 +463,7 @@ def main(argv=None) -> int:
     if not args.skip_synthetic:
         result["simulated"] = simulated(range(args.seed0, args.seed0 + args.seeds), skip, only)
     if not args.skip_throughput:
-        result["ours_throughput"] = throughput()
+        result["ours_throughput"] = gaze_speed.throughput()
     result["wall_s"] = round(time.perf_counter() - t_start, 1)
     if args.json:
         print(json.dumps(result))

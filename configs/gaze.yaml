@@ -5,6 +5,8 @@
 fixation:                  # app.gaze.fixation; one set for every tracker and rate
   speed_span_s: 0.008      # speed over >= this long (s; the previous sample below 125 Hz)
   onset_span_s: 0.005      # ... and over >= this long, for saccade onsets (s; 0: off)
+  long_span_s: 0.028       # ... and over >= this long, for saccades hidden in a noisy
+                           # tracker's noise at <= 125 Hz (s; 0: off)
   saccade_speed_k: 3.5     # a saccade: speed > saccade_speed_k x speed noise ...
   saccade_speed_floor_deg_s: 20.0   # ... and > this (deg/s; px/s without a screen)
   saccade_speed_floor_px_s: 750.0

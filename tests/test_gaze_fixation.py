@@ -189,8 +189,11 @@ def test_any_rate(rate_hz):
     late = settled_after(onsets, t, 0.05)
     assert np.mean(online[late] == FIXATION) > 0.97
     # rule 6 calls the sample before an (instantaneous) jump its onset; elsewhere it acts
-    # only before the rare noise event
+    # only before the rare noise event, and at <= 125 Hz, where this noise sets the
+    # saccade threshold, on the samples whose long span (28 ms) still holds the jump
     pre = np.roll(onsets, -1)
+    if rate_hz <= 125.0:
+        pre |= ~settled_after(onsets, t, FixationConfig().long_span_s)
     assert np.mean(lab[~pre] != online[~pre]) < 0.03
     assert np.mean(lab[late & ~pre] == FIXATION) > 0.97
 
@@ -540,10 +543,11 @@ def test_push_and_batch_agree_exactly(geometry):
     st.sampled_from([0.0, 0.003, 0.02]),
     st.sampled_from([0.0, 2.0]),
     st.sampled_from([-0.5, 0.0, 0.5]),
+    st.sampled_from([0.0, 0.028, 0.1]),
 )
 def test_push_and_batch_agree_on_arbitrary_input(
     samples, span, window, calm, onset_k, onset_k_at_floor, floor, ratio, confirm, onset_span,
-    move_k, late_k,
+    move_k, late_k, long_span,
 ):  # fmt: skip
     dt, x, y, v = (np.array(c) for c in zip(*samples, strict=True))
     t = np.cumsum(dt)
@@ -551,7 +555,8 @@ def test_push_and_batch_agree_on_arbitrary_input(
                          settle_calm_s=calm, onset_k=onset_k, onset_k_at_floor=onset_k_at_floor,
                          saccade_speed_floor_px_s=floor, settle_threshold_ratio=ratio,
                          event_confirm_within_s=confirm, onset_span_s=onset_span,
-                         onset_move_k=move_k, onset_k_caught_late=late_k)  # fmt: skip
+                         onset_move_k=move_k, onset_k_caught_late=late_k,
+                         long_span_s=long_span)  # fmt: skip
     est = push_all(t, x, y, v.astype(bool), config=cfg)
     codes = np.array([LABEL_NAMES.index(lab) for lab in final_labels_of(est)], dtype=np.uint8)
     np.testing.assert_array_equal(codes, label_recording(t, x, y, v, config=cfg))

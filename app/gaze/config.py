@@ -29,6 +29,7 @@ class FixationParams(ConfigModel):
 
     speed_span_s: float = Field(_FIX.speed_span_s, gt=0, le=0.1)
     onset_span_s: float = Field(_FIX.onset_span_s, ge=0, le=0.1)
+    long_span_s: float = Field(_FIX.long_span_s, ge=0, le=0.5)
     saccade_speed_k: float = Field(_FIX.saccade_speed_k, gt=0, le=50)
     saccade_speed_floor_deg_s: float = Field(_FIX.saccade_speed_floor_deg_s, gt=0, le=1000)
     saccade_speed_floor_px_s: float = Field(_FIX.saccade_speed_floor_px_s, gt=0, le=100000)

@@ -83,6 +83,31 @@ def _beyond(a: np.ndarray, k: float, r2: np.ndarray) -> np.ndarray:
     return (a >= 0.0) | (a * a < r2)
 
 
+def _long_span_saccades(t, x, y, scale2, ref, seg0, s2, si, fast_all, labels, vi, cfg, u):
+    """Rule 6's long span: where sample k's speed spans one interval (its reference is the
+    sample j before it), its speed over >= ``long_span_s`` (reaching back past j) is
+    recorded against its own running-median noise; if it is fast by rule 4's test while
+    the noise set k's saccade threshold and k is not fast by its own speeds, j's final
+    label is ``saccade``."""
+    n = t.size
+    idx = np.arange(n)
+    ks = si[ref[si] == si - 1]  # k's main speed spans the one interval before it
+    ref_l = np.searchsorted(t, t[ks] - cfg.long_span_s, side="right") - 1
+    ref_l = np.maximum(ref_l, np.maximum(seg0[ks], idx[ks] - SPEED_HISTORY))
+    past = ref_l < ks - 1
+    ks, ref_l = ks[past], ref_l[past]
+    dt = t[ks] - t[ref_l]
+    dx = x[ks] - x[ref_l]
+    dy = y[ks] - y[ref_l]
+    speed2_l = (dx * dx + dy * dy) * scale2[ks] / (dt * dt)
+    s2_l = lower_median_schedule(speed2_l, u.speed_init2, cfg.noise_window, cfg.noise_update_every)
+    s2_all = np.zeros(n)
+    s2_all[si] = s2
+    noise_set = u.saccade_k2 * s2_all[ks] > u.saccade_floor2
+    fast = speed2_l > np.maximum(u.saccade_k2 * s2_l, u.saccade_floor2)
+    labels[vi[ks[fast & noise_set & ~fast_all[ks]] - 1]] = SACCADE
+
+
 def _check_inputs(t_s, x_px, y_px, valid):
     t = np.asarray(t_s, dtype=float)
     x = np.asarray(x_px, dtype=float)
@@ -257,6 +282,8 @@ def filter_recording(
             ),
         )
         labels[vi[j[revise]]] = SACCADE
+    if u.long_span:
+        _long_span_saccades(t, x, y, scale2, ref, seg0, s2, si, fast_all, labels, vi, cfg, u)
     cnt = (idx - last_ev).astype(float)
     in_win = ~event
     cx = np.where(in_win, (sx - sx[last_ev]) / np.where(in_win, cnt, 1.0), x)

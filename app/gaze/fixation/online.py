@@ -37,7 +37,8 @@ class FixationFilter:
                  "_y_prev", "_have_prev", "_ref_t", "_ref_x", "_ref_y", "_nref", "_ox",
                  "_oy", "_o_ok", "_prev_fix", "_pending", "_prev_pending", "_prev_ev",
                  "_tentative", "_tent_sx", "_tent_sy", "_confirm_events", "_oring", "_nospeeds",
-                 "_so2", "_prev_speed2", "_prev_s2", "_prev_adjacent")  # fmt: skip
+                 "_so2", "_prev_speed2", "_prev_s2", "_prev_adjacent", "_lring", "_nlspeeds",
+                 "_sl2")  # fmt: skip
 
     def __init__(
         self, config: FixationConfig | None = None, *, geometry: ScreenGeometry | None = None
@@ -50,6 +51,7 @@ class FixationFilter:
         self._ring = [0.0] * self.config.noise_window
         self._dring = [0.0] * self.config.noise_window
         self._oring = [0.0] * self.config.noise_window
+        self._lring = [0.0] * self.config.noise_window
         self._hx = [0.0] * self.config.scatter_baseline
         self._hy = [0.0] * self.config.scatter_baseline
         self._ref_t = [0.0] * SPEED_HISTORY
@@ -63,6 +65,8 @@ class FixationFilter:
         self._s2 = self._u.speed_init2
         self._nospeeds = 0  # ... and of the onset-span speed (rule 2)
         self._so2 = self._u.speed_init2
+        self._nlspeeds = 0  # ... and of the long-span speed (rule 6)
+        self._sl2 = self._u.speed_init2
         self._ndev = 0
         self._d2 = self._u.scatter_init2
         self._nvalid = 0  # valid samples since reset
@@ -141,6 +145,7 @@ class FixationFilter:
         adjacent = False  # the speed's reference is the previous valid sample
         short_adjacent = False  # ... that of the shorter span (rule 6)
         s2_met = 0.0
+        long_fast = False  # the long span says the previous valid sample was a saccade's
         nref = self._nref
         if nref:
             rt, rx, ry = self._ref_t, self._ref_x, self._ref_y
@@ -191,6 +196,9 @@ class FixationFilter:
                     c = self._nospeeds
                     if c <= every or c % every == 0:
                         self._so2 = _lower_median(oring, c, window)
+                if adjacent and u.long_span:  # rule 6: a saccade the speed did not catch
+                    long_fast = self._long_span_fast(x, y, t_s, scale2, j0, nref, s2)
+                    long_fast = long_fast and not event
             else:
                 event = False  # a repeated timestamp: no speed, joins as it is
         slot = (self._nvalid - 1) % SPEED_HISTORY
@@ -231,7 +239,8 @@ class FixationFilter:
         prev_t = math.nan
         if self._have_prev:
             prev_t = self._t_prev
-            prev_label = "saccade" if revise or unconfirmed or not self._prev_fix else "fixation"
+            saccade = revise or unconfirmed or long_fast or not self._prev_fix
+            prev_label = "saccade" if saccade else "fixation"
         n = self._n
         if not event and n:  # offset from the window before this sample (rule 6)
             self._ox = x - (self._sx - self._sx0) / n
@@ -300,6 +309,39 @@ class FixationFilter:
             prev_label,
             prev_t,
         )
+
+    def _long_span_fast(
+        self, x: float, y: float, t_s: float, scale2: float, j0: int, nref: int, s2: float
+    ) -> bool:
+        """Rule 6's long span, for a sample whose speed spans the one interval before it:
+        its speed over >= ``long_span_s`` (if that reaches back past the previous valid
+        sample), recorded against its own noise; True if it is fast while the noise
+        (``s2``, the main speed's) set the saccade threshold."""
+        u = self._u
+        cfg = self.config
+        rt = self._ref_t
+        limit = t_s - cfg.long_span_s
+        k = j0 % SPEED_HISTORY
+        for back in range(nref):
+            k = (j0 - back) % SPEED_HISTORY
+            if rt[k] <= limit:
+                break
+        if k == j0 % SPEED_HISTORY:
+            return False
+        dt = t_s - rt[k]
+        ex = x - self._ref_x[k]
+        ey = y - self._ref_y[k]
+        speed2 = (ex * ex + ey * ey) * scale2 / (dt * dt)
+        fast = speed2 > max(u.saccade_k2 * self._sl2, u.saccade_floor2)
+        window = cfg.noise_window
+        every = cfg.noise_update_every
+        ring = self._lring
+        ring[self._nlspeeds % window] = speed2
+        self._nlspeeds += 1
+        c = self._nlspeeds
+        if c <= every or c % every == 0:
+            self._sl2 = _lower_median(ring, c, window)
+        return fast and u.saccade_k2 * s2 > u.saccade_floor2
 
     def _resolve(self, confirmed: bool) -> None:
         """Rule 4: the previous valid sample, fast after a window sample, is an event

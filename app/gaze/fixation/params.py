@@ -35,6 +35,7 @@ class FixationConfig:
 
     speed_span_s: float = 0.008
     onset_span_s: float = 0.005
+    long_span_s: float = 0.028
     saccade_speed_k: float = 3.5
     saccade_speed_floor_deg_s: float = 20.0
     saccade_speed_floor_px_s: float = 750.0
@@ -69,7 +70,7 @@ class FixationConfig:
                     f"FixationConfig.{name} must be a finite number > 0, got {value!r}"
                 )
         for name in ("settle_calm_s", "settle_time_s", "event_confirm_within_s", "onset_span_s",
-                     "onset_move_k"):  # fmt: skip
+                     "onset_move_k", "long_span_s"):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"FixationConfig.{name} must be >= 0, got {value!r}")
@@ -114,7 +115,8 @@ class UnitScales:
     __slots__ = ("geometry", "k2", "d2", "cx", "cy", "cmx", "cmy", "saccade_k2",
                  "saccade_floor2", "settle_k2", "settle_ratio2", "onset_k", "onset_k2",
                  "onset_floor_k", "onset_floor_k2", "onset_late_k", "onset_late_k2",
-                 "onset_move_k2", "speed_init2", "onset_span", "scatter_init2")  # fmt: skip
+                 "onset_move_k2", "speed_init2", "onset_span", "long_span",
+                 "scatter_init2")  # fmt: skip
 
     def __init__(self, config: FixationConfig, geometry: ScreenGeometry | None) -> None:
         self.geometry = geometry
@@ -149,6 +151,10 @@ class UnitScales:
         self.speed_init2 = speed_init * speed_init
         # rule 2: a second, shorter span only where it is shorter than the main one
         self.onset_span = 0.0 < config.onset_span_s < config.speed_span_s
+        # rule 6: a longer span only where it is longer than the main one (and with the delay)
+        self.long_span = config.long_span_s > config.speed_span_s and bool(
+            config.decision_delay_samples
+        )
         self.scatter_init2 = scatter_init * scatter_init
 
     def scale2(self, x: float, y: float) -> float:
