@@ -99,25 +99,26 @@ expert's PSO labels (S1-S2 at 1000 Hz: +0.0027, without PSO -0.003; held-out, sc
 +0.0011, without PSO -0.008). S4-S6 were scored once after the rule was written.
 
 Session 7 added one rule (rule 6 of :mod:`app.gaze.fixation`), designed on S1-S2, the
-simulated tuning seeds, and S1-S2 with other draws and levels of the remote noise
-(seeds 2000 and 3000, 0.15 / 0.3 / 0.5 deg); no held-out score was seen before it was
-fixed: a *long span* (``long_span_s`` 28 ms). On S1-S2 at 120 Hz with remote noise our
-fixations were 205 against the expert's 302: small saccades were missed and fixations
-merged. Where a sample's speed spans one interval (125 Hz and below) and the noise set
-its threshold, its speed over >= 28 ms, fast against its own noise by the usual test
-(3.5 x, 20 deg/s) while it is not fast itself, makes the sample before it a saccade
-(labels only). Its multiplier and floor are the existing ``saccade_speed_k`` and floor;
-the span was scanned over 15-35 ms: 15 ms does nothing at 60 Hz and little at 120 Hz,
-from 32.5 ms on the span at 60 Hz can hold three intervals and the simulated
-remote-60Hz tuning seeds fall below their floor (0.753-0.763). Tried and dropped
-(S1-S2 and the simulated tuning seeds): the same test at every rate (lab-500Hz tuning
-seeds -0.04 to -0.22), at every rate where the noise set the threshold (lab-500Hz
--0.012 to -0.06), marking every sample of the span (-0.05 to -0.15 at the clean rates),
-and a multiplier of its own (3.0: +0.015 at 120 Hz with noise, the simulated remote-60Hz
-seeds lower; a new constant fitted to one set). Letting a fast ``k`` revise ``j`` through
-the long span as well (+0.004 at 120 Hz with noise) was dropped because rule 6's onset
-test already judges that sample. The grid of :mod:`gaze_tune` was not rerun. S4-S6 were
-scored once after the rule was fixed.
+simulated tuning seeds, and S1-S2 with other draws and levels of the remote noise (seeds
+2000 and 3000, 0.15 / 0.3 / 0.5 deg); no held-out score was seen before it was fixed: a
+*long span* (``long_span_s`` 28 ms). On S1-S2 at 120 Hz with remote noise our fixations
+were 205 against the expert's 302: small saccades were missed and fixations merged. Where
+a sample's speed spans one interval (125 Hz and below) and the noise set its threshold,
+its speed over >= 28 ms, fast against its own noise by the usual test (3.5 x, 20 deg/s)
+while it is not fast itself, makes the sample before it a saccade (labels only). Its
+multiplier and floor are the existing ``saccade_speed_k`` and floor; the span was scanned
+over 15-35 ms (this scan and the tries below in an offline approximation of the rule,
+without the "not fast itself" condition): 15 ms does nothing at 60 Hz and little at 120
+Hz, from 32.5 ms on the span at 60 Hz can hold three intervals and the simulated
+remote-60Hz tuning seeds fall below their floor (0.753-0.763). Tried and dropped (S1-S2
+and the simulated tuning seeds): the same test at every rate (lab-500Hz tuning seeds -0.04
+to -0.22), at every rate where the noise set the threshold (lab-500Hz -0.012 to -0.06),
+marking every sample of the span (-0.05 to -0.15 at the clean rates), and a multiplier of
+its own (3.0: +0.015 at 120 Hz with noise, the simulated remote-60Hz seeds lower; a new
+constant fitted to one set). Letting a fast ``k`` revise ``j`` through the long span as
+well (+0.004 at 120 Hz with noise) was dropped because rule 6's onset test already judges
+that sample. The grid of :mod:`gaze_tune` was not rerun. S4-S6 were scored once after the
+rule was fixed.
 
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
