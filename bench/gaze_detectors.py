@@ -117,8 +117,9 @@ marking every sample of the span (-0.05 to -0.15 at the clean rates), and a mult
 its own (3.0: +0.015 at 120 Hz with noise, the simulated remote-60Hz seeds lower; a new
 constant fitted to one set). Letting a fast ``k`` revise ``j`` through the long span as
 well (+0.004 at 120 Hz with noise) was dropped because rule 6's onset test already judges
-that sample. The grid of :mod:`gaze_tune` was not rerun. S4-S6 were scored once after the
-rule was fixed.
+that sample. The grid of :mod:`gaze_tune`, rerun with the long span at its default
+(``long_span_s`` is not in the grid), chose the shipped set again on fold A and session
+5's choice on fold B. S4-S6 were scored once after the rule was fixed.
 
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
