@@ -109,6 +109,7 @@ def run(
         console = Console(
             runtime,
             config=ConsoleConfig(
+                estop_port=0,
                 viser_port=free_port(),
                 api_port=free_port(),
                 token=TOKEN,

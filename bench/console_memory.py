@@ -137,7 +137,7 @@ def main() -> int:
     top: list = []
     try:
         handle = start_runtime(cfg, trial_monitor=False)
-        ccfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(),
+        ccfg = ConsoleConfig(estop_port=0, viser_port=_free_port(), api_port=_free_port(),
                              token=soak_clients.TOKEN)  # fmt: skip
         with contextlib.redirect_stdout(sys.stderr):  # viser's banner: stdout is the JSON's
             console = build_console(cfg, handle, ccfg, owns_runtime=False).start()

@@ -34,6 +34,15 @@ console has raised the core's e-stop line (the core zeroes the force at its next
 edge; the rest of ``estop_<load>_p99_ms`` is the next status read's round trip).
 With 20 samples p99 is the worst but one, in effect the worst; with 100, the worst but
 one or two.
+
+The e-stop station (``POST /estop`` on the station's own port, a real-time process apart
+from the console: :mod:`app.server.estop_station`) is measured the same way under each
+load, after the console's e-stop: ``estop_station_<load>_answer_p99_ms`` is until the
+station's answer, which it sends only once the core has acknowledged the e-stop after
+the tick that zeroed the force (``force_zero: true``; an answer without it is counted
+in ``estop_station_<load>_unconfirmed``); ``estop_station_<load>_p99_ms`` is until a
+status read shows it, which goes through the loaded console. ``--no-station``: the
+console's e-stop only (a demo of an older checkout has no station).
 """
 
 from __future__ import annotations
@@ -325,10 +334,12 @@ def run(args) -> dict:
 def _run(args, log_file) -> dict:
     import httpx
 
-    api_port, viser_port = _free_port(), _free_port()
+    api_port, viser_port, estop_port = _free_port(), _free_port(), _free_port()
     env = {**os.environ, "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
     cmd = [args.python, "-m", "app.cli", "demo", "--no-loop", "--token", TOKEN]
     cmd += ["--port", str(viser_port), "--api-port", str(api_port)]
+    if not args.no_station:
+        cmd += ["--estop-port", str(estop_port)]
     # the demo's output goes to a file: a pipe nobody reads fills up (64 KiB) and then
     # blocks whichever of the demo's threads logs next -- the figures would be the pipe's
     demo = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
@@ -353,6 +364,17 @@ def _run(args, log_file) -> dict:
 
         def http_estop() -> None:
             estop_client.post("/api/estop")
+
+        station = httpx.Client(base_url=f"http://127.0.0.1:{estop_port}", headers=AUTH, timeout=30)
+        unconfirmed = [0]
+
+        def station_estop() -> None:
+            try:
+                r = station.post("/estop")
+                if r.status_code != 200 or r.json().get("force_zero") is not True:
+                    unconfirmed[0] += 1
+            except httpx.HTTPError:
+                unconfirmed[0] += 1
 
         for load in args.loads:
             stop = mp.Event()
@@ -387,6 +409,11 @@ def _run(args, log_file) -> dict:
             try:
                 m = _measure(api, status, args.samples, http_estop, args.timeout_s)
                 result.update(_summary(load, m))
+                if not args.no_station:
+                    unconfirmed[0] = 0
+                    m = _measure(api, status, args.samples, station_estop, args.timeout_s)
+                    result.update(_summary(load, m, prefix="estop_station"))
+                    result[f"estop_station_{load}_unconfirmed"] = unconfirmed[0]
                 if load == "gui_flood":
                     result.update(_panel_estop(viser_port, api, status, args))
                 result.update(_status_rate(status, load, args.status_s))
@@ -460,6 +487,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--status-s", type=float, default=5.0, help="status polling per load")
     p.add_argument("--demo-log", default=None, help="keep the demo's output in this file")
     p.add_argument("--python", default=sys.executable, help="interpreter that runs the demo")
+    p.add_argument("--no-station", action="store_true", help="no e-stop station figures")
     args = p.parse_args(argv)
     if not 1 <= args.samples <= 1000:
         p.error("--samples must be in 1..1000")

@@ -174,7 +174,9 @@ def main(argv=None) -> int:
         from app.server.console import ConsoleConfig
         from app.system.runtime import build_console
 
-        cfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token="bench")
+        cfg = ConsoleConfig(
+            estop_port=0, viser_port=_free_port(), api_port=_free_port(), token="bench"
+        )
         with contextlib.redirect_stdout(sys.stderr):  # viser's banner: stdout is the JSON's
             console = build_console(system_cfg, handle, cfg, owns_runtime=False).start()
         result["publishing"] = "console /api/stream"

@@ -16,7 +16,9 @@ What runs, all on this machine and loopback only:
   server answers (bounded by the run's end);
 - an e-stop probe (one process, ``soak_lib/soak_estop.py``): every ``--estop-every-s``
   an e-stop with the token, timed to the first status with zero force, then a re-arm
-  (``estop``: samples, p50/p99/max ms, timeouts);
+  (``estop``: samples, p50/p99/max ms, timeouts); every other one goes to the e-stop
+  station's own port instead (``estop_station``; its ``answer_*`` figures are until the
+  station's answer, sent once the core acknowledged zero force);
 - this process: a new trial every ``--trial-s`` (re-arm, start, stop), and /api/status
   polled every second.
 
@@ -129,6 +131,15 @@ def main() -> int:
         "wait for this one's CPU: the console's -10 measures the console alone)",
     )
     ap.add_argument(
+        "--estop-fifo",
+        type=int,
+        default=None,
+        metavar="PRIORITY",
+        help="run the e-stop probe at SCHED_FIFO PRIORITY instead (below the station's "
+        "20: a real-time e-stop client; without it the probe's own wait for a CPU on the "
+        "loaded machine is part of every figure)",
+    )
+    ap.add_argument(
         "--rss-bound-mb-per-10min",
         type=float,
         default=DEFAULT_BOUND_MB_PER_10MIN,
@@ -164,7 +175,9 @@ def main() -> int:
     console_heap: list[dict] = []  # the console's glibc heap at each RSS sample
     try:
         handle = start_runtime(cfg, trial_monitor=False)
-        ccfg = ConsoleConfig(viser_port=_free_port(), api_port=_free_port(), token=TOKEN)
+        ccfg = ConsoleConfig(
+            estop_port=0, viser_port=_free_port(), api_port=_free_port(), token=TOKEN
+        )
         with contextlib.redirect_stdout(sys.stderr):  # viser's banner: stdout is the JSON's
             console = build_console(cfg, handle, ccfg, owns_runtime=False).start()
         port = console.api_port
@@ -197,6 +210,10 @@ def main() -> int:
                     ctx.Process(
                         target=estop_probe,
                         args=(port, TOKEN, stop, out, args.estop_every_s, args.estop_nice),
+                        kwargs={
+                            "station_port": console.station.port,
+                            "fifo_priority": args.estop_fifo,
+                        },
                         name="estop",
                     )
                 )
@@ -288,7 +305,9 @@ def main() -> int:
         stop.set()
         clients = soak_clients.collect_reports(out, len(procs))
         result["clients"] = [c for c in clients if "estop" not in c]
-        result["estop"] = next((c["estop"] for c in clients if "estop" in c), None)
+        probe = next((c for c in clients if "estop" in c), {})
+        result["estop"] = probe.get("estop")
+        result["estop_station"] = probe.get("estop_station")
     finally:
         soak_clients.stop_processes(procs, stop)
         if console is not None:

@@ -79,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     env = dict(os.environ, MUJOCO_GL="egl", PYOPENGL_PLATFORM="egl")
     demo = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "demo", "--port", str(viser_port), "--api-port",
-         str(api_port), "--token", TOKEN, "--operator-token", OPERATOR_TOKEN,
+         str(api_port), "--estop-port", str(free_port()), "--token", TOKEN,
+         "--operator-token", OPERATOR_TOKEN,
          "--task", args.task],
         env=env,
     )  # fmt: skip

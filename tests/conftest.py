@@ -150,7 +150,9 @@ def browser_console_config(free_port):
 
     def make(**kw) -> ConsoleConfig:
         rates = {"publish_hz": 10.0, "gaze_scene_hz": 0.0, "camera_hz": 2.0}
-        return ConsoleConfig(viser_port=free_port(), api_port=free_port(), **(rates | kw))
+        return ConsoleConfig(
+            estop_port=0, viser_port=free_port(), api_port=free_port(), **(rates | kw)
+        )
 
     return make
 

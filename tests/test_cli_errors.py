@@ -69,15 +69,15 @@ def test_gaze_detect_scores_against_synth_truth(tmp_path, capsys):
     assert "fixation" in line and "saccade" in line
 
 
-@pytest.mark.parametrize("which", ["--port", "--api-port"])
+@pytest.mark.parametrize("which", ["--port", "--api-port", "--estop-port"])
 def test_a_busy_port_is_named_busy(which, capsys):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
         busy = s.getsockname()[1]
-        other = "18765" if which == "--api-port" else "18766"
-        flag = "--port" if which == "--api-port" else "--api-port"
-        code = main(["demo", which, str(busy), flag, other])
+        others = {"--port": "18766", "--api-port": "18765", "--estop-port": "18767"}
+        args = [a for f, p in others.items() if f != which for a in (f, p)]
+        code = main(["demo", which, str(busy), *args])
     err = capsys.readouterr().err
     assert code == 2 and f"port {busy} on 127.0.0.1 is busy" in err and which in err
 

@@ -74,7 +74,8 @@ def test_trial_numbers_continue_and_each_stream_is_kept_once(tmp_path):
 def _demo(cwd: Path, *extra: str) -> tuple[int, str]:
     """Run ``gazeguide demo`` in ``cwd`` until its first trial runs, then Ctrl-C."""
     env = {**os.environ, "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl", "PYTHONPATH": str(REPO)}
-    args = ["--port", str(free_port()), "--api-port", str(free_port()), *extra]
+    args = ["--port", str(free_port()), "--api-port", str(free_port())]
+    args += ["--estop-port", str(free_port()), *extra]
     p = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "demo", *args],
         cwd=cwd,

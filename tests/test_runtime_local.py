@@ -53,3 +53,20 @@ def test_close_is_bounded_idempotent_and_safe(rt):
     assert dev.haptic.last_force == (0.0, 0.0, 0.0) and dev.robot.holding
     with pytest.raises(RuntimeError, match="closed"):
         handle.submit(EStop())
+
+
+def test_the_station_line_stops_the_thread_driven_core_too(rt):
+    """The e-stop station's line (app.runtime.station_line) is read at every tick edge
+    here as in the core process: zero force, the trial's e-stop event, acknowledged."""
+    handle, dev = rt
+    handle.wait_ticks(50)
+    line = handle.station_line()
+    n = line.signal("pause")
+    end = time.monotonic() + 10.0
+    while line.acked() < n:
+        assert time.monotonic() < end, "the core never acknowledged the station's e-stop"
+        time.sleep(0.001)
+    assert handle.snapshot().estop and dev.haptic.last_force == (0.0, 0.0, 0.0)
+    handle.submit(Rearm(who="test"))
+    handle.wait_ticks(5)
+    assert not handle.snapshot().estop

@@ -54,7 +54,7 @@ def test_binding_another_address_requires_a_token():
     assert ConsoleConfig(host="0.0.0.0", token="t").token == "t"
     assert ConsoleConfig(host="::1").host == "::1"  # loopback: a random token is made
     with pytest.raises(ValueError, match="must differ"):
-        ConsoleConfig(viser_port=9000, api_port=9000)
+        ConsoleConfig(estop_port=0, viser_port=9000, api_port=9000)
 
 
 # ---- panels with a stand-in GUI -----------------------------------------------------
@@ -166,7 +166,7 @@ def test_console_mirrors_serves_and_frees_its_ports(live_runtime, sim_system_con
     c = build_console(
         sim_system_config,
         live_runtime,
-        ConsoleConfig(viser_port=vp, api_port=ap, token="t"),
+        ConsoleConfig(estop_port=0, viser_port=vp, api_port=ap, token="t"),
         owns_runtime=False,
     ).start()
     try:
@@ -177,15 +177,26 @@ def test_console_mirrors_serves_and_frees_its_ports(live_runtime, sim_system_con
         t_s, img = c.camera_frame()
         assert img.ndim == 3 and img.shape[2] == 3 and img.std() > 5  # a rendered scene
         assert c.mirror is not None and c.mirror.model.nbody > 2
-        assert httpx.get(c.api_url + "/api/status").json()["simulated"] is True
+        status = httpx.get(c.api_url + "/api/status").json()
+        assert status["simulated"] is True
         assert httpx.get(c.viser_url).status_code == 200
+        # the e-stop station, a process of its own: in the status, and it stops the core
+        station = status["estop_station"]
+        assert station["alive"] and station["url"] == c.urls()["estop"]
+        sp = c.station.port
+        r = httpx.post(station["url"], headers={"Authorization": "Bearer t"}, timeout=10.0)
+        assert r.status_code == 200 and r.json()["force_zero"] is True
+        t_end = time.monotonic() + 10
+        while not httpx.get(c.api_url + "/api/status").json()["estop"]:
+            assert time.monotonic() < t_end, "the station's e-stop never showed in the status"
+            time.sleep(0.02)
         # the operator's link carries the operator's token, never the supervisor's
         assert c.urls()["operator"].endswith(f"/operator?token={c.operator_token}")
         assert c.operator_token != c.token and "token=t&" not in c.urls()["operator"] + "&"
     finally:
         c.close()
         c.close()  # idempotent
-    assert port_free(vp) and port_free(ap)
+    assert port_free(vp) and port_free(ap) and port_free(sp) and not c.station.alive
 
 
 def test_only_viser_loop_pushes_and_a_new_scene_seed_rebuilds_the_mirror(
@@ -221,7 +232,7 @@ def test_only_viser_loop_pushes_and_a_new_scene_seed_rebuilds_the_mirror(
     seed0 = rt.snapshot().extra["scene_seed"]
     c = Console(
         rt,
-        config=ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t"),
+        config=ConsoleConfig(estop_port=0, viser_port=free_port(), api_port=free_port(), token="t"),
         owns_runtime=False,
         model_factory=factory,
     ).start()
@@ -270,6 +281,7 @@ def test_demo_ctrl_c_stops_within_bound_and_frees_ports():
     proc = subprocess.Popen(
         [
             *(sys.executable, "-m", "app", "demo", "--port", str(vp), "--api-port", str(ap)),
+            *("--estop-port", str(free_port())),
             *("--no-loop", "--set", "runtime.recording.enabled=false"),
         ],
         cwd=REPO,
@@ -420,7 +432,7 @@ def test_viser_websocket_from_another_site_is_closed_without_a_panel(
     c = build_console(
         sim_system_config,
         live_runtime,
-        ConsoleConfig(viser_port=vp, api_port=ap, token="t"),
+        ConsoleConfig(estop_port=0, viser_port=vp, api_port=ap, token="t"),
         owns_runtime=False,
     ).start()
     try:
@@ -461,7 +473,7 @@ def test_a_departed_browsers_panel_is_freed_without_waiting_for_the_collector(
     c = build_console(
         sim_system_config,
         live_runtime,
-        ConsoleConfig(viser_port=vp, api_port=ap, token="t"),
+        ConsoleConfig(estop_port=0, viser_port=vp, api_port=ap, token="t"),
         owns_runtime=False,
     ).start()
     was_enabled = gc.isenabled()

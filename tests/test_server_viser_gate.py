@@ -198,7 +198,12 @@ def test_a_supervisor_estop_click_lands_while_an_observer_floods(
     rt = recorded_runtime
     vp, ap = _free_port(), _free_port()
     cfg = ConsoleConfig(
-        viser_port=vp, api_port=ap, token="t", viser_messages_per_s=1.0, viser_message_burst=20
+        viser_port=vp,
+        api_port=ap,
+        estop_port=0,
+        token="t",
+        viser_messages_per_s=1.0,
+        viser_message_burst=20,
     )
     c = build_console(sim_system_config, rt, cfg, owns_runtime=False).start()
     flooder = supervisor = None

@@ -348,6 +348,8 @@ class RuntimeHandle(Protocol):
     def camera_frame(self) -> tuple[float, np.ndarray] | None: ...  # (t_s, HxWx3 uint8)
     def restart(self) -> None: ...  # a fresh core, e-stopped
     def close(self) -> None: ...
+    # the e-stop station's line to the core (app.runtime.station_line), read every tick
+    def station_line(self) -> Any: ...
 
 
 def intent_model_info(snapshot: Snapshot) -> dict:

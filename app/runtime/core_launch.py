@@ -42,7 +42,8 @@ def core_numbered_after(core_factory: Any, last_trial_number: int, devices: Any,
 class CoreProcess:
     """One core process (``spawn``), started at once. ``launch``: ``device_factory``,
     ``core_factory``, ``cfg``, ``max_nq``, ``keep_periods``; ``start_estopped``: its
-    first tick engages the e-stop (a restarted core waits for a re-arm)."""
+    first tick engages the e-stop (a restarted core waits for a re-arm); ``station_line``:
+    the e-stop station's line (:mod:`app.runtime.station_line`), the same for every core."""
 
     def __init__(
         self,
@@ -53,8 +54,9 @@ class CoreProcess:
         rec_q: Any,
         *,
         start_estopped: bool,
+        station_line: Any = None,
     ) -> None:
-        self.cmd_q = ctx.Queue()
+        self.cmd_q = ctx.Queue()  # (command, station stamp) pairs
         self.cmd_count = ctx.RawValue("q", 0)
         # raised before each EStop is queued: the core reads it every tick (EStopLine)
         self.estop_count = ctx.RawValue("q", 0)
@@ -79,6 +81,7 @@ class CoreProcess:
                 launch["keep_periods"],
                 start_estopped,
                 self.estop_count,
+                station_line,
             ),
             name="gazeguide-core",
         )

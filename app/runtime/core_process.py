@@ -2,12 +2,12 @@
 core, ask for real-time priority, run the paced 1 kHz loop (sleep until ~0.3 ms before
 the tick, then spin), drain commands at tick edges, publish snapshots into shared
 memory, and report the loop's periods when stopped. (The recorder process's main is
-:mod:`app.runtime.recorder_process`; it uses :func:`watch_parent` from here.)
+:mod:`app.runtime.recorder_process`.)
 
 Everything here runs in a child process started with ``spawn``; the parent's handle
 talks to it only through the queues, the status block and the snapshot block. Each
-child watches its parent (:func:`watch_parent`): when the console process dies, the
-core stops (zero force, robot holds, recording drained) and the recorder closes after
+child watches its parent (:mod:`app.runtime.parent_watch`): when the console process
+dies, the core stops (zero force, robot holds, recording drained) and the recorder closes after
 it, so no orphan keeps the shared memory.
 """
 
@@ -20,7 +20,6 @@ import logging
 import os
 import queue
 import signal
-import threading
 import time
 import traceback
 import warnings
@@ -33,9 +32,11 @@ from app.config.logs import configure_logging
 from app.runtime.api import EStop, LoopStats, Rearm, TunableParams
 from app.runtime.clock import FirstSamples, RollingPeriods
 from app.runtime.config import RealtimeConfig, RuntimeConfig
+from app.runtime.parent_watch import watch_parent
 from app.runtime.recording_sink import BatchingSink, queue_sender
 from app.runtime.shm import SnapshotWriter
 from app.runtime.sim_link import device_clock
+from app.runtime.station_line import StationLine, StationLineReader
 
 log = logging.getLogger("app.runtime.process")
 
@@ -47,31 +48,6 @@ MAX_PUBLISH_FAILURES = 100  # in a row (~1 s of a stale console): then the core 
 WALL_WINDOW = 2000  # periods behind the live haptic_wall rate and p99 (~2 s at 1 kHz)
 CORE_GRACE_S = 5.0  # a core whose parent died and that did not stop by then is ended
 RECORDER_GRACE_S = 3.0  # the recorder waits this for the core's last rows, then closes
-
-
-def watch_parent(on_death: Callable[[], None], *, hard_exit_after_s: float) -> threading.Thread:
-    """In a spawned child: call ``on_death()`` as soon as the parent process is gone (its
-    sentinel, a pipe, closes; also on ``kill -9``), then end this process with
-    ``os._exit`` if it is still running ``hard_exit_after_s`` later. A thread, not
-    PR_SET_PDEATHSIG: that signal follows the parent *thread* that started the child,
-    and a restart may start a core from a short-lived request thread."""
-    import multiprocessing
-
-    parent = multiprocessing.parent_process()
-
-    def watch() -> None:
-        if parent is None:
-            return
-        parent.join()  # returns once the parent's end of the pipe is closed
-        log.error("parent process gone: stopping")
-        with contextlib.suppress(Exception):
-            on_death()
-        time.sleep(hard_exit_after_s)
-        os._exit(3)
-
-    t = threading.Thread(target=watch, name="gazeguide-parent-watch", daemon=True)
-    t.start()
-    return t
 
 
 def drain_commands(cmd_q: Any, submit: Callable[[Any], None], *, seen: int, announced: int) -> int:
@@ -204,6 +180,7 @@ def core_main(
     keep_periods: bool,
     start_estopped: bool = False,
     estop_count: Any = None,
+    station_line: StationLine | None = None,
 ) -> None:
     # Ctrl-C goes to the whole process group: the parent decides when the core stops.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -262,8 +239,13 @@ def core_main(
         mono = time.monotonic
         seen = 0
         estop_line = EStopLine(estop_count)
+        station = StationLineReader(station_line)
 
-        def take(cmd: Any) -> None:
+        def take(item: tuple[Any, int]) -> None:
+            cmd, station_stamp = item  # the handle's stamp: station e-stops before it
+            if isinstance(cmd, Rearm) and not station.admits_rearm(station_stamp):
+                log.warning("a re-arm sent before a station e-stop was dropped")
+                return
             if estop_line.admit(cmd):
                 core.submit(cmd)
 
@@ -303,8 +285,10 @@ def core_main(
             estop_signalled = estop_line.poll()
             if estop_signalled:
                 core.estop_now("the e-stop line")  # before anything queued is applied
+            estop_signalled |= station.engage(core)
             seen = drain_commands(cmd_q, take, seen=seen, announced=cmd_count.value)
             core.tick(clock())
+            station.ack_if_holding(core)
             ticks += 1
             if ticks % 200 == 0 and os.getppid() != parent_pid:
                 log.error("console process gone: stopping the core (zero force, robot holds)")

@@ -32,6 +32,7 @@ from app.runtime.api import (
 from app.runtime.core import Core
 from app.runtime.core_health import CoreHealth, exit_reason, with_core_info
 from app.runtime.sim_link import device_clock
+from app.runtime.station_line import StationLine, StationLineReader
 
 log = logging.getLogger("app.runtime.local")
 
@@ -65,6 +66,7 @@ class InProcessRuntime:
         self._closed = False
         self._health = CoreHealth()
         self._decorated: tuple[Snapshot, bool, int, Snapshot] | None = None
+        self._station = StationLine()
         self.ticks = 0
         self.error: BaseException | None = None
         with self._lock:
@@ -83,6 +85,7 @@ class InProcessRuntime:
         next_pub = next_t
         gaze_seen = -1
         on_gaze = self._core.config.publish_on_gaze
+        station = StationLineReader(self._station)
         try:
             while not self._stop.is_set():
                 if self._realtime:
@@ -95,11 +98,13 @@ class InProcessRuntime:
                     if time.monotonic() - next_t > 0.1:  # far behind: resync, no burst
                         next_t = time.monotonic()
                 with self._lock:
+                    station_estop = station.engage(self._core)
                     self._core.tick(self._clock())
+                    station.ack_if_holding(self._core)
                     self.ticks += 1
                     now = time.monotonic()
                     g = self._core.gaze_samples_processed
-                    if now >= next_pub or (on_gaze and g != gaze_seen):
+                    if now >= next_pub or (on_gaze and g != gaze_seen) or station_estop:
                         gaze_seen = g
                         self._snapshot = self._core.snapshot()
                         next_pub = now + self._publish_period_s
@@ -150,6 +155,10 @@ class InProcessRuntime:
         if isinstance(command, SetParams):
             self._core.param_schema.apply(self._core.params(), command.update)
         self._core.submit(command)
+
+    def station_line(self) -> StationLine:
+        """The e-stop station's line to this core (read at every tick edge)."""
+        return self._station
 
     def camera_frame(self) -> tuple[float, np.ndarray] | None:
         cam = self._core.devices.camera

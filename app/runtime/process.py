@@ -33,7 +33,7 @@ every ``snapshot()`` asks): the snapshot then shows it dead (see
 :func:`app.runtime.core_health.with_core_info`), ``submit()`` raises
 :class:`~app.runtime.api.CoreUnavailable`, the trial it left open is marked aborted in
 the study index, and ``restart()`` starts a fresh core, e-stopped. The children watch
-this process in turn and stop when it dies (:func:`app.runtime.core_process.watch_parent`).
+this process in turn and stop when it dies (:func:`app.runtime.parent_watch.watch_parent`).
 """
 
 from __future__ import annotations
@@ -77,6 +77,7 @@ from app.runtime.core_launch import CoreProcess, RecorderProcess, core_numbered_
 from app.runtime.params import ParamSchema, default_schema
 from app.runtime.recorder_process import RECORDER_DEAD_FAULT, RecorderWatch, recorder_rates
 from app.runtime.shm import SnapshotReader, create_block
+from app.runtime.station_line import StationLine
 
 log = logging.getLogger("app.runtime.process")
 
@@ -120,6 +121,7 @@ class RuntimeProcessHandle:
     _block: Any
     _params: TunableParams
     _schema: ParamSchema
+    _station: StationLine  # the e-stop station's line, the same for every core
 
     recording_queue_max_batches: int | None = None  # None: not recording
 
@@ -245,8 +247,13 @@ class RuntimeProcessHandle:
                 # the e-stop line first: the core zeroes the force at its next tick edge,
                 # before the queue's feeder thread has even sent the command
                 self._core.estop_count.value += 1
-            self._core.cmd_q.put(command)
+            # stamped: a re-arm sent before a station e-stop must not undo it
+            self._core.cmd_q.put((command, self._station.requested()))
             self._core.cmd_count.value += 1
+
+    def station_line(self) -> StationLine:
+        """The e-stop station's line to every core this handle starts."""
+        return self._station
 
     def camera_frame(self) -> tuple[float, np.ndarray] | None:
         """The camera's colour image for the latest snapshot, rendered in this process."""
@@ -351,6 +358,7 @@ class RuntimeProcessHandle:
             self._block.name,
             rec_q,
             start_estopped=start_estopped,
+            station_line=self._station,
         )
 
     def _start_recorder(self) -> RecorderProcess:
@@ -470,6 +478,7 @@ def start_runtime(
         "max_nq": max_nq,
         "keep_periods": keep_periods,
     }
+    h._station = StationLine(h._ctx)
     h._block = create_block(max_nq=max_nq)
     h._reader = SnapshotReader(h._block.name, max_nq=max_nq)
     if record:

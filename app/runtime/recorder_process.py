@@ -18,7 +18,7 @@ one probe). Emptying the pipe at once keeps them in this process; the loss after
 kill is then the sink's unflushed buffer (<= ``flush_interval_s``) plus what was in
 flight.
 
-The process ends with its parent (:func:`app.runtime.core_process.watch_parent`, and a
+The process ends with its parent (:func:`app.runtime.parent_watch.watch_parent`, and a
 parent-pid check as a second line): it never outlives the console holding files open.
 """
 
@@ -35,7 +35,8 @@ from collections.abc import Callable
 from typing import Any
 
 from app.config.logs import configure_logging
-from app.runtime.core_process import RECORDER_GRACE_S, watch_parent
+from app.runtime.core_process import RECORDER_GRACE_S
+from app.runtime.parent_watch import watch_parent
 from app.runtime.recorder import RecordingWriter, writer_loop
 from app.runtime.study_index import StudyIndex, study_dir, utc_now_iso
 

@@ -35,6 +35,7 @@ class ApiState:
     jpeg_cache: tuple | None = None
     status_cache: tuple | None = None  # (snapshot, its encoded /api/status body)
     console_priority: dict | None = None  # app.server.priority's result, in the status
+    estop_station: Callable[[], dict] | None = None  # the e-stop station, in the status
     operator_token: str | None = None  # None: no operator role (supervisor only)
 
 

@@ -89,6 +89,7 @@ class Console:
         self._camera_lock = threading.Lock()
         self._camera_frame: tuple[float, np.ndarray] | None = None
         self.viser_server = None
+        self.station = None  # the e-stop station (EStopStation), once started
         self.priority = None  # PriorityResult, once started
         self.dispatch = None  # ViserDispatcher, once viser runs
         self.gates = None  # ViserGates: each browser's connection, before viser reads it
@@ -111,6 +112,7 @@ class Console:
         # more CPU weight for the supervisor's e-stop on a loaded machine (every thread;
         # those started below inherit it); refused -> a warning, and the status says so
         self.priority = raise_priority(cfg.nice) if cfg.nice is not None else None
+        self._start_station()
         for flag, chosen in (("--token", cfg.token), ("--operator-token", cfg.operator_token)):
             if chosen is not None and len(chosen) < STRONG_TOKEN_CHARS:
                 log.warning(
@@ -151,9 +153,38 @@ class Console:
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
+        if self.station is not None:
+            try:
+                self.station.wait_listening()
+            except RuntimeError:
+                self.close()
+                raise
         # the start-up heap is never garbage: later collections skip it (app.server.heap)
         heap.freeze_startup_heap()
         return self
+
+    def _start_station(self) -> None:
+        """The e-stop station's process (app.server.estop_station), started first: it
+        listens while the rest starts. None without a port or a line to the core."""
+        from app.server.estop_station import EStopStation
+
+        line = self.runtime.station_line()
+        if self.config.estop_port is None or line is None:
+            return
+        self.station = EStopStation(
+            line,
+            host=self.config.host,
+            port=self.config.estop_port,
+            token=self.token,
+            fifo_priority=self.config.estop_fifo_priority,
+        ).start()
+
+    def station_info(self) -> dict:
+        """The e-stop station in the status: where, whether it runs, whether real-time."""
+        if self.station is None:
+            why = "no port" if self.config.estop_port is None else "no core to stop"
+            return {"url": None, "alive": False, "sched_fifo": False, "off": why}
+        return self.station.info()
 
     def _start_api(self) -> None:
         import uvicorn
@@ -171,6 +202,7 @@ class Console:
             host=self.config.host,
             intent_collection=self._intent_collection,
             console_priority=self.priority.to_json() if self.priority else None,
+            estop_station=self.station_info,
         )
         self._app = app
         config = server_config(app, host=self.config.host, port=self.config.api_port)
@@ -211,6 +243,8 @@ class Console:
                 self.viser_server.stop()
             except Exception:  # a half-started server must not block shutdown
                 log.exception("viser stop failed")
+        if self.station is not None:
+            self.station.close()
         if self._owns_runtime:
             self.runtime.close()
         heap.release_startup_heap()  # a process that goes on (tests) collects as before
@@ -243,13 +277,16 @@ class Console:
         return f"http://{url_host(self.config.host)}:{self.api_port}"
 
     def urls(self) -> dict[str, str]:
-        return {
+        out = {
             "console": self.viser_url,
             "operator": f"{self.api_url}/operator?token={self.operator_token}",
             "operator_view_only": f"{self.api_url}/operator",
             "api_docs": f"{self.api_url}/docs",
             "status": f"{self.api_url}/api/status",
         }
+        if self.station is not None:
+            out["estop"] = self.station.info()["url"]
+        return out
 
     # ---- clients --------------------------------------------------------------------
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from app.server.estop_station import ESTOP_PORT, STATION_FIFO_PRIORITY
 from app.server.guard import is_loopback_host, token_problem
 from app.server.priority import CONSOLE_NICE, NICE_RANGE
 from app.server.viser_gate import MESSAGE_BURST, MESSAGES_PER_S
@@ -34,6 +35,12 @@ class ConsoleConfig:
     # the console process's nice value while it runs (app.server.priority; refused
     # without the permission, and said so in the status); None: left as it is
     nice: int | None = CONSOLE_NICE
+    # the e-stop station's port (app.server.estop_station: a process of its own, which
+    # no load on the console delays); 0: a free port; None: no station
+    estop_port: int | None = ESTOP_PORT
+    # its SCHED_FIFO priority, below the core's (runtime.realtime.priority, 50 by
+    # default); None: normal priority
+    estop_fifo_priority: int | None = STATION_FIFO_PRIORITY
 
     def __post_init__(self) -> None:
         if not is_loopback_host(self.host) and not self.token:
@@ -44,10 +51,15 @@ class ConsoleConfig:
         for flag, value in (("--token", self.token), ("--operator-token", self.operator_token)):
             if value is not None and (problem := token_problem(value)):
                 raise ValueError(f"{flag} refused: {problem}")
-        for name in ("viser_port", "api_port"):
+        for name in ("viser_port", "api_port", "estop_port"):
             port = getattr(self, name)
-            if not (0 <= port <= 65535):
+            if port is not None and not (0 <= port <= 65535):
                 raise ValueError(f"{name} = {port}: must be in 0..65535")
+        if self.estop_port and self.estop_port in (self.viser_port, self.api_port):
+            raise ValueError(f"estop_port {self.estop_port} must differ from the other ports")
+        p = self.estop_fifo_priority
+        if p is not None and not (1 <= p <= 98):
+            raise ValueError(f"estop_fifo_priority = {p}: must be in 1..98")
         if self.token and self.operator_token == self.token:
             raise ValueError("the operator token must differ from the supervisor token")
         if self.viser_port == self.api_port and self.viser_port != 0:

@@ -115,6 +115,7 @@ def create_app(
     token_write_burst: int = TOKEN_WRITE_BURST,
     intent_collection: Any = None,
     console_priority: dict | None = None,
+    estop_station: Callable[[], dict] | None = None,
 ) -> FastAPI:
     """The console's FastAPI app.
 
@@ -133,6 +134,7 @@ def create_app(
     (:class:`app.server.routers.intent.CollectionSettings`; None: the built-in defaults).
     ``console_priority``: what the console process got of the CPU priority it asked for
     (:mod:`app.server.priority`), shown in the status; None: not asked.
+    ``estop_station()``: the e-stop station's URL and state, shown in the status.
     """
     if (runtime is None) == (runtime_factory is None):
         raise ValueError("give exactly one of runtime= or runtime_factory=")
@@ -150,6 +152,7 @@ def create_app(
             camera if camera is not None else rt.camera_frame,
             operator_token=operator_token,
             console_priority=console_priority,
+            estop_station=estop_station,
         )
         state.broadcaster = TelemetryBroadcaster(
             rt,

@@ -85,6 +85,9 @@ def register(subparsers) -> None:
     sup.add_argument("--port", type=int, default=8080, help="viser port (default 8080)")
     sup.add_argument("--api-port", type=int, default=8000, help="API port (default 8000)")
     sup.add_argument(
+        "--estop-port", type=int, default=8001, help="the e-stop station's port (default 8001)"
+    )
+    sup.add_argument(
         "--token", default=None, help="supervisor token (default: a random one, printed)"
     )
     sup.set_defaults(func=_supervise)
@@ -254,7 +257,11 @@ def _supervise(args) -> int:
     try:
         cfg = _load(args)
         console_cfg = ConsoleConfig(
-            host=args.host, viser_port=args.port, api_port=args.api_port, token=args.token
+            host=args.host,
+            viser_port=args.port,
+            api_port=args.api_port,
+            estop_port=args.estop_port,
+            token=args.token,
         )
     except (ConfigError, ValueError) as exc:
         print(f"gazeguide study supervise: {exc}", file=sys.stderr)

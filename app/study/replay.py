@@ -279,6 +279,10 @@ class ReplayRuntime:
     def submit(self, command: Any) -> None:
         self.ignored_commands += 1  # a replay is read-only
 
+    def station_line(self) -> None:
+        """None: a replay has no core to stop (the console starts no e-stop station)."""
+        return None
+
     def camera_frame(self) -> tuple[float, np.ndarray] | None:
         return None  # the console renders its own mirror of the recorded scene
 

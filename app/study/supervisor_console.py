@@ -101,6 +101,8 @@ def serve_study(
         print(f"gazeguide study supervise ({label}study {cfg.name}, {task})", flush=True)
         print(f"  console:          {urls['console']}", flush=True)
         print(f"  operator screen:  {urls['operator']}", flush=True)
+        if "estop" in urls:
+            print(f"  e-stop (POST):    {urls['estop']}", flush=True)
         print(f"  supervisor token: {console.token}", flush=True)
         print("  Ctrl-C to stop", flush=True)
         stop.wait()

@@ -170,6 +170,13 @@ def _console_arguments(p: argparse.ArgumentParser) -> None:
         help="HTTP API and operator screen port (default 8000)",
     )
     p.add_argument(
+        "--estop-port",
+        type=port_int,
+        default=8001,
+        help="the e-stop station's port (default 8001): POST /estop with the supervisor "
+        "token, served by a real-time process of its own that no load on the console delays",
+    )
+    p.add_argument(
         "--token",
         default=None,
         help="supervisor token: every write and the console's controls (default: random)",
@@ -220,6 +227,7 @@ def _console_config(args):
         host=args.host,
         viser_port=args.port,
         api_port=args.api_port,
+        estop_port=args.estop_port,
         token=args.token,
         operator_token=args.operator_token,
         **({} if args.console_nice is None else {"nice": args.console_nice}),
@@ -247,6 +255,7 @@ def _busy_ports_message(args) -> str | None:
     for name, port, flag in (
         ("console", args.port, "--port"),
         ("API", args.api_port, "--api-port"),
+        ("e-stop station", args.estop_port, "--estop-port"),
     ):
         if _port_busy(args.host, port):
             return (
@@ -329,6 +338,8 @@ def _serve(args, cfg: SystemConfig, *, banner: str, trial_loop: bool = False) ->
             print(f"  console (supervisor/observers): {urls['console']}", flush=True)
             print(f"  operator screen:                {urls['operator']}", flush=True)
             print(f"  API docs:                       {urls['api_docs']}", flush=True)
+            if "estop" in urls:
+                print(f"  e-stop (POST, supervisor token): {urls['estop']}", flush=True)
             print(f"  supervisor token:               {console.token}", flush=True)
             print(f"  operator token (operator only): {console.operator_token}", flush=True)
             print(f"  recording:                      {_recording_line(cfg)}", flush=True)

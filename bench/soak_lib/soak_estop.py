@@ -9,6 +9,8 @@ force reads zero (a sample) or ``timeout_s`` passes (a timeout), then ``POST
 /api/rearm``. A wait without force (a trial between its stop and the next start, or the
 fuzzer's stop) is counted as ``skipped``, not as a sample. The same measure as
 ``bench/estop.py``: from the request's sending to the first status that shows zero force.
+With the e-stop station's port, every other sample goes to the station instead
+(:func:`estop_probe`).
 """
 
 from __future__ import annotations
@@ -58,35 +60,82 @@ def latency_summary(samples: list[tuple[float, float, float]], timeouts: int, sk
 
 
 def estop_probe(
-    port: int, token: str, stop, out, every_s: float, nice: int = 0, timeout_s: float = 10.0
+    port: int,
+    token: str,
+    stop,
+    out,
+    every_s: float,
+    nice: int = 0,
+    timeout_s: float = 10.0,
+    station_port: int | None = None,
+    fifo_priority: int | None = None,
 ) -> None:
-    """Sample the e-stop every ``every_s`` until ``stop``; put ``{"estop": summary}``.
-    ``nice``: the probe's own nice value (what it got is in the summary)."""
+    """Sample the e-stop every ``every_s`` until ``stop``; put ``{"estop": summary,
+    "estop_station": summary}``. With ``station_port``, every other sample goes to the
+    e-stop station (``POST /estop`` on its port) instead of the console's ``POST
+    /api/estop``; the station's ``answer_ms`` is until its answer, sent once the core
+    acknowledged zero force (answers without ``force_zero`` are ``unconfirmed``).
+    ``nice``: the probe's own nice value; ``fifo_priority``: SCHED_FIFO for the probe
+    instead (a supervisor's client on a machine of its own, or a real-time e-stop
+    button's daemon, does not wait for this machine's CPU; what it got is in the
+    summary). The station's own ``core_ack_ms`` (from its reading the request to the
+    core's acknowledgement) is kept per sample."""
     import httpx
 
     with contextlib.suppress(OSError):  # without the permission: as it is, and says so
         os.setpriority(os.PRIO_PROCESS, 0, nice)
+    fifo = False
+    if fifo_priority is not None:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo_priority))
+            fifo = True
     auth = {"authorization": f"Bearer {token}"}
-    lat: list[tuple[float, float, float]] = []
+    paths = {"api": ([], [0]), "station": ([], [0])}  # samples, [timeouts]
+    unconfirmed = 0
+    core_ack_ms: list[float] = []
     t_probe = time.perf_counter()
-    timeouts = skipped = 0
+    skipped = cycle = 0
+    station_url = None if station_port is None else f"http://127.0.0.1:{station_port}/estop"
     with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=timeout_s) as c:
         while not stop.wait(every_s):
             if _force_read(c, nonzero=True, timeout_s=5.0) is None:
                 skipped += 1
                 continue
+            cycle += 1
+            path = "station" if station_url and cycle % 2 == 0 else "api"
             t0 = time.perf_counter()
             # the status poll below says whether the force went to zero
-            with contextlib.suppress(httpx.HTTPError):
-                c.post("/api/estop", headers=auth)
+            try:
+                if path == "api":
+                    c.post("/api/estop", headers=auth)
+                else:
+                    r = c.post(station_url, headers=auth)
+                    body = r.json()
+                    if r.status_code == 200 and body.get("force_zero") is True:
+                        core_ack_ms.append(float(body["core_ack_ms"]))
+                    else:
+                        unconfirmed += 1
+            except (httpx.HTTPError, ValueError):
+                unconfirmed += path == "station"
             t_answer = time.perf_counter()
             t_zero = _force_read(c, nonzero=False, timeout_s=timeout_s)
+            lat, timeouts = paths[path]
             if t_zero is None:
-                timeouts += 1
+                timeouts[0] += 1
             else:
                 lat.append((t0 - t_probe, (t_zero - t0) * 1e3, (t_answer - t0) * 1e3))
             with contextlib.suppress(httpx.HTTPError):  # the soak re-arms at its next trial
                 c.post("/api/rearm", headers=auth)
-    summary = latency_summary(lat, timeouts, skipped)
-    summary["probe_nice"] = os.getpriority(os.PRIO_PROCESS, 0)
-    out.put({"estop": summary})
+    report = {}
+    for path, key in (("api", "estop"), ("station", "estop_station")):
+        lat, timeouts = paths[path]
+        report[key] = latency_summary(lat, timeouts[0], skipped)
+        report[key]["probe_nice"] = os.getpriority(os.PRIO_PROCESS, 0)
+        report[key]["probe_sched_fifo"] = fifo
+    report["estop_station"]["unconfirmed"] = unconfirmed
+    if core_ack_ms:
+        a = np.asarray(core_ack_ms)
+        report["estop_station"]["core_ack_p50_ms"] = round(float(np.percentile(a, 50)), 2)
+        report["estop_station"]["core_ack_p99_ms"] = round(float(np.percentile(a, 99)), 2)
+        report["estop_station"]["core_ack_max_ms"] = round(float(a.max()), 2)
+    out.put(report)

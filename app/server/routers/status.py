@@ -30,6 +30,8 @@ async def get_status(state: State) -> Response:
     out = snapshot_to_json(snap)
     # the console process's CPU priority (app.server.priority): asked, got, why not
     out["console_priority"] = state.console_priority
+    # the e-stop that no load on the console delays (app.server.estop_station)
+    out["estop_station"] = state.estop_station() if state.estop_station else None
     body = json.dumps(out, allow_nan=False).encode()
     state.status_cache = (snap, body)
     return Response(content=body, media_type="application/json")
