@@ -165,6 +165,7 @@ def main() -> int:
     result: dict = {"simulation": True, "label": "SIMULATION", "minutes": args.minutes}
     ctx = mp.get_context("spawn")
     stop, out, ready = ctx.Event(), ctx.Queue(), ctx.Queue()
+    probing = ctx.Event()  # set while the probe's e-stop is out: no trial re-arm then
     procs: list = []
     handle = console = None
     status_fail = 0
@@ -213,6 +214,7 @@ def main() -> int:
                         kwargs={
                             "station_port": console.station.port,
                             "fifo_priority": args.estop_fifo,
+                            "probing": probing,
                         },
                         name="estop",
                     )
@@ -275,7 +277,9 @@ def main() -> int:
                 if next_rss is not None and now >= next_rss:
                     add_rss_sample(now)
                     next_rss += args.rss_every_s
-                if now >= next_trial:
+                # not while the probe's e-stop is out: its re-arm would lift the e-stop
+                # before the probe saw zero force (a sample lost as a timeout)
+                if now >= next_trial and not probing.is_set():
                     if trials_started:
                         handle.submit(StopTrial(who="soak"))
                     handle.submit(Rearm(who="soak"))  # the fuzzer may have e-stopped it

@@ -208,6 +208,31 @@ def test_a_station_estop_zeroes_the_core_process_and_a_later_rearm_applies(core_
     assert not station.alive
 
 
+def test_a_station_that_dies_comes_back_on_its_port():
+    line = StationLine()
+    core = AckingCore(line)
+    core.start()
+    station = _station(line, fifo_priority=None)
+    try:
+        port, first = station.port, station.pid
+        os.kill(first, signal.SIGKILL)
+        _wait_for(lambda: station.restarts == 1 and station.alive and station.port == port)
+        assert station.pid != first and station.info()["restarts"] == 1
+        r = _wait_for(lambda: _post_estop(port))  # listening again: the e-stop lands
+        assert r.status_code == 200 and r.json()["force_zero"] is True
+    finally:
+        station.close()
+        core.stop.set()
+    assert not station.alive
+
+
+def _post_estop(port: int):
+    try:
+        return httpx.post(f"http://127.0.0.1:{port}/estop", headers=AUTH, timeout=10.0)
+    except httpx.ConnectError:
+        return None  # not listening yet
+
+
 def test_without_a_core_the_estop_is_signalled_and_said_unconfirmed():
     line = StationLine()
     station = _station(line, fifo_priority=None)

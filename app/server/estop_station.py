@@ -38,6 +38,7 @@ import json
 import logging
 import os
 import signal
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -58,6 +59,7 @@ ACK_POLL_S = 0.0005
 REQUESTS_PER_S = 200.0
 REQUEST_BURST = 400
 MAX_CONNECTIONS = 64
+RESTART_PAUSE_S = 0.2  # between a station's death and its restart (no tight loop)
 
 
 @dataclass(frozen=True)
@@ -224,7 +226,9 @@ def station_main(line, host, port, token, fifo_priority, bound, realtime) -> Non
 
 class EStopStation:
     """The console's handle on the station process: start, where it listens, alive,
-    stop. ``port`` 0: a free port (``port_bound`` says which)."""
+    stop. ``port`` 0: a free port (:attr:`port` says which). A station that dies (a
+    crash, a ``kill``) is started again on the same port at once, at most once every
+    :data:`RESTART_PAUSE_S`; the log says so and ``info()["restarts"]`` counts them."""
 
     def __init__(
         self,
@@ -237,13 +241,30 @@ class EStopStation:
     ) -> None:
         import multiprocessing as mp
 
-        ctx = mp.get_context("spawn")
+        self._ctx = mp.get_context("spawn")
+        self._line = line
+        self._token = token
+        self._fifo_priority = fifo_priority
         self.host = host
-        self._bound = ctx.RawValue("i", 0)
-        self._realtime = ctx.RawValue("b", -1)
-        self._proc = ctx.Process(
+        self._bound = self._ctx.RawValue("i", 0)
+        self._realtime = self._ctx.RawValue("b", -1)
+        self._closing = threading.Event()
+        self._watch: threading.Thread | None = None
+        self.restarts = 0
+        self._proc = self._process(port)
+
+    def _process(self, port: int):
+        return self._ctx.Process(
             target=station_main,
-            args=(line, host, port, token, fifo_priority, self._bound, self._realtime),
+            args=(
+                self._line,
+                self.host,
+                port,
+                self._token,
+                self._fifo_priority,
+                self._bound,
+                self._realtime,
+            ),
             name="gazeguide-estop-station",
             daemon=True,
         )
@@ -254,21 +275,53 @@ class EStopStation:
         return self
 
     def wait_listening(self, *, timeout_s: float = 30.0) -> None:
-        """Until it listens; RuntimeError (and stopped) if it cannot."""
+        """Until it listens (then it is watched); RuntimeError (and stopped) if it cannot."""
+        problem = self._wait_bound(timeout_s)
+        if problem is not None:
+            self.close()
+            raise RuntimeError(problem)
+        if self._watch is None:
+            self._watch = threading.Thread(
+                target=self._watch_loop, name="estop-station-watch", daemon=True
+            )
+            self._watch.start()
+
+    def _wait_bound(self, timeout_s: float) -> str | None:
         end = time.monotonic() + timeout_s
-        while self._bound.value == 0:
+        while self._bound.value == 0 and not self._closing.is_set():
             if not self._proc.is_alive() or time.monotonic() > end:
-                self.close()
-                raise RuntimeError(
-                    f"the e-stop station did not start (exit code {self._proc.exitcode})"
-                )
+                return f"the e-stop station did not start (exit code {self._proc.exitcode})"
             time.sleep(0.01)
         if self._bound.value < 0:
-            self.close()
-            raise RuntimeError(
+            return (
                 "the e-stop station's port is busy: stop what listens there or choose "
                 "another (--estop-port)"
             )
+        return None
+
+    def _watch_loop(self) -> None:
+        from multiprocessing.connection import wait
+
+        while not self._closing.is_set():
+            wait([self._proc.sentinel], timeout=0.5)
+            if self._closing.is_set() or self._proc.is_alive():
+                continue
+            port = self.port
+            log.error(
+                "the e-stop station died (exit code %s): starting it again on port %d",
+                self._proc.exitcode,
+                port,
+            )
+            if self._closing.wait(RESTART_PAUSE_S):
+                return
+            self._bound.value = 0
+            self._realtime.value = -1
+            self._proc = self._process(port)
+            self._proc.start()
+            self.restarts += 1
+            if problem := self._wait_bound(30.0):
+                log.error("the e-stop station did not come back: %s", problem)
+                self._bound.value = port  # where it belongs; the next try is the watch's
 
     @property
     def port(self) -> int:
@@ -288,10 +341,14 @@ class EStopStation:
             "url": f"http://{url_host(self.host)}:{self.port}/estop",
             "alive": self.alive,
             "sched_fifo": self._realtime.value == 1,
+            "restarts": self.restarts,
         }
 
     def close(self) -> None:
         """Stop it (bounded); idempotent."""
+        self._closing.set()
+        if self._watch is not None and self._watch is not threading.current_thread():
+            self._watch.join(timeout=2.0)
         if self._proc.pid is None:
             return
         if self._proc.is_alive():

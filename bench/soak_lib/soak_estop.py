@@ -69,6 +69,7 @@ def estop_probe(
     timeout_s: float = 10.0,
     station_port: int | None = None,
     fifo_priority: int | None = None,
+    probing=None,
 ) -> None:
     """Sample the e-stop every ``every_s`` until ``stop``; put ``{"estop": summary,
     "estop_station": summary}``. With ``station_port``, every other sample goes to the
@@ -78,8 +79,9 @@ def estop_probe(
     ``nice``: the probe's own nice value; ``fifo_priority``: SCHED_FIFO for the probe
     instead (a supervisor's client on a machine of its own, or a real-time e-stop
     button's daemon, does not wait for this machine's CPU; what it got is in the
-    summary). The station's own ``core_ack_ms`` (from its reading the request to the
-    core's acknowledgement) is kept per sample."""
+    summary). ``probing`` (an Event) is set from each e-stop to its re-arm, so that the
+    soak does not re-arm a new trial meanwhile. The station's own ``core_ack_ms`` (from
+    its reading the request to the core's acknowledgement) is kept per sample."""
     import httpx
 
     with contextlib.suppress(OSError):  # without the permission: as it is, and says so
@@ -103,6 +105,8 @@ def estop_probe(
                 continue
             cycle += 1
             path = "station" if station_url and cycle % 2 == 0 else "api"
+            if probing is not None:
+                probing.set()
             t0 = time.perf_counter()
             # the status poll below says whether the force went to zero
             try:
@@ -126,6 +130,8 @@ def estop_probe(
                 lat.append((t0 - t_probe, (t_zero - t0) * 1e3, (t_answer - t0) * 1e3))
             with contextlib.suppress(httpx.HTTPError):  # the soak re-arms at its next trial
                 c.post("/api/rearm", headers=auth)
+            if probing is not None:
+                probing.clear()
     report = {}
     for path, key in (("api", "estop"), ("station", "estop_station")):
         lat, timeouts = paths[path]
