@@ -36,11 +36,15 @@ def test_the_main_heap_is_named_and_an_8_mib_block_is_a_step_of_anonymous_memory
     assert any(m["kind"] == "main_arena" for m in before)
     block = _touched_block(8 * MIB)
     after = mappings()
-    steps = mapping_steps(before, after)
-    assert steps and steps[0]["kind"] == "anon" and steps[0]["delta_kb"] >= 8000
+    address = ctypes.addressof(ctypes.c_char.from_buffer(block))
+    (step,) = [
+        s for s in mapping_steps(before, after) if s["start"] == _holding(after, address)["start"]
+    ]
+    assert step["kind"] == "anon" and step["delta_kb"] >= 8000
     assert rss_by_kind(after)["anon"] - rss_by_kind(before).get("anon", 0.0) >= 7.5
     block.close()
-    assert all(s["delta_kb"] < 8000 for s in mapping_steps(before, mappings()))
+    gone = mapping_steps(after, mappings())
+    assert any(s["start"] == step["start"] and s["delta_kb"] <= -8000 for s in gone)
 
 
 def test_a_waiting_threads_stack_is_told_from_an_8_mib_block():

@@ -145,7 +145,7 @@ def test_a_started_console_has_fixed_the_thresholds(
     c = build_console(
         sim_system_config,
         live_runtime,
-        ConsoleConfig(viser_port=free_port(), api_port=free_port(), token="t"),
+        ConsoleConfig(estop_port=0, viser_port=free_port(), api_port=free_port(), token="t"),
         owns_runtime=False,
     ).start()
     c.close()
