@@ -130,9 +130,7 @@ class StationLogic:
 
     def signal(self, trial: str) -> int:
         self.estops += 1
-        n = self._line.signal(trial)
-        log.warning("e-stop at the station (trial: %s), number %d", trial, n)
-        return n
+        return self._line.signal(trial)
 
     def acked(self, n: int) -> bool:
         return self._line.acked() >= n
@@ -140,6 +138,7 @@ class StationLogic:
 
 async def _serve_one(logic: StationLogic, reader, writer, slots: asyncio.Semaphore) -> None:
     client = str((writer.get_extra_info("peername") or ("?",))[0])
+    trial = answer = None
     try:
         try:
             head = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), REQUEST_TIMEOUT_S)
@@ -164,6 +163,9 @@ async def _serve_one(logic: StationLogic, reader, writer, slots: asyncio.Semapho
     except (TimeoutError, asyncio.IncompleteReadError, ConnectionError):
         pass  # too slow, or gone: closed below
     finally:
+        if answer is not None and "estop" in answer.body:
+            # logged once answered (or the client gone): a slow log never delays it
+            log.warning("e-stop at the station (trial: %s): %s", trial, answer.body)
         slots.release()
         writer.close()
         with contextlib.suppress(Exception):
