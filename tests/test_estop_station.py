@@ -208,21 +208,42 @@ def test_a_station_estop_zeroes_the_core_process_and_a_later_rearm_applies(core_
     assert not station.alive
 
 
-def test_a_station_that_dies_comes_back_on_its_port():
+class AckingCore(threading.Thread):
+    """The core's side of the line on a thread: acknowledges every signal (the station's
+    tests need an answer, not a controller)."""
+
+    def __init__(self, line) -> None:
+        super().__init__(daemon=True)
+        self.reader = StationLineReader(line)
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.wait(0.001):
+            if self.reader.poll() is not None:
+                self.reader.ack()
+
+
+@pytest.fixture()
+def acking_station():
+    """A station (normal priority) whose line an :class:`AckingCore` answers."""
     line = StationLine()
     core = AckingCore(line)
     core.start()
     station = _station(line, fifo_priority=None)
-    try:
-        port, first = station.port, station.pid
-        os.kill(first, signal.SIGKILL)
-        _wait_for(lambda: station.restarts == 1 and station.alive and station.port == port)
-        assert station.pid != first and station.info()["restarts"] == 1
-        r = _wait_for(lambda: _post_estop(port))  # listening again: the e-stop lands
-        assert r.status_code == 200 and r.json()["force_zero"] is True
-    finally:
-        station.close()
-        core.stop.set()
+    yield line, station
+    station.close()
+    core.stop.set()
+
+
+def test_a_station_that_dies_comes_back_on_its_port(acking_station):
+    _, station = acking_station
+    port, first = station.port, station.pid
+    os.kill(first, signal.SIGKILL)
+    _wait_for(lambda: station.restarts == 1 and station.alive and station.port == port)
+    assert station.pid != first and station.info()["restarts"] == 1
+    r = _wait_for(lambda: _post_estop(port))  # listening again: the e-stop lands
+    assert r.status_code == 200 and r.json()["force_zero"] is True
+    station.close()
     assert not station.alive
 
 
@@ -244,43 +265,21 @@ def test_without_a_core_the_estop_is_signalled_and_said_unconfirmed():
         station.close()
 
 
-class AckingCore(threading.Thread):
-    """The core's side of the line on a thread: acknowledges every signal (the station's
-    tests need an answer, not a controller)."""
-
-    def __init__(self, line) -> None:
-        super().__init__(daemon=True)
-        self.reader = StationLineReader(line)
-        self.stop = threading.Event()
-
-    def run(self) -> None:
-        while not self.stop.wait(0.001):
-            if self.reader.poll() is not None:
-                self.reader.ack()
-
-
-def test_slow_and_oversized_requests_do_not_hold_the_estop():
-    line = StationLine()
-    core = AckingCore(line)
-    core.start()
-    station = _station(line, fifo_priority=None)
-    try:
-        slow = socket.create_connection(("127.0.0.1", station.port), timeout=10.0)
-        slow.sendall(b"POST /estop HTTP/1.1\r\nHost: x\r\n")  # and never the rest
-        big = socket.create_connection(("127.0.0.1", station.port), timeout=10.0)
-        big.sendall(b"POST /estop HTTP/1.1\r\nX-Pad: " + b"a" * 9000 + b"\r\n\r\n")
-        assert big.recv(200).startswith(b"HTTP/1.1 431")
-        # while the slow one is still open, an e-stop is answered
-        r = httpx.post(f"http://127.0.0.1:{station.port}/estop", headers=AUTH, timeout=10.0)
-        assert r.status_code == 200 and r.json()["force_zero"] is True
-        # the slow one is closed once its time is up (empty read: closed, no answer)
-        assert slow.recv(200) == b""
-        slow.close()
-        big.close()
-        assert line.acked() == 1
-    finally:
-        station.close()
-        core.stop.set()
+def test_slow_and_oversized_requests_do_not_hold_the_estop(acking_station):
+    line, station = acking_station
+    slow = socket.create_connection(("127.0.0.1", station.port), timeout=10.0)
+    slow.sendall(b"POST /estop HTTP/1.1\r\nHost: x\r\n")  # and never the rest
+    big = socket.create_connection(("127.0.0.1", station.port), timeout=10.0)
+    big.sendall(b"POST /estop HTTP/1.1\r\nX-Pad: " + b"a" * 9000 + b"\r\n\r\n")
+    assert big.recv(200).startswith(b"HTTP/1.1 431")
+    # while the slow one is still open, an e-stop is answered
+    r = _post_estop(station.port)
+    assert r.status_code == 200 and r.json()["force_zero"] is True
+    # the slow one is closed once its time is up (empty read: closed, no answer)
+    assert slow.recv(200) == b""
+    slow.close()
+    big.close()
+    assert line.acked() == 1
 
 
 def test_the_station_ends_when_its_parent_is_killed(tmp_path):

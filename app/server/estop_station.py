@@ -88,8 +88,6 @@ class StationLogic:
         self._line = line
         self._token = token
         self._guesses = GuessLimiter()
-        self.estops = 0
-        self.refused = 0
 
     def parse(self, head: bytes, client: str) -> tuple[Answer | None, str | None]:
         """(an answer now, None) or (None, the trial action) for an e-stop to raise."""
@@ -125,11 +123,9 @@ class StationLogic:
         return None, trials[0]
 
     def _refuse(self, status: int, why: str) -> Answer:
-        self.refused += 1
         return Answer(status, {"detail": why})
 
     def signal(self, trial: str) -> int:
-        self.estops += 1
         return self._line.signal(trial)
 
     def acked(self, n: int) -> bool:
@@ -179,7 +175,6 @@ async def serve(logic: StationLogic, host: str, port: int, on_bound) -> None:
 
     async def accept(reader, writer) -> None:
         if not bucket.take() or slots.locked():
-            logic.refused += 1
             writer.write(Answer(429, {"detail": "the station is busy"}).to_bytes())
             writer.close()
             return
