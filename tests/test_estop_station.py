@@ -1,7 +1,8 @@
 """The e-stop station (issue #12: an e-stop that no load on the console delays): its
 line to the core (app.runtime.station_line), what it answers (app.server.estop_station),
 its process against a real core process, bounded work for slow or oversized requests,
-and its end with its parent. Conditions with generous timeouts; no timing asserted."""
+its end with its parent, and its page (app.server.estop_page) in Chromium. Conditions
+with generous timeouts; no timing asserted."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from app.runtime.config import RuntimeConfig
 from app.runtime.fakes import fake_core_factory, fake_device_factory
 from app.runtime.process import start_runtime
 from app.runtime.station_line import STATION_WHO, StationLine, StationLineReader
+from app.server.estop_page import StationPage, frame_html, page_url
 from app.server.estop_station import EStopStation, StationLogic
 
 REPO = Path(__file__).resolve().parents[1]
@@ -319,3 +321,70 @@ def test_the_station_ends_when_its_parent_is_killed(tmp_path):
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+# ---- the page (app.server.estop_page) -----------------------------------------------
+
+
+def test_the_page_is_served_to_get_only_with_a_policy_that_allows_only_itself():
+    logic = StationLogic(StationLine(), TOKEN, StationPage.load())
+    answer, trial = logic.parse(_head(method="GET", path="/"), "1.2.3.4")
+    assert trial is None and answer.status == 200
+    raw = answer.to_bytes()
+    head, _, html = raw.partition(b"\r\n\r\n")
+    assert b"Content-Type: text/html" in head and b"X-Content-Type-Options: nosniff" in head
+    csp = next(h for h in head.split(b"\r\n") if h.startswith(b"Content-Security-Policy: "))
+    assert b"default-src 'none'" in csp and b"connect-src 'self'" in csp
+    assert b"'unsafe-inline'" not in csp and b"sha256-" in csp
+    assert b"/estop?trial=" in html and TOKEN.encode() not in html  # no token in the page
+    assert logic.parse(_head(method="POST", path="/"), "1.2.3.4")[0].status == 405
+    assert (
+        StationLogic(StationLine(), TOKEN).parse(_head(method="GET", path="/"), "x")[0].status
+        == 404
+    )  # a station without its page: the e-stop alone
+
+
+@pytest.mark.parametrize(
+    ("bound", "host_header", "reached"),
+    [
+        ("127.0.0.1", "evil.example:8080", "127.0.0.1"),  # a fixed bind: its own host
+        ("0.0.0.0", "lab-pc.local:8080", "lab-pc.local"),  # a wildcard: the browser's
+        ("0.0.0.0", "[fe80::1]:8080", "[fe80::1]"),
+        ("0.0.0.0", None, "127.0.0.1"),
+        ("0.0.0.0", 'x"><script>', "127.0.0.1"),  # not a plain host: never in the page
+        ("::", "a b:80", "127.0.0.1"),
+    ],
+)
+def test_the_page_address_is_where_the_browser_reaches_it(bound, host_header, reached):
+    url = page_url(bound, 8001, "a/b+c d", host_header=host_header)
+    assert url == f"http://{reached}:8001/#token=a%2Fb%2Bc%20d"
+    assert url in frame_html(url)
+    with pytest.raises(ValueError):
+        frame_html('http://x/" onload="alert(1)')
+
+
+@pytest.mark.browser
+def test_the_page_in_chromium_stops_the_core_and_names_a_refusal(acking_station, browser):
+    line, station = acking_station
+    page = browser.new_page(viewport={"width": 320, "height": 140})
+    page.set_default_timeout(120_000)  # a loaded 2-core machine; a bound, not a timing
+    try:
+        page.goto(page_url("127.0.0.1", station.port, TOKEN))
+        assert "token" not in page.url  # taken out of the address bar at once
+        page.get_by_role("button", name="E-STOP").click()
+        page.wait_for_selector('#answer[data-state="stopped"]')
+        assert "force zero" in page.locator("#answer").text_content()
+        assert line.acked() == 1
+        # opened on its own, it asks for the token once; a wrong one is named, not sent on
+        page.goto(f"http://127.0.0.1:{station.port}/")
+        page.get_by_label("supervisor token").fill("wrong-token")
+        page.get_by_role("button", name="E-STOP").click()
+        page.wait_for_selector('#answer[data-state="refused"]')
+        assert page.locator("#answer").text_content().startswith("401")
+        assert line.requested() == 1
+        page.get_by_label("supervisor token").fill(TOKEN)
+        page.get_by_role("button", name="E-STOP").click()
+        page.wait_for_selector('#answer[data-state="stopped"]')
+        assert line.acked() == 2
+    finally:
+        page.close()

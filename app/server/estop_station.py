@@ -25,7 +25,9 @@ bounded and it takes the CPU whenever it has some:
 - the right token is never locked out; wrong ones from one address are, after 10 in a
   minute (``429``), as at the console's API (:class:`~app.server.guard.GuessLimiter`).
 
-``GET /health`` (no token) says it is up and how many e-stops the core acknowledged.
+``GET /health`` (no token) says it is up and how many e-stops the core acknowledged;
+``GET /`` (no token) is its page, an E-STOP button that posts here
+(:mod:`app.server.estop_page`): the console's panel shows it to the supervisor.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from app.runtime.station_line import TRIAL_ACTIONS, StationLine
+from app.server.estop_page import StationPage
 from app.server.guard import GuessLimiter, bearer_token, tokens_match, url_host
 from app.server.rate_limit import TokenBucket
 
@@ -64,17 +67,26 @@ RESTART_PAUSE_S = 0.2  # between a station's death and its restart (no tight loo
 
 @dataclass(frozen=True)
 class Answer:
+    """A JSON answer (``body``), or a page (``page``, served with its CSP)."""
+
     status: int
     body: dict
+    page: StationPage | None = None
 
     def to_bytes(self) -> bytes:
-        payload = json.dumps(self.body).encode()
+        if self.page is not None:
+            payload, kind = self.page.html, "text/html; charset=utf-8"
+        else:
+            payload, kind = json.dumps(self.body).encode(), "application/json"
         reason = http.client.responses.get(self.status, "")
         head = (
-            f"HTTP/1.1 {self.status} {reason}\r\nContent-Type: application/json\r\n"
+            f"HTTP/1.1 {self.status} {reason}\r\nContent-Type: {kind}\r\n"
             f"Content-Length: {len(payload)}\r\nConnection: close\r\n"
-            "Cache-Control: no-store\r\n"
+            "Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\n"
+            "Referrer-Policy: no-referrer\r\n"
         )
+        if self.page is not None:
+            head += f"Content-Security-Policy: {self.page.csp}\r\n"
         if self.status == 429:
             head += "Retry-After: 1\r\n"
         return (head + "\r\n").encode() + payload
@@ -84,10 +96,11 @@ class StationLogic:
     """What the station answers (no sockets: the tests drive it directly). One event
     loop calls it; ``signal`` raises the line, ``acked`` reads the core's answer."""
 
-    def __init__(self, line: StationLine, token: str) -> None:
+    def __init__(self, line: StationLine, token: str, page: StationPage | None = None) -> None:
         self._line = line
         self._token = token
         self._guesses = GuessLimiter()
+        self._page = page
 
     def parse(self, head: bytes, client: str) -> tuple[Answer | None, str | None]:
         """(an answer now, None) or (None, the trial action) for an e-stop to raise."""
@@ -104,8 +117,12 @@ class StationLogic:
             if method != "GET":
                 return self._refuse(405, "GET /health"), None
             return Answer(200, {"station": "up", "core_acked": self._line.acked()}), None
+        if url.path == "/" and self._page is not None:
+            if method != "GET":
+                return self._refuse(405, "GET / (the e-stop page)"), None
+            return Answer(200, {}, page=self._page), None
         if url.path != "/estop":
-            return self._refuse(404, "the station has POST /estop and GET /health"), None
+            return self._refuse(404, "the station has POST /estop, GET / and GET /health"), None
         if method != "POST":
             return self._refuse(405, "POST /estop"), None
         raw = headers.get("authorization")
@@ -208,7 +225,12 @@ def station_main(line, host, port, token, fifo_priority, bound, realtime) -> Non
     configure_logging(process="estop-station")
     watch_parent(lambda: os._exit(0), hard_exit_after_s=0.0)
     realtime.value = 1 if _realtime(fifo_priority) else 0
-    logic = StationLogic(line, token)
+    try:
+        page = StationPage.load()
+    except (OSError, ValueError) as exc:  # the e-stop itself does not need it
+        log.error("e-stop station: no page to serve (%s); POST /estop works", exc)
+        page = None
+    logic = StationLogic(line, token, page)
 
     def on_bound(got: int) -> None:
         bound.value = got

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -50,8 +49,8 @@ from app.server.guard import (
 from app.server.http_protocol import BoundedHttpToolsProtocol
 from app.server.offline_docs import add_offline_docs
 from app.server.routers import ROUTERS
+from app.server.web_assets import WEB_DIR
 
-WEB_DIR = Path(__file__).resolve().parents[2] / "web"
 MAX_BODY_BYTES = 64 * 1024
 
 
