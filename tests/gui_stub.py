@@ -91,8 +91,10 @@ class StubGui:
     def add_image(self, image, **kw):
         return self._add(f"image{len(self.by_label)}", image)
 
-    def add_html(self, content):
-        return self._add(f"html{len(self.by_label)}", content)
+    def add_html(self, content, visible=True):
+        h = self._add(f"html{len(self.by_label)}", content)
+        h.content, h.visible = content, visible
+        return h
 
     def add_form(self, label):
         return StubForm()

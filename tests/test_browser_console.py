@@ -269,6 +269,22 @@ def test_supervisor_console_offline_cone_slider_estop(console, offline_page, scr
     page.screenshot(path=str(screenshot_dir / "browser_estop.png"))
     page.get_by_role("button", name="Re-arm (trial resumes)").click()
     wait_status(console, lambda s: not s["estop"])
+
+    # the station's E-STOP in the panel: the browser posts it to the e-stop station (a
+    # frame of the station's own page), past the console's process
+    health = f"http://127.0.0.1:{console.station.port}/health"
+    acked = httpx.get(health, timeout=HTTP_TIMEOUT_S).json()["core_acked"]
+    wait_status(console, lambda s: s["force_norm_n"] > 0.01)
+    frame = page.frame_locator('iframe[title="e-stop station"]')
+    frame.get_by_role("button", name="E-STOP").click()
+    frame.locator('#answer[data-state="stopped"]').wait_for()
+    s = wait_status(console, lambda s: s["estop"])
+    assert s["force_norm_n"] == 0.0
+    assert httpx.get(health, timeout=HTTP_TIMEOUT_S).json()["core_acked"] == acked + 1
+    page.wait_for_timeout(600)
+    page.screenshot(path=str(screenshot_dir / "browser_station_estop.png"))
+    page.get_by_role("button", name="Re-arm (trial resumes)").click()
+    wait_status(console, lambda s: not s["estop"])
     page.context.close()
 
 
@@ -288,6 +304,7 @@ def test_observer_cannot_change_parameters(console, offline_page):
     page.get_by_role("button", name="E-STOP").dispatch_event("click")
     login(page, "wrong-token", submit="click")
     page.get_by_text("token refused").wait_for()
+    assert page.locator('iframe[title="e-stop station"]').count() == 0  # no station page
     thumb.focus()
     page.keyboard.press("End")
     page.wait_for_timeout(800)

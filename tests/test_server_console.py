@@ -1,5 +1,6 @@
-"""The console process without a browser: config rules, panel roles and commands (with
-a stand-in GUI), the live mirror, and shutdown (ports freed, Ctrl-C bounded). The
+"""The console process without a browser: config rules, the live mirror, the e-stop
+station beside it, Origin checks, and shutdown (ports freed, Ctrl-C bounded); its panel
+with a stand-in GUI is in test_console_panel.py. The
 runtime behind it is the real one in simulation, as ``gazeguide demo`` starts it
 (conftest.py)."""
 
@@ -15,15 +16,12 @@ import sys
 import threading
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import httpx
 import pytest
-from gui_stub import StubGui
 
-from app.runtime.api import EStop, SetOperator, SetParams, StartTrial
+from app.runtime.api import StartTrial
 from app.server.console import Console, ConsoleConfig
-from app.server.console_gui import ClientPanel, History, slider_update, sliders
 from app.system.runtime import build_console
 
 REPO = Path(__file__).resolve().parents[1]
@@ -55,107 +53,6 @@ def test_binding_another_address_requires_a_token():
     assert ConsoleConfig(host="::1").host == "::1"  # loopback: a random token is made
     with pytest.raises(ValueError, match="must differ"):
         ConsoleConfig(estop_port=0, viser_port=9000, api_port=9000)
-
-
-# ---- panels with a stand-in GUI -----------------------------------------------------
-
-
-@pytest.fixture()
-def panel(recorded_runtime):
-    rt = recorded_runtime
-    client = SimpleNamespace(client_id=7, gui=StubGui())
-    p = ClientPanel(client, runtime=rt, token="sekret", history=History())
-    yield p, client.gui.by_label, rt, client
-
-
-def test_observer_controls_are_disabled_and_spoofed_changes_are_undone(panel):
-    p, h, rt, client = panel
-    s = h["S bottom radius (cm)"]
-    assert s.disabled and h["E-STOP"].disabled and h["mode"].disabled
-    s.user_sets(6.5, client)  # a crafted message despite the disabled control
-    h["E-STOP"].user_sets(True, client)
-    h["mode"].user_sets("none", client)
-    assert rt.sent == []
-    assert s.value == pytest.approx(3.0) and h["mode"].value == "boundary"
-
-
-def test_wrong_token_stays_observer_right_token_enables_and_sends_si(panel):
-    p, h, rt, client = panel
-    h["token"].value = "nope"
-    h["Become supervisor"].user_sets(True, client)
-    assert not p.supervisor and h["S bottom radius (cm)"].disabled
-    h["token"].value = "sekret"
-    h["Become supervisor"].user_sets(True, client)
-    assert p.supervisor and not h["S bottom radius (cm)"].disabled
-    assert h["token"].value == ""  # not left on screen
-    h["S bottom radius (cm)"].user_sets(5.5, client)
-    h["d z (depth)"].user_sets(0.8, client)
-    h["E-STOP"].user_sets(True, client)
-    h["Start trial"].user_sets(True, client)
-    cmds = rt.sent
-    assert isinstance(cmds[0], SetParams) and cmds[0].update.bottom_radius_m == 0.055
-    assert cmds[1].update.d == [0.3, 0.3, 0.8]
-    assert isinstance(cmds[2], EStop) and isinstance(cmds[3], StartTrial)
-    assert cmds[0].who == "viser:client7"
-
-
-def test_panel_follows_changes_made_elsewhere(panel):
-    p, h, rt, client = panel
-    from app.runtime.api import ParamsUpdate
-
-    rt.submit(SetParams(update=ParamsUpdate(height_m=0.12, mode="guidance")))
-    t_end = time.monotonic() + 10
-    while rt.params().height_m != 0.12 and time.monotonic() < t_end:
-        time.sleep(0.01)
-    p.refresh(rt.snapshot())
-    assert h["H height (cm)"].value == pytest.approx(12.0) and h["mode"].value == "guidance"
-    assert "SIMULATION" in next(v.content for k, v in h.items() if k.startswith("md"))
-
-
-def test_operator_toggle_shows_who_operates_and_is_supervisor_only(panel):
-    p, h, rt, client = panel
-    take, back = (
-        h["Person takes control (operator screen)"],
-        h["Hand back to the simulated operator"],
-    )
-    p.refresh(rt.snapshot())
-    assert take.visible and not back.visible and take.disabled
-    take.user_sets(True, client)  # an observer's crafted click
-    assert rt.sent == []
-    h["token"].value = "sekret"
-    h["Become supervisor"].user_sets(True, client)
-    take.user_sets(True, client)
-    assert rt.sent[-1] == SetOperator(kind="person", who="viser:client7")
-    t_end = time.monotonic() + 10
-    while rt.snapshot().extra.get("operator") != "person" and time.monotonic() < t_end:
-        time.sleep(0.01)
-    p.refresh(rt.snapshot())
-    assert back.visible and not take.visible
-    assert any("a person" in v.content for k, v in h.items() if k.startswith("md"))
-
-
-def test_every_slider_maps_to_a_valid_update():
-    from app.runtime.params import default_schema
-
-    schema = default_schema()
-    p = schema.initial("grasping")
-    for spec in sliders(schema):
-        for shown in (spec.lo, spec.hi):
-            upd = slider_update(p, spec, shown)
-            schema.apply(p, upd)  # within the schema's ranges at both ends
-
-
-def test_slider_ranges_follow_the_controller_config():
-    from app.config.controller import ControllerConfig
-    from app.runtime.params import ParamSchema
-
-    cfg = ControllerConfig.model_validate(
-        {"ranges": {"height_m": [0.0, 0.1]}, "device": {"max_stiffness_n_per_m": 350.0}}
-    )
-    by_key = {s.key: s for s in sliders(ParamSchema.from_controller_config(cfg))}
-    assert (by_key["height_m"].lo, by_key["height_m"].hi) == (0.0, 10.0)  # shown in cm
-    assert by_key["boundary_stiffness_n_per_m"].hi == 350.0
-    assert by_key["max_adjust_height_m"].hi == 10.0  # an adjustment within the range
 
 
 # ---- the live console ---------------------------------------------------------------
@@ -190,6 +87,14 @@ def test_console_mirrors_serves_and_frees_its_ports(live_runtime, sim_system_con
         while not httpx.get(c.api_url + "/api/status").json()["estop"]:
             assert time.monotonic() < t_end, "the station's e-stop never showed in the status"
             time.sleep(0.02)
+        # its page (the panel's station E-STOP) carries the token in the fragment only
+        page = c.urls()["estop_page"]
+        assert page == f"http://127.0.0.1:{sp}/#token=t"
+        assert (
+            httpx.get(page.split("#")[0], timeout=10.0)
+            .headers["content-type"]
+            .startswith("text/html")
+        )
         # the operator's link carries the operator's token, never the supervisor's
         assert c.urls()["operator"].endswith(f"/operator?token={c.operator_token}")
         assert c.operator_token != c.token and "token=t&" not in c.urls()["operator"] + "&"
@@ -368,35 +273,6 @@ def test_demo_trial_loop_lays_out_a_new_scene_for_each_next_trial(recorded_runti
             time.sleep(0.02)
     seeds = [c.seed for c in rt.sent if isinstance(c, StartTrial)]
     assert seeds == [None, 8, 9]  # the first trial runs on the scene built with seed 7
-
-
-def test_preset_menu_sends_the_paper_set(panel):
-    p, h, rt, client = panel
-    p.set_supervisor(True)
-    h["preset"].user_sets("task: cutting (set 2)", client)
-    h["preset"].user_sets("set 7: theta 60 deg, H 10 cm, S 3 cm", client)
-    a, b = (c.update for c in rt.sent)
-    assert (a.task, a.bottom_radius_m, a.height_m, a.wall_angle_deg) == ("cutting", 0.05, 0.05, 30)
-    assert (b.task, b.bottom_radius_m, b.height_m, b.wall_angle_deg) == (None, 0.03, 0.1, 60)
-
-
-def test_a_gui_flood_is_rate_limited_but_the_estop_is_not(recorded_runtime):
-    """An observer's crafted flood (issue #12: 3-8 k messages/s) costs a bounded number
-    of jobs; the supervisor's E-STOP after it is not dropped."""
-    rt = recorded_runtime
-    client = SimpleNamespace(client_id=8, gui=StubGui())
-    posted = []  # what reaches the GUI thread
-    p = ClientPanel(client, runtime=rt, token="sekret", history=History(), post=posted.append)
-    h = client.gui.by_label
-    slider = h["S bottom radius (cm)"]
-    for i in range(2000):
-        slider.user_sets(3.0 + (i % 2) * 0.5, client)
-    assert 0 < len(posted) <= 200, len(posted)  # the burst, plus a little refill
-    p.set_supervisor(True)
-    for _ in range(2000):
-        h["Start trial"].user_sets(True, client)
-    h["E-STOP"].user_sets(True, client)
-    assert isinstance(rt.sent[-1], EStop)
 
 
 def _viser_browser(port: int, origin: str | None):

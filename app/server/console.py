@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 from app.runtime.api import RuntimeHandle, Snapshot  # noqa: E402
 from app.server import heap  # noqa: E402
 from app.server.console_config import ConsoleConfig  # noqa: E402
+from app.server.console_station import ConsoleStation  # noqa: E402
 from app.server.guard import STRONG_TOKEN_CHARS, url_host  # noqa: E402
 from app.server.initial_view import initial_view_m  # noqa: E402
 from app.server.priority import raise_priority, restore_priority  # noqa: E402
@@ -89,7 +90,7 @@ class Console:
         self._camera_lock = threading.Lock()
         self._camera_frame: tuple[float, np.ndarray] | None = None
         self.viser_server = None
-        self.station = None  # the e-stop station (EStopStation), once started
+        self.estop = ConsoleStation(config, runtime, self.token)
         self.priority = None  # PriorityResult, once started
         self.dispatch = None  # ViserDispatcher, once viser runs
         self.gates = None  # ViserGates: each browser's connection, before viser reads it
@@ -114,7 +115,7 @@ class Console:
         # more CPU weight for the supervisor's e-stop on a loaded machine (every thread;
         # those started below inherit it); refused -> a warning, and the status says so
         self.priority = raise_priority(cfg.nice) if cfg.nice is not None else None
-        self._start_station()
+        self.estop.start()  # first: it listens while the rest starts
         for flag, chosen in (("--token", cfg.token), ("--operator-token", cfg.operator_token)):
             if chosen is not None and len(chosen) < STRONG_TOKEN_CHARS:
                 log.warning(
@@ -155,38 +156,25 @@ class Console:
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
-        if self.station is not None:
-            try:
-                self.station.wait_listening()
-            except RuntimeError:
-                self.close()
-                raise
+        try:
+            self.estop.wait_listening()
+        except RuntimeError:
+            self.close()
+            raise
         # the start-up heap is never garbage: later collections skip it (app.server.heap)
         heap.freeze_startup_heap()
         return self
 
-    def _start_station(self) -> None:
-        """The e-stop station's process (app.server.estop_station), started first: it
-        listens while the rest starts. None without a port or a line to the core."""
-        from app.server.estop_station import EStopStation
+    @property
+    def station(self):
+        """The e-stop station's process handle (EStopStation; None: off)."""
+        return self.estop.station
 
-        line = self.runtime.station_line()
-        if self.config.estop_port is None or line is None:
-            return
-        self.station = EStopStation(
-            line,
-            host=self.config.host,
-            port=self.config.estop_port,
-            token=self.token,
-            fifo_priority=self.config.estop_fifo_priority,
-        ).start()
-
-    def station_info(self) -> dict:
-        """The e-stop station in the status: where, whether it runs, whether real-time."""
-        if self.station is None:
-            why = "no port" if self.config.estop_port is None else "no core to stop"
-            return {"url": None, "alive": False, "sched_fifo": False, "off": why}
-        return self.station.info()
+    def station_page_url(self, client_id: int | None = None) -> str | None:
+        """The station's page with the token, as viser client ``client_id``'s browser
+        reaches it (None: no station)."""
+        known = client_id is not None and self.gates is not None
+        return self.estop.page_url(self.gates.host_header(client_id) if known else None)
 
     def _start_api(self) -> None:
         import uvicorn
@@ -204,7 +192,7 @@ class Console:
             host=self.config.host,
             intent_collection=self._intent_collection,
             console_priority=self.priority.to_json() if self.priority else None,
-            estop_station=self.station_info,
+            estop_station=self.estop.info,
         )
         self._app = app
         config = server_config(app, host=self.config.host, port=self.config.api_port)
@@ -245,8 +233,7 @@ class Console:
                 self.viser_server.stop()
             except Exception:  # a half-started server must not block shutdown
                 log.exception("viser stop failed")
-        if self.station is not None:
-            self.station.close()
+        self.estop.close()
         if self._owns_runtime:
             self.runtime.close()
         heap.release_startup_heap()  # a process that goes on (tests) collects as before
@@ -288,6 +275,7 @@ class Console:
         }
         if self.station is not None:
             out["estop"] = self.station.info()["url"]
+            out["estop_page"] = self.station_page_url() or ""
         return out
 
     # ---- clients --------------------------------------------------------------------
@@ -312,6 +300,7 @@ class Console:
             post=self.dispatch.post,
             force_plot_max_n=self.config.force_plot_max_n,
             on_role_change=self._role_changed,
+            station_page=lambda: self.station_page_url(client.client_id),
         )
         with self._panels_lock:
             self._panels[client.client_id] = panel

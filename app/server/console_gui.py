@@ -45,6 +45,7 @@ from app.runtime.api import (
     StopTrial,
     TunableParams,
 )
+from app.server.estop_page import frame_html
 from app.server.intent_panel import IntentModelPanel
 from app.server.panel_text import (
     console_style_html,
@@ -161,10 +162,13 @@ class ClientPanel:
         on_role_change: Callable[[int, bool], None] | None = None,
         post: Callable[[Callable[[], None]], None] | None = None,
         force_plot_max_n: float = 3.3,
+        station_page: Callable[[], str | None] | None = None,
     ) -> None:
         """``post(job)`` runs ``job`` on the thread that owns the GUI (default: at once,
         for a stand-in GUI in tests). ``force_plot_max_n``: the force plot's top (the
-        haptic device's peak force)."""
+        haptic device's peak force). ``station_page()``: the e-stop station's page for
+        this browser (token included; None: no station), shown to a supervisor."""
+        self._station_page = station_page
         self._force_max_n = float(force_plot_max_n)
         self.client = client
         self._post = post if post is not None else (lambda job: job())
@@ -194,6 +198,9 @@ class ClientPanel:
                 np.zeros((240, 320, 3), dtype=np.uint8), label=None, format="jpeg"
             )
         with gui.add_folder("Safety"):
+            # the station's own E-STOP (app.server.estop_page): the browser posts it to
+            # the station, past this process; shown once the token is entered
+            self.station_frame = gui.add_html("", visible=False)
             self.estop_trial = gui.add_dropdown(
                 "e-stop then", ("pause trial", "abort trial"), initial_value="pause trial"
             )
@@ -357,6 +364,9 @@ class ClientPanel:
         self.supervisor = ok
         for h in self._inputs:
             h.disabled = not ok
+        url = self._station_page() if ok and self._station_page is not None else None
+        self.station_frame.content = frame_html(url) if url is not None else ""
+        self.station_frame.visible = url is not None
         if self._on_role_change is not None:
             self._on_role_change(self.client.client_id, ok)
 

@@ -114,6 +114,7 @@ class ConnectionGate:
         self.clicks = 0  # watched-button clicks handled here
         self._warned = False
         self.closing = False  # the console is stopping: no frame reaches viser any more
+        self.host_header: str | None = None  # as its browser sent it
         conn.recv = self.recv
 
     async def recv(self, decode: bool | None = None):
@@ -300,6 +301,12 @@ class ViserGates:
             refusal=refusal,
         )
         gate.closing = self.closing
+        gate.host_header = request.headers.get("Host")
+
+    def host_header(self, client_id: int) -> str | None:
+        """The ``Host`` its browser sent (where that browser reaches this machine)."""
+        gate = self._gates.get(client_id)
+        return None if gate is None else gate.host_header
 
     def _disconnected(self, client) -> None:
         self._gates.pop(client.client_id, None)

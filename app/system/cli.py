@@ -340,6 +340,7 @@ def _serve(args, cfg: SystemConfig, *, banner: str, trial_loop: bool = False) ->
             print(f"  API docs:                       {urls['api_docs']}", flush=True)
             if "estop" in urls:
                 print(f"  e-stop station (POST, token):   {urls['estop']}", flush=True)
+                print(f"  e-stop page (a button):         {urls['estop_page']}", flush=True)
             print(f"  supervisor token:               {console.token}", flush=True)
             print(f"  operator token (operator only): {console.operator_token}", flush=True)
             print(f"  recording:                      {_recording_line(cfg)}", flush=True)
