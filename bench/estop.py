@@ -43,12 +43,20 @@ the tick that zeroed the force (``force_zero: true``; an answer without it is co
 in ``estop_station_<load>_unconfirmed``); ``estop_station_<load>_p99_ms`` is until a
 status read shows it, which goes through the loaded console. ``--no-station``: the
 console's e-stop only (a demo of an older checkout has no station).
+
+The station's page (``web/estop.html``: the E-STOP that a supervisor's panel shows in a
+frame, posting from the browser to the station) is measured the same way under each
+load, after the station's e-stop, in one headless Debian Chromium on the page alone:
+``estop_page_<load>_answer_p99_ms`` from the click to the page showing the station's
+answer, ``estop_page_<load>_p99_ms`` to the first status read with zero force,
+``estop_page_<load>_unconfirmed`` answers other than ``force zero``. The figures include
+Playwright's round trips to the browser, and the browser's own wait for a CPU (it runs
+on the loaded machine, at normal priority). ``--no-page``: without them.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import multiprocessing as mp
 import os
@@ -57,195 +65,23 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "estop_lib"))
+from estop_loads import ViserClient, gui_flooder, put_flooder, uploader  # noqa: E402
+from estop_page_probe import StationPageProbe  # noqa: E402
 
 TOKEN = "bench-estop-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 LOADS = ("idle", "upload", "put_flood", "gui_flood")
-UPLOAD_BYTES = 300 * 1024 * 1024
-_messages = None  # viser._messages, imported by the first ViserClient
 
 
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-# ---- load generators (each in its own process) --------------------------------------
-
-
-def _uploader(api_port: int, stop, counts) -> None:
-    head = (
-        "PUT /api/params HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
-        f"Content-Length: {UPLOAD_BYTES}\r\n\r\n"
-    ).encode()
-    chunk = b" " * (1024 * 1024)
-    while not stop.is_set():
-        try:
-            with socket.create_connection(("127.0.0.1", api_port), timeout=5) as s:
-                s.sendall(head)
-                sent = 0
-                s.settimeout(0.0)
-                answer = b""
-                while sent < UPLOAD_BYTES and not stop.is_set():
-                    with contextlib.suppress(BlockingIOError):
-                        answer += s.recv(4096)
-                    if answer:
-                        break
-                    try:
-                        sent += s.send(chunk)
-                    except BlockingIOError:
-                        time.sleep(0.001)
-                s.settimeout(5)
-                while b"\r\n" not in answer and not stop.is_set():
-                    data = s.recv(4096)
-                    if not data:
-                        break
-                    answer += data
-                code = answer[9:12].decode() if answer.startswith(b"HTTP/") else "none"
-        except OSError:
-            code = "conn_error"
-        counts[code] = counts.get(code, 0) + 1
-
-
-def _put_flooder(api_port: int, stop, counts) -> None:
-    import httpx
-
-    with httpx.Client(base_url=f"http://127.0.0.1:{api_port}", headers=AUTH, timeout=10) as c:
-        while not stop.is_set():
-            try:
-                code = str(c.put("/api/params", json={"sigma": 0.4}).status_code)
-            except httpx.HTTPError:
-                code = "conn_error"
-            counts[code] = counts.get(code, 0) + 1
-
-
-def _viser_messages(raw: bytes) -> list[dict]:
-    """viser's server-to-client wire format: sizes, zstd-compressed msgpack, buffers."""
-    import msgspec
-    import zstandard
-
-    size = int.from_bytes(raw[0:8], "little")
-    clen = int.from_bytes(raw[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(raw[16 : 16 + clen], max_output_size=size)
-    return list(msgspec.msgpack.decode(inner).get("messages", ()))
-
-
-class ViserClient:
-    """A minimal viser browser: connects, collects the GUI it is sent, sends updates."""
-
-    def __init__(self, viser_port: int) -> None:
-        import viser
-        from websockets.sync.client import connect
-
-        global _messages
-        from viser import _messages  # the wire messages a browser sends
-
-        self.ws = connect(
-            f"ws://127.0.0.1:{viser_port}",
-            subprotocols=[f"viser-v{viser.__version__}"],
-            max_size=None,
-            # read on in the background whatever this client does, so the server's
-            # keepalive pings are answered (drain() throws the backlog away)
-            max_queue=None,
-            open_timeout=20,
-            close_timeout=2,
-        )
-        self.gui: dict[str, dict] = {}  # label -> {"uuid", "type"}
-        # viser counts a client as connected (and the console builds its panel) on its
-        # first camera message, as a browser sends on load
-        self._send(
-            _messages.ViewerCameraMessage(
-                wxyz=(1.0, 0.0, 0.0, 0.0), position=(1.0, 1.0, 1.0), fov=1.0, near=0.01,
-                far=100.0, image_height=480, image_width=640, look_at=(0.0, 0.0, 0.0),
-                up_direction=(0.0, 0.0, 1.0),
-            )
-        )  # fmt: skip
-
-    def _send(self, msg) -> None:
-        import msgspec
-
-        self.ws.send(msgspec.msgpack.encode(msg.as_serializable_dict()))
-
-    def collect(self, seconds: float, want: tuple[str, ...] = (), enabled: str = "") -> bool:
-        """Read what the server sends for up to ``seconds``: until every label of
-        ``want`` is known and, with ``enabled``, that control was enabled (an update
-        with ``disabled`` false). True when that happened."""
-        t_end = time.monotonic() + seconds
-        seen_enabled = not enabled
-        while time.monotonic() < t_end:
-            if want and all(w in self.gui for w in want) and seen_enabled:
-                return True
-            try:
-                raw = self.ws.recv(timeout=0.2)
-            except TimeoutError:
-                continue
-            if not isinstance(raw, bytes):
-                continue
-            for m in _viser_messages(raw):
-                kind = m.get("type", "")
-                if kind.startswith("Gui") and "uuid" in m and isinstance(m.get("props"), dict):
-                    label = m["props"].get("label")
-                    if label:
-                        self.gui.setdefault(label, {"uuid": m["uuid"], "type": kind})
-                if enabled and kind == "GuiUpdateMessage" and enabled in self.gui:
-                    updates = m.get("updates") or {}
-                    if m.get("uuid") == self.gui[enabled]["uuid"]:
-                        seen_enabled = seen_enabled or updates.get("disabled") is False
-        return bool(want and all(w in self.gui for w in want) and seen_enabled)
-
-    def drain(self) -> None:
-        while True:
-            try:
-                self.ws.recv(timeout=0)
-            except TimeoutError:
-                return
-
-    def send_update(self, label: str, value) -> None:
-        self._send(
-            _messages.GuiUpdateMessage(uuid=self.gui[label]["uuid"], updates={"value": value})
-        )
-
-    def close(self) -> None:
-        self.ws.close()
-
-
-def _gui_flooder(viser_port: int, stop, counts) -> None:
-    """Floods until ``stop``; a connection the server closes is replaced by a new one
-    (at most one a second), as a hostile page reloading would."""
-    while not stop.is_set():
-        t_conn = time.monotonic()
-        try:
-            c = ViserClient(viser_port)
-            c.collect(20.0, want=("S bottom radius (cm)", "Start trial"))
-        except Exception:  # noqa: BLE001 - a client that cannot connect is counted
-            counts["conn_error"] = counts.get("conn_error", 0) + 1
-            stop.wait(1.0)
-            continue
-        counts[f"connected_{os.getpid()}"] = 1  # one key per observer: no lost update
-        _flood(c, stop, counts)
-        stop.wait(max(0.0, 1.0 - (time.monotonic() - t_conn)))
-
-
-def _flood(c: ViserClient, stop, counts) -> None:
-    targets = [(lb, v) for lb, v in (("S bottom radius (cm)", 4.0), ("Start trial", True))]
-    targets = [(lb, v) for lb, v in targets if lb in c.gui]
-    i = 0
-    try:
-        while not stop.is_set() and targets:
-            label, value = targets[i % len(targets)]
-            c.send_update(label, value + (i % 2) * 0.5 if isinstance(value, float) else value)
-            i += 1
-            if i % 200 == 0:
-                c.drain()
-                counts["sent"] = counts.get("sent", 0) + 200
-    except Exception:  # noqa: BLE001 - the server closed us: counted, not fatal
-        counts["closed"] = counts.get("closed", 0) + 1
-    finally:
-        with contextlib.suppress(Exception):
-            c.close()
 
 
 # ---- measuring ----------------------------------------------------------------------
@@ -268,13 +104,17 @@ def _wait_force(status, *, nonzero: bool, timeout_s: float) -> tuple[float | Non
     return None, polls
 
 
-def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
+def _measure(api, status, samples: int, estop, timeout_s: float, prepare=None) -> dict:
+    """``samples`` times: re-arm, wait for force, ``prepare()`` (untimed), then time
+    ``estop()`` (its return: ``ack_ms``) and the first status with zero force after it."""
     lat, ack, timeouts = [], [], 0
     for _ in range(samples):
         api.post("/api/rearm")
         t_force, _ = _wait_force(status, nonzero=True, timeout_s=15.0)
         if t_force is None:
             continue  # no force to stop: not a sample
+        if prepare is not None:
+            prepare()
         t0 = time.perf_counter()
         estop()
         t_ack = time.perf_counter()
@@ -376,6 +216,13 @@ def _run(args, log_file) -> dict:
             except httpx.HTTPError:
                 unconfirmed[0] += 1
 
+        probe = None
+        if not args.no_station and not args.no_page:
+            url = f"http://127.0.0.1:{estop_port}/#token={TOKEN}"
+            try:
+                probe = StationPageProbe(url, timeout_s=args.timeout_s)
+            except Exception as exc:  # noqa: BLE001 - reported, the other figures stand
+                result["estop_page_error"] = repr(exc)[:200]
         for load in args.loads:
             stop = mp.Event()
             manager = mp.Manager()
@@ -383,17 +230,17 @@ def _run(args, log_file) -> dict:
             procs = []
             if load == "upload":
                 procs = [
-                    mp.Process(target=_uploader, args=(api_port, stop, counts))
+                    mp.Process(target=uploader, args=(api_port, stop, counts))
                     for _ in range(args.uploaders)
                 ]
             elif load == "put_flood":
                 procs = [
-                    mp.Process(target=_put_flooder, args=(api_port, stop, counts))
+                    mp.Process(target=put_flooder, args=(api_port, TOKEN, stop, counts))
                     for _ in range(args.flooders)
                 ]
             elif load == "gui_flood":
                 procs = [
-                    mp.Process(target=_gui_flooder, args=(viser_port, stop, counts))
+                    mp.Process(target=gui_flooder, args=(viser_port, stop, counts))
                     for _ in range(args.observers)
                 ]
             t_load = time.monotonic()
@@ -414,6 +261,13 @@ def _run(args, log_file) -> dict:
                     m = _measure(api, status, args.samples, station_estop, args.timeout_s)
                     result.update(_summary(load, m, prefix="estop_station"))
                     result[f"estop_station_{load}_unconfirmed"] = unconfirmed[0]
+                if probe is not None:
+                    probe.unconfirmed = 0
+                    m = _measure(
+                        api, status, args.samples, probe.click, args.timeout_s, probe.prepare
+                    )
+                    result.update(_summary(load, m, prefix="estop_page"))
+                    result[f"estop_page_{load}_unconfirmed"] = probe.unconfirmed
                 if load == "gui_flood":
                     result.update(_panel_estop(viser_port, api, status, args))
                 result.update(_status_rate(status, load, args.status_s))
@@ -432,6 +286,8 @@ def _run(args, log_file) -> dict:
                     result[f"{load}_requests_per_s"] = round(n / elapsed, 1)
                 manager.shutdown()
         api.post("/api/rearm")
+        if probe is not None:
+            probe.close()
     finally:
         demo.terminate()
         try:
@@ -488,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--demo-log", default=None, help="keep the demo's output in this file")
     p.add_argument("--python", default=sys.executable, help="interpreter that runs the demo")
     p.add_argument("--no-station", action="store_true", help="no e-stop station figures")
+    p.add_argument("--no-page", action="store_true", help="no figures of the station's page")
     args = p.parse_args(argv)
     if not 1 <= args.samples <= 1000:
         p.error("--samples must be in 1..1000")

@@ -1,0 +1,48 @@
+"""The e-stop station's page (``web/estop.html``, what a supervisor's console panel
+shows in a frame) in headless Debian Chromium, for ``bench/estop.py``: a click on its
+E-STOP goes from the browser to the station, past the console's process."""
+
+from __future__ import annotations
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"]
+# the page's answer line once the station has answered (stopped) or refused
+ANSWERED = '#answer[data-state="stopped"], #answer[data-state="refused"], ' + (
+    '#answer[data-state="unreachable"]'
+)
+
+
+class StationPageProbe:
+    """One page on the station; :meth:`prepare` (untimed) then :meth:`click` per
+    sample. ``unconfirmed``: clicks whose answer was not ``force zero``."""
+
+    def __init__(self, url: str, *, timeout_s: float) -> None:
+        from playwright.sync_api import sync_playwright
+
+        self._timeout_ms = timeout_s * 1e3
+        self._pw = sync_playwright().start()
+        try:
+            self._browser = self._pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            self.page = self._browser.new_page(viewport={"width": 360, "height": 140})
+            self.page.goto(url, wait_until="load", timeout=90_000)
+            self.page.wait_for_selector("#stop", timeout=90_000)
+        except Exception:
+            self._pw.stop()
+            raise
+        self.unconfirmed = 0
+
+    def prepare(self) -> None:
+        # the last sample's answer is still shown: the next click's must be a new one
+        self.page.evaluate("document.getElementById('answer').dataset.state = 'ready'")
+
+    def click(self) -> None:
+        self.page.click("#stop", timeout=self._timeout_ms)
+        self.page.wait_for_selector(ANSWERED, timeout=self._timeout_ms)
+        if self.page.get_attribute("#answer", "data-state") != "stopped":
+            self.unconfirmed += 1
+
+    def close(self) -> None:
+        try:
+            self._browser.close()
+        finally:
+            self._pw.stop()
