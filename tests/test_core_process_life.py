@@ -13,11 +13,11 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from waiting import wait_for
 
 from app.runtime.api import CoreUnavailable, EStop, Rearm, StartTrial, StopTrial
 from app.runtime.config import RuntimeConfig
@@ -36,16 +36,6 @@ from app.server.http_api import create_app
 pytestmark = pytest.mark.slow
 NO_RT = {"realtime": {"priority_enabled": False}}
 ZERO3 = (0.0, 0.0, 0.0)
-
-
-def wait_for(pred, timeout_s=60.0, what="condition"):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.01)
-    raise AssertionError(f"{what} not met within {timeout_s} s")
 
 
 def gone(pid: int) -> bool:

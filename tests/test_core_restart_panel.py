@@ -9,6 +9,7 @@ import time
 from types import SimpleNamespace
 
 from gui_stub import StubGui
+from waiting import wait_for
 
 from app.devices.fake_set import make_fake_devices
 from app.runtime.core import Core
@@ -29,15 +30,6 @@ class DyingClock:
             raise RuntimeError("clock gone")
         self.t += 0.001
         return self.t
-
-
-def wait_for(pred, timeout_s=60.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 def test_restart_button_shows_for_a_dead_core_and_restarts_it():

@@ -8,6 +8,7 @@ import math
 import time
 
 import pytest
+from waiting import wait_for
 
 from app.devices.base import GazeSource, HapticDevice, OperatorInputSink
 from app.devices.gaze.browser import BrowserGaze
@@ -88,16 +89,6 @@ def test_browser_stylus_sums_bounded_steps_in_its_box_and_renders_no_force():
     assert h.last_force_device_n == (1.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="finite"):
         h.take_operator_input(None, (math.inf, 0.0, 0.0), None)
-
-
-def wait_for(pred, timeout_s=20.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        s = pred()
-        if s:
-            return s
-        time.sleep(0.02)
-    raise AssertionError("condition not met")
 
 
 def test_the_core_hands_the_operator_page_input_to_browser_devices():

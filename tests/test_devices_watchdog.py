@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from waiting import wait_for
 
 from app.devices.base import DeviceDisconnected, RobotCommand
 from app.devices.haptic.config import TouchHapticConfig
@@ -25,16 +26,6 @@ from app.devices.watchdog.proxies import DeviceError, start_device_process
 
 CORE_SCRIPT = Path(__file__).parent / "device_helpers" / "watchdog_core.py"
 HANG_GUARD_S = 30.0  # bounded waits: a broken watchdog fails, it never hangs the suite
-
-
-def _wait_for(pred, what: str, timeout_s: float = HANG_GUARD_S):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.005)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _spec(log_path=None, **kw) -> DeviceProcessSpec:
@@ -63,12 +54,12 @@ def test_fresh_commands_pass_clamped_stale_ones_zero_and_stop(tmp_path):
             h.write_force(f)
             return h.force_output_n
 
-        _wait_for(lambda: output_after_writing((0.5, 0.0, 0.0)) == (0.5, 0.0, 0.0), "0.5 N out")
+        wait_for(lambda: output_after_writing((0.5, 0.0, 0.0)) == (0.5, 0.0, 0.0), "0.5 N out")
         # beyond the 2 N limit: clamped to it
-        _wait_for(lambda: output_after_writing((0.0, 30.0, 0.0)) == (0.0, 2.0, 0.0), "clamped")
+        wait_for(lambda: output_after_writing((0.0, 30.0, 0.0)) == (0.0, 2.0, 0.0), "clamped")
         # no command for a while: the servo callback outputs zero on its own, and counts
         # the fresh-to-stale change
-        _wait_for(lambda: h.force_output_n == (0.0, 0.0, 0.0), "zero force when stale")
+        wait_for(lambda: h.force_output_n == (0.0, 0.0, 0.0), "zero force when stale")
         assert dp.watchdog_counts()["force_trips"] >= 1
         with pytest.raises(ValueError):
             h.write_force((math.nan, 0.0, 0.0))
@@ -84,9 +75,9 @@ def test_fresh_commands_pass_clamped_stale_ones_zero_and_stop(tmp_path):
             rec = dp.link.robot.read()
             return rec if rec["holding"] < 0.5 else None
 
-        trips_while_moving = _wait_for(moving_record, "the arm to take a command")["robot_trips"]
+        trips_while_moving = wait_for(moving_record, "the arm to take a command")["robot_trips"]
         # no further command: the arm is stopped after robot_timeout_s, once
-        _wait_for(lambda: r.read_state().holding, "the arm stopped when stale")
+        wait_for(lambda: r.read_state().holding, "the arm stopped when stale")
         assert dp.watchdog_counts()["robot_trips"] == trips_while_moving + 1
         pid = dp.pid
     assert not dp.alive
@@ -165,7 +156,7 @@ def _start_core(log: Path):
     # a core that died at start says why (its stderr), instead of an empty line
     assert line.startswith("device_pid "), f"{line!r}; stderr: {err_path.read_text()[-2000:]}"
     dev_pid = int(line.split()[1])
-    _wait_for(lambda: log.exists() and _forces_after(log, 0.0, nonzero=True), "force output")
+    wait_for(lambda: log.exists() and _forces_after(log, 0.0, nonzero=True), "force output")
     return proc, dev_pid
 
 
@@ -199,11 +190,11 @@ def test_core_killed_device_process_zeroes_force_stops_arm_and_exits(tmp_path):
     log = tmp_path / "dev.log"
     core, dev_pid = _start_core(log)
     try:
-        _wait_for(lambda: _events_after(log, "twist", 0.0), "robot commands")
+        wait_for(lambda: _events_after(log, "twist", 0.0), "robot commands")
         t_kill = time.monotonic()
         core.send_signal(signal.SIGKILL)
         core.wait(HANG_GUARD_S)
-        _wait_for(lambda: not _is_running(dev_pid), "the device process to exit")
+        wait_for(lambda: not _is_running(dev_pid), "the device process to exit")
     finally:
         if core.poll() is None:
             core.kill()
@@ -221,19 +212,19 @@ def test_core_frozen_gets_zero_force_and_stopped_arm_then_resumes(tmp_path):
     log = tmp_path / "dev.log"
     core, dev_pid = _start_core(log)
     try:
-        _wait_for(lambda: _events_after(log, "twist", 0.0), "robot commands")
+        wait_for(lambda: _events_after(log, "twist", 0.0), "robot commands")
         core.send_signal(signal.SIGSTOP)
-        _wait_for(lambda: _force_now(log) == 0.0, "zero force while frozen")
-        _wait_for(lambda: _arm_stopped(log), "arm stopped while frozen")
+        wait_for(lambda: _force_now(log) == 0.0, "zero force while frozen")
+        wait_for(lambda: _arm_stopped(log), "arm stopped while frozen")
         time.sleep(0.2)  # frozen for longer than both timeouts: still zero, still stopped
         assert _force_now(log) == 0.0 and _arm_stopped(log)
         assert _is_running(dev_pid)  # the device process stays up for a frozen core
         t_cont = time.monotonic()
         core.send_signal(signal.SIGCONT)
-        _wait_for(lambda: _forces_after(log, t_cont, nonzero=True), "force after SIGCONT")
+        wait_for(lambda: _forces_after(log, t_cont, nonzero=True), "force after SIGCONT")
         core.send_signal(signal.SIGKILL)
         core.wait(HANG_GUARD_S)
-        _wait_for(lambda: not _is_running(dev_pid), "the device process to exit")
+        wait_for(lambda: not _is_running(dev_pid), "the device process to exit")
     finally:
         if core.poll() is None:
             core.send_signal(signal.SIGCONT)

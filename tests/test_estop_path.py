@@ -6,7 +6,7 @@ Simulated clock or conditions with generous timeouts; no timing asserted."""
 
 from __future__ import annotations
 
-import time
+from waiting import wait_for
 
 from app.devices.fake_set import FakeClock, make_fake_devices
 from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams, StartTrial
@@ -92,15 +92,6 @@ def test_estop_now_zeroes_the_force_before_any_queued_command(caplog):
     # (the process loop drops that earlier Rearm: EStopLine.admit, tested above)
 
 
-def _wait_for(pred, timeout_s: float = 30.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if v := pred():
-            return v
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
-
-
 def test_the_core_process_keeps_the_order_of_rearm_and_estop():
     h = start_runtime(
         device_factory=fake_device_factory,
@@ -108,23 +99,23 @@ def test_the_core_process_keeps_the_order_of_rearm_and_estop():
         runtime_config=RuntimeConfig(realtime={"priority_enabled": False}),
     )
     try:
-        _wait_for(lambda: h.ticks() > 100)
+        wait_for(lambda: h.ticks() > 100)
         h.submit(EStop(who="t"))
-        _wait_for(lambda: h.snapshot().estop)
+        wait_for(lambda: h.snapshot().estop)
         # re-arm then e-stop, back to back: it ends e-stopped
         h.submit(Rearm(who="t"))
         h.submit(EStop(who="t"))
         n = h.ticks()
-        _wait_for(lambda: h.ticks() > n + 50)  # both long through the queue
+        wait_for(lambda: h.ticks() > n + 50)  # both long through the queue
         assert h.snapshot().estop
         # a re-arm after the e-stop re-arms (the line's count caught up)
         h.submit(Rearm(who="t"))
-        _wait_for(lambda: not h.snapshot().estop)
+        wait_for(lambda: not h.snapshot().estop)
         # e-stop then re-arm, back to back: it ends armed
         h.submit(EStop(who="t"))
         h.submit(Rearm(who="t"))
         n = h.ticks()
-        _wait_for(lambda: h.ticks() > n + 50)
+        wait_for(lambda: h.ticks() > n + 50)
         assert not h.snapshot().estop
     finally:
         h.close()

@@ -13,11 +13,11 @@ import subprocess
 import sys
 import textwrap
 import threading
-import time
 from pathlib import Path
 
 import httpx
 import pytest
+from waiting import wait_for
 
 from app.runtime.api import EStop, Rearm
 from app.runtime.config import RuntimeConfig
@@ -30,15 +30,6 @@ from app.server.estop_station import EStopStation, StationLogic
 REPO = Path(__file__).resolve().parents[1]
 TOKEN = "station-test-token-0123"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
-
-
-def _wait_for(pred, timeout_s: float = 30.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if v := pred():
-            return v
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 # ---- the line ----------------------------------------------------------------------
@@ -184,27 +175,27 @@ def test_a_station_estop_zeroes_the_core_process_and_a_later_rearm_applies(core_
     h = core_runtime
     station = _station(h.station_line())
     try:
-        _wait_for(lambda: h.ticks() > 100)
+        wait_for(lambda: h.ticks() > 100)
         assert not h.snapshot().estop
         url = f"http://127.0.0.1:{station.port}"
         r = httpx.post(url + "/estop", headers=AUTH, timeout=10.0)
         assert r.status_code == 200, r.text
         body = r.json()
         assert body["estop"] is True and body["force_zero"] is True and body["core_ack_ms"] >= 0
-        snap = _wait_for(lambda: (s := h.snapshot()).estop and s)  # shown in the snapshot
+        snap = wait_for(lambda: (s := h.snapshot()).estop and s)  # shown in the snapshot
         assert all(v == 0.0 for v in snap.force_device_n)
         assert station.info()["alive"] and station.info()["url"].endswith("/estop")
         # a re-arm sent after the station's e-stop is stamped with it: it applies
         h.submit(Rearm(who="t"))
-        _wait_for(lambda: not h.snapshot().estop)
+        wait_for(lambda: not h.snapshot().estop)
         assert httpx.get(url + "/health", timeout=10.0).json()["core_acked"] == 1
         # a restarted core comes back e-stopped and answers the same station
         h.restart()
         h.submit(Rearm(who="t"))
-        _wait_for(lambda: not h.snapshot().estop)
+        wait_for(lambda: not h.snapshot().estop)
         r = httpx.post(url + "/estop?trial=abort", headers=AUTH, timeout=10.0)
         assert r.status_code == 200 and r.json()["force_zero"] is True
-        _wait_for(lambda: h.snapshot().estop)
+        wait_for(lambda: h.snapshot().estop)
     finally:
         station.close()
     assert not station.alive
@@ -241,9 +232,9 @@ def test_a_station_that_dies_comes_back_on_its_port(acking_station):
     _, station = acking_station
     port, first = station.port, station.pid
     os.kill(first, signal.SIGKILL)
-    _wait_for(lambda: station.restarts == 1 and station.alive and station.port == port)
+    wait_for(lambda: station.restarts == 1 and station.alive and station.port == port)
     assert station.pid != first and station.info()["restarts"] == 1
-    r = _wait_for(lambda: _post_estop(port))  # listening again: the e-stop lands
+    r = wait_for(lambda: _post_estop(port))  # listening again: the e-stop lands
     assert r.status_code == 200 and r.json()["force_zero"] is True
     station.close()
     assert not station.alive
@@ -317,7 +308,7 @@ def test_the_station_ends_when_its_parent_is_killed(tmp_path):
             with open(f"/proc/{station_pid}/stat") as f:
                 return f.read().split(") ")[1][0] in "ZX"
 
-        _wait_for(gone, timeout_s=20.0)
+        wait_for(gone, timeout_s=20.0)
     finally:
         if parent.poll() is None:
             parent.kill()

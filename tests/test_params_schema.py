@@ -14,6 +14,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import pytest  # noqa: E402
 from fastapi.testclient import TestClient  # noqa: E402
 from gui_stub import StubGui
+from waiting import wait_for
 
 from app.config.base import CONFIG_DIR  # noqa: E402
 from app.runtime.api import ParamsOutOfRange, ParamsUpdate  # noqa: E402
@@ -96,15 +97,6 @@ def api(cfg):
             yield c
     finally:
         rt.close()
-
-
-def wait_for(pred, timeout_s=10.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 def test_a_narrowed_range_in_a_copied_config_is_what_the_api_refuses(tmp_path):

@@ -12,10 +12,10 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
+from waiting import wait_for
 
 from app.runtime.api import StartTrial, StopTrial
 from app.runtime.config import RuntimeConfig
@@ -27,16 +27,6 @@ from app.server.panel_text import recorder_markdown
 from app.server.telemetry import snapshot_to_json
 
 pytestmark = pytest.mark.slow  # spawned processes
-
-
-def wait_for(pred, timeout_s=15.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 def running(pid: int) -> bool:

@@ -6,9 +6,9 @@ No timing asserted."""
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import pytest
+from waiting import wait_for
 
 from app.devices.fake_set import FakeClock, make_fake_devices
 from app.runtime.api import CountAttempt, OperatorInput, SetOperator, StartTrial
@@ -103,16 +103,6 @@ def test_operator_scene_seed_and_gaze_count_cross_shared_memory():
         w.close()
 
 
-def _wait_for(pred, hang_guard_s=30.0):
-    """Poll until ``pred()``; the limit only catches a hang, it is no timing claim."""
-    end = time.monotonic() + hang_guard_s
-    while not (v := pred()):
-        if time.monotonic() > end:
-            raise AssertionError("hung: condition never met")
-        time.sleep(0.005)
-    return v
-
-
 def test_the_process_publishes_on_each_new_gaze_sample():
     from app.runtime.fakes import fake_core_factory, fake_device_factory
     from app.runtime.process import start_runtime
@@ -129,13 +119,13 @@ def test_the_process_publishes_on_each_new_gaze_sample():
             runtime_config=cfg,
             record=False,
         ) as h:
-            t0_s = _wait_for(h.snapshot).t_s
-            s = _wait_for(lambda: (x := h.snapshot()).extra["gaze_samples"] >= 30 and x)
+            t0_s = wait_for(h.snapshot).t_s
+            s = wait_for(lambda: (x := h.snapshot()).extra["gaze_samples"] >= 30 and x)
             # counters, read after that snapshot: publishes so far vs. what it saw
             got[on_gaze] = (h.snapshots_published(), s.extra["gaze_samples"], s.t_s - t0_s)
             if on_gaze:  # SetOperator crosses the process boundary too
                 h.submit(SetOperator("person", who="t"))
-                _wait_for(lambda: h.snapshot().extra["operator"] == "person")
+                wait_for(lambda: h.snapshot().extra["operator"] == "person")
     pubs, gaze, _ = got[True]
     # one publish per tick with a new sample; catching up on a loaded machine may put
     # several samples in one tick, hence the half

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import queue
 import threading
-import time
 from multiprocessing import shared_memory
 
 import pytest
+from waiting import wait_for
 
 from app.runtime.api import EStop, ParamsUpdate, Rearm, SetParams, StartTrial, StopTrial
 from app.runtime.config import RuntimeConfig
@@ -18,16 +18,6 @@ from app.runtime.process import start_runtime
 from app.runtime.recorder import read_trial
 from app.runtime.shm import SnapshotReader
 from app.runtime.study_index import StudyIndex
-
-
-def wait_for(pred, timeout_s=10.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 class _NoBlockQueue:

@@ -7,6 +7,7 @@ import time
 
 import pytest
 from fastapi.testclient import TestClient
+from waiting import wait_for
 
 from app.runtime.api import EStop, OperatorInput, SetOperator, SetParams, StartTrial
 from app.server.http_api import create_app
@@ -20,16 +21,6 @@ def client(recorded_runtime):
     with TestClient(create_app(token=TOKEN, runtime=recorded_runtime)) as c:
         c.rt = recorded_runtime
         yield c
-
-
-def wait_for(pred, timeout_s=20.0):
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 def test_status_reports_simulation_and_boundary(client):

@@ -12,6 +12,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 from fastapi.testclient import TestClient  # noqa: E402
+from waiting import wait_for
 
 from app.runtime.local import InProcessRuntime  # noqa: E402
 from app.server.http_api import create_app  # noqa: E402
@@ -36,16 +37,6 @@ def sim_api():
 
 def status(c) -> dict:
     return c.get("/api/status").json()
-
-
-def wait_for(pred, timeout_s=10.0):
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 def test_tokens_must_differ():

@@ -5,11 +5,11 @@ land in the trial's planned row."""
 
 from __future__ import annotations
 
-import time
 from types import SimpleNamespace
 
 import pytest
 from gui_stub import StubGui
+from waiting import wait_for
 
 from app.runtime.local import InProcessRuntime
 from app.runtime.recorder import ThreadRecorder, read_trial
@@ -21,15 +21,6 @@ from app.system.build import build_core, build_devices, initial_params
 from app.system.config import SystemConfig
 
 pytestmark = pytest.mark.slow
-
-
-def wait_for(cond, timeout_s=30.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError("condition not reached")
 
 
 def _core(task: str, seed: int, recorder=None):
