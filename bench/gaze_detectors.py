@@ -155,9 +155,11 @@ Detectors (each gets the same samples; lost samples as NaN / its missing marker)
   ``downsampFilter`` off where the error message asks for it.
 
 Run: ``.venv/bin/python bench/gaze_detectors.py [--json] [--data DIR] [--tune]
-[--skip-synthetic] [--skip-slow-peers]``. Timings depend on machine load; say under what
-load they were measured. ``samples_per_s`` is wall-clock; ``samples_per_cpu_s`` divides by
-this process's CPU time (closer to an idle core's figure on a shared machine).
+[--skip-synthetic] [--skip-slow-peers]``; ``--errors [REC,...] [--conditions ...]``: where
+ours and remodnav disagree with the expert (:mod:`gaze_errors`). Timings depend on machine
+load; say under what load they were measured. ``samples_per_s`` is wall-clock;
+``samples_per_cpu_s`` divides by this process's CPU time (closer to an idle core's figure
+on a shared machine).
 """
 
 from __future__ import annotations
@@ -177,10 +179,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 # the data, peer and tuning modules this benchmark is built from (libraries, not benchmarks)
 sys.path.insert(0, str(Path(__file__).resolve().parent / "gaze_lib"))
 
+import gaze_errors  # noqa: E402
 import gaze_real  # noqa: E402
 import gaze_speed  # noqa: E402
 import gaze_tune  # noqa: E402
-from gaze_peers import peers, same_as, tune_pm  # noqa: E402
+from gaze_peers import peers, run_remodnav, same_as, tune_pm  # noqa: E402
 from gaze_real import Trace  # noqa: E402
 
 from app.gaze.fixation import FIXATION, FixationConfig, label_recording  # noqa: E402
@@ -442,6 +445,8 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--conditions", default="", help="comma list of real-data conditions (e.g. 60Hz); all"
     )
+    ap.add_argument("--errors", nargs="?", const="", help="disagreements by class (gaze_errors) on "
+                    "these recordings (comma list; fold A's tuning ones if empty)")  # fmt: skip
     ap.add_argument("--skip-throughput", action="store_true", help="no speed measurement")
     args = ap.parse_args(argv)
     logging.getLogger("remodnav").setLevel(logging.ERROR)
@@ -454,6 +459,15 @@ def main(argv=None) -> int:
         if args.data is None:
             ap.error("--tune needs --data")
         result = tune(args.data)
+        print(json.dumps(result, indent=None if args.json else 1))
+        return 0
+    if args.errors is not None:
+        if args.data is None:
+            ap.error("--errors needs --data")
+        recs = tuple(r for r in args.errors.split(",") if r) or gaze_real.FOLDS["A"]["tune"]
+        conds = tuple(c for c in args.conditions.split(",") if c) or ("1000Hz",)
+        dets = {"ours": run_ours, "remodnav/rate": lambda tr: run_remodnav(tr, "rate")}
+        result = gaze_errors.report(args.data, recs, conds, dets)
         print(json.dumps(result, indent=None if args.json else 1))
         return 0
     skip = SLOW_PEERS if args.skip_slow_peers else ()
