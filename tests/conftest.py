@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import time
 
 import pytest
 
@@ -65,7 +66,7 @@ def sim_runtime(sim_system_config):
 def live_runtime(sim_runtime, sim_system_config):
     """The module's runtime for one test; afterwards re-armed, the simulated operator
     back, the initial parameters restored and the trial reset, each through the command
-    queue like any client."""
+    queue like any client, and waited for."""
     yield sim_runtime
     if not sim_runtime.core_alive:
         return
@@ -77,6 +78,14 @@ def live_runtime(sim_runtime, sim_system_config):
         ResetTrial(who="test-teardown"),
     ):
         sim_runtime.submit(cmd)
+    # the next test starts from that state, not from its commands still in the queue (a
+    # settle, not a check: a test that needs another state waits for it itself)
+    end = time.monotonic() + 60.0
+    while time.monotonic() < end and sim_runtime.core_alive:
+        s = sim_runtime.snapshot()
+        if s.trial_state == "idle" and not s.estop and s.extra.get("operator") != "person":
+            break
+        time.sleep(0.01)
 
 
 class RecordingRuntime:

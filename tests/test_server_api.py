@@ -134,11 +134,16 @@ def test_stream_sends_telemetry_and_answers_garbage(client):
         wait_for(lambda: any(isinstance(c, OperatorInput) for c in client.rt.sent))
         # the stream still works after all that
         assert ws.receive_json()["type"] == "telemetry"
-    s = wait_for(
-        lambda: (lambda s: s if s["gaze_px"] == pytest.approx([111.0, 222.0]) else None)(
-            client.get("/api/status").json()
-        )
-    )
+
+        def shown():
+            # a mouse keeps moving: an input older than the person's gaze timeout (0.5 s
+            # of simulated time) is no gaze, and one status poll can take longer on a
+            # loaded machine, so the input is sent again before each poll
+            ws.send_json({"type": "operator_input", "gaze_x_px": 111.0, "gaze_y_px": 222.0})
+            s = client.get("/api/status").json()
+            return s if s["gaze_px"] == pytest.approx([111.0, 222.0]) else None
+
+        s = wait_for(shown, "the operator's gaze in the status")
     assert s["gaze_valid"]
 
 
