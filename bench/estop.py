@@ -47,11 +47,13 @@ console's e-stop only (a demo of an older checkout has no station).
 The station's page (``web/estop.html``: the E-STOP that a supervisor's panel shows in a
 frame, posting from the browser to the station) is measured the same way under each
 load, after the station's e-stop, in one headless Debian Chromium on the page alone:
-``estop_page_<load>_answer_p99_ms`` from the click to the page showing the station's
-answer, ``estop_page_<load>_p99_ms`` to the first status read with zero force,
-``estop_page_<load>_unconfirmed`` answers other than ``force zero``. The figures include
-Playwright's round trips to the browser, and the browser's own wait for a CPU (it runs
-on the loaded machine, at normal priority). ``--no-page``: without them.
+the bench clicks the page's button from a script in the page (the handler a user's click
+runs) and waits in the page for its answer, so Playwright's own waits are not timed (one
+round trip to the browser is). ``estop_page_<load>_answer_p99_ms``: from sending that
+script to the page showing the station's answer; ``estop_page_<load>_p99_ms``: to the
+first status read with zero force; ``estop_page_<load>_unconfirmed``: answers other
+than ``force zero``. The browser waits for a CPU like any process on the loaded machine
+(normal priority). ``--no-page``: without them.
 """
 
 from __future__ import annotations

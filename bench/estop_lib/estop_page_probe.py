@@ -6,10 +6,19 @@ from __future__ import annotations
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"]
-# the page's answer line once the station has answered (stopped) or refused
-ANSWERED = '#answer[data-state="stopped"], #answer[data-state="refused"], ' + (
-    '#answer[data-state="unreachable"]'
-)
+# clicks the page's button as a user's click does (its submit handler posts to the
+# station) and resolves with the answer's state once the page shows the station's answer:
+# no Playwright actionability waits or selector polling in the timed part
+CLICK_AND_WAIT = """(timeoutMs) => new Promise((resolve) => {
+  const answer = document.getElementById("answer");
+  const shown = () => ["stopped", "refused", "unreachable"].includes(answer.dataset.state);
+  const seen = new MutationObserver(() => {
+    if (shown()) { seen.disconnect(); resolve(answer.dataset.state); }
+  });
+  seen.observe(answer, { attributes: true, attributeFilter: ["data-state"] });
+  setTimeout(() => { seen.disconnect(); resolve("no answer"); }, timeoutMs);
+  document.getElementById("stop").click();
+})"""
 
 
 class StationPageProbe:
@@ -36,9 +45,7 @@ class StationPageProbe:
         self.page.evaluate("document.getElementById('answer').dataset.state = 'ready'")
 
     def click(self) -> None:
-        self.page.click("#stop", timeout=self._timeout_ms)
-        self.page.wait_for_selector(ANSWERED, timeout=self._timeout_ms)
-        if self.page.get_attribute("#answer", "data-state") != "stopped":
+        if self.page.evaluate(CLICK_AND_WAIT, self._timeout_ms) != "stopped":
             self.unconfirmed += 1
 
     def close(self) -> None:
