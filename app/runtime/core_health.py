@@ -163,7 +163,11 @@ def abort_trial_of_dead_core(
     study index, once the process is reaped (its exit code gives the reason). Runs on a
     thread of its own; a failure is logged (the snapshot already says the core died)."""
     proc.join(timeout=5.0)
-    code = proc.exitcode
+    # the handle's watch thread reaps it too: a read in the instant between its reaping
+    # and its noting the code finds neither, so read again briefly
+    end = time.monotonic() + 1.0
+    while (code := proc.exitcode) is None and time.monotonic() < end:
+        time.sleep(0.01)
     why = f"core process died: {exit_reason(code) if code is not None else ENDING}"
     try:
         trial_id = mark_trial_aborted(recording_dir, study, number, why, t_s=t_s, settled=settled)
