@@ -106,17 +106,15 @@ def _wait_force(status, *, nonzero: bool, timeout_s: float) -> tuple[float | Non
     return None, polls
 
 
-def _measure(api, status, samples: int, estop, timeout_s: float, prepare=None) -> dict:
-    """``samples`` times: re-arm, wait for force, ``prepare()`` (untimed), then time
-    ``estop()`` (its return: ``ack_ms``) and the first status with zero force after it."""
+def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
+    """``samples`` times: re-arm, wait for force, then time ``estop()`` (its return:
+    ``ack_ms``) and the first status with zero force after it."""
     lat, ack, timeouts = [], [], 0
     for _ in range(samples):
         api.post("/api/rearm")
         t_force, _ = _wait_force(status, nonzero=True, timeout_s=15.0)
         if t_force is None:
             continue  # no force to stop: not a sample
-        if prepare is not None:
-            prepare()
         t0 = time.perf_counter()
         estop()
         t_ack = time.perf_counter()
@@ -265,9 +263,7 @@ def _run(args, log_file) -> dict:
                     result[f"estop_station_{load}_unconfirmed"] = unconfirmed[0]
                 if probe is not None:
                     probe.unconfirmed = 0
-                    m = _measure(
-                        api, status, args.samples, probe.click, args.timeout_s, probe.prepare
-                    )
+                    m = _measure(api, status, args.samples, probe.click, args.timeout_s)
                     result.update(_summary(load, m, prefix="estop_page"))
                     result[f"estop_page_{load}_unconfirmed"] = probe.unconfirmed
                 if load == "gui_flood":

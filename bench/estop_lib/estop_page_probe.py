@@ -8,7 +8,9 @@ CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"]
 # clicks the page's button as a user's click does (its submit handler posts to the
 # station) and resolves with the answer's state once the page shows the station's answer:
-# no Playwright actionability waits or selector polling in the timed part
+# no Playwright actionability waits or selector polling in the timed part. The handler
+# sets the state to "sending" before it posts, so the last sample's answer, still shown,
+# is never taken for this one.
 CLICK_AND_WAIT = """(timeoutMs) => new Promise((resolve) => {
   const answer = document.getElementById("answer");
   const shown = () => ["stopped", "refused", "unreachable"].includes(answer.dataset.state);
@@ -22,8 +24,8 @@ CLICK_AND_WAIT = """(timeoutMs) => new Promise((resolve) => {
 
 
 class StationPageProbe:
-    """One page on the station; :meth:`prepare` (untimed) then :meth:`click` per
-    sample. ``unconfirmed``: clicks whose answer was not ``force zero``."""
+    """One page on the station; :meth:`click` per sample. ``unconfirmed``: clicks whose
+    answer was not ``force zero``."""
 
     def __init__(self, url: str, *, timeout_s: float) -> None:
         from playwright.sync_api import sync_playwright
@@ -39,10 +41,6 @@ class StationPageProbe:
             self._pw.stop()
             raise
         self.unconfirmed = 0
-
-    def prepare(self) -> None:
-        # the last sample's answer is still shown: the next click's must be a new one
-        self.page.evaluate("document.getElementById('answer').dataset.state = 'ready'")
 
     def click(self) -> None:
         if self.page.evaluate(CLICK_AND_WAIT, self._timeout_ms) != "stopped":
