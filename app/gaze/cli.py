@@ -3,22 +3,27 @@
 Input: CSV with a header row naming at least ``t_s,x_px,y_px`` (seconds, screen px); an
 empty x or y cell is a lost sample. Optional validity columns: ``valid`` or both
 ``left_valid`` and ``right_valid`` (1/0, true/false; valid = both eyes tracked); other
-columns are ignored. Output: ``t_s,label`` per input row, the time copied as written,
+columns are ignored; a validity cell may also be a number (nonzero: valid, as pandas
+writes ``1.0``). Output: ``t_s,label`` per input row, the time copied as written,
 label in {fixation, saccade, lost}: the final labels of the online filter's ``push()``
 path (each sample's label one valid sample later; computed here by its batch twin, which
 gives the same labels bit for bit) with the defaults of ``configs/gaze.yaml``; only the
 screen geometry is needed (``--screen-px/--screen-cm/--distance-cm``: thresholds in deg;
 without it they are in screen px). Samples per second go to stderr. A malformed file is
-an error naming its line; exit code 2.
+an error naming its line; exit code 2. Rows out of time order (a tracker's clock glitch)
+are no error: the fewest rows that leave the rest in order are labelled ``lost``, with a
+warning naming them; so is a median sample interval over 0.1 s (is ``t_s`` in seconds?).
 """
 
 from __future__ import annotations
 
 import argparse
+import bisect
 import csv
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -41,11 +46,59 @@ def _parse_bool(text: str, *, line: int, column: str) -> bool:
         return True
     if low in _FALSE or low == "":
         return False
-    raise InputError(f"line {line}: column {column!r}: expected 1/0 or true/false, got {text!r}")
+    try:
+        number = float(low)  # 1.0 / 0.0 / nan, as a float column is written
+    except ValueError:
+        raise InputError(
+            f"line {line}: column {column!r}: expected 1/0 or true/false, got {text!r}"
+        ) from None
+    return math.isfinite(number) and number != 0.0
 
 
-def read_recording(path: Path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Read a gaze CSV -> (time strings as written, t_s, x_px, y_px, valid)."""
+@dataclass(frozen=True, slots=True)
+class GazeCsv:
+    """A gaze CSV as read: the time strings as written, t_s, x_px, y_px, valid, and the
+    line numbers of the rows left out of time order (``valid`` is False there)."""
+
+    t_txt: list[str]
+    t_s: np.ndarray
+    x_px: np.ndarray
+    y_px: np.ndarray
+    valid: np.ndarray
+    out_of_order_lines: list[int]
+
+
+def in_time_order(t_s: np.ndarray) -> np.ndarray:
+    """The largest set of rows whose times do not decrease (a longest non-decreasing
+    subsequence): one glitched time, early or late, costs only its own row, not every row
+    after it."""
+    n = t_s.size
+    keep = np.ones(n, dtype=bool)
+    if n < 2 or not np.any(np.diff(t_s) < 0):
+        return keep
+    tails: list[float] = []  # smallest last time of a kept run of each length
+    tail_row: list[int] = []
+    parent = np.full(n, -1, dtype=np.int64)
+    for i, t in enumerate(t_s.tolist()):
+        k = bisect.bisect_right(tails, t)
+        if k == len(tails):
+            tails.append(t)
+            tail_row.append(i)
+        else:
+            tails[k] = t
+            tail_row[k] = i
+        parent[i] = tail_row[k - 1] if k else -1
+    keep[:] = False
+    i = tail_row[-1]
+    while i >= 0:
+        keep[i] = True
+        i = int(parent[i])
+    return keep
+
+
+def read_recording(path: Path) -> GazeCsv:
+    """Read a gaze CSV (rows out of time order come back invalid, their times raised to
+    the latest kept time before them, so that the filter sees order)."""
     try:
         fh = open(path, newline="", encoding="utf-8-sig")  # noqa: SIM115 (closed below)
     except OSError as exc:
@@ -74,7 +127,7 @@ def read_recording(path: Path) -> tuple[list[str], np.ndarray, np.ndarray, np.nd
         x: list[float] = []
         y: list[float] = []
         v: list[bool] = []
-        prev_t = -math.inf
+        lines: list[int] = []
         try:
             for row in reader:
                 line = reader.line_num
@@ -91,9 +144,7 @@ def read_recording(path: Path) -> tuple[list[str], np.ndarray, np.ndarray, np.nd
                     raise InputError(f"line {line}: t_s: not a number: {ts!r}") from None
                 if not math.isfinite(tv):
                     raise InputError(f"line {line}: t_s must be finite, got {ts!r}")
-                if tv < prev_t:
-                    raise InputError(f"line {line}: t_s {ts} is earlier than the previous row's")
-                prev_t = tv
+                lines.append(line)
                 coords = []
                 for col, idx in (("x_px", ix), ("y_px", iy)):
                     cell = row[idx].strip()
@@ -112,7 +163,14 @@ def read_recording(path: Path) -> tuple[list[str], np.ndarray, np.ndarray, np.nd
                 v.append(ok)
         except csv.Error as exc:
             raise InputError(f"line {reader.line_num}: {exc}") from None
-    return t_txt, np.array(t), np.array(x), np.array(y), np.array(v, dtype=bool)
+    t_arr, valid = np.array(t), np.array(v, dtype=bool)
+    keep = in_time_order(t_arr)
+    if not keep.all():
+        valid &= keep
+        t_arr = np.maximum.accumulate(np.where(keep, t_arr, -np.inf))
+        t_arr[np.isneginf(t_arr)] = t_arr[keep][0]  # rows before the first kept one
+    left_out = [lines[i] for i in np.flatnonzero(~keep).tolist()]
+    return GazeCsv(t_txt, t_arr, np.array(x), np.array(y), valid, left_out)
 
 
 def _geometry(args: argparse.Namespace, config) -> ScreenGeometry | None:
@@ -140,13 +198,19 @@ def cmd_detect(args: argparse.Namespace) -> int:
         config = load_gaze_config(args.config, args.set or ())
         geometry = _geometry(args, config)
         t0 = time.perf_counter()
-        t_txt, t, x, y, v = read_recording(Path(args.input))
+        rec = read_recording(Path(args.input))
         t1 = time.perf_counter()
-        result = filter_recording(t, x, y, v, config=config.fixation.to_config(), geometry=geometry)
+        result = filter_recording(
+            rec.t_s, rec.x_px, rec.y_px, rec.valid,
+            config=config.fixation.to_config(), geometry=geometry,
+        )  # fmt: skip
         t2 = time.perf_counter()
     except (InputError, ConfigError) as exc:
         print(f"gazeguide gaze detect: error: {args.input}: {exc}", file=sys.stderr)
         return 2
+    for warning in input_warnings(rec):
+        print(f"gazeguide gaze detect: warning: {args.input}: {warning}", file=sys.stderr)
+    t_txt = rec.t_txt
     names = LABEL_NAMES
     score = None
     if args.truth_column:
@@ -181,6 +245,28 @@ def cmd_detect(args: argparse.Namespace) -> int:
     if score is not None:
         print(f"against {args.truth_column!r}: {score}", file=sys.stderr)
     return 0
+
+
+def input_warnings(rec: GazeCsv) -> list[str]:
+    """What the user should know about a file that was read: rows out of time order (now
+    ``lost``) and a sample interval too long for seconds."""
+    out = []
+    if rec.out_of_order_lines:
+        shown = ", ".join(str(n) for n in rec.out_of_order_lines[:5])
+        more = len(rec.out_of_order_lines) - 5
+        out.append(
+            f"{len(rec.out_of_order_lines)} row(s) out of time order, labelled lost: line(s) "
+            f"{shown}{f' and {more} more' if more > 0 else ''} (a file that joins recordings "
+            "whose clocks restart should be split)"
+        )
+    steps = np.diff(rec.t_s)
+    steps = steps[steps > 0]
+    if steps.size and float(np.median(steps)) > 0.1:
+        out.append(
+            f"median sample interval {float(np.median(steps)):g} s: t_s must be in seconds "
+            "(a tracker at 10 Hz or more has intervals under 0.1 s)"
+        )
+    return out
 
 
 def read_truth_column(path: Path, column: str) -> list[str]:
