@@ -28,17 +28,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--enable-unsafe-swiftshader",
-    "--use-gl=swiftshader",
-]
+import chromium  # noqa: E402 - bench/chromium.py, beside this script
+
 TOKEN = "bench-token"
 
 
@@ -125,7 +116,7 @@ def run(
     console_cpu = float("nan")
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = chromium.launch(p, webgl=True)
             others = []
             for _ in range(extra_clients):
                 pg = browser.new_context(viewport={"width": 800, "height": 600}).new_page()
@@ -196,8 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         "--gaze-scene-hz", type=float, default=60.0, help="gaze-only viser batches (0: none)"
     )
     args = ap.parse_args(argv)
-    if not Path(CHROMIUM).exists():
-        print(f"{CHROMIUM} not found", file=sys.stderr)
+    if not Path(chromium.PATH).exists():
+        print(f"{chromium.PATH} not found", file=sys.stderr)
         return 2
     res = run(
         samples=args.samples,

@@ -35,6 +35,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import chromium  # noqa: E402 - bench/chromium.py, beside this script
+
 from app.runtime.api import StartTrial, StopTrial  # noqa: E402
 
 
@@ -83,10 +85,7 @@ def _browser(url: str, stop, out, ready) -> None:
         from playwright.sync_api import sync_playwright
 
         with sync_playwright() as p:
-            b = p.chromium.launch(
-                executable_path="/usr/bin/chromium",
-                args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"],
-            )
+            b = chromium.launch(p, webgl=True)
             page = b.new_page(viewport={"width": 1024, "height": 700})
             page.goto(url, wait_until="load", timeout=60_000)
             ready.put("browser")
@@ -190,7 +189,7 @@ def main(argv=None) -> int:
                     name="ws-clients",
                 )
             )
-            if not args.no_browser and os.path.exists("/usr/bin/chromium"):
+            if not args.no_browser and os.path.exists(chromium.PATH):
                 procs.append(ctx.Process(target=_browser, args=(console.viser_url, stop, q, ready)))
             else:
                 result["browser"] = "not run"

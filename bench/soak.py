@@ -63,6 +63,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
 
+import chromium  # noqa: E402 - bench/chromium.py, beside this script
 import soak_clients  # noqa: E402
 from native_memory import malloc_stats  # noqa: E402
 from soak_estop import estop_probe  # noqa: E402
@@ -187,7 +188,7 @@ def main() -> int:
         saved = list(sys.path)
         sys.path[:] = [x for x in sys.path if not x.rstrip("/").endswith("cv2")]
         try:
-            if os.path.exists("/usr/bin/chromium"):
+            if os.path.exists(chromium.PATH):
                 for i in range(args.browsers):
                     procs.append(
                         ctx.Process(
@@ -197,7 +198,7 @@ def main() -> int:
                         )
                     )
             else:
-                result["browsers"] = "not run: no /usr/bin/chromium"
+                result["browsers"] = f"not run: no {chromium.PATH}"
             procs.append(
                 ctx.Process(
                     target=soak_clients.fuzz, args=(port, stop, out, args.fuzz_rps), name="fuzz"

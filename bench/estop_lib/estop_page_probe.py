@@ -4,8 +4,8 @@ E-STOP goes from the browser to the station, past the console's process."""
 
 from __future__ import annotations
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"]
+import chromium  # bench/chromium.py: bench/ is sys.path[0] of bench/estop.py
+
 # clicks the page's button as a user's click does (its submit handler posts to the
 # station) and resolves with the answer's state once the page shows the station's answer:
 # no Playwright actionability waits or selector polling in the timed part. The handler
@@ -33,7 +33,7 @@ class StationPageProbe:
         self._timeout_ms = timeout_s * 1e3
         self._pw = sync_playwright().start()
         try:
-            self._browser = self._pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            self._browser = chromium.launch(self._pw, webgl=False)
             self.page = self._browser.new_page(viewport={"width": 360, "height": 140})
             self.page.goto(url, wait_until="load", timeout=90_000)
             self.page.wait_for_selector("#stop", timeout=90_000)

@@ -19,6 +19,8 @@ import random
 import time
 from collections import Counter
 
+import chromium  # bench/chromium.py: bench/ is sys.path[0] of the benches (and their children)
+
 TOKEN = "soak-token"
 USER_NICE = 0
 
@@ -57,10 +59,7 @@ def browser(url: str, stop, out, ready, reload_s: float = 60.0) -> None:
         from playwright.sync_api import sync_playwright
 
         with sync_playwright() as p:
-            b = p.chromium.launch(
-                executable_path="/usr/bin/chromium",
-                args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"],
-            )
+            b = chromium.launch(p, webgl=True)
             page = b.new_page(viewport={"width": 1024, "height": 700})
             page.goto(url, wait_until="load", timeout=90_000)
             ready.put("browser")
