@@ -74,6 +74,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent / "estop_lib"))
 from estop_loads import ViserClient, gui_flooder, put_flooder, uploader  # noqa: E402
 from estop_page_probe import StationPageProbe  # noqa: E402
+from estop_status import wait_force  # noqa: E402
 
 TOKEN = "bench-estop-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -89,36 +90,19 @@ def _free_port() -> int:
 # ---- measuring ----------------------------------------------------------------------
 
 
-def _wait_force(status, *, nonzero: bool, timeout_s: float) -> tuple[float | None, int]:
-    """Poll status until the force is (non)zero; (perf_counter at that read, polls)."""
-    polls = 0
-    t_end = time.perf_counter() + timeout_s
-    while time.perf_counter() < t_end:
-        try:
-            s = status.get("/api/status").json()
-        except Exception:  # noqa: BLE001 - a slow or refused poll is one more poll
-            polls += 1
-            continue
-        polls += 1
-        zero = all(v == 0.0 for v in s["force_device_n"])
-        if zero != nonzero and (not nonzero or not s["estop"]):
-            return time.perf_counter(), polls
-    return None, polls
-
-
 def _measure(api, status, samples: int, estop, timeout_s: float) -> dict:
     """``samples`` times: re-arm, wait for force, then time ``estop()`` (its return:
     ``ack_ms``) and the first status with zero force after it."""
     lat, ack, timeouts = [], [], 0
     for _ in range(samples):
         api.post("/api/rearm")
-        t_force, _ = _wait_force(status, nonzero=True, timeout_s=15.0)
+        t_force = wait_force(status, nonzero=True, timeout_s=15.0)
         if t_force is None:
             continue  # no force to stop: not a sample
         t0 = time.perf_counter()
         estop()
         t_ack = time.perf_counter()
-        t_zero, _ = _wait_force(status, nonzero=False, timeout_s=timeout_s)
+        t_zero = wait_force(status, nonzero=False, timeout_s=timeout_s)
         if t_zero is None:
             timeouts += 1
         else:

@@ -62,6 +62,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "estop_lib"))  # soak_estop's status read
 
 import chromium  # noqa: E402 - bench/chromium.py, beside this script
 import soak_clients  # noqa: E402

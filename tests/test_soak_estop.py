@@ -5,7 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench" / "soak_lib"))
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+sys.path.insert(0, str(BENCH / "soak_lib"))
+sys.path.insert(0, str(BENCH / "estop_lib"))  # soak_estop reads the force as bench/estop.py does
 
 from soak_estop import latency_summary  # noqa: E402
 

@@ -8,9 +8,9 @@ Every ``every_s``: wait (up to 5 s) for a non-zero force in ``GET /api/status``,
 force reads zero (a sample) or ``timeout_s`` passes (a timeout), then ``POST
 /api/rearm``. A wait without force (a trial between its stop and the next start, or the
 fuzzer's stop) is counted as ``skipped``, not as a sample. The same measure as
-``bench/estop.py``: from the request's sending to the first status that shows zero force.
-With the e-stop station's port, every other sample goes to the station instead
-(:func:`estop_probe`).
+``bench/estop.py``, with its status read (:func:`estop_status.wait_force`): from the
+request's sending to the first status that shows zero force. With the e-stop station's
+port, every other sample goes to the station instead (:func:`estop_probe`).
 """
 
 from __future__ import annotations
@@ -20,20 +20,7 @@ import os
 import time
 
 import numpy as np
-
-
-def _force_read(client, *, nonzero: bool, timeout_s: float) -> float | None:
-    """perf_counter of the first status whose force is (non)zero, None at the timeout."""
-    t_end = time.perf_counter() + timeout_s
-    while time.perf_counter() < t_end:
-        try:
-            s = client.get("/api/status").json()
-            zero = all(v == 0.0 for v in s["force_device_n"])
-        except Exception:  # noqa: BLE001 - a refused or slow poll is one more poll
-            continue
-        if zero != nonzero and (not nonzero or not s["estop"]):
-            return time.perf_counter()
-    return None
+from estop_status import wait_force  # bench/estop_lib/, on sys.path as bench/soak.py puts it
 
 
 def latency_summary(samples: list[tuple[float, float, float]], timeouts: int, skipped: int) -> dict:
@@ -100,7 +87,7 @@ def estop_probe(
     station_url = None if station_port is None else f"http://127.0.0.1:{station_port}/estop"
     with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=timeout_s) as c:
         while not stop.wait(every_s):
-            if _force_read(c, nonzero=True, timeout_s=5.0) is None:
+            if wait_force(c, nonzero=True, timeout_s=5.0) is None:
                 skipped += 1
                 continue
             cycle += 1
@@ -122,7 +109,7 @@ def estop_probe(
             except (httpx.HTTPError, ValueError):
                 unconfirmed += path == "station"
             t_answer = time.perf_counter()
-            t_zero = _force_read(c, nonzero=False, timeout_s=timeout_s)
+            t_zero = wait_force(c, nonzero=False, timeout_s=timeout_s)
             lat, timeouts = paths[path]
             if t_zero is None:
                 timeouts[0] += 1
