@@ -182,6 +182,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "gaze_lib"))
 import gaze_errors  # noqa: E402
 import gaze_real  # noqa: E402
 import gaze_speed  # noqa: E402
+import gaze_tables  # noqa: E402
 import gaze_tune  # noqa: E402
 from gaze_peers import peers, run_remodnav, same_as, tune_pm  # noqa: E402
 from gaze_real import Trace  # noqa: E402
@@ -410,25 +411,6 @@ def tune(data_dir: Path) -> dict:
     return out
 
 
-def _print_table(title: str, per: dict, key: str) -> None:
-    print(title)
-    for name, r in sorted(per.items(), key=lambda kv: -kv[1].get(key, -9)):
-        if "error" in r:
-            print(f"  {name:20s} error: {r['error'][:90]}")
-            continue
-        extra = ""
-        if "kappa_no_pso_pooled" in r:
-            e = r["events"]
-            on, off = e["onset_error_median_ms"], e["offset_error_median_ms"]
-            extra = (
-                f"  no-PSO {r['kappa_no_pso_pooled']:.3f}"
-                f"  fixations {e['fixations_detected']}/{e['fixations_human']}"
-                f"  median {e['median_duration_detected_ms']:.0f}"
-                f"/{e['median_duration_human_ms']:.0f} ms  on/off {on:+.0f}/{off:+.0f} ms"
-            )
-        print(f"  {name:20s} kappa {r[key]:.3f}{extra}")
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -484,17 +466,7 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(result))
         return 0
-    if "real" in result:
-        rep = ", ".join(result["real"]["report_recordings"])
-        for cond, c in result["real"]["conditions"].items():
-            _print_table(f"real {cond} (EyeLink 1000, pooled over {rep})", c["detectors"],
-                         "kappa_pooled")  # fmt: skip
-    if "simulated" in result:
-        for ds, d in result["simulated"]["datasets"].items():
-            _print_table(f"{ds} (simulation, {d['samples']} samples)", d["detectors"], "kappa_mean")
-    if "ours_throughput" in result:
-        print(f"ours, throughput: {result['ours_throughput']}")
-    print(f"wall {result['wall_s']} s")
+    gaze_tables.print_tables(result)
     return 0
 
 
