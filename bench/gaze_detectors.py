@@ -14,112 +14,10 @@ peers' tuned settings; the headline figures are pooled over fold A's report reco
 structure (speed over a time span, the settling rule, the noise window's length) was
 developed while looking at all five scored recordings and the simulation; the grid of
 :mod:`gaze_tune` then fixed the values on fold A's tuning recordings only (with the
-simulated tuning seeds as a constraint: nothing may be lost there). Session 3's two
-changes of the rule's structure (rule 6 of :mod:`app.gaze.fixation`: settling confirmed
-by the next sample; the onset test's factor depending on whether the noise or the speed
-floor set the saccade threshold, ``onset_k`` / ``onset_k_at_floor``) were likewise judged
-on all five recordings and the simulation (each raised kappa on S1-S2 and on S4-S6 at
-60 Hz and left the simulation within 0.003); the grid, rerun with them, chose
-``onset_k_at_floor`` 0.5 and kept the other values. One positive ``onset_k`` for every
-tracker (0.5-2) or a longer ``settle_calm_s`` (3-5 ms) raise kappa on the real data at
-some rates but lose 0.04-0.09 on the simulated sets; the grid's criterion rejected them.
-
-Session 4 added two rules (rules 4-5 of :mod:`app.gaze.fixation`), again designed while
-looking at the scores of all five scored recordings (fold A's report recordings S4-S6
-included) and of the simulated tuning and report seeds: the settling hysteresis
-(``settle_threshold_ratio``: calm also needs the speed below 0.8 x the saccade
-threshold) and the confirmation of a lone fast sample at sample intervals under 4 ms
-(``event_confirm_within_s``). Other rules tried and dropped: calling a saccade's last
-sample a fixation when the next sample is calm (60 Hz: -0.10 kappa; those samples are
-mostly the expert's PSO), a longer minimum calm time, a speed span of 4 or 16 ms. The
-grid's criterion changed (:mod:`gaze_tune`): the simulated tuning seeds are now a
-constraint at the issue's floors (0.79 / 0.84) instead of a term of the worst margin
-against the previous filter (which let the simulation, having no PSO, decide every
-choice). On fold A the grid chose ``settle_threshold_ratio`` 0.8 and ``onset_k_at_floor``
-1.0 (the rest unchanged) and ``event_confirm_within_s`` 0: the confirmation acts only
-above 250 Hz, so it cannot move the criterion (the worst rate, 60 Hz), and the tie went
-to the first value of the grid (pooled kappa on S1-S2, averaged over the five rates:
-0.8843 without, 0.8841 with it). The shipped default keeps the confirmation at 4 ms, a
-judgement, not the grid's choice: on S1-S2 at 1000 Hz it cuts the fixation count from
-504 to 496 (the expert: 302) and raises the kappa without PSO from 0.914 to 0.917, it raises the
-simulated lab-500Hz tuning seeds from 0.844 to 0.846, and, seen on the report
-recordings before the decision, it raises their pooled kappa by 0.003-0.005 at
-300-1000 Hz.
-
-Also looked at in session 4, on the batch path only, with fold A's tuning and report
-recordings and the simulated tuning and report seeds in view, and not kept (figures in
-the README): a second, noise-grown speed span for the remote-noise condition (its gain
-there is the expert's PSO samples, the kappa without PSO does not rise, the simulated
-remote-60Hz seeds fall below their floor; restricted to slow movements out of a
-fixation, the gain is 0.01-0.02, within what one recording changes), a cap on the calm
-speed (gains only at 120 Hz with remote noise, loses on the simulation), and
-one-parameter changes at 60 Hz (held-out 60 Hz within 0.787-0.793). The remote-noise
-condition's disagreements are mostly PSO samples (1,103 of 1,658 at 120 Hz on S4-S6), at
-60 Hz mostly within one sample of the expert's fixation edges (466 of 535).
-
-Session 5 added three rules (:mod:`app.gaze.fixation`): an *onset span* (``onset_span_s``
-5 ms) whose speed, against its own running-median noise, also marks an event (rule 4) and
-must also be calm for rest (rule 5), so that at >= 300 Hz a saccade's start is caught
-sooner and the wobble after it is not averaged away by the 8 ms span; and, where the
-speed floor set the threshold and a sample's speed spans one sample interval (<= 125 Hz),
-the onset test of rule 6 also needs the sample to have *moved* from its predecessor
-(``onset_move_k`` 2 x the speed noise). Each was designed on fold A's tuning recordings
-(S1-S2; the 1000 Hz disagreements there were sorted into late saccade onsets, PSO called
-fixation, split fixations and fixation edges before any change) and the simulated tuning
-seeds; the held-out S4-S6 scores were looked at after each rule was written, to check
-that it did not lose there, and did not change the rule. The grid of :mod:`gaze_tune`
-(now with ``onset_span_s`` and ``onset_move_k`` and a tie at the worst rate going to the
-larger mean margin) then chose on fold A: ``onset_k_at_floor`` 0.5 (was 1.0),
-``event_confirm_within_s`` 4 ms (now the grid's choice, no longer a judgement against a
-tie), ``onset_span_s`` 5 ms and ``onset_move_k`` 2, the other values unchanged. The
-onset span's value sits on a plateau on S1-S2 (4.5-5.5 ms: the same kappa within 0.0006
-at 500-1000 Hz). Tried in session 5 and not kept (S1-S2): an onset-span event only when
-the 8 ms speed is not calm as well (fewer split fixations, +0.003 at 300 Hz, but -0.002
-at 1000 Hz and -0.002 at 120 Hz with remote noise); a tentative event that does not
-revise its predecessor's onset (-0.007 at 1000 Hz, -0.02 on the simulated lab-500Hz
-seeds); the moved test on a noisy tracker too (-0.06 to -0.09 on the simulated
-remote-60Hz seeds) or at every rate (-0.001 to -0.004 at 300-500 Hz, -0.004 to -0.007
-on the simulated lab-500Hz seeds); at >= 300 Hz the onset test also needing the
-sample's own 5 ms speed above 1-3 x its noise (no gain at any rate, -0.002 to -0.015 on
-the simulated lab-500Hz seeds); ``settle_calm_s`` 1.2-1.8 ms (+0.002 at 1000 Hz,
-its kappa without PSO -0.003; not adopted: the grid with it did not finish) or 2-3 ms
-(the simulated lab-500Hz tuning seeds below their floor); the onset span's own
-``saccade_speed_k`` 4.5 or floor 30 deg/s (lower at 1000 Hz).
-
-Session 6 added one rule (rule 6 of :mod:`app.gaze.fixation`), designed on S1-S2 and the
-simulated tuning seeds: where the floor set the threshold but the saccade sample's
-shorter span reaches back past the sample before it (>= 200 Hz), that sample is an onset
-if it lies ahead of the centroid at all (``onset_k_caught_late`` 0, was in effect 0.5).
-The grid was not rerun (no time on the shared machine); a scan of ``onset_k_caught_late``
-(-0.5, 0, 0.5) x ``settle_calm_s`` (1, 1.5 ms) around the shipped set, scored on S1-S2 and
-the simulated tuning seeds by :func:`gaze_tune.choose`, preferred -0.5 and 1.5 ms. Not
-taken: -0.5 (+0.0003 mean margin) also revises the sample before a refuted glitch's echo
-(more split fixations: 499 against 494 on S1-S2 at 1000 Hz); 1.5 ms gains only on the
-expert's PSO labels (S1-S2 at 1000 Hz: +0.0027, without PSO -0.003; held-out, scored once:
-+0.0011, without PSO -0.008). S4-S6 were scored once after the rule was written.
-
-Session 7 added one rule (rule 6 of :mod:`app.gaze.fixation`), designed on S1-S2, the
-simulated tuning seeds, and S1-S2 with other draws and levels of the remote noise (seeds
-2000 and 3000, 0.15 / 0.3 / 0.5 deg); no held-out score was seen before it was fixed: a
-*long span* (``long_span_s`` 28 ms). On S1-S2 at 120 Hz with remote noise our fixations
-were 205 against the expert's 302: small saccades were missed and fixations merged. Where
-a sample's speed spans one interval (125 Hz and below) and the noise set its threshold,
-its speed over >= 28 ms, fast against its own noise by the usual test (3.5 x, 20 deg/s)
-while it is not fast itself, makes the sample before it a saccade (labels only). Its
-multiplier and floor are the existing ``saccade_speed_k`` and floor; the span was scanned
-over 15-35 ms (this scan and the tries below in an offline approximation of the rule,
-without the "not fast itself" condition): 15 ms does nothing at 60 Hz and little at 120
-Hz, from 32.5 ms on the span at 60 Hz can hold three intervals and the simulated
-remote-60Hz tuning seeds fall below their floor (0.753-0.763). Tried and dropped (S1-S2
-and the simulated tuning seeds): the same test at every rate (lab-500Hz tuning seeds -0.04
-to -0.22), at every rate where the noise set the threshold (lab-500Hz -0.012 to -0.06),
-marking every sample of the span (-0.05 to -0.15 at the clean rates), and a multiplier of
-its own (3.0: +0.015 at 120 Hz with noise, the simulated remote-60Hz seeds lower; a new
-constant fitted to one set). Letting a fast ``k`` revise ``j`` through the long span as
-well (+0.004 at 120 Hz with noise) was dropped because rule 6's onset test already judges
-that sample. The grid of :mod:`gaze_tune`, rerun with the long span at its default
-(``long_span_s`` is not in the grid), chose the shipped set again on fold A and session
-5's choice on fold B. S4-S6 were scored once after the rule was fixed.
+simulated tuning seeds as a constraint: nothing may be lost there).
+How each rule was made, on which recordings each was decided, and what was tried and
+dropped, session by session: ``docs/fixation_history.md`` (its last section holds this
+docstring's earlier account, moved there unchanged).
 
 **Simulated data** (:mod:`app.gaze.synthetic`; generator fixed before any tuning): two
 tracker profiles, ``remote-60Hz`` (~0.3 deg RMS, AR-correlated noise) and ``lab-500Hz``
@@ -165,6 +63,7 @@ on a shared machine).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import logging
 import sys
@@ -411,6 +310,23 @@ def tune(data_dir: Path) -> dict:
     return out
 
 
+#: each peer's package (the ``bench`` extra of pyproject.toml), by detector-name prefix
+PEER_PACKAGES = {"pm-": "pymovements", "remodnav": "remodnav", "i2mc": "I2MC"}
+
+
+def missing_peer_packages(names: tuple[str, ...], skip: tuple[str, ...]) -> list[str]:
+    """The peers' packages that ``names`` (empty: every detector, less ``skip``) need and
+    that are not installed."""
+    need = set()
+    for prefix, package in PEER_PACKAGES.items():
+        wanted = [n for n in names if n.startswith(prefix)] if names else [prefix]
+        if prefix == "i2mc" and not names and set(SLOW_PEERS) <= set(skip):
+            wanted = []
+        if wanted:
+            need.add(package)
+    return sorted(p for p in need if importlib.util.find_spec(p) is None)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -448,6 +364,8 @@ def main(argv=None) -> int:
             ap.error("--errors needs --data")
         recs = tuple(r for r in args.errors.split(",") if r) or gaze_real.FOLDS["A"]["tune"]
         conds = tuple(c for c in args.conditions.split(",") if c) or ("1000Hz",)
+        if missing_peer_packages(("remodnav",), ()):
+            ap.error("--errors compares with remodnav: .venv/bin/pip install -e '.[bench]'")
         dets = {"ours": run_ours, "remodnav/rate": lambda tr: run_remodnav(tr, "rate")}
         result = gaze_errors.report(args.data, recs, conds, dets)
         print(json.dumps(result, indent=None if args.json else 1))
@@ -455,6 +373,12 @@ def main(argv=None) -> int:
     skip = SLOW_PEERS if args.skip_slow_peers else ()
     result: dict = {}
     only = tuple(d for d in args.detectors.split(",") if d)
+    missing = missing_peer_packages(only, skip)
+    if missing:  # a table of import errors would read as peers that refuse the data
+        ap.error(
+            f"the peers need the bench extra, not installed here ({', '.join(missing)}): "
+            ".venv/bin/pip install -e '.[bench]', or --detectors ours,ours/online"
+        )
     if args.data is not None:
         conds = tuple(c for c in args.conditions.split(",") if c)
         result["real"] = real_data(args.data, skip, args.jobs, only, conds)
