@@ -22,5 +22,6 @@ if [ ! -x .venv/bin/python ]; then
   "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-# the test set-up includes the optional extra "ray" so the distributed study test runs
-.venv/bin/python -m pip install -q -e ".[test,ray]"
+# the test set-up includes the optional extras "ray" (the distributed study test) and
+# "bench" (the fixation peers of bench/gaze_detectors.py, whose adapters are tested)
+.venv/bin/python -m pip install -q -e ".[test,ray,bench]"

@@ -45,3 +45,31 @@ def test_our_filter_alone_runs_without_the_extra(no_peer_packages, capsys):
     argv = ["--json", "--skip-throughput", "--seeds", "1", "--detectors", "ours"]
     assert gaze_detectors.main(argv) == 0
     assert '"ours"' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "pm-ivt/default",
+        "pm-idt/default",
+        "pm-ihmm/default",
+        "remodnav/default",
+        "i2mc/default",
+    ],
+)
+def test_each_peer_runs_through_its_library_and_agrees_with_a_simulated_truth(name):
+    # the adapters against the real libraries (the bench extra, which set-up installs):
+    # a broken call or a misread result scores near 0 or raises; each of these scored
+    # 0.42-0.80 on the simulated lab-500Hz report seeds when the README's table was made
+    prefix = "pm-" if name.startswith("pm-") else name.split("/")[0]
+    pytest.importorskip(gaze_detectors.PEER_PACKAGES[prefix])
+    from gaze_peers import PM_DEFAULTS, peers
+    from sklearn.metrics import cohen_kappa_score
+
+    from app.gaze.synthetic import LAB_500HZ, generate_recording
+
+    tr = gaze_detectors.trace_of(generate_recording(LAB_500HZ, duration_s=30.0, seed=100))
+    mask = peers(PM_DEFAULTS)[name](tr)
+    assert mask.shape == tr.t_s.shape and mask.dtype == bool
+    kappa = cohen_kappa_score(tr.human[tr.scored] == "fixation", mask[tr.scored])
+    assert kappa > 0.3, f"{name}: kappa {kappa:.3f}"
