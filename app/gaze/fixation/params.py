@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from app.gaze.geometry import ScreenGeometry
 
@@ -91,13 +91,14 @@ class FixationConfig:
                 raise ValueError(f"FixationConfig.{name} must be an int >= 1, got {value!r}")
 
 
-@dataclass(frozen=True, slots=True)
-class FixationEstimate:
+class FixationEstimate(NamedTuple):
     """The filter's output for one sample: the window centroid (screen px; NaN when lost),
     whether the gaze is fixating, how long the current window has lasted (s), and the
     sample's online label. ``prev_label``/``prev_t_s``: the final label (rule 6) of the
     previous valid sample and its time, decided by this sample; None/NaN when this sample
-    is lost or there was no previous valid sample."""
+    is lost or there was no previous valid sample. Immutable; a named tuple rather than a
+    frozen dataclass because ``push()`` makes one per sample, and a frozen dataclass's
+    ``__init__`` (one ``object.__setattr__`` per field) took 1.8 us of its ~8.5 us."""
 
     x_px: float
     y_px: float
