@@ -27,6 +27,7 @@ from app.server.web_assets import WEB_DIR
 PAGE_FILE = WEB_DIR / "estop.html"
 # where the console's panel shows the page: tall enough for the button and its answer
 FRAME_HEIGHT_PX = 104
+FRAME_INSET_PX = 10
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,10 @@ def frame_html(url: str) -> str:
     no quote or angle bracket can be in it)."""
     if any(c in url for c in "\"'<>"):
         raise ValueError("not a page address")
+    # the panel's html element has no inset of its own; its buttons sit 10 px in from the
+    # section's border, so the frame does too (else its E-STOP and its choice touch it)
     return (
+        f'<div style="padding:0 {FRAME_INSET_PX}px;box-sizing:border-box">'
         f'<iframe title="e-stop station" src="{url}" '
-        f'style="width:100%;height:{FRAME_HEIGHT_PX}px;border:0;display:block"></iframe>'
+        f'style="width:100%;height:{FRAME_HEIGHT_PX}px;border:0;display:block"></iframe></div>'
     )
