@@ -21,14 +21,17 @@ def recording(tmp_path_factory):
     pytest.importorskip("pyrealsense2")
     # librealsense >= 2.57 writes ROS 2 bags (.db3); it plays .bag and .db3
     path = tmp_path_factory.mktemp("rs") / "scene.db3"
-    write_recording(str(path))
+    write_recording(str(path), frames=30)  # 1 s at its 30 fps
     return path
 
 
 def test_realsense_playback_aligned_depth_and_deprojection(recording):
     from app.devices.depth.realsense import RealSenseCamera
 
-    cam = RealSenseCamera(RealSenseDepthConfig(bag_file=str(recording), real_time=False))
+    # played at its recorded pace, so that each read below finds a new frame: played as
+    # fast as the camera's grabbing thread takes them, 8 frames could all go by while this
+    # thread waited for a CPU (CI once saw only the first and the last: {0, 7})
+    cam = RealSenseCamera(RealSenseDepthConfig(bag_file=str(recording), real_time=True))
     cam.connect()
     try:
         k = cam.intrinsics
