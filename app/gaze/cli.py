@@ -12,7 +12,8 @@ screen geometry is needed (``--screen-px/--screen-cm/--distance-cm``: thresholds
 without it they are in screen px). Samples per second go to stderr. A malformed file is
 an error naming its line; exit code 2. Rows out of time order (a tracker's clock glitch)
 are no error: the fewest rows that leave the rest in order are labelled ``lost``, with a
-warning naming them; so is a median sample interval over 0.1 s (is ``t_s`` in seconds?).
+warning naming them. A median sample interval over 0.1 s gets a warning too (is ``t_s``
+in seconds?).
 """
 
 from __future__ import annotations
