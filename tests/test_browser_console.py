@@ -15,6 +15,7 @@ import httpx
 import numpy as np
 import pytest
 from playwright.sync_api import Error as PlaywrightError
+from viser_input import AFTER_THROTTLE_JS, enter_in_viser_field
 
 from app.runtime.api import StartTrial
 from app.server.offline_docs import swagger_assets_dir
@@ -94,10 +95,11 @@ def login(page, token: str, *, submit: str) -> None:
         "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
     )
     box = row.locator("input")
-    box.fill(token)
     if submit == "enter":
-        box.press("Enter")
+        enter_in_viser_field(box, token)
     else:
+        box.fill(token)
+        box.evaluate(AFTER_THROTTLE_JS)  # the value first (enter_in_viser_field)
         page.get_by_role("button", name="Become supervisor").click()
 
 

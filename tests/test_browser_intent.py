@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from viser_input import enter_in_viser_field
 
 from app.intent.recording import read_recording
 from app.system.runtime import build_console
@@ -136,8 +137,7 @@ def test_console_loads_an_intent_model_from_the_panel(
     page.goto(console.viser_url)
     page.get_by_text("Become supervisor").wait_for()
     box = page.locator("form input.mantine-TextInput-input")
-    box.fill(TOKEN)
-    box.press("Enter")
+    enter_in_viser_field(box, TOKEN)
     page.get_by_text("supervisor", exact=True).first.wait_for()
     upload = page.get_by_role("button", name="Load model file (.json)")
     page.wait_for_function("el => !el.disabled", arg=upload.element_handle())

@@ -12,6 +12,7 @@ import time
 import httpx
 import numpy as np
 import pytest
+from viser_input import enter_in_viser_field
 
 from app.runtime.api import StartTrial
 from app.system.runtime import build_console
@@ -89,8 +90,7 @@ def test_console_camera_panel_token_field_and_estop_pause(console, offline_page,
     box = page.locator("form input.mantine-TextInput-input")
     masked = box.evaluate("e => getComputedStyle(e).webkitTextSecurity")
     assert masked == "disc"
-    box.fill(SUP)
-    box.press("Enter")
+    enter_in_viser_field(box, SUP)
     page.get_by_text("supervisor", exact=True).first.wait_for()
     # the camera panel: a readable image with the overlay, whatever the 3D view shows
     import cv2
