@@ -27,8 +27,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "browser_lib"))  # chromium.py
 
-import chromium  # noqa: E402 - bench/chromium.py, beside this script
+import chromium  # noqa: E402 - bench/browser_lib/chromium.py
 
 TOKEN = "bench-token"
 

@@ -72,6 +72,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "estop_lib"))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "browser_lib"))  # chromium.py
 from estop_loads import ViserClient, gui_flooder, put_flooder, uploader  # noqa: E402
 from estop_page_probe import StationPageProbe  # noqa: E402
 from estop_status import wait_force  # noqa: E402

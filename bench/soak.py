@@ -61,10 +61,11 @@ from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "browser_lib"))  # chromium.py
 sys.path.insert(0, str(Path(__file__).resolve().parent / "soak_lib"))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "estop_lib"))  # soak_estop's status read
 
-import chromium  # noqa: E402 - bench/chromium.py, beside this script
+import chromium  # noqa: E402 - bench/browser_lib/chromium.py
 import soak_clients  # noqa: E402
 from native_memory import malloc_stats  # noqa: E402
 from soak_estop import estop_probe  # noqa: E402

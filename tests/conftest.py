@@ -20,7 +20,9 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -114,17 +116,12 @@ def recorded_runtime(live_runtime) -> RecordingRuntime:
 # Headless Debian chromium through Playwright's own package (never `playwright install`),
 # software WebGL. One copy of the launch, the free ports and the offline page here.
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = (
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--enable-unsafe-swiftshader",
-    "--use-gl=swiftshader",
-)
+# the benches' launch settings (bench/browser_lib/chromium.py): one copy of the path and
+# of the software-WebGL arguments for tests and benches alike
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench" / "browser_lib"))
+from chromium import PATH as CHROMIUM  # noqa: E402
+from chromium import WEBGL_ARGS as CHROMIUM_ARGS  # noqa: E402
+
 # Every address but the console on loopback and inline data. A regular expression, not
 # a Python predicate: Playwright then matches in the browser's driver and only a request
 # that matches waits for this process. A predicate routes every request through the test
@@ -171,7 +168,6 @@ def screenshot_dir():
     """Where browser tests write their screenshots: $GAZEGUIDE_SCREENSHOT_DIR (CI: a temp
     dir; ``GAZEGUIDE_SCREENSHOT_DIR=docs/screenshots`` refreshes the README's)."""
     import tempfile
-    from pathlib import Path
 
     default = Path(tempfile.gettempdir()) / "gazeguide-screenshots"
     d = Path(os.environ.get("GAZEGUIDE_SCREENSHOT_DIR", str(default)))
@@ -183,7 +179,6 @@ def screenshot_dir():
 def browser():
     """Headless Debian chromium, one per test module (skips when it is not installed)."""
     import shutil
-    from pathlib import Path
 
     if not Path(CHROMIUM).exists() or shutil.which("chromium") is None:
         pytest.skip("Debian chromium (/usr/bin/chromium) not installed")

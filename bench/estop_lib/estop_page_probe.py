@@ -4,7 +4,7 @@ E-STOP goes from the browser to the station, past the console's process."""
 
 from __future__ import annotations
 
-import chromium  # bench/chromium.py: bench/ is sys.path[0] of bench/estop.py
+import chromium  # bench/browser_lib/chromium.py, on sys.path as the bench puts it
 
 # clicks the page's button as a user's click does (its submit handler posts to the
 # station) and resolves with the answer's state once the page shows the station's answer:

@@ -19,7 +19,7 @@ import random
 import time
 from collections import Counter
 
-import chromium  # bench/chromium.py: bench/ is sys.path[0] of the benches (and their children)
+import chromium  # bench/browser_lib/chromium.py, on sys.path as the bench puts it
 
 TOKEN = "soak-token"
 USER_NICE = 0

@@ -1,13 +1,12 @@
-"""Headless Chromium for the benches: Debian's ``/usr/bin/chromium`` through Playwright's
-``executable_path`` (never ``playwright install``; Playwright's own browser builds are not
-used), with one of two argument sets.
+"""Headless Chromium for the benches and the browser tests (a library, not a benchmark:
+no ``--json``): Debian's ``/usr/bin/chromium`` through Playwright's ``executable_path``
+(never ``playwright install``), with one of two argument sets.
 
 - :data:`WEBGL_ARGS`: software WebGL (SwiftShader), for the console pages, which render
   WebGL (``bench/console_latency.py``, ``bench/loop.py``, the soak's browsers).
 - :data:`PLAIN_ARGS`: no WebGL, for plain pages (the e-stop station's page).
 
-``tests/conftest.py`` keeps its own copy of the WebGL set for its browser fixture: the
-tests do not import bench code for their fixtures.
+``tests/conftest.py``'s browser fixture uses the same path and WebGL set.
 """
 
 from __future__ import annotations
